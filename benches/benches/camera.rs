@@ -1,0 +1,2 @@
+//! Benchmarks of `camera` (being written).
+fn main() {}

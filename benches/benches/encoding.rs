@@ -1,0 +1,2 @@
+//! Benchmarks of `encoding` (being written).
+fn main() {}

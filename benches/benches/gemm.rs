@@ -1,0 +1,2 @@
+//! Benchmarks of `gemm` (being written).
+fn main() {}

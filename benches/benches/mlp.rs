@@ -1,0 +1,2 @@
+//! Benchmarks of `mlp` (being written).
+fn main() {}

@@ -1,0 +1,2 @@
+//! Benchmarks of `sampling` (being written).
+fn main() {}

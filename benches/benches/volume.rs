@@ -1,0 +1,2 @@
+//! Benchmarks of `volume` (being written).
+fn main() {}

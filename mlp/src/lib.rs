@@ -1,0 +1,2 @@
+//! The `mlp` crate (being written).
+pub mod gemm;

@@ -1,0 +1,1 @@
+//! The `sampling` crate (being written).
