@@ -14,8 +14,10 @@
 //! rounding error (`O(eps_f32 / h)`); the default `h = 1e-2 * max(1, |x|)` with `f32` outputs
 //! gives about three significant digits, and the default tolerances are set for that.
 //! Coordinates where the function has a kink inside `[x - h, x + h]` (ReLU at zero, say) are
-//! detected by comparing the one-sided differences with each other and are skipped; the report
-//! counts them so that a test can bound how many were skipped.
+//! detected by comparing the one-sided differences with each other (and, where they differ,
+//! checking whether the gap shrinks with the step as curvature does, or stays as a jump in the
+//! derivative does) and are skipped; the report counts them so that a test can bound how many
+//! were skipped.
 //!
 //! ```
 //! use gradcheck::{check, Config, Differentiable};
@@ -292,8 +294,22 @@ pub fn check(d: &dyn Differentiable, cfg: &Config) -> Result<Report, Failure> {
         let tol = cfg.atol + cfg.rtol * scale;
         let one_sided_gap = (forward_diff - backward_diff).abs();
         if one_sided_gap > cfg.kink_factor * tol {
-            skipped += 1;
-            continue;
+            // Either a kink (the derivative jumps inside the step) or just curvature: for a
+            // smooth function the gap is about h |f''| and halves with the step; at a kink it
+            // stays about |jump of f'|. Probe again at h / 2 to tell them apart.
+            let h2 = h * 0.5;
+            x[i] = xi + h2;
+            let hp2 = (x[i] - xi) as f64;
+            let sp2 = dot(&d.forward(&x), &g);
+            x[i] = xi - h2;
+            let hm2 = (xi - x[i]) as f64;
+            let sm2 = dot(&d.forward(&x), &g);
+            x[i] = xi;
+            let gap2 = ((sp2 - s0) / hp2 - (s0 - sm2) / hm2).abs();
+            if !(gap2 < 0.75 * one_sided_gap) {
+                skipped += 1;
+                continue;
+            }
         }
         checked += 1;
         let ratio = (a - numeric).abs() / tol;
@@ -415,6 +431,24 @@ mod tests {
         };
         let r = check(&d, &Config::default()).unwrap();
         assert_eq!((r.checked, r.skipped_kinks), (1, 1));
+    }
+
+    #[test]
+    fn strong_curvature_is_not_mistaken_for_a_kink() {
+        // sin(40 x): the one-sided differences differ by about h * 1600, far above the
+        // tolerance, yet the function is smooth and must be checked, not skipped.
+        let d = Fn1 {
+            x: vec![0.3, -0.2],
+            f: |x: &[f32]| x.iter().map(|v| (40.0 * v).sin()).collect(),
+            g: |x: &[f32], g: &[f32]| {
+                x.iter()
+                    .zip(g)
+                    .map(|(v, g)| 40.0 * (40.0 * v).cos() * g)
+                    .collect()
+            },
+        };
+        let r = check(&d, &Config::default().with_step(1e-3)).unwrap();
+        assert_eq!((r.checked, r.skipped_kinks), (2, 0));
     }
 
     #[test]
