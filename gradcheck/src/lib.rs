@@ -306,7 +306,7 @@ pub fn check(d: &dyn Differentiable, cfg: &Config) -> Result<Report, Failure> {
             let sm2 = dot(&d.forward(&x), &g);
             x[i] = xi;
             let gap2 = ((sp2 - s0) / hp2 - (s0 - sm2) / hm2).abs();
-            if !(gap2 < 0.75 * one_sided_gap) {
+            if gap2.is_nan() || gap2 >= 0.75 * one_sided_gap {
                 skipped += 1;
                 continue;
             }

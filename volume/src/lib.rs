@@ -1,1 +1,73 @@
-//! The `volume` crate (being written).
+//! Volume compositing for neural radiance fields, and its analytic backward.
+//!
+//! A ray's samples carry densities `sigma_i >= 0`, colours `c_i`, interval lengths
+//! `delta_i >= 0` and distances `t_i`. In nerfacc's vocabulary:
+//!
+//! | quantity | formula | function |
+//! | --- | --- | --- |
+//! | alphas | `alpha_i = 1 - exp(-sigma_i delta_i)` | [`alphas`] |
+//! | trans (exclusive) | `T_i = exp(-sum_{j<i} sigma_j delta_j)` | [`transmittance`] |
+//! | weights | `w_i = T_i alpha_i = T_i - T_{i+1}` | [`weights`], [`render_weight_from_density`] |
+//! | colour | `C = sum_i w_i c_i + T_N b` (`b` an optional background) | [`composite`] |
+//! | expected depth | `D = sum_i w_i t_i` (not normalised; [`Rendered::normalized_depth`] gives `D / A`) | [`composite`] |
+//! | opacity | `A = sum_i w_i = 1 - T_N` | [`composite`] |
+//!
+//! [`composite_backward`] maps `dL/dC`, `dL/dD`, `dL/dA` to `dL/dsigma` and `dL/dc` in one
+//! pass per ray (its docs give the derivation). Shapes are row-major `f32` slices:
+//! sigmas, deltas, t `[rays, samples]`, rgbs `[rays, samples, 3]`, outputs rgb `[rays, 3]`,
+//! depth and opacity `[rays]`.
+//!
+//! **Numerics.** Transmittance comes from the running optical depth (saturated where `exp`
+//! underflows), alphas from `-expm1`, opacity from `-expm1(-S_N)`; the backward has no
+//! division and no `exp(+x)`. Every output and gradient is finite for any `sigma` in
+//! `[0, 1e30]` and `delta` in `[0, 1e3]` (tested), including `sigma = 0` and `delta = 0`.
+//!
+//! **Domain.** `sigma` and `delta` must be finite and `>= 0`; colours, `t`, background and
+//! incoming gradients finite. Violations are an [`Error`] naming the first offending element
+//! (checked on the fly inside the kernels, so validation costs no extra pass).
+//!
+//! **Speed.** Rays are processed in parallel with rayon, each ray independently (results do
+//! not depend on the thread count), with no allocation per ray. The per-ray kernels take one
+//! ray's slices of any length, so packed rays with a variable number of samples can reuse
+//! them; early ray termination ([`CompositeInput::early_stop`]) is already supported.
+//!
+//! [`reference`](mod@reference) holds slow, obviously correct `f64` versions that the tests compare with.
+//!
+//! ```
+//! use volume::{composite, composite_backward, Background, CompositeGrads, CompositeInput};
+//!
+//! // Two rays of three samples.
+//! let sigmas = [1.0, 2.0, 3.0, 0.0, 0.0, 0.0];
+//! let deltas = [0.5; 6];
+//! let t = [2.25, 2.75, 3.25, 2.25, 2.75, 3.25];
+//! let rgbs = [0.5; 18];
+//! let input = CompositeInput::new(3, &sigmas, &rgbs, &deltas)
+//!     .with_t(&t)
+//!     .with_background(Background::Constant([1.0, 1.0, 1.0]));
+//! let out = composite(&input)?;
+//! // Ray 0: optical depth 3 in total, so A = 1 - e^-3; ray 1 is empty and shows the background.
+//! assert!((out.opacity[0] - (1.0 - (-3.0f32).exp())).abs() < 1e-6);
+//! assert_eq!(&out.rgb[3..], &[1.0, 1.0, 1.0]);
+//!
+//! // Backward of L = sum of the colours.
+//! let grad_rgb = [1.0; 6];
+//! let g = composite_backward(&input, &CompositeGrads::rgb(&grad_rgb))?;
+//! assert_eq!(g.sigmas.len(), 6);
+//! // More density anywhere on ray 0 hides more of the (brighter) background: dL/dsigma < 0.
+//! assert!(g.sigmas[..3].iter().all(|&d| d < 0.0));
+//! # Ok::<(), volume::Error>(())
+//! ```
+#![deny(missing_docs)]
+
+mod backward;
+mod composite;
+mod error;
+mod kernel;
+pub mod reference;
+mod validate;
+mod weights;
+
+pub use backward::{composite_backward, composite_backward_into, CompositeGrads, InputGrads};
+pub use composite::{composite, composite_into, Background, CompositeInput, Rendered};
+pub use error::Error;
+pub use weights::{alphas, render_weight_from_density, transmittance, weights, RenderWeights};

@@ -1,0 +1,148 @@
+//! The analytic backward of [`composite`](crate::composite), one pass per ray.
+
+use rayon::prelude::*;
+
+use crate::composite::{CompositeInput, BLOCK};
+use crate::kernel::backward_ray;
+use crate::validate::{check_len, check_values, finite, FINITE};
+use crate::Error;
+
+/// Gradients of a loss with respect to the outputs of [`composite`](crate::composite).
+#[derive(Clone, Copy, Debug)]
+pub struct CompositeGrads<'a> {
+    /// `dL/dC`, `[rays, 3]`.
+    pub rgb: &'a [f32],
+    /// `dL/dD`, `[rays]` (needs `t` in the input); `None` means 0.
+    pub depth: Option<&'a [f32]>,
+    /// `dL/dA`, `[rays]`; `None` means 0.
+    pub opacity: Option<&'a [f32]>,
+}
+
+impl<'a> CompositeGrads<'a> {
+    /// Gradients of the colour only.
+    pub fn rgb(rgb: &'a [f32]) -> Self {
+        CompositeGrads {
+            rgb,
+            depth: None,
+            opacity: None,
+        }
+    }
+}
+
+/// Gradients of a loss with respect to the inputs of [`composite`](crate::composite).
+#[derive(Clone, Debug, PartialEq)]
+pub struct InputGrads {
+    /// `dL/dsigma`, `[rays, samples]`.
+    pub sigmas: Vec<f32>,
+    /// `dL/dc`, `[rays, samples, 3]`.
+    pub rgbs: Vec<f32>,
+}
+
+/// The backward of [`composite`](crate::composite): from `dL/dC` (`g`, `[rays, 3]`), `dL/dD`
+/// (`g_D`, `[rays]`) and `dL/dA` (`g_A`, `[rays]`) to `dL/dsigma` `[rays, samples]` and `dL/dc`
+/// `[rays, samples, 3]`.
+///
+/// With the notation of [`composite`](crate::composite) (`T_N` the transmittance behind the
+/// last sample, `b` the background) and `v_i = g . c_i + g_D t_i`, per ray:
+///
+/// ```text
+/// dL/dc_k     = w_k g
+/// dL/dsigma_k = delta_k (T_{k+1} v_k - R_k + g_A T_N),   R_k = sum_{i>k} w_i v_i + T_N (g . b)
+/// ```
+///
+/// Derivation: `w_i = T_i - T_{i+1}`; `dT_i/dsigma_k = -delta_k T_i` for `i > k` (0 otherwise),
+/// so `dw_k/dsigma_k = delta_k T_{k+1}` and `dw_i/dsigma_k = -delta_k w_i` for `i > k`. Hence
+/// `dC/dsigma_k = delta_k (T_{k+1} c_k - sum_{i>k} w_i c_i - T_N b)` (the background term is
+/// `d(T_N b)/dsigma_k = -delta_k T_N b`), the same with `t` for `D`, and
+/// `dA/dsigma_k = d(1 - T_N)/dsigma_k = delta_k T_N`.
+///
+/// Computation: nothing is kept from the forward; each ray is recomputed (two `exp`s per
+/// sample) in a forward sweep, then `R_k` is accumulated in a reverse sweep from the back, so
+/// the suffix sums carry no `total - prefix` cancellation. Memory is the outputs only. Every
+/// term is a product of finite factors with `T <= 1`; there is no division and no `exp(+x)`,
+/// so saturated rays (`T = 0`) give exact zeros, never `0 * inf`.
+///
+/// With early termination the gradients of the skipped samples are 0 (they do not enter the
+/// forward either).
+pub fn composite_backward(
+    input: &CompositeInput,
+    grads: &CompositeGrads,
+) -> Result<InputGrads, Error> {
+    let rays = input.rays()?;
+    let mut sigmas = vec![0.0; rays * input.samples];
+    let mut rgbs = vec![0.0; rays * input.samples * 3];
+    composite_backward_into(input, grads, &mut sigmas, &mut rgbs)?;
+    Ok(InputGrads { sigmas, rgbs })
+}
+
+/// [`composite_backward`] into caller-provided buffers `grad_sigmas` `[rays, samples]` and
+/// `grad_rgbs` `[rays, samples, 3]`, which are overwritten (not accumulated into); after an
+/// error their contents are unspecified.
+pub fn composite_backward_into(
+    input: &CompositeInput,
+    grads: &CompositeGrads,
+    grad_sigmas: &mut [f32],
+    grad_rgbs: &mut [f32],
+) -> Result<(), Error> {
+    let rays = input.rays()?;
+    let s = input.samples;
+    check_len("grad_rgb", grads.rgb.len(), rays * 3, "[rays, 3]")?;
+    check_values("grad_rgb", grads.rgb, finite, FINITE)?;
+    if let Some(gd) = grads.depth {
+        if input.t.is_none() {
+            return Err(Error::DepthWithoutT);
+        }
+        check_len("grad_depth", gd.len(), rays, "[rays]")?;
+        check_values("grad_depth", gd, finite, FINITE)?;
+    }
+    if let Some(ga) = grads.opacity {
+        check_len("grad_opacity", ga.len(), rays, "[rays]")?;
+        check_values("grad_opacity", ga, finite, FINITE)?;
+    }
+    check_len(
+        "grad_sigmas",
+        grad_sigmas.len(),
+        rays * s,
+        "[rays, samples]",
+    )?;
+    check_len(
+        "grad_rgbs",
+        grad_rgbs.len(),
+        rays * s * 3,
+        "[rays, samples, 3]",
+    )?;
+    if rays == 0 {
+        return Ok(());
+    }
+    let with_depth = grads.depth.is_some();
+    let ok = grad_sigmas
+        .par_chunks_mut(s * BLOCK)
+        .zip(grad_rgbs.par_chunks_mut(3 * s * BLOCK))
+        .enumerate()
+        .map(|(b, (gs, gr))| {
+            let r0 = b * BLOCK;
+            let mut ok = true;
+            for j in 0..gs.len() / s {
+                let r = r0 + j;
+                let ray = input.ray(r);
+                let g = [grads.rgb[3 * r], grads.rgb[3 * r + 1], grads.rgb[3 * r + 2]];
+                let ga = grads.opacity.map_or(0.0, |a| a[r]);
+                let (gs, gr) = (
+                    &mut gs[j * s..(j + 1) * s],
+                    &mut gr[3 * j * s..3 * (j + 1) * s],
+                );
+                ok &= if with_depth {
+                    let gd = grads.depth.map_or(0.0, |d| d[r]);
+                    backward_ray::<true>(&ray, g, gd, ga, gs, gr)
+                } else {
+                    backward_ray::<false>(&ray, g, 0.0, ga, gs, gr)
+                };
+            }
+            ok
+        })
+        .reduce(|| true, |a, b| a & b);
+    if !ok {
+        input.check_sample_values()?;
+    }
+    Ok(())
+}

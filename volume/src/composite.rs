@@ -1,0 +1,279 @@
+//! Compositing a batch of rays: colour, expected depth and opacity.
+
+use rayon::prelude::*;
+
+use crate::kernel::{forward_ray, RayIn};
+use crate::validate::{check_len, check_values, finite, non_neg, rays_of, FINITE, NON_NEG};
+use crate::Error;
+
+/// Rays are processed in blocks of this many per parallel task. Each ray's result depends only
+/// on that ray, so the output is the same for any thread count.
+pub(crate) const BLOCK: usize = 64;
+
+/// What shows through where a ray is not fully absorbed: `C += T_N b`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum Background<'a> {
+    /// No background (the same as black).
+    #[default]
+    None,
+    /// One colour for every ray.
+    Constant([f32; 3]),
+    /// One colour per ray, `[rays, 3]` (random backgrounds during training, for example).
+    PerRay(&'a [f32]),
+}
+
+/// The samples of a batch of rays with the same number of samples each, and how to composite
+/// them.
+///
+/// Shapes: `sigmas` `[rays, samples]`, `rgbs` `[rays, samples, 3]`, `deltas` `[rays, samples]`,
+/// `t` `[rays, samples]`. The number of rays is `sigmas.len() / samples`.
+///
+/// Domain: `sigmas` and `deltas` finite and `>= 0` (densities come out of a ReLU, softplus or
+/// exp; a negative density would let transmittance exceed 1), `rgbs`, `t` and the background
+/// finite (not restricted to `[0, 1]`). Anything else is an [`Error::Value`].
+#[derive(Clone, Copy, Debug)]
+pub struct CompositeInput<'a> {
+    /// Samples per ray (> 0).
+    pub samples: usize,
+    /// Densities `sigma_i >= 0`, `[rays, samples]`.
+    pub sigmas: &'a [f32],
+    /// Colours `c_i`, `[rays, samples, 3]`.
+    pub rgbs: &'a [f32],
+    /// Interval lengths `delta_i >= 0`, `[rays, samples]`.
+    pub deltas: &'a [f32],
+    /// Sample distances `t_i` along the ray (typically interval midpoints), `[rays, samples]`;
+    /// needed for the expected depth only.
+    pub t: Option<&'a [f32]>,
+    /// Background colour.
+    pub background: Background<'a>,
+    /// Early ray termination: when `> 0`, each ray stops at the first sample whose exclusive
+    /// transmittance `T_i` is below this; that and the later samples get weight 0 and gradient
+    /// 0, and the remaining `T_i` goes to the background. `0` (the default) renders every
+    /// sample. Must lie in `[0, 1]`.
+    pub early_stop: f32,
+}
+
+impl<'a> CompositeInput<'a> {
+    /// Input without depth, background or early termination.
+    pub fn new(samples: usize, sigmas: &'a [f32], rgbs: &'a [f32], deltas: &'a [f32]) -> Self {
+        CompositeInput {
+            samples,
+            sigmas,
+            rgbs,
+            deltas,
+            t: None,
+            background: Background::None,
+            early_stop: 0.0,
+        }
+    }
+
+    /// The same input with sample distances, so that depth is rendered.
+    pub fn with_t(mut self, t: &'a [f32]) -> Self {
+        self.t = Some(t);
+        self
+    }
+
+    /// The same input with a background.
+    pub fn with_background(mut self, background: Background<'a>) -> Self {
+        self.background = background;
+        self
+    }
+
+    /// The same input with early termination below transmittance `eps`.
+    pub fn with_early_stop(mut self, eps: f32) -> Self {
+        self.early_stop = eps;
+        self
+    }
+
+    /// Checks every shape, the background and `early_stop`; returns the number of rays.
+    /// Does not scan the per-sample values (the kernels do that on the fly).
+    pub fn rays(&self) -> Result<usize, Error> {
+        let s = self.samples;
+        let rays = rays_of("sigmas", self.sigmas.len(), s)?;
+        check_len("rgbs", self.rgbs.len(), rays * s * 3, "[rays, samples, 3]")?;
+        check_len("deltas", self.deltas.len(), rays * s, "[rays, samples]")?;
+        if let Some(t) = self.t {
+            check_len("t", t.len(), rays * s, "[rays, samples]")?;
+        }
+        match self.background {
+            Background::None => {}
+            Background::Constant(b) => check_values("background", &b, finite, FINITE)?,
+            Background::PerRay(b) => {
+                check_len("background", b.len(), rays * 3, "[rays, 3]")?;
+                check_values("background", b, finite, FINITE)?;
+            }
+        }
+        if !(0.0..=1.0).contains(&self.early_stop) {
+            return Err(Error::Value {
+                name: "early_stop",
+                index: 0,
+                value: self.early_stop,
+                requirement: "in [0, 1]",
+            });
+        }
+        Ok(rays)
+    }
+
+    /// Scans every per-sample value; the first one out of its domain is the error.
+    pub(crate) fn check_sample_values(&self) -> Result<(), Error> {
+        check_values("sigmas", self.sigmas, non_neg, NON_NEG)?;
+        check_values("deltas", self.deltas, non_neg, NON_NEG)?;
+        check_values("rgbs", self.rgbs, finite, FINITE)?;
+        if let Some(t) = self.t {
+            check_values("t", t, finite, FINITE)?;
+        }
+        Ok(())
+    }
+
+    /// The slices of ray `r` (shapes already checked).
+    #[inline]
+    pub(crate) fn ray(&self, r: usize) -> RayIn<'a> {
+        let s = self.samples;
+        let background = match self.background {
+            Background::None => [0.0; 3],
+            Background::Constant(b) => b,
+            Background::PerRay(b) => [b[3 * r], b[3 * r + 1], b[3 * r + 2]],
+        };
+        RayIn {
+            sigmas: &self.sigmas[r * s..(r + 1) * s],
+            deltas: &self.deltas[r * s..(r + 1) * s],
+            rgbs: &self.rgbs[3 * r * s..3 * (r + 1) * s],
+            t: match self.t {
+                Some(t) => &t[r * s..(r + 1) * s],
+                None => &[],
+            },
+            background,
+            stop: self.early_stop,
+        }
+    }
+}
+
+/// Composited values of a batch of rays.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Rendered {
+    /// Colour `C = sum_i w_i c_i + T_N b`, `[rays, 3]`.
+    pub rgb: Vec<f32>,
+    /// Expected depth `D = sum_i w_i t_i`, `[rays]`; `None` when the input had no `t`.
+    /// Not normalised by opacity (see [`Rendered::normalized_depth`]).
+    pub depth: Option<Vec<f32>>,
+    /// Opacity `A = sum_i w_i = 1 - T_N`, in `[0, 1]`, `[rays]`.
+    pub opacity: Vec<f32>,
+}
+
+impl Rendered {
+    /// The depth normalised by opacity, `D / A` (the expected depth of the ray's termination
+    /// point given that it terminates), 0 where `A = 0`; `None` without depth. Not
+    /// differentiated by [`composite_backward`](crate::composite_backward).
+    pub fn normalized_depth(&self) -> Option<Vec<f32>> {
+        let depth = self.depth.as_ref()?;
+        Some(
+            depth
+                .iter()
+                .zip(&self.opacity)
+                .map(|(&d, &a)| if a > 0.0 { d / a } else { 0.0 })
+                .collect(),
+        )
+    }
+}
+
+/// Composites a batch of rays (nerfacc's `rendering` / `accumulate_along_rays`).
+///
+/// With `tau_i = sigma_i delta_i`, optical depth `S_i = sum_{j<i} tau_j`,
+/// transmittance `T_i = exp(-S_i)`, `alpha_i = 1 - exp(-tau_i)` and weights
+/// `w_i = T_i alpha_i`, per ray:
+///
+/// - colour `C = sum_i w_i c_i + T_N b` (`b` the background, 0 without one),
+/// - expected depth `D = sum_i w_i t_i` (when `t` is given; *not* divided by `A`),
+/// - opacity `A = 1 - T_N = sum_i w_i`.
+///
+/// Returns rgb `[rays, 3]`, depth `[rays]`, opacity `[rays]`. Differentiable with respect to
+/// `sigmas` and `rgbs` ([`composite_backward`](crate::composite_backward)); `deltas`, `t` and
+/// the background are constants.
+///
+/// ```
+/// use volume::{composite, CompositeInput};
+/// // One ray, two samples: a thin red sample in front of an opaque green one.
+/// let sigmas = [0.5, 1e3];
+/// let rgbs = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0];
+/// let deltas = [1.0, 1.0];
+/// let out = composite(&CompositeInput::new(2, &sigmas, &rgbs, &deltas)).unwrap();
+/// let a0 = 1.0 - (-0.5f32).exp(); // 0.393
+/// assert!((out.rgb[0] - a0).abs() < 1e-6);
+/// assert!((out.rgb[1] - (1.0 - a0)).abs() < 1e-6);
+/// assert!((out.opacity[0] - 1.0).abs() < 1e-6);
+/// ```
+pub fn composite(input: &CompositeInput) -> Result<Rendered, Error> {
+    let rays = input.rays()?;
+    let mut rgb = vec![0.0; rays * 3];
+    let mut opacity = vec![0.0; rays];
+    let mut depth = input.t.map(|_| vec![0.0; rays]);
+    composite_into(input, &mut rgb, depth.as_deref_mut(), &mut opacity)?;
+    Ok(Rendered {
+        rgb,
+        depth,
+        opacity,
+    })
+}
+
+/// [`composite`] into caller-provided buffers: `rgb` `[rays, 3]`, `depth` `[rays]` (optional; only
+/// with `t`), `opacity` `[rays]`. The buffers are overwritten; after an error their contents are
+/// unspecified.
+pub fn composite_into(
+    input: &CompositeInput,
+    rgb: &mut [f32],
+    depth: Option<&mut [f32]>,
+    opacity: &mut [f32],
+) -> Result<(), Error> {
+    let rays = input.rays()?;
+    check_len("rgb", rgb.len(), rays * 3, "[rays, 3]")?;
+    check_len("opacity", opacity.len(), rays, "[rays]")?;
+    if let Some(d) = &depth {
+        if input.t.is_none() {
+            return Err(Error::DepthWithoutT);
+        }
+        check_len("depth", d.len(), rays, "[rays]")?;
+    }
+    let block = |b: usize, rgb: &mut [f32], opacity: &mut [f32], depth: Option<&mut [f32]>| {
+        let r0 = b * BLOCK;
+        let mut ok = true;
+        match depth {
+            Some(depth) => {
+                for j in 0..opacity.len() {
+                    let o = forward_ray::<true>(&input.ray(r0 + j));
+                    rgb[3 * j..3 * j + 3].copy_from_slice(&o.rgb);
+                    depth[j] = o.depth;
+                    opacity[j] = o.opacity;
+                    ok &= o.ok;
+                }
+            }
+            None => {
+                for j in 0..opacity.len() {
+                    let o = forward_ray::<false>(&input.ray(r0 + j));
+                    rgb[3 * j..3 * j + 3].copy_from_slice(&o.rgb);
+                    opacity[j] = o.opacity;
+                    ok &= o.ok;
+                }
+            }
+        }
+        ok
+    };
+    let rgb_blocks = rgb.par_chunks_mut(3 * BLOCK);
+    let op_blocks = opacity.par_chunks_mut(BLOCK);
+    let ok = match depth {
+        Some(depth) => rgb_blocks
+            .zip(op_blocks)
+            .zip(depth.par_chunks_mut(BLOCK))
+            .enumerate()
+            .map(|(b, ((rgb, op), d))| block(b, rgb, op, Some(d)))
+            .reduce(|| true, |a, b| a & b),
+        None => rgb_blocks
+            .zip(op_blocks)
+            .enumerate()
+            .map(|(b, (rgb, op))| block(b, rgb, op, None))
+            .reduce(|| true, |a, b| a & b),
+    };
+    if !ok {
+        input.check_sample_values()?;
+    }
+    Ok(())
+}

@@ -1,0 +1,209 @@
+//! The shared finite-difference harness over `composite` (colour, depth, opacity; with and
+//! without background) with respect to sigmas and rgbs, at ordinary and extreme inputs.
+
+use gradcheck::{assert_gradients, Config, Differentiable};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use volume::{composite, composite_backward, Background, CompositeGrads, CompositeInput};
+
+/// `composite` as a function of `x = [sigmas (rays*samples), rgbs (rays*samples*3)]`, with
+/// outputs `[rgb (rays*3), depth (rays), opacity (rays)]`.
+struct Composite {
+    name: &'static str,
+    samples: usize,
+    sigmas: Vec<f32>,
+    rgbs: Vec<f32>,
+    deltas: Vec<f32>,
+    t: Vec<f32>,
+    background: Option<[f32; 3]>,
+}
+
+impl Composite {
+    fn n(&self) -> usize {
+        self.sigmas.len()
+    }
+    fn input<'a>(&'a self, x: &'a [f32]) -> CompositeInput<'a> {
+        let n = self.n();
+        let input =
+            CompositeInput::new(self.samples, &x[..n], &x[n..], &self.deltas).with_t(&self.t);
+        match self.background {
+            Some(b) => input.with_background(Background::Constant(b)),
+            None => input,
+        }
+    }
+}
+
+impl Differentiable for Composite {
+    fn name(&self) -> String {
+        format!("composite {} (background {:?})", self.name, self.background)
+    }
+    fn point(&self) -> Vec<f32> {
+        [self.sigmas.clone(), self.rgbs.clone()].concat()
+    }
+    fn forward(&self, x: &[f32]) -> Vec<f32> {
+        let out = composite(&self.input(x)).expect("valid input");
+        [out.rgb, out.depth.unwrap(), out.opacity].concat()
+    }
+    fn vjp(&self, x: &[f32], g: &[f32]) -> Vec<f32> {
+        let rays = self.n() / self.samples;
+        let grads = CompositeGrads {
+            rgb: &g[..3 * rays],
+            depth: Some(&g[3 * rays..4 * rays]),
+            opacity: Some(&g[4 * rays..]),
+        };
+        let gi = composite_backward(&self.input(x), &grads).expect("valid input");
+        [gi.sigmas, gi.rgbs].concat()
+    }
+}
+
+/// A seeded batch: sigmas `sigma(rng)`, deltas `delta(rng)`, rgbs in [0, 1], t midpoints in
+/// [2, 6].
+fn batch(
+    name: &'static str,
+    rays: usize,
+    samples: usize,
+    seed: u64,
+    mut sigma: impl FnMut(&mut ChaCha8Rng, usize) -> f32,
+    mut delta: impl FnMut(&mut ChaCha8Rng, usize) -> f32,
+) -> Composite {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let n = rays * samples;
+    let sigmas = (0..n).map(|i| sigma(&mut rng, i % samples)).collect();
+    let deltas = (0..n).map(|i| delta(&mut rng, i % samples)).collect();
+    let rgbs = (0..3 * n).map(|_| rng.gen_range(0.0..1.0)).collect();
+    let t = (0..n)
+        .map(|i| 2.0 + 4.0 * ((i % samples) as f32 + 0.5) / samples as f32)
+        .collect();
+    Composite {
+        name,
+        samples,
+        sigmas,
+        rgbs,
+        deltas,
+        t,
+        background: None,
+    }
+}
+
+fn both_backgrounds(mut c: Composite, cfg: &Config) {
+    assert_gradients(&c, cfg, 0.0);
+    c.background = Some([0.9, 0.4, 0.1]);
+    assert_gradients(&c, cfg, 0.0);
+}
+
+#[test]
+fn composite_gradients_at_ordinary_inputs() {
+    // sigma in [0.05, 1], delta in [0.1, 0.4]: total optical depth about 2 per ray, so every
+    // weight and the background (T_N ~ 0.1) matter. The default step h = 1e-2 max(1, |x|) is
+    // fine: outputs are O(1) and smooth in x.
+    let c = batch(
+        "ordinary",
+        3,
+        16,
+        1,
+        |r, _| r.gen_range(0.05..1.0),
+        |r, _| r.gen_range(0.1..0.4),
+    );
+    both_backgrounds(c, &Config::default());
+}
+
+#[test]
+fn composite_gradients_with_zero_and_large_densities_mixed() {
+    // Empty space, then a sharp surface (sigma 40 over delta 0.25: alpha = 1 - e^-10), then
+    // stuff behind it. Sigma = 0 sits on the domain boundary (a step would go negative), so the
+    // empty samples have a small positive density 0.05 instead (h = 1e-2 stays >= 0).
+    let c = batch(
+        "surface",
+        2,
+        12,
+        2,
+        |r, i| match i {
+            0..=4 => 0.05,
+            5 => 40.0,
+            _ => r.gen_range(0.5..5.0),
+        },
+        |_, _| 0.25,
+    );
+    both_backgrounds(c, &Config::default());
+}
+
+#[test]
+fn composite_gradients_when_the_first_sample_absorbs_everything() {
+    // sigma_0 = 1e8 (and 1e30 with delta 1e3): T_1 = 0 exactly, so every sigma gradient is 0
+    // and dC/dc_0 = g. The relative step (h = 1e-2 sigma) keeps tau saturated on both sides, so
+    // the finite differences are exact zeros too; the rgb coordinates are the live ones.
+    let c = batch(
+        "opaque first sample",
+        2,
+        8,
+        3,
+        |r, i| if i == 0 { 1e8 } else { r.gen_range(0.5..5.0) },
+        |_, _| 0.1,
+    );
+    both_backgrounds(c, &Config::default());
+    let c = batch(
+        "sigma 1e30, delta 1e3",
+        2,
+        8,
+        4,
+        |r, i| if i == 0 { 1e30 } else { r.gen_range(0.0..1e30) },
+        |_, _| 1e3,
+    );
+    both_backgrounds(c, &Config::default());
+}
+
+#[test]
+fn composite_gradients_at_tiny_densities() {
+    // sigma ~ 1e-6, delta 0.25: tau ~ 2.5e-7, everything is nearly transparent. Sigma must stay
+    // >= 0, so the step must be below sigma: h = 1e-7 (step 1e-7 with |x| < 1). Without a
+    // background the outputs themselves are O(tau) ~ 1e-6, so their f32 rounding (~1e-13) over
+    // 2h gives ~1e-6 error on gradients of O(delta) = 0.25: accurate. The rgbs get the same tiny
+    // step, which is fine since the outputs are linear in them with O(1e-6) weights.
+    let mut c = batch(
+        "tiny sigma",
+        2,
+        16,
+        5,
+        |r, _| r.gen_range(1e-6..2e-6),
+        |_, _| 0.25,
+    );
+    let tiny = Config::default().with_step(1e-7).with_tolerance(1e-5, 1e-2);
+    assert_gradients(&c, &tiny, 0.0);
+    // With a background the colour is O(1) (T_N b), and its f32 rounding (6e-8) over 2h would
+    // swamp the estimate at h = 1e-7; use sigma ~ 1e-4 with h = 1e-5 and delta 10 (tau ~ 1e-3):
+    // the sigma gradients are O(delta) = 10 and the rounding error 3 * 6e-8 / 2e-5 ~ 1e-2 is
+    // within rtol. The rgb gradients are O(1e-3) and linear, so their estimates are exact
+    // enough at the same step (errors ~ 6e-8 / 2e-5 * |g| ~ 3e-3 <= atol).
+    c = batch(
+        "small sigma, background",
+        2,
+        16,
+        6,
+        |r, _| r.gen_range(1e-4..2e-4),
+        |_, _| 10.0,
+    );
+    c.background = Some([0.9, 0.4, 0.1]);
+    let small = Config::default().with_step(1e-5).with_tolerance(5e-3, 1e-2);
+    assert_gradients(&c, &small, 0.0);
+}
+
+#[test]
+fn composite_gradients_with_zero_deltas() {
+    // Every other delta is 0: those samples have alpha = 0, weight 0, and gradients exactly 0
+    // (sigma moves nothing when delta = 0); the others behave as an ordinary ray.
+    let c = batch(
+        "delta 0",
+        2,
+        10,
+        7,
+        |r, _| r.gen_range(0.5..5.0),
+        |r, i| {
+            if i % 2 == 0 {
+                0.0
+            } else {
+                r.gen_range(0.1..0.4)
+            }
+        },
+    );
+    both_backgrounds(c, &Config::default());
+}
