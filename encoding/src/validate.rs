@@ -9,7 +9,7 @@ const SCAN_CHUNK: usize = 1 << 14;
 
 /// Number of rows of `a` (named `name`) with rows of `width` values.
 pub(crate) fn rows(name: &'static str, a: &[f32], width: usize) -> Result<usize, Error> {
-    if width == 0 || a.len() % width != 0 {
+    if width == 0 || !a.len().is_multiple_of(width) {
         return Err(Error::NotWholeRows {
             name,
             len: a.len(),
