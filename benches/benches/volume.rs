@@ -1,6 +1,7 @@
 //! Benchmarks of `volume`: compositing 10,000 rays x 64 samples, forward and forward + backward,
 //! with the achieved memory bandwidth (criterion's `Throughput::Bytes`: bytes read + written per
-//! iteration over the time).
+//! iteration over the time). The kernels are compute-light since they use vectorised
+//! polynomial exponentials; before/after figures are in the `volume` crate docs.
 
 use std::time::Duration;
 

@@ -3,7 +3,7 @@
 use rayon::prelude::*;
 
 use crate::composite::{CompositeInput, BLOCK};
-use crate::kernel::backward_ray;
+use crate::kernel::{backward_ray, Scratch};
 use crate::validate::{check_len, check_values, finite, FINITE};
 use crate::Error;
 
@@ -56,8 +56,8 @@ pub struct InputGrads {
 /// `d(T_N b)/dsigma_k = -delta_k T_N b`), the same with `t` for `D`, and
 /// `dA/dsigma_k = d(1 - T_N)/dsigma_k = delta_k T_N`.
 ///
-/// Computation: nothing is kept from the forward; each ray is recomputed (two `exp`s per
-/// sample) in a forward sweep, then `R_k` is accumulated in a reverse sweep from the back, so
+/// Computation: nothing is kept from the forward; each ray is recomputed (two branch-free
+/// exponentials per sample, vectorised) in a forward sweep, then `R_k` is accumulated in a reverse sweep from the back, so
 /// the suffix sums carry no `total - prefix` cancellation. Memory is the outputs only. Every
 /// term is a product of finite factors with `T <= 1`; there is no division and no `exp(+x)`,
 /// so saturated rays (`T = 0`) give exact zeros, never `0 * inf`.
@@ -122,6 +122,7 @@ pub fn composite_backward_into(
         .map(|(b, (gs, gr))| {
             let r0 = b * BLOCK;
             let mut ok = true;
+            let mut ch = Scratch::new();
             for j in 0..gs.len() / s {
                 let r = r0 + j;
                 let ray = input.ray(r);
@@ -133,9 +134,9 @@ pub fn composite_backward_into(
                 );
                 ok &= if with_depth {
                     let gd = grads.depth.map_or(0.0, |d| d[r]);
-                    backward_ray::<true>(&ray, g, gd, ga, gs, gr)
+                    backward_ray::<true>(&ray, g, gd, ga, gs, gr, &mut ch)
                 } else {
-                    backward_ray::<false>(&ray, g, 0.0, ga, gs, gr)
+                    backward_ray::<false>(&ray, g, 0.0, ga, gs, gr, &mut ch)
                 };
             }
             ok

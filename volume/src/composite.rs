@@ -2,7 +2,7 @@
 
 use rayon::prelude::*;
 
-use crate::kernel::{forward_ray, RayIn};
+use crate::kernel::{forward_ray, RayIn, Scratch};
 use crate::validate::{check_len, check_values, finite, non_neg, rays_of, FINITE, NON_NEG};
 use crate::Error;
 
@@ -236,10 +236,11 @@ pub fn composite_into(
     let block = |b: usize, rgb: &mut [f32], opacity: &mut [f32], depth: Option<&mut [f32]>| {
         let r0 = b * BLOCK;
         let mut ok = true;
+        let mut ch = Scratch::new();
         match depth {
             Some(depth) => {
                 for j in 0..opacity.len() {
-                    let o = forward_ray::<true>(&input.ray(r0 + j));
+                    let o = forward_ray::<true>(&input.ray(r0 + j), &mut ch);
                     rgb[3 * j..3 * j + 3].copy_from_slice(&o.rgb);
                     depth[j] = o.depth;
                     opacity[j] = o.opacity;
@@ -248,7 +249,7 @@ pub fn composite_into(
             }
             None => {
                 for j in 0..opacity.len() {
-                    let o = forward_ray::<false>(&input.ray(r0 + j));
+                    let o = forward_ray::<false>(&input.ray(r0 + j), &mut ch);
                     rgb[3 * j..3 * j + 3].copy_from_slice(&o.rgb);
                     opacity[j] = o.opacity;
                     ok &= o.ok;

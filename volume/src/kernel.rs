@@ -1,32 +1,114 @@
 //! Per-ray kernels: one ray's samples in, one ray's outputs (or gradients) out.
 //!
-//! They take plain slices of one ray, of any length, and allocate nothing, so the dense
-//! `[rays, samples]` entry points and a later packed-rays layout (a variable number of samples
-//! per ray) call the same code. Values are checked on the fly: each kernel returns `false` when
-//! any input it read is outside its domain (the caller then finds the first offending element
-//! for the error message).
+//! They take plain slices of one ray, of any length, and allocate nothing (a [`Scratch`] of
+//! fixed size is passed in and reused across rays), so the dense `[rays, samples]` entry points
+//! and a later packed-rays layout (a variable number of samples per ray) call the same code.
+//! Values are checked on the fly: each kernel returns `false` when any input it read is
+//! outside its domain (the caller then finds the first offending element for the error
+//! message).
 //!
 //! The optical depth `S_i = sum_{j<i} sigma_j delta_j` is accumulated in `f32` and saturated at
 //! [`MAX_OPTICAL_DEPTH`]; transmittance is `T_i = exp(-S_i)` (never a product of `1 - alpha`),
 //! alphas are `-expm1(-sigma_i delta_i)`.
+//!
+//! A ray is processed in chunks of [`CHUNK`] samples, each in three passes: a scalar pass
+//! forms `tau_i = sigma_i delta_i` and the running sum `S_i` (a dependency chain of one add per
+//! sample), a vectorised pass evaluates `T_i = exp(-S_i)` and `alpha_i = 1 - exp(-tau_i)` with
+//! the branch-free polynomials of [`crate::math`] (no libm call), and a scalar pass consumes
+//! them. Every value depends only on its own sample's inputs and on `S_i`, so the results do
+//! not depend on the chunking, on where a ray stops early, or on the thread count.
 
+use crate::math::{exp_neg, one_minus_exp_neg};
 use crate::validate::{finite, non_neg};
 
-/// Optical depth at which accumulation stops. `exp(-S)` is already exactly 0 in `f32` for
-/// `S > 103.97`, so saturating at 200 changes no result; it keeps `S` finite even when
+/// Optical depth at which accumulation stops. `exp(-S)` is already exactly 0 for `S > 87`
+/// ([`exp_neg`]), so saturating at 200 changes no result; it keeps `S` finite even when
 /// `sigma * delta` overflows.
 pub(crate) const MAX_OPTICAL_DEPTH: f32 = 200.0;
 
-/// One sample's step: returns `(alpha_i, S_{i+1})` from `S_i`, `sigma_i`, `delta_i`.
+/// Samples per chunk of [`Scratch`]; longer rays take several chunks.
+pub(crate) const CHUNK: usize = 64;
+
+/// `alpha_i = 1 - exp(-sigma_i delta_i) = -expm1(-sigma_i delta_i)`, in `[0, 1]`.
 ///
-/// `sigma * delta` may be `+inf` (both finite but huge): `-expm1(-inf) = 1` and the depth
-/// saturates, so nothing becomes NaN.
+/// `sigma * delta` may be `+inf` (both finite but huge): the result is then 1, never NaN.
 #[inline(always)]
-pub(crate) fn advance(depth: f32, sigma: f32, delta: f32) -> (f32, f32) {
-    let tau = sigma * delta;
-    let alpha = -(-tau).exp_m1();
-    let depth = (depth + tau).min(MAX_OPTICAL_DEPTH);
-    (alpha, depth)
+pub(crate) fn alpha(sigma: f32, delta: f32) -> f32 {
+    one_minus_exp_neg(sigma * delta)
+}
+
+/// Per-chunk work space: optical depths, transmittances and alphas of up to [`CHUNK`] samples.
+/// About 1 KiB; one per parallel task, reused for every ray of the task.
+pub(crate) struct Scratch {
+    /// Exclusive optical depth `S_j` for `j` in `0..=len`.
+    depth: [f32; CHUNK + 1],
+    /// `T_j = exp(-S_j)` for `j` in `0..=len` (`trans[len]` is the next chunk's `trans[0]`).
+    trans: [f32; CHUNK + 1],
+    /// `tau_j`, then `alpha_j`, for `j` in `0..len`.
+    alpha: [f32; CHUNK],
+    /// Weights `w_j = T_j alpha_j` for `j` in `0..len`.
+    weight: [f32; CHUNK],
+}
+
+impl Scratch {
+    pub(crate) fn new() -> Self {
+        Scratch {
+            depth: [0.0; CHUNK + 1],
+            trans: [0.0; CHUNK + 1],
+            alpha: [0.0; CHUNK],
+            weight: [0.0; CHUNK],
+        }
+    }
+
+    /// Fills the chunk of samples `sigmas`, `deltas` (`len <= CHUNK`, the same length) that
+    /// starts at optical depth `s0`. Assumes validated input (anything goes otherwise, but
+    /// nothing panics).
+    #[inline(always)]
+    fn fill(&mut self, sigmas: &[f32], deltas: &[f32], s0: f32) {
+        let len = sigmas.len();
+        debug_assert!(len <= CHUNK);
+        let deltas = &deltas[..len];
+        let (depth, trans, alpha, weight) = (
+            &mut self.depth[..=len],
+            &mut self.trans[..=len],
+            &mut self.alpha[..len],
+            &mut self.weight[..len],
+        );
+        for ((a, &s), &d) in alpha.iter_mut().zip(sigmas).zip(deltas) {
+            *a = s * d;
+        }
+        // The only dependency chain. The sum runs unsaturated and is saturated on store: with
+        // tau >= 0 both the sum and `min` are monotone, so this gives the same bits as
+        // saturating every step, with one add (not add + min) per sample on the chain.
+        let mut s = s0;
+        for (dj, &tau) in depth.iter_mut().zip(alpha.iter()) {
+            *dj = s.min(MAX_OPTICAL_DEPTH);
+            s += tau;
+        }
+        depth[len] = s.min(MAX_OPTICAL_DEPTH);
+        // Elementwise and vectorised from here on.
+        for a in alpha.iter_mut() {
+            *a = one_minus_exp_neg(*a);
+        }
+        for (t, &s) in trans.iter_mut().zip(depth.iter()) {
+            *t = exp_neg(s);
+        }
+        for ((w, &t), &a) in weight.iter_mut().zip(trans.iter()).zip(alpha.iter()) {
+            *w = t * a;
+        }
+    }
+}
+
+/// `true` when every element is finite and `>= 0`. Branch-free, so it vectorises.
+#[inline(always)]
+fn all_non_neg(xs: &[f32]) -> bool {
+    xs.iter().fold(0u32, |bad, &x| bad | !non_neg(x) as u32) == 0
+}
+
+/// `true` when every element is finite. Branch-free, so it vectorises.
+#[inline(always)]
+fn all_finite(xs: &[f32]) -> bool {
+    xs.iter().fold(0u32, |bad, &x| bad | !finite(x) as u32) == 0
 }
 
 /// One ray's inputs. `sigmas`, `deltas` (and `t` when depth is wanted) have one value per
@@ -55,55 +137,55 @@ pub(crate) struct RayOut {
     pub ok: bool,
 }
 
-/// Checks samples `from..` of a ray that early termination skipped.
-#[inline]
-fn check_rest<const DEPTH: bool>(r: &RayIn, from: usize) -> bool {
-    let mut ok = true;
-    for i in from..r.sigmas.len() {
-        ok &= non_neg(r.sigmas[i]) & non_neg(r.deltas[i]);
-        ok &= finite(r.rgbs[3 * i]) & finite(r.rgbs[3 * i + 1]) & finite(r.rgbs[3 * i + 2]);
-        if DEPTH {
-            ok &= finite(r.t[i]);
-        }
-    }
-    ok
+/// Whether every input of the ray (`t` only with `DEPTH`) is in its domain. One vectorised
+/// pass over the ray's slices before the kernels read them (they stay in L1); samples that
+/// early termination skips are checked too.
+#[inline(always)]
+fn valid<const DEPTH: bool>(r: &RayIn) -> bool {
+    let n = r.sigmas.len();
+    all_non_neg(r.sigmas)
+        & all_non_neg(&r.deltas[..n])
+        & all_finite(&r.rgbs[..3 * n])
+        & (!DEPTH || all_finite(&r.t[..n]))
 }
 
 /// Forward of one ray: `C = sum_i w_i c_i + T_N b`, `D = sum_i w_i t_i`, `A = 1 - T_N`
 /// (computed as `-expm1(-S_N)`, so it lies in `[0, 1]` and is accurate for thin media).
 #[inline]
-pub(crate) fn forward_ray<const DEPTH: bool>(r: &RayIn) -> RayOut {
+pub(crate) fn forward_ray<const DEPTH: bool>(r: &RayIn, ch: &mut Scratch) -> RayOut {
     let n = r.sigmas.len();
     let (deltas, rgbs) = (&r.deltas[..n], &r.rgbs[..3 * n]);
     let t = if DEPTH { &r.t[..n] } else { &r.t[..0] };
-    let mut ok = true;
+    let ok = valid::<DEPTH>(r);
     let mut depth_od = 0.0f32; // S_i
     let mut trans = 1.0f32; // T_i
     let mut rgb = [0.0f32; 3];
     let mut depth = 0.0f32;
-    let mut i = 0;
-    while i < n {
-        if trans < r.stop {
-            break;
+    let mut start = 0;
+    'chunks: while start < n {
+        let len = (n - start).min(CHUNK);
+        ch.fill(
+            &r.sigmas[start..start + len],
+            &deltas[start..start + len],
+            depth_od,
+        );
+        let (ts, ws) = (&ch.trans[..=len], &ch.weight[..len]);
+        let cs = &rgbs[3 * start..3 * (start + len)];
+        for j in 0..len {
+            if ts[j] < r.stop {
+                (depth_od, trans) = (ch.depth[j], ts[j]);
+                break 'chunks;
+            }
+            let w = ws[j];
+            rgb[0] += w * cs[3 * j];
+            rgb[1] += w * cs[3 * j + 1];
+            rgb[2] += w * cs[3 * j + 2];
+            if DEPTH {
+                depth += w * t[start + j];
+            }
         }
-        let (s, d) = (r.sigmas[i], deltas[i]);
-        let c = [rgbs[3 * i], rgbs[3 * i + 1], rgbs[3 * i + 2]];
-        ok &= non_neg(s) & non_neg(d) & finite(c[0]) & finite(c[1]) & finite(c[2]);
-        let (alpha, next) = advance(depth_od, s, d);
-        let w = trans * alpha;
-        rgb[0] += w * c[0];
-        rgb[1] += w * c[1];
-        rgb[2] += w * c[2];
-        if DEPTH {
-            ok &= finite(t[i]);
-            depth += w * t[i];
-        }
-        depth_od = next;
-        trans = (-depth_od).exp();
-        i += 1;
-    }
-    if i < n {
-        ok &= check_rest::<DEPTH>(r, i);
+        (depth_od, trans) = (ch.depth[len], ts[len]);
+        start += len;
     }
     for ch in 0..3 {
         rgb[ch] += trans * r.background[ch];
@@ -111,7 +193,7 @@ pub(crate) fn forward_ray<const DEPTH: bool>(r: &RayIn) -> RayOut {
     RayOut {
         rgb,
         depth,
-        opacity: -(-depth_od).exp_m1(),
+        opacity: one_minus_exp_neg(depth_od),
         ok,
     }
 }
@@ -132,35 +214,44 @@ pub(crate) fn backward_ray<const DEPTH: bool>(
     g_opacity: f32,
     gs: &mut [f32],
     gr: &mut [f32],
+    ch: &mut Scratch,
 ) -> bool {
     let n = r.sigmas.len();
     let (deltas, rgbs) = (&r.deltas[..n], &r.rgbs[..3 * n]);
     let (gs, gr) = (&mut gs[..n], &mut gr[..3 * n]);
     let t = if DEPTH { &r.t[..n] } else { &r.t[..0] };
-    let mut ok = true;
+    let ok = valid::<DEPTH>(r);
     // Sweep 1 (forward): T_{k+1} -> gs[k], w_k -> gr[3k].
     let mut depth_od = 0.0f32;
     let mut trans = 1.0f32;
-    let mut m = 0;
-    while m < n {
-        if trans < r.stop {
-            break;
+    let mut m = n;
+    let mut start = 0;
+    'chunks: while start < n {
+        let len = (n - start).min(CHUNK);
+        ch.fill(
+            &r.sigmas[start..start + len],
+            &deltas[start..start + len],
+            depth_od,
+        );
+        let (ts, ws) = (&ch.trans[..=len], &ch.weight[..len]);
+        let (gs, gr) = (
+            &mut gs[start..start + len],
+            &mut gr[3 * start..3 * (start + len)],
+        );
+        for j in 0..len {
+            if ts[j] < r.stop {
+                trans = ts[j];
+                m = start + j;
+                break 'chunks;
+            }
+            gs[j] = ts[j + 1];
+            gr[3 * j] = ws[j];
         }
-        let (s, d) = (r.sigmas[m], deltas[m]);
-        ok &= non_neg(s) & non_neg(d);
-        let (alpha, next) = advance(depth_od, s, d);
-        let w = trans * alpha;
-        depth_od = next;
-        trans = (-depth_od).exp();
-        gs[m] = trans;
-        gr[3 * m] = w;
-        m += 1;
+        (depth_od, trans) = (ch.depth[len], ts[len]);
+        start += len;
     }
-    if m < n {
-        ok &= check_rest::<DEPTH>(r, m);
-        gs[m..].fill(0.0);
-        gr[3 * m..].fill(0.0);
-    }
+    gs[m..].fill(0.0);
+    gr[3 * m..].fill(0.0);
     // Sweep 2 (reverse). rest = R_k = sum_{i>k} w_i v_i + T_N (g . b), v_i = g . c_i + g_D t_i.
     let t_end = trans;
     let opacity_term = g_opacity * t_end;
@@ -168,10 +259,8 @@ pub(crate) fn backward_ray<const DEPTH: bool>(
         t_end * (g[0] * r.background[0] + g[1] * r.background[1] + g[2] * r.background[2]);
     for k in (0..m).rev() {
         let c = [rgbs[3 * k], rgbs[3 * k + 1], rgbs[3 * k + 2]];
-        ok &= finite(c[0]) & finite(c[1]) & finite(c[2]);
         let mut v = g[0] * c[0] + g[1] * c[1] + g[2] * c[2];
         if DEPTH {
-            ok &= finite(t[k]);
             v += g_depth * t[k];
         }
         let t_next = gs[k];
@@ -193,6 +282,7 @@ pub(crate) fn weights_ray(
     alphas: &mut [f32],
     trans: &mut [f32],
     weights: &mut [f32],
+    ch: &mut Scratch,
 ) -> (f32, bool) {
     let n = sigmas.len();
     let (deltas, alphas, trans, weights) = (
@@ -201,17 +291,19 @@ pub(crate) fn weights_ray(
         &mut trans[..n],
         &mut weights[..n],
     );
-    let mut ok = true;
+    let ok = all_non_neg(sigmas) & all_non_neg(deltas);
     let mut depth_od = 0.0f32;
-    let mut t = 1.0f32;
-    for i in 0..n {
-        ok &= non_neg(sigmas[i]) & non_neg(deltas[i]);
-        let (alpha, next) = advance(depth_od, sigmas[i], deltas[i]);
-        alphas[i] = alpha;
-        trans[i] = t;
-        weights[i] = t * alpha;
-        depth_od = next;
-        t = (-depth_od).exp();
+    let mut t_end = 1.0f32;
+    let mut start = 0;
+    while start < n {
+        let len = (n - start).min(CHUNK);
+        let span = start..start + len;
+        ch.fill(&sigmas[span.clone()], &deltas[span.clone()], depth_od);
+        alphas[span.clone()].copy_from_slice(&ch.alpha[..len]);
+        trans[span.clone()].copy_from_slice(&ch.trans[..len]);
+        weights[span].copy_from_slice(&ch.weight[..len]);
+        (depth_od, t_end) = (ch.depth[len], ch.trans[len]);
+        start += len;
     }
-    (t, ok)
+    (t_end, ok)
 }

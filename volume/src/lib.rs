@@ -27,9 +27,25 @@
 //! (checked on the fly inside the kernels, so validation costs no extra pass).
 //!
 //! **Speed.** Rays are processed in parallel with rayon, each ray independently (results do
-//! not depend on the thread count), with no allocation per ray. The per-ray kernels take one
-//! ray's slices of any length, so packed rays with a variable number of samples can reuse
-//! them; early ray termination ([`CompositeInput::early_stop`]) is already supported.
+//! not depend on the thread count), with no allocation per ray (one fixed 1 KiB scratch per
+//! parallel task). Per ray and chunk of 64 samples, a scalar pass forms the running optical
+//! depth (one add per sample on the dependency chain), then `T_i = exp(-S_i)`,
+//! `alpha_i = -expm1(-sigma_i delta_i)` and `w_i` are evaluated in auto-vectorised loops with
+//! branch-free polynomials (within 1 ulp of `f64` as measured, at most 2 ulp tested; no libm
+//! call), and a last pass accumulates colour and depth. Input validation is one vectorised pass
+//! over the ray. The per-ray kernels take one ray's slices of any length, so packed rays with a
+//! variable number of samples can reuse them; early ray termination
+//! ([`CompositeInput::early_stop`]) is supported and gives the same bits as the truncated ray.
+//!
+//! Measured with `cargo bench -p benches --bench volume` (10,000 rays x 64 samples, depth on,
+//! 2 threads, AVX-512, while other jobs shared the 2 cores, so absolute figures are rough),
+//! libm-based scalar kernels before, the vectorised ones after, back to back:
+//!
+//! | bench | before | after |
+//! | --- | --- | --- |
+//! | forward | 13.7 ms (1.1 GiB/s) | 1.7 ms (8.6 GiB/s) |
+//! | backward | 16.2 ms (1.5 GiB/s) | 2.8 ms (8.6 GiB/s) |
+//! | forward + backward | 37.4 ms (1.0 GiB/s) | 5.0 ms (7.7 GiB/s) |
 //!
 //! [`reference`](mod@reference) holds slow, obviously correct `f64` versions that the tests compare with.
 //!
@@ -63,6 +79,7 @@ mod backward;
 mod composite;
 mod error;
 mod kernel;
+mod math;
 pub mod reference;
 mod validate;
 mod weights;

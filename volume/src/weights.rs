@@ -2,7 +2,7 @@
 
 use rayon::prelude::*;
 
-use crate::kernel::{advance, weights_ray};
+use crate::kernel::{alpha, weights_ray, Scratch};
 use crate::validate::{check_len, check_values, non_neg, rays_of, NON_NEG};
 use crate::Error;
 
@@ -32,7 +32,7 @@ pub fn alphas(sigmas: &[f32], deltas: &[f32]) -> Result<Vec<f32>, Error> {
     out.par_iter_mut()
         .zip(sigmas.par_iter().zip(deltas))
         .with_min_len(4096)
-        .for_each(|(a, (&s, &d))| *a = advance(0.0, s, d).0);
+        .for_each(|(a, (&s, &d))| *a = alpha(s, d));
     Ok(out)
 }
 
@@ -96,8 +96,8 @@ pub fn render_weight_from_density(
         .zip(final_trans.par_iter_mut())
         .zip(sigmas.par_chunks(samples).zip(deltas.par_chunks(samples)))
         .with_min_len(MIN_RAYS)
-        .map(|((((a, t), w), end), (s, d))| {
-            let (t_end, ok) = weights_ray(s, d, a, t, w);
+        .map_init(Scratch::new, |ch, ((((a, t), w), end), (s, d))| {
+            let (t_end, ok) = weights_ray(s, d, a, t, w, ch);
             *end = t_end;
             ok
         })

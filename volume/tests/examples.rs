@@ -381,3 +381,74 @@ fn results_do_not_depend_on_the_thread_count() {
     );
     assert_eq!(composite(&alone).unwrap().rgb, out.rgb[3 * r..3 * r + 3]);
 }
+
+#[test]
+fn rays_longer_than_a_kernel_chunk_match_the_reference_and_stop_early_anywhere() {
+    // The kernels work through a ray 64 samples at a time; 2 rays of 150 samples cross two
+    // chunk boundaries each. Optical depth 150 * 0.05 * (0..2) ~ 7.5 per ray, so T stays well
+    // above f32's floor and every sample matters.
+    let (rays, samples) = (2, 150);
+    let n = rays * samples;
+    let sigmas: Vec<f32> = (0..n).map(|i| ((i * 37) % 41) as f32 * 0.05).collect();
+    let deltas: Vec<f32> = (0..n).map(|i| 0.04 + (i % 5) as f32 * 0.005).collect();
+    let rgbs: Vec<f32> = (0..3 * n).map(|i| ((i * 29) % 97) as f32 / 97.0).collect();
+    let t: Vec<f32> = (0..n).map(|i| 2.0 + (i % samples) as f32 * 0.03).collect();
+    let input = CompositeInput::new(samples, &sigmas, &rgbs, &deltas).with_t(&t);
+    let grads = CompositeGrads {
+        rgb: &[0.3, -0.7, 1.0, 0.5, 0.5, -0.2],
+        depth: Some(&[0.25, -1.0]),
+        opacity: Some(&[-0.5, 0.1]),
+    };
+    let (out, want) = (
+        composite(&input).unwrap(),
+        volume::reference::composite(&input).unwrap(),
+    );
+    for (g, w) in out.rgb.iter().zip(&want.rgb) {
+        assert_abs_diff_eq!(*g as f64, *w, epsilon = 1e-5);
+    }
+    for (g, w) in out.depth.unwrap().iter().zip(want.depth.as_ref().unwrap()) {
+        assert_abs_diff_eq!(*g as f64, *w, epsilon = 1e-4);
+    }
+    close(&out.opacity, &want.opacity);
+    let g = composite_backward(&input, &grads).unwrap();
+    let gw = volume::reference::composite_backward(&input, &grads).unwrap();
+    for (a, b) in g.sigmas.iter().zip(&gw.sigmas) {
+        assert_abs_diff_eq!(*a as f64, *b, epsilon = 2e-5);
+    }
+    close(&g.rgbs, &gw.rgbs);
+    let rw = render_weight_from_density(&sigmas, &deltas, samples).unwrap();
+    let (_, trans, weights, _) =
+        volume::reference::render_weight_from_density(&sigmas, &deltas, samples).unwrap();
+    close(&rw.trans, &trans);
+    close(&rw.weights, &weights);
+
+    // Early termination inside the second and the third chunk: the kept samples get the same
+    // bits as the same ray cut to those samples, the rest exactly 0.
+    let ray0 = |m: usize| {
+        CompositeInput::new(m, &sigmas[..m], &rgbs[..3 * m], &deltas[..m]).with_t(&t[..m])
+    };
+    let one = CompositeGrads {
+        rgb: &grads.rgb[..3],
+        depth: Some(&[0.25]),
+        opacity: Some(&[-0.5]),
+    };
+    let full = composite_backward(&ray0(samples), &one).unwrap();
+    for m in [70, 64, 130] {
+        // Stop where T_m < eps <= T_{m-1}.
+        let eps = (rw.trans[m] + rw.trans[m - 1]) / 2.0;
+        assert!(rw.trans[m] < eps && eps <= rw.trans[m - 1]);
+        let stopped = composite_backward(&ray0(samples).with_early_stop(eps), &one).unwrap();
+        let cut = composite_backward(&ray0(m), &one).unwrap();
+        assert_eq!(&stopped.sigmas[..m], &cut.sigmas[..], "stop at {m}");
+        assert_eq!(&stopped.rgbs[..3 * m], &cut.rgbs[..]);
+        assert!(stopped.sigmas[m..].iter().all(|&x| x == 0.0));
+        assert!(stopped.rgbs[3 * m..].iter().all(|&x| x == 0.0));
+        assert_ne!(stopped.sigmas, full.sigmas);
+        let (a, b) = (
+            composite(&ray0(samples).with_early_stop(eps)).unwrap(),
+            composite(&ray0(m)).unwrap(),
+        );
+        assert_eq!(a.opacity, b.opacity);
+        assert_eq!(a.depth, b.depth);
+    }
+}
