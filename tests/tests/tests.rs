@@ -2,3 +2,6 @@
 
 // The course's volume-rendering check, through the public crates.
 mod volrend_reference;
+
+// The Blender lego poses and intrinsics through `camera`.
+mod lego_poses;
