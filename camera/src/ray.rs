@@ -106,7 +106,8 @@ pub fn pixel_to_camera(k: &Intrinsics, uv: &[f32], s: &[f32]) -> Result<Vec<f32>
     Ok(out)
 }
 
-/// What the per-ray kernel needs: `R`, `t`, `cx`, `cy`, `1 / fx`, `1 / fy`.
+/// What the per-ray kernel needs: `R`, `t`, `cx`, `cy`, `1 / fx`, `1 / fy` (and the same in f64
+/// for the rare rays whose f32 norm overflows).
 ///
 /// The kernel computes `(u - cx) / fx` first rather than folding `K^-1` into `R`: the
 /// subtraction of two pixel coordinates is exact, so the direction keeps full f32 precision even
@@ -116,6 +117,7 @@ struct RayKernel {
     t: [f32; 3],
     c: [f32; 2],
     inv_f: [f32; 2],
+    inv_f64: [f64; 2],
 }
 
 impl RayKernel {
@@ -125,10 +127,18 @@ impl RayKernel {
             t: c2w.translation(),
             c: [k.cx(), k.cy()],
             inv_f: [1.0 / k.fx(), 1.0 / k.fy()],
+            inv_f64: [1.0 / f64::from(k.fx()), 1.0 / f64::from(k.fy())],
         }
     }
 
     /// Writes the ray of `(u, v)` into `o` and `d` (both of length 3).
+    ///
+    /// The f32 path is taken when `x^2 + y^2 + z^2` is finite; it cannot underflow, because
+    /// `|(x, y, z)| = |(a, b, 1)| >= 1` (a rotation keeps the norm). For huge but finite `uv`
+    /// (`|u - cx| / fx` above about `1e19`), a tiny focal length or a huge principal point, the
+    /// squares (or `u - cx` itself) overflow f32; then the direction is recomputed in f64,
+    /// whose range holds every such value (`|a| <= 2 f32::MAX / f32 min subnormal ~ 5e83`,
+    /// squared ~ 2e167), so the direction is unit for every finite input.
     #[inline(always)]
     fn write(&self, u: f32, v: f32, o: &mut [f32], d: &mut [f32]) {
         let a = (u - self.c[0]) * self.inv_f[0];
@@ -137,13 +147,34 @@ impl RayKernel {
         let x = r[0][0] * a + r[0][1] * b + r[0][2];
         let y = r[1][0] * a + r[1][1] * b + r[1][2];
         let z = r[2][0] * a + r[2][1] * b + r[2][2];
-        let inv = 1.0 / (x * x + y * y + z * z).sqrt();
+        let sq = x * x + y * y + z * z;
         o[0] = self.t[0];
         o[1] = self.t[1];
         o[2] = self.t[2];
-        d[0] = x * inv;
-        d[1] = y * inv;
-        d[2] = z * inv;
+        if sq.is_finite() {
+            let inv = 1.0 / sq.sqrt();
+            d[0] = x * inv;
+            d[1] = y * inv;
+            d[2] = z * inv;
+        } else {
+            self.write_direction_f64(u, v, d);
+        }
+    }
+
+    /// The direction of `(u, v)` computed in f64 (the overflow fallback of [`Self::write`]).
+    #[cold]
+    #[inline(never)]
+    fn write_direction_f64(&self, u: f32, v: f32, d: &mut [f32]) {
+        let a = (f64::from(u) - f64::from(self.c[0])) * self.inv_f64[0];
+        let b = (f64::from(v) - f64::from(self.c[1])) * self.inv_f64[1];
+        let w: [f64; 3] = std::array::from_fn(|i| {
+            let ri = self.r[i].map(f64::from);
+            ri[0] * a + ri[1] * b + ri[2]
+        });
+        let inv = 1.0 / (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+        for (di, wi) in d.iter_mut().zip(w) {
+            *di = (wi * inv) as f32;
+        }
     }
 }
 

@@ -52,6 +52,21 @@ proptest! {
     }
 
     #[test]
+    fn ray_directions_stay_unit_and_right_for_huge_uv((k, uv) in intrinsics_and_huge_uv(), c2w in pose()) {
+        // |u - cx| / fx up to f32::MAX / 1e-3: the f32 squares overflow above ~1e19
+        let rays = pixel_to_ray(&k, &c2w, &uv).unwrap();
+        for i in 0..rays.len() {
+            let d = rays.direction(i);
+            prop_assert!(d.iter().all(|x| x.is_finite()), "direction {:?}", d);
+            prop_assert!((norm(d) - 1.0).abs() < 2e-6, "direction {:?}", d);
+            let want = direction_f64(&k, &c2w, uv[2 * i], uv[2 * i + 1]);
+            for j in 0..3 {
+                prop_assert!((d[j] as f64 - want[j]).abs() < 2e-6, "{:?} vs {:?}", d, want);
+            }
+        }
+    }
+
+    #[test]
     fn camera_to_world_then_world_to_camera_is_identity(c2w in pose(), x in point()) {
         let w2c = c2w.inverse();
         let back = w2c.transform_point(c2w.transform_point(x));
@@ -402,4 +417,41 @@ fn bad_pose_inputs_are_refused() {
         transform(&Pose::identity(), &[1.0, f32::NAN, 0.0]),
         Err(Error::NonFinite { index: 1, .. })
     ));
+}
+
+/// Finite uv of size 1e20 and above: `x * x` overflows f32 (1e40 > 3.4e38), which used to give
+/// `inv = 1 / inf = 0`, a zero direction.
+#[test]
+fn huge_finite_uv_gives_unit_directions() {
+    let k = Intrinsics::from_focal(1.0, 2, 2).unwrap(); // cx = cy = 1
+    let half = f32::MAX / 2.0;
+    let uv = [1e20, 1.0, 1.0, -1e20, half, half, -half, half, 1e20, 1e20];
+    let rays = pixel_to_ray(&k, &Pose::identity(), &uv).unwrap();
+    // a = (u - 1) / 1, b = (v - 1) / 1; the ray is normalize(a, b, 1)
+    let s = 0.5f32.sqrt();
+    let want = [
+        [1.0, 0.0, 0.0],
+        [0.0, -1.0, 0.0],
+        [s, s, 0.0],
+        [-s, s, 0.0],
+        [s, s, 0.0],
+    ];
+    for (i, w) in want.iter().enumerate() {
+        let d = rays.direction(i);
+        for j in 0..3 {
+            assert_abs_diff_eq!(d[j], w[j], epsilon = 1e-6);
+        }
+    }
+    // a tiny focal length: 1 / fx overflows f32 (fx = 1e-40 is subnormal), a finite uv still
+    // gives the right unit direction
+    let tiny = Intrinsics::new(1e-40, 1.0, 0.0, 0.0, 2, 2).unwrap();
+    // a = 1 / 1e-40 = 1e40: the direction is (1e40, 0, 1) / 1e40 = (1, 0, 1e-40)
+    let d = pixel_to_ray(&tiny, &Pose::identity(), &[1.0, 0.0])
+        .unwrap()
+        .direction(0);
+    assert_eq!(d, [1.0, 0.0, 1e-40]);
+    let d = pixel_to_ray(&tiny, &Pose::identity(), &[0.0, 0.0])
+        .unwrap()
+        .direction(0);
+    assert_eq!(d, [0.0, 0.0, 1.0]);
 }

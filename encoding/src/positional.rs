@@ -243,11 +243,15 @@ impl Encoding for PositionalEncoding {
                 got: grad_params.len(),
             });
         }
+        if let Some(gx) = grad_x.as_deref() {
+            validate::length("grad_x", gx, n, d)?;
+        }
+        // Checked with or without `grad_x`, as the trait documents: a non-finite `x` is an
+        // error even when there is nothing to write (one read of `x`, no trig).
+        validate::finite("x", x)?;
         let Some(gx) = grad_x else {
             return Ok(());
         };
-        validate::length("grad_x", gx, n, d)?;
-        validate::finite("x", x)?;
         if n <= ROWS_PER_TASK {
             self.backward_rows(x, grad_out, gx);
         } else {
@@ -348,6 +352,17 @@ mod tests {
             ),
             Err(Error::NonFinite { index: 0, .. })
         ));
+    }
+
+    #[test]
+    fn backward_without_grad_x_still_rejects_non_finite_x() {
+        let pe = PositionalEncoding::new(3, 2).unwrap();
+        // n = 1 row, output_dim = 3 * (1 + 2 * 2) = 15
+        assert!(matches!(
+            pe.backward(&[0.0, f32::NAN, 0.0], &[0.0; 15], None, &mut []),
+            Err(Error::NonFinite { index: 1, .. })
+        ));
+        assert_eq!(pe.backward(&[0.0; 3], &[0.0; 15], None, &mut []), Ok(()));
     }
 
     #[test]

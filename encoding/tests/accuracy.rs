@@ -1,17 +1,11 @@
 //! Accuracy of the sin/cos terms at high frequencies, against an f64 reference, compared
 //! with the naive f32 formula the crate avoids; and a hand-worked example.
 
+mod common;
+
+use common::reference;
 use encoding::{Encoding, PositionalEncoding};
 use std::f64::consts::PI;
-
-/// `(sin(2^k pi x), cos(2^k pi x))` in f64 from the f32 input `x`, with exact reduction:
-/// `y = 2^k x` is exact in f64, `r = y - 2 round(y / 2)` is exact and in `[-1, 1]`, so the
-/// only error is f64's own sin/cos (about 1e-16).
-fn reference(x: f32, k: u32) -> (f64, f64) {
-    let y = x as f64 * (1u64 << k) as f64;
-    let r = y - 2.0 * (y / 2.0).round();
-    ((PI * r).sin(), (PI * r).cos())
-}
 
 /// The formula this crate avoids: form the argument in f32, then call sin/cos.
 fn naive(x: f32, k: u32) -> (f32, f32) {
@@ -37,7 +31,7 @@ fn max_errors(num_freqs: usize) -> (f64, f64) {
         let row = &y[i * od..(i + 1) * od];
         assert_eq!(row[0], xi);
         for k in 0..num_freqs {
-            let (s, c) = reference(xi, k as u32);
+            let (s, c) = reference(xi, k);
             let (ns, nc) = naive(xi, k as u32);
             worst_naive = worst_naive
                 .max((ns as f64 - s).abs())
@@ -89,7 +83,7 @@ fn backward_is_accurate_at_the_top_frequency() {
     let worst = x
         .iter()
         .zip(&gx)
-        .map(|(&xi, &gi)| (gi as f64 - w * reference(xi, k as u32).1).abs() / w)
+        .map(|(&xi, &gi)| (gi as f64 - w * reference(xi, k).1).abs() / w)
         .fold(0.0, f64::max);
     assert!(worst < 1e-6, "relative error {worst:e}");
 }

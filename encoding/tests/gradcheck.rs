@@ -101,6 +101,9 @@ fn gradient_without_the_raw_input_and_in_two_dims() {
     };
     let r = assert_gradients(&piece, &c, 0.0);
     println!("{r:?}");
+    // x: [4 rows, 2 dims] = 8 coordinates, every one compared, none skipped
+    assert_eq!(r.checked, 8);
+    assert_eq!(r.skipped_kinks, 0);
 }
 
 #[test]

@@ -1,5 +1,8 @@
 //! Property tests of the positional encoding: layout, identities, periodicity, determinism.
 
+mod common;
+
+use common::reference;
 use encoding::{Encoding, PositionalEncoding, MAX_FREQS};
 use proptest::prelude::*;
 use std::f64::consts::PI;
@@ -15,13 +18,6 @@ fn batch(max_rows: usize) -> impl Strategy<Value = (usize, usize, Vec<f32>)> {
 /// Inputs on a dyadic grid (multiples of 2^-20 in [-4, 4]), so that `x + 2` is exact in f32.
 fn dyadic_x() -> impl Strategy<Value = f32> {
     (-(4i32 << 20)..(4i32 << 20)).prop_map(|i| i as f32 / (1 << 20) as f32)
-}
-
-/// `(sin(2^k pi x), cos(2^k pi x))` in f64 from the f32 input, with exact reduction.
-fn reference(x: f32, k: usize) -> (f64, f64) {
-    let y = x as f64 * (1u64 << k) as f64;
-    let r = y - 2.0 * (y / 2.0).round();
-    ((PI * r).sin(), (PI * r).cos())
 }
 
 /// Index of `sin(2^k pi x_j)` in an output row with the raw input; cos is `d` further.

@@ -111,6 +111,22 @@ pub enum Error {
         /// The maximum on that axis.
         max: f32,
     },
+    /// `n_rays * n_samples` of a hand-built [`Samples`](crate::Samples) overflows `usize`.
+    #[error("n_rays * n_samples overflows usize, got n_rays {n_rays} and n_samples {n_samples}")]
+    ShapeTooLarge {
+        /// Number of rays.
+        n_rays: usize,
+        /// Samples per ray.
+        n_samples: usize,
+    },
+    /// A ray index past the last ray.
+    #[error("ray index must be < n_rays = {n_rays}, got {ray}")]
+    RayOutOfRange {
+        /// The index asked for.
+        ray: usize,
+        /// Number of rays.
+        n_rays: usize,
+    },
     /// A ray whose direction is the zero vector.
     #[error("ray direction must be non-zero, got (0, 0, 0) for ray {ray}")]
     ZeroDirection {

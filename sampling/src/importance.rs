@@ -63,13 +63,19 @@ pub fn importance<R: Rng + ?Sized>(
     check_weights(weights, coarse.n_rays * s)?;
     let mut edges = vec![0.0f32; s + 1];
     let mut scratch = Scratch::new(s);
-    let len = coarse.n_rays * n_fine;
+    let len = coarse
+        .n_rays
+        .checked_mul(n_fine)
+        .ok_or(Error::ShapeTooLarge {
+            n_rays: coarse.n_rays,
+            n_samples: n_fine,
+        })?;
     let mut t = vec![0.0f32; len];
     let mut deltas = vec![0.0f32; len];
     for ray in 0..coarse.n_rays {
-        let ct = coarse.ray_t(ray);
+        let ct = coarse.ray_t(ray)?;
         edges[..s].copy_from_slice(ct);
-        edges[s] = ct[s - 1] + coarse.ray_deltas(ray)[s - 1];
+        edges[s] = ct[s - 1] + coarse.ray_deltas(ray)?[s - 1];
         let out = ray * n_fine..(ray + 1) * n_fine;
         sample_ray(
             &edges,
@@ -257,9 +263,9 @@ pub fn merge(a: &Samples, b: &Samples) -> Result<Samples, Error> {
     let mut t = vec![0.0f32; a.n_rays * s];
     let mut deltas = vec![0.0f32; a.n_rays * s];
     for ray in 0..a.n_rays {
-        let (ta, tb) = (a.ray_t(ray), b.ray_t(ray));
-        let end_a = ta[sa - 1] + a.ray_deltas(ray)[sa - 1];
-        let end_b = tb[sb - 1] + b.ray_deltas(ray)[sb - 1];
+        let (ta, tb) = (a.ray_t(ray)?, b.ray_t(ray)?);
+        let end_a = ta[sa - 1] + a.ray_deltas(ray)?[sa - 1];
+        let end_b = tb[sb - 1] + b.ray_deltas(ray)?[sb - 1];
         let out = &mut t[ray * s..(ray + 1) * s];
         let (mut i, mut j) = (0, 0);
         for o in out.iter_mut() {

@@ -26,46 +26,89 @@ pub struct Samples {
 }
 
 impl Samples {
-    /// The distances of ray `ray`: `t[ray, ..]` (`[n_samples]`). Panics if `ray >= n_rays`.
-    pub fn ray_t(&self, ray: usize) -> &[f32] {
-        &self.t[ray * self.n_samples..(ray + 1) * self.n_samples]
+    /// Checks the shape only: `n_samples > 0`, `n_rays * n_samples` fits in `usize`, and
+    /// `t.len() == deltas.len() == n_rays * n_samples`. Cheap (no pass over the values); every
+    /// accessor below calls it, so none of them can panic or underflow on hand-built fields.
+    fn check_shape(&self) -> Result<usize, Error> {
+        if self.n_samples == 0 {
+            return Err(Error::Zero { what: "n_samples" });
+        }
+        let len = self
+            .n_rays
+            .checked_mul(self.n_samples)
+            .ok_or(Error::ShapeTooLarge {
+                n_rays: self.n_rays,
+                n_samples: self.n_samples,
+            })?;
+        check_len("samples t [n_rays, n_samples]", &self.t, len)?;
+        check_len("samples deltas [n_rays, n_samples]", &self.deltas, len)?;
+        Ok(len)
     }
 
-    /// The interval lengths of ray `ray`: `deltas[ray, ..]` (`[n_samples]`). Panics if
-    /// `ray >= n_rays`.
-    pub fn ray_deltas(&self, ray: usize) -> &[f32] {
-        &self.deltas[ray * self.n_samples..(ray + 1) * self.n_samples]
+    /// The distances of ray `ray`: `t[ray, ..]` (`[n_samples]`).
+    ///
+    /// Errors: a bad shape (`n_samples == 0`, `t` or `deltas` not of length
+    /// `n_rays * n_samples`), `ray >= n_rays`. The values themselves are not checked (see
+    /// [`validate`](Self::validate)).
+    pub fn ray_t(&self, ray: usize) -> Result<&[f32], Error> {
+        self.check_ray(ray)?;
+        Ok(&self.t[ray * self.n_samples..(ray + 1) * self.n_samples])
+    }
+
+    /// The interval lengths of ray `ray`: `deltas[ray, ..]` (`[n_samples]`).
+    ///
+    /// Errors: as [`ray_t`](Self::ray_t).
+    pub fn ray_deltas(&self, ray: usize) -> Result<&[f32], Error> {
+        self.check_ray(ray)?;
+        Ok(&self.deltas[ray * self.n_samples..(ray + 1) * self.n_samples])
+    }
+
+    fn check_ray(&self, ray: usize) -> Result<(), Error> {
+        self.check_shape()?;
+        if ray >= self.n_rays {
+            return Err(Error::RayOutOfRange {
+                ray,
+                n_rays: self.n_rays,
+            });
+        }
+        Ok(())
     }
 
     /// The interval ends `t_ends = t + deltas`, [n_rays, n_samples] (nerfacc's `t_ends`; the
     /// starts are `t`).
-    pub fn t_ends(&self) -> Vec<f32> {
-        self.t
+    ///
+    /// Errors: a bad shape, as [`ray_t`](Self::ray_t). With `n_rays == 0` the result is empty.
+    pub fn t_ends(&self) -> Result<Vec<f32>, Error> {
+        self.check_shape()?;
+        Ok(self
+            .t
             .iter()
             .zip(&self.deltas)
             .map(|(t, d)| t + d)
-            .collect()
+            .collect())
     }
 
     /// The end of each ray's sampled range, `t[last] + deltas[last]`, `[n_rays]`.
-    pub fn range_ends(&self) -> Vec<f32> {
-        (0..self.n_rays)
-            .map(|r| {
-                let i = (r + 1) * self.n_samples - 1;
-                self.t[i] + self.deltas[i]
-            })
-            .collect()
+    ///
+    /// Errors: a bad shape (in particular `n_samples == 0`, where there is no last sample), as
+    /// [`ray_t`](Self::ray_t). With `n_rays == 0` the result is empty.
+    pub fn range_ends(&self) -> Result<Vec<f32>, Error> {
+        self.check_shape()?;
+        Ok(self
+            .t
+            .chunks_exact(self.n_samples)
+            .zip(self.deltas.chunks_exact(self.n_samples))
+            .map(|(t, d)| t[self.n_samples - 1] + d[self.n_samples - 1])
+            .collect())
     }
 
     /// Checks that the shapes agree with `n_rays` and `n_samples`, that `t` and `deltas` are
     /// finite, `deltas >= 0` and `t` non-decreasing along each ray.
+    ///
+    /// Errors: `n_samples == 0`, `n_rays * n_samples` overflowing `usize`, wrong lengths,
+    /// non-finite values, a negative delta, `t` decreasing along a ray.
     pub fn validate(&self) -> Result<(), Error> {
-        if self.n_samples == 0 {
-            return Err(Error::Zero { what: "n_samples" });
-        }
-        let len = self.n_rays * self.n_samples;
-        check_len("samples t [n_rays, n_samples]", &self.t, len)?;
-        check_len("samples deltas [n_rays, n_samples]", &self.deltas, len)?;
+        self.check_shape()?;
         check_finite("samples t", &self.t)?;
         check_finite("samples deltas", &self.deltas)?;
         if let Some(index) = self.deltas.iter().position(|&d| d < 0.0) {
@@ -178,6 +221,64 @@ pub(crate) fn fill_deltas(t: &[f32], deltas: &mut [f32], last: f32) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn hand_built(n_rays: usize, n_samples: usize, len: usize) -> Samples {
+        Samples {
+            n_rays,
+            n_samples,
+            t: vec![1.0; len],
+            deltas: vec![0.5; len],
+        }
+    }
+
+    #[test]
+    fn accessors_refuse_zero_samples_instead_of_underflowing() {
+        // n_samples == 0 used to compute `(r + 1) * 0 - 1` in range_ends and underflow
+        let s = hand_built(2, 0, 0);
+        let zero = Error::Zero { what: "n_samples" };
+        assert_eq!(s.range_ends(), Err(zero.clone()));
+        assert_eq!(s.t_ends(), Err(zero.clone()));
+        assert_eq!(s.ray_t(0), Err(zero.clone()));
+        assert_eq!(s.ray_deltas(0), Err(zero.clone()));
+        assert_eq!(s.validate(), Err(zero));
+    }
+
+    #[test]
+    fn accessors_refuse_bad_shapes_and_rays() {
+        // t shorter than n_rays * n_samples = 6
+        let short = hand_built(2, 3, 5);
+        assert!(matches!(
+            short.range_ends(),
+            Err(Error::LengthMismatch {
+                expected: 6,
+                got: 5,
+                ..
+            })
+        ));
+        assert!(matches!(short.ray_t(1), Err(Error::LengthMismatch { .. })));
+        assert!(matches!(short.t_ends(), Err(Error::LengthMismatch { .. })));
+        // n_rays * n_samples overflows usize
+        let huge = hand_built(usize::MAX, 2, 0);
+        assert!(matches!(
+            huge.range_ends(),
+            Err(Error::ShapeTooLarge { .. })
+        ));
+        assert!(matches!(huge.validate(), Err(Error::ShapeTooLarge { .. })));
+        assert!(matches!(
+            huge.ray_deltas(3),
+            Err(Error::ShapeTooLarge { .. })
+        ));
+        // ray out of range
+        let ok = hand_built(2, 3, 6);
+        assert_eq!(ok.ray_t(2), Err(Error::RayOutOfRange { ray: 2, n_rays: 2 }));
+        assert_eq!(ok.ray_t(1), Ok(&[1.0, 1.0, 1.0][..]));
+        // every end is t + delta = 1 + 0.5
+        assert_eq!(ok.range_ends(), Ok(vec![1.5, 1.5]));
+        // no rays: empty results, not errors
+        let none = hand_built(0, 3, 0);
+        assert_eq!(none.range_ends(), Ok(vec![]));
+        assert_eq!(none.t_ends(), Ok(vec![]));
+    }
 
     #[test]
     fn deltas_to_end_uses_each_rays_end() {

@@ -83,7 +83,7 @@ proptest! {
         let s = stratified(rays, Bounds::global(near, far), n, m, &mut rng(seed)).unwrap();
         prop_assert_eq!((s.n_rays, s.n_samples, s.t.len(), s.deltas.len()), (rays, n, rays * n, rays * n));
         for r in 0..rays {
-            let t = s.ray_t(r);
+            let t = s.ray_t(r).unwrap();
             for i in 0..n {
                 prop_assert!(t[i] >= near && t[i] <= far);
                 // exactly one sample in bin i: e_i <= t_i < e_{i+1}
@@ -102,8 +102,8 @@ proptest! {
         let far: Vec<f32> = rs.iter().map(|r| r.1).collect();
         let s = stratified(rs.len(), Bounds::PerRay { near: &near, far: &far }, n, m, &mut rng(seed)).unwrap();
         for (r, &(lo, hi)) in rs.iter().enumerate() {
-            let t = s.ray_t(r);
-            let d = s.ray_deltas(r);
+            let t = s.ray_t(r).unwrap();
+            let d = s.ray_deltas(r).unwrap();
             for i in 0..n {
                 prop_assert!(edge(lo, hi, n, i) <= t[i] && t[i] < edge(lo, hi, n, i + 1));
             }
@@ -116,11 +116,11 @@ proptest! {
         let s = midpoints(2, Bounds::global(near, far), n).unwrap();
         let w = (far - near) / n as f32;
         for r in 0..2 {
-            for (i, &t) in s.ray_t(r).iter().enumerate() {
+            for (i, &t) in s.ray_t(r).unwrap().iter().enumerate() {
                 let centre = 0.5 * (edge(near, far, n, i) + edge(near, far, n, i + 1));
                 prop_assert!((t - centre).abs() <= 4.0 * f32::EPSILON * far, "t {} centre {}", t, centre);
                 // every delta is the bin width, exactly (the course's step_size)
-                prop_assert_eq!(s.ray_deltas(r)[i], w);
+                prop_assert_eq!(s.ray_deltas(r).unwrap()[i], w);
             }
         }
     }
@@ -133,7 +133,7 @@ proptest! {
         let w = (far - near) / n as f32;
         let tol = 4.0 * f32::EPSILON * (far + w);
         for r in 0..3 {
-            let (t, d) = (s.ray_t(r), s.ray_deltas(r));
+            let (t, d) = (s.ray_t(r).unwrap(), s.ray_deltas(r).unwrap());
             prop_assert!(d.iter().all(|&x| x > 0.0));
             prop_assert_eq!(d[n - 1], w);
             for i in 0..n - 1 {
@@ -371,8 +371,8 @@ fn importance_equals_sample_pdf_on_the_coarse_intervals() {
     let weights: Vec<f32> = (0..80).map(|k| ((k * 7) % 5) as f32 * 0.1).collect();
     let mut edges = Vec::new();
     for r in 0..5 {
-        edges.extend_from_slice(coarse.ray_t(r));
-        edges.push(coarse.range_ends()[r]);
+        edges.extend_from_slice(coarse.ray_t(r).unwrap());
+        edges.push(coarse.range_ends().unwrap()[r]);
     }
     let a = importance(&coarse, &weights, 32, Mode::Jitter, &mut rng(1)).unwrap();
     let b = sample_pdf(&edges, &weights, 16, 32, Mode::Jitter, &mut rng(1)).unwrap();
@@ -404,10 +404,10 @@ proptest! {
     ) {
         let coarse = stratified(3, Bounds::global(near, far), s, Mode::Jitter, &mut rng(seed)).unwrap();
         let fine = importance(&coarse, &w[..3 * s], m_new, m, &mut rng(seed)).unwrap();
-        let ends = coarse.range_ends();
+        let ends = coarse.range_ends().unwrap();
         for r in 0..3 {
-            let (t, d) = (fine.ray_t(r), fine.ray_deltas(r));
-            let start = coarse.ray_t(r)[0];
+            let (t, d) = (fine.ray_t(r).unwrap(), fine.ray_deltas(r).unwrap());
+            let start = coarse.ray_t(r).unwrap()[0];
             prop_assert!(t.iter().all(|&x| x >= start && x <= ends[r]));
             prop_assert!(t.windows(2).all(|p| p[0] <= p[1]));
             prop_assert!(d.iter().all(|&x| x >= 0.0));
@@ -444,15 +444,15 @@ proptest! {
         let fine = importance(&coarse, &w[..2 * s], m_new, Mode::Jitter, &mut rng(seed)).unwrap();
         let all = merge(&coarse, &fine).unwrap();
         prop_assert_eq!(all.n_samples, s + m_new);
-        let ends = coarse.range_ends();
+        let ends = coarse.range_ends().unwrap();
         for r in 0..2 {
-            let t = all.ray_t(r);
+            let t = all.ray_t(r).unwrap();
             prop_assert!(t.windows(2).all(|p| p[0] <= p[1]));
-            let mut expect: Vec<f32> = coarse.ray_t(r).iter().chain(fine.ray_t(r)).copied().collect();
+            let mut expect: Vec<f32> = coarse.ray_t(r).unwrap().iter().chain(fine.ray_t(r).unwrap()).copied().collect();
             expect.sort_by(|a, b| a.partial_cmp(b).unwrap());
             prop_assert_eq!(t, &expect[..]);
             let n = s + m_new;
-            prop_assert!((t[n - 1] + all.ray_deltas(r)[n - 1] - ends[r]).abs() <= 4.0 * f32::EPSILON * ends[r]);
+            prop_assert!((t[n - 1] + all.ray_deltas(r).unwrap()[n - 1] - ends[r]).abs() <= 4.0 * f32::EPSILON * ends[r]);
         }
     }
 }

@@ -1,10 +1,13 @@
 //! The shared finite-difference harness over `composite` (colour, depth, opacity; with and
 //! without background) with respect to sigmas and rgbs, at ordinary and extreme inputs.
 
-use gradcheck::{assert_gradients, Config, Differentiable};
+use gradcheck::{assert_gradients, check, Config, Differentiable, Failure};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use volume::{composite, composite_backward, Background, CompositeGrads, CompositeInput};
+use volume::{
+    composite, composite_backward, render_weight_from_density, Background, CompositeGrads,
+    CompositeInput,
+};
 
 /// `composite` as a function of `x = [sigmas (rays*samples), rgbs (rays*samples*3)]`, with
 /// outputs `[rgb (rays*3), depth (rays), opacity (rays)]`.
@@ -206,4 +209,169 @@ fn composite_gradients_with_zero_deltas() {
         },
     );
     both_backgrounds(c, &Config::default());
+}
+
+// ---- planted-error controls: the checks above must be able to fail ----
+
+/// How a planted error changes the true vjp of [`Composite`].
+#[derive(Clone, Copy, Debug)]
+enum Plant {
+    /// Every sigma gradient multiplied by this factor.
+    ScaleSigmas(f32),
+    /// The three rgb gradients of this flat sample index set to 0.
+    ZeroRgbOf(usize),
+}
+
+/// [`Composite`] with a deliberately wrong vjp.
+struct Planted<'a> {
+    inner: &'a Composite,
+    plant: Plant,
+}
+
+impl Differentiable for Planted<'_> {
+    fn name(&self) -> String {
+        format!("{} with planted {:?}", self.inner.name(), self.plant)
+    }
+    fn point(&self) -> Vec<f32> {
+        self.inner.point()
+    }
+    fn forward(&self, x: &[f32]) -> Vec<f32> {
+        self.inner.forward(x)
+    }
+    fn vjp(&self, x: &[f32], g: &[f32]) -> Vec<f32> {
+        let n = self.inner.n();
+        let mut v = self.inner.vjp(x, g);
+        match self.plant {
+            Plant::ScaleSigmas(f) => v[..n].iter_mut().for_each(|d| *d *= f),
+            Plant::ZeroRgbOf(i) => v[n + 3 * i..n + 3 * i + 3].fill(0.0),
+        }
+        v
+    }
+}
+
+/// Asserts that `check` fails on the planted piece, only at coordinates in `caught`, while it
+/// passes on the true one (so the failure is the plant's doing).
+fn assert_caught(c: &Composite, cfg: &Config, plant: Plant, caught: std::ops::Range<usize>) {
+    assert!(check(c, cfg).is_ok(), "the true gradient must pass");
+    match check(&Planted { inner: c, plant }, cfg) {
+        Err(Failure::Mismatch { worst, .. }) => {
+            assert!(!worst.is_empty());
+            for m in &worst {
+                assert!(caught.contains(&m.index), "{plant:?} flagged {m:?}");
+            }
+        }
+        other => panic!("{plant:?} not caught: {other:?}"),
+    }
+}
+
+/// The flat index of the sample with the largest weight in ray 0 (whose rgb gradient,
+/// `w_i g`, is then at least `w_i / 4` since `|g| >= 1/4`).
+fn heaviest_sample_of_ray_0(c: &Composite) -> usize {
+    let w = render_weight_from_density(&c.sigmas, &c.deltas, c.samples)
+        .unwrap()
+        .weights;
+    (0..c.samples)
+        .max_by(|&a, &b| w[a].total_cmp(&w[b]))
+        .unwrap()
+}
+
+#[test]
+fn a_two_percent_sigma_gradient_error_is_caught_at_every_tolerance_used() {
+    // The tolerance is atol + rtol |g| with rtol = 1e-2, so a 2% error shows wherever
+    // 0.02 |g| > atol + 0.0102 |g|, i.e. |g| > ~0.1 for the default atol = 1e-3: the sigma
+    // gradients here are O(delta) = O(0.1-10).
+    let plant = Plant::ScaleSigmas(1.02);
+    let mut ordinary = batch(
+        "ordinary",
+        3,
+        16,
+        1,
+        |r, _| r.gen_range(0.05..1.0),
+        |r, _| r.gen_range(0.1..0.4),
+    );
+    let n = ordinary.n();
+    assert_caught(&ordinary, &Config::default(), plant, 0..n);
+    ordinary.background = Some([0.9, 0.4, 0.1]);
+    assert_caught(&ordinary, &Config::default(), plant, 0..n);
+    let surface = batch(
+        "surface",
+        2,
+        12,
+        2,
+        |r, i| match i {
+            0..=4 => 0.05,
+            5 => 40.0,
+            _ => r.gen_range(0.5..5.0),
+        },
+        |_, _| 0.25,
+    );
+    assert_caught(&surface, &Config::default(), plant, 0..surface.n());
+    // the tight configs of `composite_gradients_at_tiny_densities`, on their own batches
+    let tiny = batch(
+        "tiny sigma",
+        2,
+        16,
+        5,
+        |r, _| r.gen_range(1e-6..2e-6),
+        |_, _| 0.25,
+    );
+    let tiny_cfg = Config::default().with_step(1e-7).with_tolerance(1e-5, 1e-2);
+    assert_caught(&tiny, &tiny_cfg, plant, 0..tiny.n());
+    let mut small = batch(
+        "small sigma, background",
+        2,
+        16,
+        6,
+        |r, _| r.gen_range(1e-4..2e-4),
+        |_, _| 10.0,
+    );
+    small.background = Some([0.9, 0.4, 0.1]);
+    let small_cfg = Config::default().with_step(1e-5).with_tolerance(5e-3, 1e-2);
+    assert_caught(&small, &small_cfg, plant, 0..small.n());
+}
+
+#[test]
+fn a_zeroed_rgb_gradient_of_one_sample_is_caught() {
+    for mut c in [
+        batch(
+            "ordinary",
+            3,
+            16,
+            1,
+            |r, _| r.gen_range(0.05..1.0),
+            |r, _| r.gen_range(0.1..0.4),
+        ),
+        batch(
+            "surface",
+            2,
+            12,
+            2,
+            |r, i| match i {
+                0..=4 => 0.05,
+                5 => 40.0,
+                _ => r.gen_range(0.5..5.0),
+            },
+            |_, _| 0.25,
+        ),
+        batch(
+            "opaque first sample",
+            2,
+            8,
+            3,
+            |r, i| if i == 0 { 1e8 } else { r.gen_range(0.5..5.0) },
+            |_, _| 0.1,
+        ),
+    ] {
+        let i = heaviest_sample_of_ray_0(&c);
+        let n = c.n();
+        let rgb_of_i = n + 3 * i..n + 3 * i + 3;
+        assert_caught(
+            &c,
+            &Config::default(),
+            Plant::ZeroRgbOf(i),
+            rgb_of_i.clone(),
+        );
+        c.background = Some([0.9, 0.4, 0.1]);
+        assert_caught(&c, &Config::default(), Plant::ZeroRgbOf(i), rgb_of_i);
+    }
 }

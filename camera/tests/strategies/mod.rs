@@ -132,3 +132,51 @@ pub fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
         .map(|(x, y)| (x - y).abs())
         .fold(0.0, f32::max)
 }
+
+/// A coordinate of any magnitude up to `f32::MAX / 2`, either sign: log-uniform magnitude in
+/// `[1, f32::MAX / 2]` (so the overflow threshold of `x * x` near `1e19` is crossed often), or
+/// one of the extremes `0`, `+-1e20`, `+-f32::MAX / 2`.
+pub fn huge_coordinate() -> impl Strategy<Value = f32> {
+    let half_max = f32::MAX / 2.0;
+    prop_oneof![
+        4 => (0.0f64..=(half_max as f64).log10(), any::<bool>()).prop_map(move |(e, neg)| {
+            let m = (10f64.powf(e) as f32).min(half_max);
+            if neg { -m } else { m }
+        }),
+        1 => prop::sample::select(vec![0.0, 1e20, -1e20, half_max, -half_max]),
+    ]
+}
+
+/// Intrinsics with focal lengths from `1e-3` to `1e4` (log-uniform) and a principal point
+/// anywhere in `[-1e4, 1e4]`, with 1..=8 points `uv: [n, 2]` of any magnitude
+/// ([`huge_coordinate`]).
+pub fn intrinsics_and_huge_uv() -> impl Strategy<Value = (Intrinsics, Vec<f32>)> {
+    (
+        -3.0f32..4.0,
+        -3.0f32..4.0,
+        -1e4f32..1e4,
+        -1e4f32..1e4,
+        prop::collection::vec(huge_coordinate(), 1..=8).prop_map(|mut v| {
+            if v.len() % 2 == 1 {
+                v.pop();
+                v.extend([1e30, -1e30]);
+            }
+            v
+        }),
+    )
+        .prop_map(|(ex, ey, cx, cy, uv)| {
+            let k = Intrinsics::new(10f32.powf(ex), 10f32.powf(ey), cx, cy, 64, 64).unwrap();
+            (k, uv)
+        })
+}
+
+/// `normalize(R K^-1 [u, v, 1])` in f64: the reference direction of `(u, v)`.
+pub fn direction_f64(k: &Intrinsics, c2w: &Pose, u: f32, v: f32) -> [f64; 3] {
+    let a = (u as f64 - k.cx() as f64) / k.fx() as f64;
+    let b = (v as f64 - k.cy() as f64) / k.fy() as f64;
+    let r = c2w.rotation();
+    let w: [f64; 3] =
+        std::array::from_fn(|i| r[i][0] as f64 * a + r[i][1] as f64 * b + r[i][2] as f64);
+    let n = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+    w.map(|x| x / n)
+}
