@@ -1,2 +1,280 @@
-//! Benchmarks of `gemm` (being written).
-fn main() {}
+//! Benchmarks of the matrix-multiply backend (`mlp::gemm`) against the two crates it was chosen
+//! over, on the shapes of the NeRF trunk and of the fast preset's small MLPs.
+//!
+//! Candidates: `hand` (mlp's blocked AVX-512 kernel), `matrixmultiply` (0.3, threading) and
+//! `gemm` (0.18, rayon). All compute `C = A B` (beta = 0) with C row-major; `nt` multiplies by a
+//! transposed view of a row-major B (`dX = dY W^T`), `tn` by a transposed A (`dW = X^T dY`).
+//! Shapes `m x k x n`; the 1,024-row ones are the chunks the `mlp` layers actually multiply.
+//!
+//! Before criterion's own output the bench prints the FMA peak probe of the same run
+//! ([`benches::fma_peak_gflops`], on as many threads as rayon uses) and a table of GFLOP/s and
+//! ratio to that peak per shape and candidate (best of several interleaved rounds).
+
+// criterion_group! generates an undocumented public function.
+#![allow(missing_docs)]
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use mlp::gemm::{sgemm, MatRef};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+/// One benchmarked product: `op(A) [m, k] x op(B) [k, n]`.
+struct Shape {
+    name: &'static str,
+    m: usize,
+    k: usize,
+    n: usize,
+    /// A is stored as a row-major [k, m] and used transposed.
+    ta: bool,
+    /// B is stored as a row-major [n, k] and used transposed.
+    tb: bool,
+}
+
+const SHAPES: &[Shape] = &[
+    Shape {
+        name: "sgemm_nn_65536x256x256",
+        m: 65536,
+        k: 256,
+        n: 256,
+        ta: false,
+        tb: false,
+    },
+    Shape {
+        name: "sgemm_nt_65536x256x256",
+        m: 65536,
+        k: 256,
+        n: 256,
+        ta: false,
+        tb: true,
+    },
+    Shape {
+        name: "sgemm_tn_256x65536x256",
+        m: 256,
+        k: 65536,
+        n: 256,
+        ta: true,
+        tb: false,
+    },
+    Shape {
+        name: "sgemm_nn_65536x63x256",
+        m: 65536,
+        k: 63,
+        n: 256,
+        ta: false,
+        tb: false,
+    },
+    Shape {
+        name: "sgemm_nn_65536x64x64",
+        m: 65536,
+        k: 64,
+        n: 64,
+        ta: false,
+        tb: false,
+    },
+    Shape {
+        name: "sgemm_nn_65536x32x64",
+        m: 65536,
+        k: 32,
+        n: 64,
+        ta: false,
+        tb: false,
+    },
+    Shape {
+        name: "sgemm_nn_65536x64x16",
+        m: 65536,
+        k: 64,
+        n: 16,
+        ta: false,
+        tb: false,
+    },
+    Shape {
+        name: "sgemm_nn_1024x256x256",
+        m: 1024,
+        k: 256,
+        n: 256,
+        ta: false,
+        tb: false,
+    },
+    Shape {
+        name: "sgemm_nt_1024x256x256",
+        m: 1024,
+        k: 256,
+        n: 256,
+        ta: false,
+        tb: true,
+    },
+    Shape {
+        name: "sgemm_tn_256x1024x256",
+        m: 256,
+        k: 1024,
+        n: 256,
+        ta: true,
+        tb: false,
+    },
+];
+
+const CANDIDATES: [&str; 3] = ["hand", "matrixmultiply", "gemm"];
+
+/// Seeded inputs of one shape.
+struct Inputs {
+    a: Vec<f32>,
+    b: Vec<f32>,
+    c: Vec<f32>,
+}
+
+impl Shape {
+    fn inputs(&self, seed: u64) -> Inputs {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut v = |len: usize| {
+            (0..len)
+                .map(|_| rng.gen_range(-1.0f32..1.0))
+                .collect::<Vec<_>>()
+        };
+        Inputs {
+            a: v(self.m * self.k),
+            b: v(self.k * self.n),
+            c: vec![0.0; self.m * self.n],
+        }
+    }
+
+    fn views<'a>(&self, x: &'a Inputs) -> (MatRef<'a>, MatRef<'a>) {
+        let a = if self.ta {
+            MatRef::row_major(&x.a, self.k, self.m).t()
+        } else {
+            MatRef::row_major(&x.a, self.m, self.k)
+        };
+        let b = if self.tb {
+            MatRef::row_major(&x.b, self.n, self.k).t()
+        } else {
+            MatRef::row_major(&x.b, self.k, self.n)
+        };
+        (a, b)
+    }
+
+    fn flops(&self) -> u64 {
+        2 * (self.m * self.k * self.n) as u64
+    }
+}
+
+/// `C = A B` with candidate `which`.
+fn run(which: &str, a: MatRef<'_>, b: MatRef<'_>, c: &mut [f32]) {
+    let (m, k, n) = (a.rows, a.cols, b.cols);
+    match which {
+        "hand" => sgemm(1.0, a, b, 0.0, c),
+        // SAFETY: the views lie within their slices and `c` holds m * n values.
+        "matrixmultiply" => unsafe {
+            matrixmultiply::sgemm(
+                m,
+                k,
+                n,
+                1.0,
+                a.data.as_ptr(),
+                a.row_stride as isize,
+                a.col_stride as isize,
+                b.data.as_ptr(),
+                b.row_stride as isize,
+                b.col_stride as isize,
+                0.0,
+                c.as_mut_ptr(),
+                n as isize,
+                1,
+            )
+        },
+        // SAFETY: as above. gemm computes dst = alpha dst + beta lhs rhs; read_dst = false.
+        "gemm" => unsafe {
+            gemm::gemm(
+                m,
+                n,
+                k,
+                c.as_mut_ptr(),
+                1,
+                n as isize,
+                false,
+                a.data.as_ptr(),
+                a.col_stride as isize,
+                a.row_stride as isize,
+                b.data.as_ptr(),
+                b.col_stride as isize,
+                b.row_stride as isize,
+                0.0,
+                1.0,
+                false,
+                false,
+                false,
+                gemm::Parallelism::Rayon(rayon::current_num_threads()),
+            )
+        },
+        _ => unreachable!("unknown candidate {which}"),
+    }
+}
+
+/// The table: the peak probe, then per shape the best GFLOP/s of each candidate over interleaved
+/// rounds (so load from other processes hits all candidates alike) and its ratio to the peak.
+fn print_table() {
+    let threads = rayon::current_num_threads();
+    let peak = benches::fma_peak_gflops(threads);
+    println!();
+    println!("FMA peak probe: {peak:.1} GFLOP/s f32 on {threads} threads (AVX-512 if present)");
+    println!(
+        "{:<26} {:>16} {:>16} {:>16}",
+        "shape (m x k x n)", CANDIDATES[0], CANDIDATES[1], CANDIDATES[2]
+    );
+    for s in SHAPES {
+        let x = s.inputs(7);
+        let (a, b) = s.views(&x);
+        let mut c = x.c.clone();
+        // Enough rounds for about 0.5 s per candidate at 100 GFLOP/s.
+        let rounds = (50e9 / s.flops() as f64).clamp(3.0, 40.0) as usize;
+        let mut best = [f64::MAX; 3];
+        for w in CANDIDATES {
+            run(w, a, b, &mut c); // warm-up
+        }
+        for _ in 0..rounds {
+            for (i, w) in CANDIDATES.iter().enumerate() {
+                let t = Instant::now();
+                run(w, a, b, black_box(&mut c));
+                best[i] = best[i].min(t.elapsed().as_secs_f64());
+            }
+        }
+        let cell = |t: f64| {
+            let g = s.flops() as f64 / t / 1e9;
+            format!("{g:7.1} ({:.2})", g / peak)
+        };
+        println!(
+            "{:<26} {:>16} {:>16} {:>16}",
+            s.name.trim_start_matches("sgemm_"),
+            cell(best[0]),
+            cell(best[1]),
+            cell(best[2])
+        );
+    }
+    let after = benches::fma_peak_gflops(threads);
+    println!("FMA peak probe again after the table: {after:.1} GFLOP/s");
+    println!("(cells: GFLOP/s (ratio to the probe before the table); best of interleaved rounds)");
+    println!();
+}
+
+fn bench_gemm(cr: &mut Criterion) {
+    print_table();
+    for s in SHAPES {
+        let x = s.inputs(7);
+        let (a, b) = s.views(&x);
+        let mut c = x.c.clone();
+        let mut g = cr.benchmark_group(s.name);
+        g.sample_size(10)
+            .warm_up_time(Duration::from_millis(500))
+            .measurement_time(Duration::from_secs(2))
+            .throughput(Throughput::Elements(s.flops()));
+        for w in CANDIDATES {
+            g.bench_function(BenchmarkId::from_parameter(w), |bch| {
+                bch.iter(|| run(w, a, b, black_box(&mut c)))
+            });
+        }
+        g.finish();
+    }
+}
+
+criterion_group!(gemm_benches, bench_gemm);
+criterion_main!(gemm_benches);

@@ -1,2 +1,227 @@
-//! Benchmarks of `mlp` (being written).
-fn main() {}
+//! Benchmarks of `mlp`: full training steps (forward + backward + Adam) of the spec NeRF trunk,
+//! the spec 2D field and a 64-wide MLP, with their GFLOP/s and the ratio to the FMA peak
+//! measured in the same run. `MLP_TUNE_CHUNKS=1` compares rows-per-chunk settings instead.
+
+#![allow(missing_docs)] // criterion's macros generate undocumented functions
+
+use std::cell::RefCell;
+use std::time::{Duration, Instant};
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use mlp::gemm::{sgemm, MatRef};
+use mlp::{Adam, AdamConfig, Cache, Mlp, MlpConfig};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn uniform(n: usize, lo: f32, hi: f32, seed: u64) -> Vec<f32> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..n).map(|_| rng.gen_range(lo..hi)).collect()
+}
+
+/// Everything one training step touches, allocated once.
+struct Step {
+    net: Mlp,
+    n: usize,
+    x: Vec<f32>,
+    grad_out: Vec<f32>,
+    cache: Cache,
+    grads: Vec<f32>,
+    adam: Adam,
+}
+
+impl Step {
+    fn new(config: MlpConfig, n: usize) -> Step {
+        let net = Mlp::new(&config).unwrap();
+        let x = uniform(n * net.input_width(), -1.0, 1.0, 1);
+        let grad_out = uniform(n * net.output_width(), -1e-3, 1e-3, 2);
+        let grads = net.zero_grads();
+        let adam = Adam::new(AdamConfig::with_lr(5e-4), net.num_params()).unwrap();
+        Step {
+            net,
+            n,
+            x,
+            grad_out,
+            cache: Cache::new(),
+            grads,
+            adam,
+        }
+    }
+
+    /// Zero the gradients, forward, backward from the given `grad_out`, Adam.
+    fn run(&mut self) {
+        self.grads.fill(0.0);
+        self.net
+            .forward_train(&self.x, self.n, &mut self.cache)
+            .unwrap();
+        self.net
+            .backward(&mut self.cache, &self.grad_out, &mut self.grads, None)
+            .unwrap();
+        self.adam.step(self.net.params_mut(), &self.grads).unwrap();
+    }
+
+    /// FLOPs of the step from the layer shapes: forward `2 n fan_in out` per layer, backward
+    /// as much again for each weight gradient and each gradient with respect to a hidden
+    /// activation (those with respect to the network input are not requested); Adam's ~10 per
+    /// parameter and the elementwise work are not counted.
+    fn flops(&self) -> u64 {
+        self.n as u64 * (self.net.forward_flops_per_row() + self.net.backward_flops_per_row(false))
+    }
+}
+
+/// Seconds of the step's matrix products alone: the same GEMM shapes, chunk by chunk, on
+/// chunk-sized buffers (so without the elementwise passes and the cache's memory traffic).
+fn gemm_only_seconds(net: &Mlp, n: usize) -> f64 {
+    let cfg = net.config();
+    let mw = *cfg.widths.iter().max().unwrap();
+    let fan = net.layer_shape(0).unwrap().0.max(mw + cfg.widths[0]);
+    let chunk = net.row_chunk();
+    let a = uniform(chunk * fan, -1.0, 1.0, 3);
+    let g = uniform(chunk * mw, -1.0, 1.0, 4);
+    let mut y = vec![0.0; chunk * mw];
+    let mut dw = vec![0.0; fan * mw];
+    let d = cfg.widths[0];
+    let mut best = f64::INFINITY;
+    for _ in 0..3 {
+        let t = Instant::now();
+        let mut r0 = 0;
+        while r0 < n {
+            let rows = chunk.min(n - r0);
+            for l in 0..net.num_layers() {
+                let (fan_in, o) = net.layer_shape(l).unwrap();
+                let parts: &[usize] = if cfg.skips.contains(&l) {
+                    &[fan_in - d, d]
+                } else {
+                    &[fan_in]
+                };
+                let w = net.weight(l).unwrap();
+                for (pi, &k) in parts.iter().enumerate() {
+                    let am = MatRef::row_major(&a[..rows * k], rows, k);
+                    let gm = MatRef::row_major(&g[..rows * o], rows, o);
+                    let wm = MatRef::row_major(&w[..k * o], k, o);
+                    sgemm(1.0, am, wm, pi as f32, &mut y[..rows * o]);
+                    sgemm(1.0, am.t(), gm, 1.0, &mut dw[..k * o]);
+                    if l > 0 && pi == 0 {
+                        sgemm(1.0, gm, wm.t(), 0.0, &mut y[..rows * k]);
+                    }
+                }
+            }
+            r0 += rows;
+        }
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    std::hint::black_box((&y, &dw));
+    best
+}
+
+fn bench_step(c: &mut Criterion, name: &str, config: MlpConfig, n: usize, peak: f64) {
+    let mut step = Step::new(config, n);
+    let flops = step.flops();
+    step.run(); // size the cache and fault its pages in
+    let times = RefCell::new(Vec::new());
+    let mut group = c.benchmark_group("mlp");
+    group
+        .sample_size(10)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(5))
+        .throughput(Throughput::Elements(flops));
+    group.bench_function(name, |b| {
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iters {
+                let t = Instant::now();
+                step.run();
+                let dt = t.elapsed();
+                times.borrow_mut().push(dt.as_secs_f64());
+                total += dt;
+            }
+            total
+        })
+    });
+    group.finish();
+    let gemm_s = gemm_only_seconds(&step.net, n);
+    let mut t = times.into_inner();
+    t.sort_by(f64::total_cmp);
+    let (best, median) = (t[0], t[t.len() / 2]);
+    let gflops = |s: f64| flops as f64 / s / 1e9;
+    println!(
+        "{name}: {:.2} GFLOP per step ({} params, cache {} bytes/row = {:.0} MB); \
+         best {:.1} ms = {:.1} GFLOP/s = {:.2} of peak; median {:.1} ms = {:.1} GFLOP/s = {:.2} of peak; \
+         the GEMMs alone (same shapes, no elementwise work or cache traffic): {:.1} ms = {:.1} GFLOP/s",
+        flops as f64 / 1e9,
+        step.net.num_params(),
+        step.net.cache_bytes_per_row(),
+        (step.net.cache_bytes_per_row() * n) as f64 / 1e6,
+        best * 1e3,
+        gflops(best),
+        gflops(best) / peak,
+        median * 1e3,
+        gflops(median),
+        gflops(median) / peak,
+        gemm_s * 1e3,
+        gflops(gemm_s),
+    );
+}
+
+/// With `MLP_TUNE_CHUNKS` set: the trunk step at several rows-per-chunk, interleaved in one run
+/// (so load from other processes affects them alike), instead of the criterion benches.
+fn tune_row_chunk() {
+    let n = 65_536;
+    let mut steps: Vec<(usize, Step)> = [1024usize, 2048, 4096, 8192, 16384]
+        .iter()
+        .map(|&rc| {
+            let mut st = Step::new(MlpConfig::spec_nerf_trunk(), n);
+            st.net = st.net.clone().with_row_chunk(rc).unwrap();
+            (rc, st)
+        })
+        .collect();
+    let mut best = vec![f64::INFINITY; steps.len()];
+    for _round in 0..4 {
+        for (i, (_, st)) in steps.iter_mut().enumerate() {
+            let t = Instant::now();
+            st.run();
+            best[i] = best[i].min(t.elapsed().as_secs_f64());
+        }
+    }
+    for ((rc, st), b) in steps.iter().zip(&best) {
+        println!(
+            "row_chunk {rc}: best {:.1} ms = {:.1} GFLOP/s; gemm alone {:.1} ms",
+            b * 1e3,
+            st.flops() as f64 / b / 1e9,
+            gemm_only_seconds(&st.net, n) * 1e3
+        );
+    }
+}
+
+fn benches(c: &mut Criterion) {
+    if std::env::var_os("MLP_TUNE_CHUNKS").is_some() {
+        tune_row_chunk();
+        return;
+    }
+    let threads = rayon::current_num_threads();
+    let peak = benches::fma_peak_gflops(threads);
+    println!("FMA peak probe: {peak:.1} GFLOP/s on {threads} threads (measured in this run)");
+    bench_step(
+        c,
+        "trunk_train_step_65536",
+        MlpConfig::spec_nerf_trunk(),
+        65_536,
+        peak,
+    );
+    bench_step(
+        c,
+        "mlp_2d_field_step_10000",
+        MlpConfig::spec_field2d(),
+        10_000,
+        peak,
+    );
+    bench_step(
+        c,
+        "tiny_mlp_64_step_65536",
+        MlpConfig::new(vec![32, 64, 64, 16]),
+        65_536,
+        peak,
+    );
+}
+
+criterion_group!(mlp_benches, benches);
+criterion_main!(mlp_benches);

@@ -1,2 +1,70 @@
-//! The `mlp` crate (being written).
+//! Dense layers, activations, multilayer perceptrons with skip connections, their hand-written
+//! backward, PyTorch-style initialisation, Adam, and the losses of training.
+//!
+//! - [`Linear`]: `y = x W + b` with x: [n, in], W: [in, out], b: \[out\]; backward
+//!   `dW += x^T dy`, `db += colsum(dy)`, `dx = dy W^T`.
+//! - [`Activation`]: identity, ReLU, sigmoid, softplus; each backward is computed from the
+//!   activation's output, so caches keep no pre-activations.
+//! - [`Mlp`] built from an [`MlpConfig`] (widths, activations, skip layers that take the network
+//!   input again, seed); parameters in one flat buffer named by [`Mlp::tensors`]; a training
+//!   forward into a reusable [`Cache`], [`Mlp::backward`], a bounded-memory
+//!   [`Mlp::forward_inference`], and [`Mlp::accumulate_gradients`] over row chunks.
+//! - [`Adam`] with bias correction; [`mse`] (value and gradient) and [`psnr_from_mse`].
+//!
+//! Every forward/backward takes contiguous row-major `f32` arrays of shape [n, features];
+//! backward passes ADD parameter gradients into a caller-owned buffer (zero it between steps)
+//! and OVERWRITE the gradient with respect to the input.
+//!
+//! # Example: one training step of the course's 2D field
+//! ```
+//! use mlp::{Adam, AdamConfig, Cache, Mlp, MlpConfig};
+//!
+//! // 42 -> 256 -> 256 -> 256 -> 3, ReLU, sigmoid output.
+//! let mut net = Mlp::new(&MlpConfig::spec_field2d().with_seed(7))?;
+//! let n = 100;
+//! let x: Vec<f32> = (0..n * 42).map(|i| ((i % 17) as f32 / 17.0) - 0.5).collect();
+//! let target = vec![0.5f32; n * 3];
+//!
+//! let mut cache = Cache::new();
+//! let mut grads = net.zero_grads();
+//! let mut adam = Adam::new(AdamConfig::with_lr(1e-3), net.num_params())?;
+//!
+//! let y = net.forward_train(&x, n, &mut cache)?;
+//! let (loss, dy) = mlp::mse(y, &target)?;
+//! net.backward(&mut cache, &dy, &mut grads, None)?;
+//! adam.step(net.params_mut(), &grads)?;
+//!
+//! let (loss_after, _) = mlp::mse(&net.forward_inference(&x, n)?, &target)?;
+//! assert!(loss_after < loss);
+//! # Ok::<(), mlp::Error>(())
+//! ```
+//!
+//! # Speed and memory
+//! All matrix products go through [`gemm::sgemm`] (row-major or transposed views, no copies);
+//! which backend implements it, and what was measured to choose it, is described in the
+//! [`gemm`] module's documentation. Around it, rows are processed in fixed chunks of
+//! [`Mlp::row_chunk`] rows (4,096 for 256-wide layers) through all layers, with the bias, activation, activation derivative and
+//! bias-gradient sums fused into one rayon-parallel pass per layer while the chunk is in cache;
+//! no allocation happens per step once a [`Cache`] has been sized. Results are deterministic
+//! (fixed chunking, independent of the number of threads).
+//!
+//! The training cache holds a copy of the input and each layer's post-activation output:
+//! `4 * (in + sum of layer widths)` bytes per row, 8,444 bytes for the spec NeRF trunk
+//! (`4 * (63 + 8 * 256)`), i.e. 553 MB for 65,536 rows.
+#![deny(missing_docs)]
+
+mod activation;
+mod adam;
+mod elementwise;
+mod error;
 pub mod gemm;
+mod linear;
+mod loss;
+mod network;
+
+pub use activation::Activation;
+pub use adam::{Adam, AdamConfig};
+pub use error::Error;
+pub use linear::{Linear, LinearCache};
+pub use loss::{mse, mse_chunk, psnr_from_mse};
+pub use network::{Cache, Mlp, MlpConfig, TensorInfo};

@@ -1,0 +1,1283 @@
+//! The matrix-multiply backend: `C = epi(alpha op(A) op(B) + beta C)` in f32.
+//!
+//! - [`sgemm`]: `C = alpha A B + beta C`, A: [m, k], B: [k, n] as [`MatRef`] views (any
+//!   strides, so `A^T` or `B^T` of a row-major matrix costs nothing: [`MatRef::t`]), C: [m, n]
+//!   row-major. `beta == 0` ignores C's old contents (NaN in C does not propagate).
+//! - [`sgemm_with`]: the same with an [`Epilogue`] applied while each tile of C is still in
+//!   registers: `+ bias` per column, then optionally ReLU (`y = relu(x W + b)` in one pass).
+//! - [`sgemm_packed`] with [`PackedB`]: B packed once and reused over many products (a layer's
+//!   weights over the row chunks of a step).
+//! - [`sgemm_tn_accumulate`]: `dW += X^T dY`, the weight gradient.
+//!
+//! ```
+//! use mlp::gemm::{sgemm, MatRef};
+//! // A = [[1, 2], [3, 4]], B = [[5, 6], [7, 8]]: A B = [[1*5 + 2*7, 1*6 + 2*8], [3*5 + 4*7, 3*6 + 4*8]]
+//! let (a, b) = ([1.0f32, 2.0, 3.0, 4.0], [5.0f32, 6.0, 7.0, 8.0]);
+//! let mut c = [1.0f32; 4];
+//! sgemm(1.0, MatRef::row_major(&a, 2, 2), MatRef::row_major(&b, 2, 2), 0.5, &mut c);
+//! assert_eq!(c, [19.5, 22.5, 43.5, 50.5]);
+//! // A^T B without a copy: [[1*5 + 3*7, 1*6 + 3*8], [2*5 + 4*7, 2*6 + 4*8]]
+//! sgemm(1.0, MatRef::row_major(&a, 2, 2).t(), MatRef::row_major(&b, 2, 2), 0.0, &mut c);
+//! assert_eq!(c, [26.0, 30.0, 38.0, 44.0]);
+//! ```
+//!
+//! # How it works
+//! A BLIS-style blocked product with a hand-written AVX-512 micro-kernel, chosen at run time
+//! (`is_x86_feature_detected!("avx512f")` and `"fma"`); elsewhere the portable `matrixmultiply`
+//! crate (which picks its own AVX2/FMA or scalar kernels) computes the product and the epilogue
+//! runs as a second pass, so the crate is correct on any CPU.
+//!
+//! - B is packed into column panels of 32 (16 when `n <= 16`), K blocks of 256; A into row
+//!   panels of 14 (28 when `n <= 16`), zero-padded at the edges, by blocks of at most
+//!   112 KiB that stay in L2. The 14 x 32 micro-kernel keeps its tile of C in 28 zmm
+//!   registers: per step of k, two vector loads of B, 14 broadcasts of A, 28 FMAs (the packed
+//!   B micro-panel, 256 x 32 floats = 32 KiB, stays in L1 over all row panels of a block). The
+//!   write-back applies alpha, beta and the epilogue with masked loads and stores, so edge
+//!   tiles take the same path. While a block computes, the next block's rows of A and C are
+//!   prefetched into L2.
+//! - Parallelism: C is cut into tasks of (row block) x (group of column panels), about 8 per
+//!   thread, taken from a shared counter by the calling thread and `threads - 1` helpers
+//!   (detached rayon jobs). The caller works instead of sleeping and never waits for a helper
+//!   that has not started, so a sleeping worker's wake-up (tens of microseconds on a busy
+//!   machine, a large part of a 1,024-row product) costs little. Packing B is a first phase of
+//!   the same tasks.
+//! - A long inner dimension with a small C (`k >= 16,384`, `m` below 8 row blocks: the weight
+//!   gradient over a whole batch) is split into fixed chunks (k / 16 rounded up to a multiple
+//!   of 256, at most 8,192: 4,096 for k = 65,536) along k computed in
+//!   parallel into partial products, then added in chunk order.
+//! - Determinism: every element of C is summed over k in an order fixed by k alone (K blocks
+//!   of 256, split-K chunks fixed by k, added in order); how C is cut into tasks, and how many
+//!   threads run them, changes no bit of the result (tested).
+//! - Buffers for packing are thread-local, 64-byte aligned and reused: no allocation per call
+//!   after the first (split-K allocates its partial products).
+//!
+//! # What was measured (choice of backend)
+//! Three candidates computed `C = A B` on the shapes of the NeRF trunk (65,536 rows of 256
+//! and the 63-wide first layer; forward `nn`, input gradient `nt` = `dY W^T`, weight gradient
+//! `tn` = `X^T dY`), the 1,024-row chunks that [`crate::Mlp`] actually multiplies, and the
+//! 64-wide layers of the fast preset: this module (`hand`), `matrixmultiply` 0.3.11 (threading;
+//! it has AVX-512 kernels since 0.3.8) and `gemm` 0.18.2 (rayon). Bench
+//! `cargo bench -p benches --bench gemm`, 2026-12-13, Sapphire Rapids (KVM, 2 cores), 2 rayon
+//! threads, best of interleaved rounds, on a machine shared with other builds and benchmarks
+//! (load average 3-4: absolute figures are low and noisy, compare within a row). GFLOP/s
+//! (ratio to the FMA peak probe of the same run, `benches::fma_peak_gflops(2)` = 428 GFLOP/s,
+//! 427 after the table):
+//!
+//! | shape (m x k x n) | hand | matrixmultiply | gemm |
+//! | --- | --- | --- | --- |
+//! | nn 65536 x 256 x 256 | 240 (0.56) | 239 (0.56) | 153 (0.36) |
+//! | nt 65536 x 256 x 256 | 233 (0.54) | 238 (0.56) | 153 (0.36) |
+//! | tn 256 x 65536 x 256 | **233 (0.54)** | 151 (0.35) | 120 (0.28) |
+//! | nn 65536 x 63 x 256 | 201 (0.47) | 200 (0.47) | 161 (0.37) |
+//! | nn 65536 x 64 x 64 | 176 (0.41) | 196 (0.46) | 174 (0.40) |
+//! | nn 65536 x 32 x 64 | 145 (0.34) | 177 (0.41) | 157 (0.37) |
+//! | nn 65536 x 64 x 16 | 87 (0.20) | 116 (0.27) | 154 (0.36) |
+//! | nn 1024 x 256 x 256 | **282 (0.66)** | 270 (0.63) | 185 (0.43) |
+//! | nt 1024 x 256 x 256 | 265 (0.62) | 268 (0.62) | 179 (0.42) |
+//! | tn 256 x 1024 x 256 | **221 (0.52)** | 183 (0.43) | 145 (0.34) |
+//!
+//! An earlier run of the same bench (probe 389 GFLOP/s) gave the same order: nn 1024 280 /
+//! 267 / 180, tn 65536 227 / 142 / 121, nn 65536 242 / 241 / 161. A later run while another
+//! process held one core (probe 212 GFLOP/s "on 2 threads", so in effect one core) gave
+//! ratios 0.64 / 0.59 / 0.35 (nn 65536), 0.70 / 0.66 / 0.45 (nn 1024), 0.57 / 0.60 / 0.41
+//! (tn 1024), and 0.50 / 0.76 / 0.64 (nn 65536 x 64 x 64).
+//!
+//! On one thread, timed by CPU time (which load does not inflate), the hand kernel reaches
+//! 0.73 of the one-thread probe on the 1,024-row chunks (matrixmultiply 0.69) and 0.66 on
+//! 65,536 rows (0.59); 103 against 83 GFLOP/s on 65536 x 64 x 64 and 96 against 84 on
+//! 65536 x 32 x 64 (prefetching the next block's A and C doubles the hand figures on these
+//! short inner dimensions). The micro-kernel alone, on panels in L1, reaches 0.83-0.89 of the
+//! probe: the broadcast loads of A cost about 14% (without them the same loop runs at the
+//! probe's rate; embedded `{1to16}` broadcasts and 6 x 64, 8 x 48, 4 x 96 tiles were no
+//! faster; the 14 x 32 loop is written in assembly, as fast as the compiled intrinsics but safe
+//! from register-allocation changes; 64-byte aligned panels gained 4%). The rest is
+//! memory traffic: packing reads A at memory speed (about 12 GB/s per core from DRAM), and C
+//! is written once.
+//!
+//! Why `hand`: on the trunk's shapes it is as fast as the best crate or faster, clearly so
+//! for the weight gradient (split-K in fixed chunks: 1.5x matrixmultiply at 65,536 rows; 1.2x
+//! at 1,024 rows on two threads); it fuses bias and ReLU into the write-back ([`sgemm_with`]), reuses packed
+//! weights ([`PackedB`]), allocates nothing per call (split-K aside), and its results are
+//! bit-identical for any thread count. matrixmultiply stays as the portable fallback. On the
+//! fast preset's narrow layers (k <= 64, n <= 64) the comparison is mixed (ahead on one thread,
+//! behind matrixmultiply and `gemm` on two in the bench table; n = 16 is the weakest, where
+//! packing A costs as much as the arithmetic): a candidate for a later kernel that reads A
+//! unpacked.
+
+// Off x86-64 only the portable path is compiled in; some shared helpers go unused there.
+#![cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+
+#[cfg(target_arch = "x86_64")]
+mod kernel_avx512;
+mod pack;
+
+use std::cell::RefCell;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::thread::LocalKey;
+
+/// A read-only matrix view: `rows x cols`, element `(i, j)` at `data[i * row_stride + j * col_stride]`.
+///
+/// A transposed view swaps the strides, so `op(A)` needs no copy.
+#[derive(Clone, Copy, Debug)]
+pub struct MatRef<'a> {
+    /// The backing storage.
+    pub data: &'a [f32],
+    /// Number of rows.
+    pub rows: usize,
+    /// Number of columns.
+    pub cols: usize,
+    /// Distance between rows.
+    pub row_stride: usize,
+    /// Distance between columns.
+    pub col_stride: usize,
+}
+
+impl<'a> MatRef<'a> {
+    /// A row-major `rows x cols` matrix.
+    pub fn row_major(data: &'a [f32], rows: usize, cols: usize) -> Self {
+        assert!(
+            data.len() >= rows * cols,
+            "MatRef::row_major: slice too short"
+        );
+        MatRef {
+            data,
+            rows,
+            cols,
+            row_stride: cols,
+            col_stride: 1,
+        }
+    }
+
+    /// The transpose, without copying.
+    pub fn t(self) -> Self {
+        MatRef {
+            data: self.data,
+            rows: self.cols,
+            cols: self.rows,
+            row_stride: self.col_stride,
+            col_stride: self.row_stride,
+        }
+    }
+
+    /// Whether every element `(i, j)` lies inside `data`.
+    fn in_bounds(&self) -> bool {
+        if self.rows == 0 || self.cols == 0 {
+            return true;
+        }
+        let last = (self.rows - 1).checked_mul(self.row_stride).and_then(|x| {
+            (self.cols - 1)
+                .checked_mul(self.col_stride)
+                .and_then(|y| x.checked_add(y))
+        });
+        matches!(last, Some(l) if l < self.data.len())
+    }
+
+    fn at(&self, i: usize, j: usize) -> f32 {
+        self.data[i * self.row_stride + j * self.col_stride]
+    }
+}
+
+/// What the write-back of C does after `alpha A B + beta C`: add a bias row, clamp at zero.
+///
+/// `C[i, j] = relu?(alpha * (A B)[i, j] + beta * C[i, j] + bias[j])`, applied while the tile is
+/// still in registers (no extra pass over C).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Epilogue<'a> {
+    /// A bias of `n` values added to every row of C.
+    pub bias: Option<&'a [f32]>,
+    /// Whether to apply `max(x, 0)` last.
+    pub relu: bool,
+}
+
+impl Epilogue<'_> {
+    fn is_none(&self) -> bool {
+        self.bias.is_none() && !self.relu
+    }
+
+    /// The same epilogue for the columns from `j0` on.
+    fn offset(self, j0: usize) -> Self {
+        Epilogue {
+            bias: self.bias.map(|b| &b[j0..]),
+            relu: self.relu,
+        }
+    }
+
+    fn apply_scalar(&self, j: usize, x: f32) -> f32 {
+        let y = match self.bias {
+            Some(b) => x + b[j],
+            None => x,
+        };
+        if self.relu {
+            y.max(0.0)
+        } else {
+            y
+        }
+    }
+}
+
+/// `C = alpha * A B + beta * C`, with A: [m, k], B: [k, n], C: [m, n] row-major in `c`.
+///
+/// With `beta == 0` the previous contents of `c` are ignored (NaN in `c` does not propagate).
+pub fn sgemm(alpha: f32, a: MatRef<'_>, b: MatRef<'_>, beta: f32, c: &mut [f32]) {
+    sgemm_with(alpha, a, b, beta, c, Epilogue::default());
+}
+
+/// `C = epilogue(alpha * A B + beta * C)`, with A: [m, k], B: [k, n], C: [m, n] row-major.
+///
+/// The fused form of a linear layer: `sgemm_with(1.0, x, w, 0.0, y, Epilogue { bias:
+/// Some(b), relu: true })` computes `y = relu(x W + b)` in one pass over `y`.
+pub fn sgemm_with(
+    alpha: f32,
+    a: MatRef<'_>,
+    b: MatRef<'_>,
+    beta: f32,
+    c: &mut [f32],
+    epi: Epilogue<'_>,
+) {
+    assert_eq!(a.cols, b.rows, "sgemm: inner dimensions differ");
+    let (m, k, n) = (a.rows, a.cols, b.cols);
+    assert!(c.len() >= m * n, "sgemm: output too short");
+    assert!(
+        a.in_bounds() && b.in_bounds(),
+        "sgemm: view outside its slice"
+    );
+    if let Some(bias) = epi.bias {
+        assert!(bias.len() >= n, "sgemm: bias shorter than n");
+    }
+    if m == 0 || n == 0 {
+        return;
+    }
+    let c = &mut c[..m * n];
+    if k == 0 || alpha == 0.0 {
+        scale_rows(c, n, beta, 0.0, None, epi);
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        if has_avx512() {
+            if n <= 16 {
+                driver::<28, 1>(alpha, &a, &b, beta, c, epi);
+            } else {
+                driver::<14, 2>(alpha, &a, &b, beta, c, epi);
+            }
+            return;
+        }
+    }
+    fallback(alpha, &a, &b, beta, c, epi);
+}
+
+/// Whether the AVX-512 kernels can run (AVX-512F and FMA, detected at run time).
+fn has_avx512() -> bool {
+    #[cfg(test)]
+    if tests::FORCE_PORTABLE.with(|f| f.get()) {
+        return false;
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// A right-hand side B: [k, n] packed once for many products (a layer's weights, multiplied
+/// by every row chunk of a step), so [`sgemm_packed`] skips the packing that [`sgemm`] does on
+/// every call.
+///
+/// ```
+/// use mlp::gemm::{sgemm, sgemm_packed, Epilogue, MatRef, PackedB};
+/// let w = [1.0f32, 2.0, 3.0, 4.0, 5.0, 6.0]; // [3, 2]
+/// let x = [1.0f32, 0.0, -1.0, 2.0, 1.0, 0.0]; // [2, 3]
+/// let packed = PackedB::new(MatRef::row_major(&w, 3, 2));
+/// let (mut y1, mut y2) = (vec![0.0; 4], vec![0.0; 4]);
+/// sgemm_packed(1.0, MatRef::row_major(&x, 2, 3), &packed, 0.0, &mut y1, Epilogue::default());
+/// sgemm(1.0, MatRef::row_major(&x, 2, 3), MatRef::row_major(&w, 3, 2), 0.0, &mut y2);
+/// // row 0: [1 - 5, 2 - 6]; row 1: [2 * 1 + 3, 2 * 2 + 4]
+/// assert_eq!(y1, vec![-4.0, -4.0, 5.0, 8.0]);
+/// assert_eq!(y1, y2);
+/// ```
+#[derive(Clone, Debug, Default)]
+pub struct PackedB {
+    data: Vec<f32>,
+    k: usize,
+    n: usize,
+    /// Vectors of 16 per column panel (1 or 2), or 0 for a plain row-major copy (no AVX-512).
+    nv: usize,
+}
+
+impl PackedB {
+    /// Packs `b` (any strides).
+    pub fn new(b: MatRef<'_>) -> Self {
+        let mut p = PackedB::default();
+        p.repack(b);
+        p
+    }
+
+    /// Packs `b` again into the same allocation (for weights that changed after a step).
+    pub fn repack(&mut self, b: MatRef<'_>) {
+        assert!(b.in_bounds(), "PackedB: view outside its slice");
+        let (k, n) = (b.rows, b.cols);
+        self.k = k;
+        self.n = n;
+        if has_avx512() {
+            self.nv = if n <= 16 { 1 } else { 2 };
+            let nr = 16 * self.nv;
+            let len = n.div_ceil(nr) * nr * k;
+            pack_b_all(&b, nr, aligned(&mut self.data, len));
+        } else {
+            self.nv = 0;
+            self.data.clear();
+            self.data
+                .extend((0..k).flat_map(|p| (0..n).map(move |j| b.at(p, j))));
+        }
+    }
+
+    /// Rows of B (the inner dimension k).
+    pub fn rows(&self) -> usize {
+        self.k
+    }
+
+    /// Columns of B (n).
+    pub fn cols(&self) -> usize {
+        self.n
+    }
+}
+
+/// `C = epi(alpha * A B + beta * C)` with B packed by [`PackedB::new`]; A: [m, k], C: [m, n]
+/// row-major. Same results as [`sgemm_with`] on the unpacked B.
+pub fn sgemm_packed(
+    alpha: f32,
+    a: MatRef<'_>,
+    b: &PackedB,
+    beta: f32,
+    c: &mut [f32],
+    epi: Epilogue<'_>,
+) {
+    assert_eq!(a.cols, b.k, "sgemm_packed: inner dimensions differ");
+    let (m, k, n) = (a.rows, a.cols, b.n);
+    assert!(c.len() >= m * n, "sgemm_packed: output too short");
+    assert!(a.in_bounds(), "sgemm_packed: view outside its slice");
+    if let Some(bias) = epi.bias {
+        assert!(bias.len() >= n, "sgemm_packed: bias shorter than n");
+    }
+    if m == 0 || n == 0 {
+        return;
+    }
+    let c = &mut c[..m * n];
+    if k == 0 || alpha == 0.0 {
+        scale_rows(c, n, beta, 0.0, None, epi);
+        return;
+    }
+    if b.nv == 0 {
+        fallback(alpha, &a, &MatRef::row_major(&b.data, k, n), beta, c, epi);
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        let parallel = rayon::current_num_threads() > 1 && m * n * k >= PAR_MIN;
+        let len = n.div_ceil(16 * b.nv) * 16 * b.nv * k;
+        let off = b.data.as_ptr().align_offset(64).min(16);
+        // The kernels only read through this pointer.
+        let pb = (OutPtr(b.data[off..off + len].as_ptr().cast_mut()), len);
+        let none = (0, |_: usize| {});
+        if b.nv == 1 {
+            driver_packed::<28, 1>(alpha, &a, pb, n, beta, c, epi, parallel, none);
+        } else {
+            driver_packed::<14, 2>(alpha, &a, pb, n, beta, c, epi, parallel, none);
+        }
+    }
+}
+
+/// `dW += X^T dY` (the weight gradient of a linear layer), X: [rows, d_in], dY: [rows, d_out],
+/// dW: [d_in, d_out] row-major.
+///
+/// Long inner dimensions (`rows >= 16,384`) are split into fixed chunks of rows (about
+/// rows / 16, at most 8,192) that run in parallel and are added in chunk order, so the result
+/// does not depend on the thread count.
+pub fn sgemm_tn_accumulate(x: MatRef<'_>, dy: MatRef<'_>, dw: &mut [f32]) {
+    sgemm(1.0, x.t(), dy, 1.0, dw);
+}
+
+/// Portable path: `matrixmultiply` (which selects AVX2/FMA kernels itself), then the epilogue.
+fn fallback(
+    alpha: f32,
+    a: &MatRef<'_>,
+    b: &MatRef<'_>,
+    beta: f32,
+    c: &mut [f32],
+    epi: Epilogue<'_>,
+) {
+    let (m, k, n) = (a.rows, a.cols, b.cols);
+    if beta == 0.0 {
+        c.fill(0.0);
+    }
+    // SAFETY: both views were checked to lie within their slices and `c` holds m * n values.
+    unsafe {
+        matrixmultiply::sgemm(
+            m,
+            k,
+            n,
+            alpha,
+            a.data.as_ptr(),
+            a.row_stride as isize,
+            a.col_stride as isize,
+            b.data.as_ptr(),
+            b.row_stride as isize,
+            b.col_stride as isize,
+            beta,
+            c.as_mut_ptr(),
+            n as isize,
+            1,
+        );
+    }
+    if !epi.is_none() {
+        scale_rows(c, n, 1.0, 0.0, None, epi);
+    }
+}
+
+/// `C = epi(beta * C + alpha * S)` where S is `sum` (or 0): the elementwise passes.
+fn scale_rows(
+    c: &mut [f32],
+    n: usize,
+    beta: f32,
+    alpha: f32,
+    sum: Option<&[f32]>,
+    epi: Epilogue<'_>,
+) {
+    for (i, row) in c.chunks_exact_mut(n).enumerate() {
+        for (j, x) in row.iter_mut().enumerate() {
+            let s = sum.map_or(0.0, |s| alpha * s[i * n + j]);
+            let old = if beta == 0.0 { 0.0 } else { beta * *x };
+            *x = epi.apply_scalar(j, old + s);
+        }
+    }
+}
+
+/// Depth of one K block: the packed B micro-panel (`KC x 32` floats = 32 KiB) stays in L1.
+const KC: usize = 256;
+/// Elements of one packed A block (`mc x kc`, about 112 KiB: stays in L2 with B and C).
+const A_BLOCK: usize = 112 * 256;
+/// The split-K chunk of long inner dimensions (fixed, so results do not depend on threads).
+const KCHUNK: usize = 8192;
+/// The shortest split-K chunk. (Splitting already from k = 1,024, in chunks of 512, measured no
+/// faster than the tiles in parallel: two long tasks balance worse when a worker wakes late.)
+const KCHUNK_MIN: usize = 1024;
+
+/// The split-K chunk for inner dimension `k` (split from `2 * KCHUNK` on): about k / 16, a
+/// multiple of `KC`, within `KCHUNK_MIN ..= KCHUNK` (at most 16 partial products up to
+/// k = 16 KCHUNK). A function of k alone, so the summation order does not depend on the
+/// thread count.
+fn k_chunk(k: usize) -> usize {
+    (k.div_ceil(16).div_ceil(KC) * KC).clamp(KCHUNK_MIN, KCHUNK)
+}
+/// Below this many multiply-adds (`m n k`) the product runs on the calling thread.
+const PAR_MIN: usize = 1 << 20;
+/// Parallel tasks per thread (rayon balances them).
+const TASKS_PER_THREAD: usize = 8;
+
+thread_local! {
+    /// Packed B of the current product on the calling thread.
+    static PACK_B: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+    /// Packed A block of the current task on a worker thread.
+    static PACK_A: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+}
+
+/// Runs `f` on a thread-local buffer of `len` values starting on a 64-byte boundary (contents
+/// unspecified), or on a fresh one if the thread's buffer is in use (a nested product on the
+/// same thread). Aligned panels keep every vector load of the kernel within one cache line.
+fn with_buffer<R>(
+    key: &'static LocalKey<RefCell<Vec<f32>>>,
+    len: usize,
+    f: impl FnOnce(&mut [f32]) -> R,
+) -> R {
+    key.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut v) => f(aligned(&mut v, len)),
+        Err(_) => f(aligned(&mut Vec::new(), len)),
+    })
+}
+
+/// The first `len` values of `v` from a 64-byte boundary, growing `v` as needed.
+fn aligned(v: &mut Vec<f32>, len: usize) -> &mut [f32] {
+    if v.len() < len + 16 {
+        v.resize(len + 16, 0.0);
+    }
+    let off = v.as_ptr().align_offset(64).min(16);
+    &mut v[off..off + len]
+}
+
+/// The output pointer, shared by tasks that write disjoint tiles of C.
+#[derive(Clone, Copy)]
+struct OutPtr(*mut f32);
+impl OutPtr {
+    /// The pointer (a method, so closures capture the whole `Sync` wrapper).
+    fn get(self) -> *mut f32 {
+        self.0
+    }
+}
+
+// SAFETY: tasks write disjoint tiles of C (distinct rows or distinct column panels), and the
+// product waits for all of them before returning.
+unsafe impl Send for OutPtr {}
+// SAFETY: as above.
+unsafe impl Sync for OutPtr {}
+
+/// Runs `task(0 .. tasks)`, on the calling thread and, when `parallel`, on
+/// `current_num_threads() - 1` rayon workers, which take task indices from a shared counter.
+///
+/// The calling thread works too (rather than sleeping while all the pool's workers are woken),
+/// so a product on a busy machine starts at once and needs one wake-up, not two. Which thread
+/// runs a task never changes its result.
+fn run_tasks(tasks: usize, parallel: bool, task: impl Fn(usize) + Sync) {
+    run_phased(0, |_| {}, tasks, task, parallel);
+}
+
+/// Runs `first(0 .. n1)`, then `second(0 .. n2)` as [`run_tasks`] does, in one parallel
+/// section: a thread that takes a task of the second phase first waits (spinning) until every
+/// task of the first has finished. (Packing B, then the products that read it, with one
+/// wake-up of the workers.)
+///
+/// The helpers are detached rayon jobs: the caller never waits for a helper that has not
+/// started yet (a sleeping worker can take tens of microseconds to wake, a large part of a
+/// product of 1,024 rows); it only waits for helpers still running a task. A helper that starts
+/// after the caller has closed the section returns without touching anything borrowed.
+fn run_phased(
+    n1: usize,
+    first: impl Fn(usize) + Sync,
+    n2: usize,
+    second: impl Fn(usize) + Sync,
+    parallel: bool,
+) {
+    let helpers = if parallel {
+        rayon::current_num_threads()
+            .min(n1.max(n2))
+            .saturating_sub(1)
+    } else {
+        0
+    };
+    if helpers == 0 {
+        (0..n1).for_each(first);
+        (0..n2).for_each(second);
+        return;
+    }
+    let shared = Arc::new(Section::default());
+    let work = |sec: &Section| loop {
+        let t = sec.next.fetch_add(1, Ordering::Relaxed);
+        if t < n1 {
+            first(t);
+            sec.finished.fetch_add(1, Ordering::Release);
+            continue;
+        }
+        if t - n1 >= n2 {
+            break;
+        }
+        // The first phase's tasks have all been taken; wait for the last ones to finish.
+        while sec.finished.load(Ordering::Acquire) < n1 {
+            std::hint::spin_loop();
+        }
+        second(t - n1);
+    };
+    let work_ref: &(dyn Fn(&Section) + Sync) = &work;
+    // SAFETY: the lifetime is erased so that detached jobs can hold the reference; a job calls
+    // it only between registering in `active` and seeing `closed == false`, and the caller
+    // (the `Close` guard below, also on unwinding) sets `closed` and then waits until `active`
+    // is zero before `work` and what it borrows go out of scope. Both sides use SeqCst, so a
+    // job that registered after the caller's last look at `active` sees `closed`.
+    let work_static: &'static (dyn Fn(&Section) + Sync) = unsafe { std::mem::transmute(work_ref) };
+    let _close = Close(&shared);
+    for _ in 0..helpers {
+        let sec = Arc::clone(&shared);
+        rayon::spawn(move || {
+            sec.active.fetch_add(1, Ordering::SeqCst);
+            if !sec.closed.load(Ordering::SeqCst) {
+                work_static(&sec);
+            }
+            sec.active.fetch_sub(1, Ordering::SeqCst);
+        });
+    }
+    work(&shared);
+}
+
+/// The shared state of one parallel section of [`run_phased`].
+#[derive(Default)]
+struct Section {
+    /// The next task index to take (first phase, then second).
+    next: AtomicUsize,
+    /// Tasks of the first phase finished.
+    finished: AtomicUsize,
+    /// Helpers inside the section.
+    active: AtomicUsize,
+    /// Set by the caller when it leaves: late helpers must not enter.
+    closed: AtomicBool,
+}
+
+/// Closes a [`Section`] when the caller leaves (normally or by unwinding): no helper may enter
+/// afterwards, and the helpers inside are waited for.
+struct Close<'a>(&'a Section);
+
+impl Drop for Close<'_> {
+    fn drop(&mut self) {
+        self.0.closed.store(true, Ordering::SeqCst);
+        let mut spins = 0u32;
+        while self.0.active.load(Ordering::SeqCst) != 0 {
+            spins += 1;
+            if spins.is_multiple_of(64) {
+                std::thread::yield_now();
+            } else {
+                std::hint::spin_loop();
+            }
+        }
+    }
+}
+
+/// The (K block, column panel) packing tasks of B (`k x n`, K blocks of `KC`, column panels
+/// of `nr`) into `pb` (`k * n_pad` values): their number and the task function. Each task
+/// writes its own `nr * kc` values.
+fn pack_b_tasks<'a>(
+    b: &'a MatRef<'a>,
+    nr: usize,
+    pb: OutPtr,
+    len: usize,
+) -> (usize, impl Fn(usize) + Sync + 'a) {
+    let (k, n) = (b.rows, b.cols);
+    let n_panels = n.div_ceil(nr);
+    let n_pad = n_panels * nr;
+    let task = move |t: usize| {
+        let (kb, jp) = (t / n_panels, t % n_panels);
+        let (k0, kc) = (kb * KC, KC.min(k - kb * KC));
+        let off = k0 * n_pad + jp * nr * kc;
+        assert!(off + nr * kc <= len);
+        // SAFETY: the (K block, panel) regions are disjoint and lie within `pb` (len values).
+        let dst = unsafe { std::slice::from_raw_parts_mut(pb.get().add(off), nr * kc) };
+        pack::pack_b(b, k0, kc, nr, jp..jp + 1, dst);
+    };
+    (k.div_ceil(KC) * n_panels, task)
+}
+
+/// Packs all of B into `pb` on the calling thread.
+fn pack_b_all(b: &MatRef<'_>, nr: usize, pb: &mut [f32]) {
+    let (tasks, task) = pack_b_tasks(b, nr, OutPtr(pb.as_mut_ptr()), pb.len());
+    (0..tasks).for_each(task);
+}
+
+/// The blocked AVX-512 product: pack B (in a thread-local buffer), then the tiles of C.
+#[cfg(target_arch = "x86_64")]
+fn driver<const MR: usize, const NV: usize>(
+    alpha: f32,
+    a: &MatRef<'_>,
+    b: &MatRef<'_>,
+    beta: f32,
+    c: &mut [f32],
+    epi: Epilogue<'_>,
+) {
+    let (m, k, n) = (a.rows, a.cols, b.cols);
+    if k >= 2 * KCHUNK && m.div_ceil(8 * MR) < 8 {
+        split_k::<MR, NV>(alpha, a, b, beta, c, epi);
+        return;
+    }
+    let nr = 16 * NV;
+    let parallel = rayon::current_num_threads() > 1 && m * n * k >= PAR_MIN;
+    with_buffer(&PACK_B, n.div_ceil(nr) * nr * k, |pb| {
+        let (len, pbp) = (pb.len(), OutPtr(pb.as_mut_ptr()));
+        let pack = pack_b_tasks(b, nr, pbp, len);
+        driver_packed::<MR, NV>(alpha, a, (pbp, len), n, beta, c, epi, parallel, pack);
+    });
+}
+
+/// `C = epi(alpha A B + beta C)` with B packed into `pb` (pointer and length, `k x n` as
+/// [`pack_b_tasks`]) by the `pack` tasks first (none when B is packed already).
+///
+/// C is cut into tasks of (row block) x (group of column panels): row blocks of at most
+/// `A_BLOCK / kc` rows, and enough tasks for `TASKS_PER_THREAD` per thread. How C is cut does not
+/// change any value (each element is summed over k in the same order), so results do not depend
+/// on the thread count.
+#[cfg(target_arch = "x86_64")]
+fn driver_packed<const MR: usize, const NV: usize>(
+    alpha: f32,
+    a: &MatRef<'_>,
+    pb: (OutPtr, usize),
+    n: usize,
+    beta: f32,
+    c: &mut [f32],
+    epi: Epilogue<'_>,
+    parallel: bool,
+    pack: (usize, impl Fn(usize) + Sync),
+) {
+    let (m, k) = (a.rows, a.cols);
+    let nr = 16 * NV;
+    let n_panels = n.div_ceil(nr);
+    let n_pad = n_panels * nr;
+    let kc_max = KC.min(k);
+    let want = if parallel {
+        TASKS_PER_THREAD * rayon::current_num_threads()
+    } else {
+        1
+    };
+    let m_panels = m.div_ceil(MR);
+    let cap = (A_BLOCK / (MR * kc_max)).clamp(8, 64);
+    let block_panels = m_panels.div_ceil(want).clamp(1, cap);
+    let mc = block_panels * MR;
+    let m_blocks = m.div_ceil(mc);
+    let group = n_panels.div_ceil(want.div_ceil(m_blocks).clamp(1, n_panels));
+    let n_groups = n_panels.div_ceil(group);
+    let tasks = m_blocks * n_groups;
+    let out = OutPtr(c.as_mut_ptr());
+    let (a_base, c_base) = (a.data.as_ptr() as usize, c.as_ptr() as usize);
+    let task = |t: usize| {
+        let (ib, jg) = (t / n_groups, t % n_groups);
+        let i0 = ib * mc;
+        let rows = mc.min(m - i0);
+        let panels = jg * group..n_panels.min((jg + 1) * group);
+        // With whole rows per task, pull the next block's rows of A and C into L2 meanwhile.
+        let mut next = Prefetch::default();
+        let (i1, rows1) = (i0 + mc, mc.min(m.saturating_sub(i0 + mc)));
+        if n_groups == 1 && rows1 > 0 {
+            if a.col_stride == 1 {
+                next.ranges[0] = (a_base + 4 * i1 * a.row_stride, 4 * rows1 * a.row_stride);
+            }
+            next.ranges[1] = (c_base + 4 * i1 * n, 4 * rows1 * n);
+        }
+        // SAFETY: the packing tasks (if any) have finished (run_phased) and nothing writes
+        // `pb` while the products read it.
+        let pb = unsafe { std::slice::from_raw_parts(pb.0.get(), pb.1) };
+        with_buffer(&PACK_A, mc * kc_max, |abuf| {
+            for k0 in (0..k).step_by(KC) {
+                let kc = KC.min(k - k0);
+                let last = k0 + kc == k;
+                pack::pack_a::<MR>(a, i0, rows, k0, kc, abuf);
+                // SAFETY: rows i0.. i0 + rows and the task's column panels lie within C
+                // (m x n); no other task writes them; AVX-512F/FMA were detected by the caller.
+                unsafe {
+                    macro_kernel::<MR, NV>(
+                        rows,
+                        n,
+                        kc,
+                        abuf,
+                        &pb[k0 * n_pad..],
+                        panels.clone(),
+                        out.get().add(i0 * n),
+                        alpha,
+                        if k0 == 0 { beta } else { 1.0 },
+                        if last { epi } else { Epilogue::default() },
+                        if last { next } else { Prefetch::default() },
+                    )
+                };
+            }
+        });
+    };
+    run_phased(pack.0, pack.1, tasks, task, parallel);
+}
+
+/// Long inner dimension, small C (the weight gradient `X^T dY`): fixed chunks of `k_chunk(k)`
+/// along k run in parallel into partial products, which are then added in chunk order.
+#[cfg(target_arch = "x86_64")]
+fn split_k<const MR: usize, const NV: usize>(
+    alpha: f32,
+    a: &MatRef<'_>,
+    b: &MatRef<'_>,
+    beta: f32,
+    c: &mut [f32],
+    epi: Epilogue<'_>,
+) {
+    let (m, k, n) = (a.rows, a.cols, b.cols);
+    let nr = 16 * NV;
+    let n_panels = n.div_ceil(nr);
+    let mc = 8 * MR;
+    let kchunk = k_chunk(k);
+    let chunks = k.div_ceil(kchunk);
+    let (a_base, b_base) = (a.data.as_ptr() as usize, b.data.as_ptr() as usize);
+    let mut partials = vec![0.0f32; chunks * m * n];
+    let out = OutPtr(partials.as_mut_ptr());
+    run_tasks(chunks, true, |ch| {
+        // SAFETY: chunk `ch` owns partials[ch * m * n ..][.. m * n].
+        let part = unsafe { std::slice::from_raw_parts_mut(out.get().add(ch * m * n), m * n) };
+        let kend = k.min((ch + 1) * kchunk);
+        with_buffer(&PACK_A, mc * KC + n_panels * nr * KC, |buf| {
+            let (abuf, bbuf) = buf.split_at_mut(mc * KC);
+            for k0 in (ch * kchunk..kend).step_by(KC) {
+                let kc = KC.min(kend - k0);
+                pack::pack_b(b, k0, kc, nr, 0..n_panels, bbuf);
+                // While this K block computes, pull the next one's rows of A^T and B.
+                let k1 = k0 + kc;
+                let kc1 = KC.min(kend.saturating_sub(k1));
+                let nb = m.div_ceil(mc);
+                for (ib, i0) in (0..m).step_by(mc).enumerate() {
+                    let rows = mc.min(m - i0);
+                    let mut pf = Prefetch::default();
+                    if kc1 > 0 && a.row_stride == 1 && b.col_stride == 1 {
+                        // Row p of A^T's storage (a.col_stride apart) and of B, for p in the
+                        // next block; this M block prefetches its share `ib / nb`.
+                        let (sa, sb) = (a.col_stride, b.row_stride);
+                        let (p0, p1) = (k1 + kc1 * ib / nb, k1 + kc1 * (ib + 1) / nb);
+                        pf.ranges[0] = (a_base + 4 * p0 * sa, 4 * (p1 - p0) * sa);
+                        pf.ranges[1] = (b_base + 4 * p0 * sb, 4 * (p1 - p0) * sb);
+                    }
+                    pack::pack_a::<MR>(a, i0, rows, k0, kc, abuf);
+                    // SAFETY: `part[i0 * n..]` holds `rows x n` values; features detected.
+                    unsafe {
+                        macro_kernel::<MR, NV>(
+                            rows,
+                            n,
+                            kc,
+                            abuf,
+                            bbuf,
+                            0..n_panels,
+                            part[i0 * n..].as_mut_ptr(),
+                            1.0,
+                            if k0 == ch * kchunk { 0.0 } else { 1.0 },
+                            Epilogue::default(),
+                            pf,
+                        )
+                    };
+                }
+            }
+        });
+    });
+    // C = epi(beta C + alpha sum_ch partial_ch), summed in chunk order.
+    let partials = &partials;
+    let rows_per_task = (4096 / n).max(1);
+    let tasks = m.div_ceil(rows_per_task);
+    let cout = OutPtr(c.as_mut_ptr());
+    run_tasks(tasks, true, |t| {
+        let (r0, r1) = (t * rows_per_task, m.min((t + 1) * rows_per_task));
+        // SAFETY: task t owns rows r0 .. r1 of C.
+        let cblk = unsafe { std::slice::from_raw_parts_mut(cout.get().add(r0 * n), (r1 - r0) * n) };
+        let base = r0 * n;
+        for (idx, x) in cblk.iter_mut().enumerate() {
+            let mut sum = 0.0f32;
+            for ch in 0..chunks {
+                sum += partials[ch * m * n + base + idx];
+            }
+            let old = if beta == 0.0 { 0.0 } else { beta * *x };
+            *x = epi.apply_scalar(idx % n, old + alpha * sum);
+        }
+    });
+}
+
+/// Address ranges to pull into L2 while a block computes (the next block's A rows and C rows),
+/// spread evenly over the block's kernel calls. Only a hint: prefetching never faults.
+#[derive(Clone, Copy, Default)]
+struct Prefetch {
+    /// (start address, length in bytes) of up to two ranges; zero length = none.
+    ranges: [(usize, usize); 2],
+}
+
+impl Prefetch {
+    /// Prefetches part `t` of `parts` of every range.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn part(&self, t: usize, parts: usize) {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T1};
+        for &(start, len) in &self.ranges {
+            let lines = len.div_ceil(64);
+            let (l0, l1) = (lines * t / parts, lines * (t + 1) / parts);
+            for l in l0..l1 {
+                // SAFETY: a prefetch is a hint that does not access memory architecturally;
+                // any address is allowed.
+                unsafe { _mm_prefetch::<_MM_HINT_T1>((start + 64 * l) as *const i8) };
+            }
+        }
+    }
+}
+
+/// One M block x one K block: the column panels `panels`, each over all row panels.
+///
+/// # Safety
+/// AVX-512F and FMA must be available; `c` must be valid for `rows x n` values, rows `n` apart;
+/// `pa` holds the packed A block and `pb` the packed K block of B (all panels).
+#[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn macro_kernel<const MR: usize, const NV: usize>(
+    rows: usize,
+    n: usize,
+    kc: usize,
+    pa: &[f32],
+    pb: &[f32],
+    panels: std::ops::Range<usize>,
+    c: *mut f32,
+    alpha: f32,
+    beta: f32,
+    epi: Epilogue<'_>,
+    pf: Prefetch,
+) {
+    let nr = 16 * NV;
+    let panels_m = rows.div_ceil(MR);
+    let parts = panels.len() * panels_m;
+    debug_assert!(pa.len() >= panels_m * MR * kc && pb.len() >= panels.end * nr * kc);
+    let jp0 = panels.start;
+    for jp in panels {
+        let j0 = jp * nr;
+        let cols = nr.min(n - j0);
+        let bpan = pb[jp * nr * kc..].as_ptr();
+        let e = if epi.bias.is_some() {
+            epi.offset(j0)
+        } else {
+            epi
+        };
+        for ip in 0..panels_m {
+            let i0 = ip * MR;
+            pf.part((jp - jp0) * panels_m + ip, parts);
+            // SAFETY: the panels lie within `pa` / `pb` (checked above); the tile lies within C.
+            unsafe {
+                kernel_avx512::kernel::<MR, NV>(
+                    kc,
+                    pa[ip * MR * kc..].as_ptr(),
+                    bpan,
+                    c.add(i0 * n + j0),
+                    n,
+                    alpha,
+                    beta,
+                    MR.min(rows - i0),
+                    cols,
+                    e,
+                )
+            };
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    thread_local! {
+        /// Makes [`has_avx512`] answer false on this thread (tests of the portable path).
+        pub(super) static FORCE_PORTABLE: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    }
+
+    #[test]
+    fn portable_path_matches_naive_through_the_public_functions() {
+        FORCE_PORTABLE.with(|f| f.set(true));
+        check(65, 63, 33, false, true, 0.5, 0.0, 2);
+        check(17, 300, 5, true, false, 1.0, 1.0, 1);
+        let (m, k, n) = (20, 40, 24);
+        let ad = values(m * k, 41);
+        let bd = values(k * n, 42);
+        let a = MatRef::row_major(&ad, m, k);
+        let b = MatRef::row_major(&bd, n, k).t();
+        let packed = PackedB::new(b);
+        let (mut c1, mut c2) = (vec![0.0; m * n], vec![0.0; m * n]);
+        sgemm_packed(1.0, a, &packed, 0.0, &mut c1, Epilogue::default());
+        sgemm(1.0, a, b, 0.0, &mut c2);
+        FORCE_PORTABLE.with(|f| f.set(false));
+        assert_eq!(packed.nv, 0, "the portable PackedB keeps a row-major copy");
+        for (x, y) in c1.iter().zip(&c2) {
+            assert!((x - y).abs() <= 1e-5 * (1.0 + y.abs()), "{x} vs {y}");
+        }
+    }
+
+    /// `C = alpha A B + beta C` by the definition, accumulated in f64.
+    fn naive(
+        alpha: f32,
+        a: &MatRef<'_>,
+        b: &MatRef<'_>,
+        beta: f32,
+        c: &[f32],
+        epi: Epilogue<'_>,
+    ) -> Vec<f64> {
+        let (m, k, n) = (a.rows, a.cols, b.cols);
+        let mut out = vec![0.0f64; m * n];
+        for i in 0..m {
+            for j in 0..n {
+                let mut s = 0.0f64;
+                for p in 0..k {
+                    s += a.at(i, p) as f64 * b.at(p, j) as f64;
+                }
+                let old = if beta == 0.0 {
+                    0.0
+                } else {
+                    beta as f64 * c[i * n + j] as f64
+                };
+                let mut y = alpha as f64 * s + old;
+                if let Some(bias) = epi.bias {
+                    y += bias[j] as f64;
+                }
+                if epi.relu {
+                    y = y.max(0.0);
+                }
+                out[i * n + j] = y;
+            }
+        }
+        out
+    }
+
+    /// Deterministic values in [-1, 1) from a seed (a small LCG; no rand dependency needed).
+    fn values(len: usize, seed: u64) -> Vec<f32> {
+        let mut s = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (0..len)
+            .map(|_| {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((s >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+            })
+            .collect()
+    }
+
+    fn check(
+        m: usize,
+        k: usize,
+        n: usize,
+        ta: bool,
+        tb: bool,
+        alpha: f32,
+        beta: f32,
+        epi_kind: u8,
+    ) {
+        let ad = values(m * k, 1 + m as u64);
+        let bd = values(k * n, 2 + n as u64);
+        let bias = values(n, 3);
+        let a = if ta {
+            MatRef::row_major(&ad, k, m).t()
+        } else {
+            MatRef::row_major(&ad, m, k)
+        };
+        let b = if tb {
+            MatRef::row_major(&bd, n, k).t()
+        } else {
+            MatRef::row_major(&bd, k, n)
+        };
+        let epi = match epi_kind {
+            0 => Epilogue::default(),
+            1 => Epilogue {
+                bias: Some(&bias),
+                relu: false,
+            },
+            _ => Epilogue {
+                bias: Some(&bias),
+                relu: true,
+            },
+        };
+        let mut c = values(m * n, 4);
+        if beta == 0.0 {
+            c.iter_mut().step_by(3).for_each(|x| *x = f32::NAN);
+        }
+        let want = naive(alpha, &a, &b, beta, &c, epi);
+        sgemm_with(alpha, a, b, beta, &mut c, epi);
+        let tol = 1e-5 * (k as f64).sqrt() * 4.0;
+        for (idx, (&g, &w)) in c.iter().zip(&want).enumerate() {
+            assert!(
+                (g as f64 - w).abs() <= tol * (1.0 + w.abs()),
+                "m={m} k={k} n={n} ta={ta} tb={tb} alpha={alpha} beta={beta} epi={epi_kind}: \
+                 C[{}, {}] = {g}, want {w}",
+                idx / n,
+                idx % n
+            );
+        }
+    }
+
+    #[test]
+    fn matches_naive_product_for_all_transpositions_and_odd_sizes() {
+        let sizes = [1, 3, 17, 63, 65, 257];
+        for &m in &sizes {
+            for &k in &sizes {
+                for &n in &sizes {
+                    if m * k * n > 4_000_000 {
+                        continue;
+                    }
+                    for (ta, tb) in [(false, false), (false, true), (true, false), (true, true)] {
+                        check(m, k, n, ta, tb, 1.0, 0.0, 0);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn alpha_beta_and_epilogues_match_naive() {
+        for &(alpha, beta) in &[(1.0, 1.0), (0.5, -2.0), (-1.5, 0.0), (0.0, 0.5), (0.0, 0.0)] {
+            for epi in 0..3 {
+                check(65, 63, 33, false, false, alpha, beta, epi);
+                check(30, 300, 16, true, false, alpha, beta, epi);
+                check(17, 17, 257, false, true, alpha, beta, epi);
+            }
+        }
+    }
+
+    #[test]
+    fn split_k_matches_naive() {
+        check(40, 20000, 24, true, false, 1.0, 0.0, 0);
+        check(33, 17000, 70, true, false, -0.5, 2.0, 2);
+    }
+
+    #[test]
+    fn large_parallel_product_matches_naive() {
+        check(1000, 70, 80, false, false, 1.0, 0.0, 2);
+        check(700, 256, 64, false, true, 1.0, 1.0, 0);
+    }
+
+    /// Runs `f` in a rayon pool of `threads` threads.
+    fn in_pool<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("thread pool")
+            .install(f)
+    }
+
+    #[test]
+    fn results_are_bitwise_identical_across_runs_and_thread_counts() {
+        // Row blocks, column groups and split-K chunks are all exercised: 700 rows (blocked),
+        // and a long inner dimension (split into fixed chunks of KCHUNK).
+        for &(m, k, n, ta) in &[(700, 256, 64, false), (64, 3 * KCHUNK + 5, 40, true)] {
+            let ad = values(m * k, 11);
+            let bd = values(k * n, 12);
+            let a = if ta {
+                MatRef::row_major(&ad, k, m).t()
+            } else {
+                MatRef::row_major(&ad, m, k)
+            };
+            let b = MatRef::row_major(&bd, k, n);
+            let run = |threads: usize| {
+                in_pool(threads, || {
+                    let mut c = values(m * n, 13);
+                    sgemm(0.7, a, b, 0.3, &mut c);
+                    c
+                })
+            };
+            let one = run(1);
+            for threads in [1, 2, 3] {
+                let other = run(threads);
+                assert!(
+                    one.iter()
+                        .zip(&other)
+                        .all(|(x, y)| x.to_bits() == y.to_bits()),
+                    "m={m} k={k} n={n}: {threads} threads differ from 1"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn portable_fallback_matches_naive() {
+        let (m, k, n) = (37, 65, 19);
+        let ad = values(m * k, 21);
+        let bd = values(n * k, 22);
+        let bias = values(n, 23);
+        let a = MatRef::row_major(&ad, m, k);
+        let b = MatRef::row_major(&bd, n, k).t();
+        let epi = Epilogue {
+            bias: Some(&bias),
+            relu: true,
+        };
+        let mut c = values(m * n, 24);
+        let want = naive(1.5, &a, &b, -0.5, &c, epi);
+        fallback(1.5, &a, &b, -0.5, &mut c, epi);
+        for (g, w) in c.iter().zip(&want) {
+            assert!(
+                (*g as f64 - w).abs() <= 1e-4 * (1.0 + w.abs()),
+                "{g} vs {w}"
+            );
+        }
+    }
+
+    #[test]
+    fn packed_b_gives_the_same_bits_as_sgemm() {
+        for &(m, k, n, tb) in &[
+            (300, 256, 256, false),
+            (50, 63, 16, true),
+            (9, 5, 33, true),
+            (40, 300, 20, false),
+        ] {
+            let ad = values(m * k, 31);
+            let bd = values(k * n, 32);
+            let a = MatRef::row_major(&ad, m, k);
+            let b = if tb {
+                MatRef::row_major(&bd, n, k).t()
+            } else {
+                MatRef::row_major(&bd, k, n)
+            };
+            let bias = values(n, 33);
+            let epi = Epilogue {
+                bias: Some(&bias),
+                relu: true,
+            };
+            let mut c1 = values(m * n, 34);
+            let mut c2 = c1.clone();
+            sgemm_with(1.0, a, b, 1.0, &mut c1, epi);
+            let packed = PackedB::new(b);
+            assert_eq!((packed.rows(), packed.cols()), (k, n));
+            sgemm_packed(1.0, a, &packed, 1.0, &mut c2, epi);
+            assert!(c1.iter().zip(&c2).all(|(x, y)| x.to_bits() == y.to_bits()));
+        }
+    }
+
+    #[test]
+    fn tn_accumulate_adds_x_transpose_dy() {
+        // X = [[1, 2], [3, 4], [5, 6]] (3 x 2), dY = [[1], [0], [-1]] (3 x 1):
+        // X^T dY = [1 - 5, 2 - 6] = [-4, -4]; added to dW = [10, 20] gives [6, 16].
+        let x = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+        let dy = [1.0, 0.0, -1.0];
+        let mut dw = [10.0, 20.0];
+        sgemm_tn_accumulate(
+            MatRef::row_major(&x, 3, 2),
+            MatRef::row_major(&dy, 3, 1),
+            &mut dw,
+        );
+        assert_eq!(dw, [6.0, 16.0]);
+    }
+
+    #[test]
+    fn empty_inner_dimension_scales_c_and_empty_output_is_a_no_op() {
+        let (a, b) = ([0.0f32; 0], [0.0f32; 0]);
+        let mut c = [1.0, f32::NAN, -2.0, 4.0];
+        sgemm(
+            1.0,
+            MatRef::row_major(&a, 2, 0),
+            MatRef::row_major(&b, 0, 2),
+            0.5,
+            &mut c[..],
+        );
+        assert!(c[1].is_nan());
+        assert_eq!([c[0], c[2], c[3]], [0.5, -1.0, 2.0]);
+        sgemm(
+            1.0,
+            MatRef::row_major(&a, 2, 0),
+            MatRef::row_major(&b, 0, 2),
+            0.0,
+            &mut c[..],
+        );
+        assert_eq!(c, [0.0; 4]);
+        let mut none: [f32; 0] = [];
+        sgemm(
+            1.0,
+            MatRef::row_major(&a, 0, 3),
+            MatRef::row_major(&[1.0; 6], 3, 2),
+            0.0,
+            &mut none,
+        );
+    }
+
+    #[test]
+    #[should_panic(expected = "inner dimensions differ")]
+    fn mismatched_inner_dimensions_panic() {
+        let a = [0.0f32; 6];
+        let mut c = [0.0f32; 4];
+        sgemm(
+            1.0,
+            MatRef::row_major(&a, 2, 3),
+            MatRef::row_major(&a, 2, 3),
+            0.0,
+            &mut c,
+        );
+    }
+
+    #[test]
+    #[should_panic(expected = "view outside its slice")]
+    fn views_past_their_slice_panic() {
+        let a = [0.0f32; 6];
+        let bad = MatRef {
+            data: &a,
+            rows: 2,
+            cols: 3,
+            row_stride: 4,
+            col_stride: 1,
+        };
+        let mut c = [0.0f32; 6];
+        sgemm(1.0, bad, MatRef::row_major(&a, 3, 2), 0.0, &mut c);
+    }
+}

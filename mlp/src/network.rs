@@ -1,0 +1,765 @@
+//! The multilayer perceptron: layers of `y = act(x W + b)` with optional skip connections, its
+//! training forward (filling a reusable [`Cache`]), its backward, a bounded-memory inference
+//! forward and gradient accumulation over row chunks.
+//!
+//! # Layout
+//! All parameters live in one flat `Vec<f32>` ([`Mlp::params`]): layer by layer, the weight
+//! `W_l: [in_l, out_l]` (row-major) then the bias `b_l: [out_l]`; [`Mlp::tensors`] names each
+//! range (`layers.3.weight`, `layers.3.bias`). A skip layer `l` (one listed in
+//! [`MlpConfig::skips`]) takes `[h_{l-1}, x]` — the previous activation concatenated with the
+//! network input — so its weight has `in_l = out_{l-1} + in_0` rows: the first `out_{l-1}` rows
+//! act on h, the last `in_0` rows on x. No concatenation is ever copied: the layer runs two GEMMs
+//! into the same output (`h W_h`, then `+= x W_x`), and its backward two GEMMs likewise (the
+//! gradient with respect to x adds into `grad_input`).
+//!
+//! Weights are stored as `[in, out]`, i.e. transposed relative to PyTorch's `nn.Linear.weight`
+//! (`[out, in]`).
+//!
+//! # Execution
+//! Rows are processed in fixed chunks of [`Mlp::row_chunk`] rows (4,096 for 256-wide layers),
+//! each chunk through all layers before the next, so the activations a layer reads were written
+//! moments ago (a 4 MiB chunk is still in the last-level cache); per layer, one (or two, at a
+//! skip) GEMM over the chunk, then one fused pass for bias and activation (forward) or
+//! activation derivative and bias-gradient column sums (backward), parallel with rayon over
+//! blocks of 128 rows. The weight gradients accumulate chunk by chunk into the gradient buffer
+//! (GEMM with `beta = 1`) in a fixed order, and the bias sums are reduced in block order: the
+//! crate's own passes do not depend on the number of threads.
+//!
+//! # Memory
+//! The training cache keeps a copy of the input x and each layer's post-activation output,
+//! nothing else (no pre-activations: every activation's derivative is computed from its
+//! output; no concatenated copies). That is `4 * (in_0 + sum_l out_l)` bytes per row
+//! ([`Mlp::cache_bytes_per_row`]); for the spec NeRF trunk (63 inputs, 8 layers of 256),
+//! `4 * (63 + 8 * 256) = 8,444` bytes per row, 553 MB at 65,536 rows. Backward scratch is two
+//! chunk-sized buffers (`2 * 4 * row_chunk * max width`, 8 MiB for the trunk) held in the cache
+//! and reused.
+
+use std::ops::Range;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::activation::Activation;
+use crate::elementwise::{activation_grad_colsum, bias_activation, blocks, SUB_ROWS};
+use crate::error::{check_len, Error};
+use crate::gemm::{sgemm, MatRef};
+use crate::linear::init_uniform;
+
+/// Elements (rows x widest layer) of one chunk of rows: 2^20 f32 = 4 MiB. Measured on the
+/// 2-core reference machine (spec trunk step, 65,536 rows, chunk sizes interleaved in one run,
+/// `MLP_TUNE_CHUNKS=1 cargo bench -p benches --bench mlp`): 512 and 1,024 rows per chunk were
+/// 10-25 % slower than 2,048 to 8,192, which were within the noise of one another; fewer,
+/// larger GEMM calls (longer inner dimension for the weight gradients) win over keeping the
+/// chunk in L2.
+const CHUNK_ELEMS: usize = 1 << 20;
+
+/// The number of rows per chunk for a widest layer of `max_width`: `2^20 / max_width` rounded
+/// down to a multiple of 128, within [256, 16384] (4,096 rows for 256-wide layers, 16,384 for
+/// 64-wide). It depends on the architecture only, never on the thread count, so results are
+/// reproducible.
+fn row_chunk_for(max_width: usize) -> usize {
+    let rows = CHUNK_ELEMS / max_width.max(1);
+    (rows / SUB_ROWS * SUB_ROWS).clamp(256, 16384)
+}
+
+/// The description of an MLP.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MlpConfig {
+    /// `[input, hidden..., output]`: layer `l` maps `widths[l]` (plus `widths[0]` at a skip) to
+    /// `widths[l + 1]`; `widths.len() - 1` layers. At least 2 entries, all >= 1.
+    pub widths: Vec<usize>,
+    /// The activation after every layer but the last.
+    pub hidden: Activation,
+    /// The activation after the last layer.
+    pub output: Activation,
+    /// Indices of the layers whose input is `[h, x]` (the previous activation concatenated
+    /// with the network input). Each in `1..layers` (layer 0's input is x already), no
+    /// repeats. The spec NeRF trunk uses `vec![5]`: layer 5 (0-based) takes `[h_4, x]`.
+    pub skips: Vec<usize>,
+    /// Seed of the initialisation (`ChaCha8Rng::seed_from_u64`).
+    pub seed: u64,
+}
+
+impl MlpConfig {
+    /// An MLP with the given widths, ReLU hidden activations, identity output, no skips, seed 0.
+    pub fn new(widths: Vec<usize>) -> Self {
+        MlpConfig {
+            widths,
+            hidden: Activation::Relu,
+            output: Activation::Identity,
+            skips: Vec::new(),
+            seed: 0,
+        }
+    }
+
+    /// The same config with another hidden activation.
+    pub fn with_hidden(mut self, a: Activation) -> Self {
+        self.hidden = a;
+        self
+    }
+
+    /// The same config with another output activation.
+    pub fn with_output(mut self, a: Activation) -> Self {
+        self.output = a;
+        self
+    }
+
+    /// The same config with these skip layers.
+    pub fn with_skips(mut self, skips: Vec<usize>) -> Self {
+        self.skips = skips;
+        self
+    }
+
+    /// The same config with another seed.
+    pub fn with_seed(mut self, seed: u64) -> Self {
+        self.seed = seed;
+        self
+    }
+
+    /// The course's 2D field: `42 -> 256 -> 256 -> 256 -> 3`, ReLU, sigmoid output
+    /// (positional encoding with L = 10 of 2D coordinates gives `2 + 2 * 2 * 10 = 42` inputs).
+    pub fn spec_field2d() -> Self {
+        MlpConfig::new(vec![42, 256, 256, 256, 3]).with_output(Activation::Sigmoid)
+    }
+
+    /// The spec NeRF trunk: `63 -> 8 x 256`, ReLU throughout (output included: the trunk's
+    /// output is the feature the heads read), with the encoded position concatenated again as
+    /// the input of layer 5 (0-based): layer 5 takes `[h_4, x]` (`256 + 63 = 319` inputs).
+    pub fn spec_nerf_trunk() -> Self {
+        MlpConfig::new(vec![63, 256, 256, 256, 256, 256, 256, 256, 256])
+            .with_output(Activation::Relu)
+            .with_skips(vec![5])
+    }
+}
+
+/// The name, shape and range in the flat parameter buffer of one tensor.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct TensorInfo {
+    /// `layers.{l}.weight` or `layers.{l}.bias`.
+    pub name: String,
+    /// `[in, out]` for a weight, `[out]` for a bias.
+    pub shape: Vec<usize>,
+    /// Where it lies in [`Mlp::params`].
+    pub range: Range<usize>,
+}
+
+/// One layer's shape and place in the parameter buffer.
+#[derive(Clone, Debug)]
+struct Layer {
+    /// Width of the previous activation (or of x for layer 0).
+    inputs: usize,
+    /// Extra inputs from x at a skip layer (0 otherwise).
+    skip_inputs: usize,
+    outputs: usize,
+    /// Offset of W in the parameter buffer.
+    offset: usize,
+    act: Activation,
+}
+
+impl Layer {
+    fn fan_in(&self) -> usize {
+        self.inputs + self.skip_inputs
+    }
+    fn weight_len(&self) -> usize {
+        self.fan_in() * self.outputs
+    }
+    fn num_params(&self) -> usize {
+        self.weight_len() + self.outputs
+    }
+    /// Range of W_h (the rows acting on h).
+    fn w_h(&self) -> Range<usize> {
+        self.offset..self.offset + self.inputs * self.outputs
+    }
+    /// Range of W_x (the rows acting on x at a skip layer; empty otherwise).
+    fn w_x(&self) -> Range<usize> {
+        self.offset + self.inputs * self.outputs..self.offset + self.weight_len()
+    }
+    fn b(&self) -> Range<usize> {
+        self.offset + self.weight_len()..self.offset + self.num_params()
+    }
+}
+
+/// A multilayer perceptron with its parameters in one flat buffer.
+#[derive(Clone, Debug)]
+pub struct Mlp {
+    config: MlpConfig,
+    layers: Vec<Layer>,
+    params: Vec<f32>,
+    row_chunk: usize,
+}
+
+/// What the backward needs from a training forward, plus reusable backward scratch.
+///
+/// Holds a copy of the input x: [n, in] and each layer's post-activation output [n, out_l]
+/// (see the module docs for the bytes per row). Create one with [`Cache::new`] and pass it to
+/// every [`Mlp::forward_train`]: its buffers are resized only when the number of rows grows.
+#[derive(Clone, Debug, Default)]
+pub struct Cache {
+    n: usize,
+    /// Widths of the MLP that filled it (to catch mix-ups).
+    widths: Vec<usize>,
+    skips: Vec<usize>,
+    x: Vec<f32>,
+    acts: Vec<Vec<f32>>,
+    // Backward scratch (chunk-sized).
+    ga: Vec<f32>,
+    gb: Vec<f32>,
+    partials: Vec<f64>,
+    db: Vec<f64>,
+}
+
+impl Cache {
+    /// An empty cache.
+    pub fn new() -> Self {
+        Cache::default()
+    }
+
+    /// Rows of the last forward pass.
+    pub fn rows(&self) -> usize {
+        self.n
+    }
+
+    /// The cached input x: [n, in].
+    pub fn input(&self) -> &[f32] {
+        &self.x
+    }
+
+    /// The post-activation output of layer `l`: [n, out_l] (the last one is the MLP's output).
+    pub fn activation(&self, l: usize) -> Option<&[f32]> {
+        self.acts.get(l).map(|a| a.as_slice())
+    }
+
+    /// The MLP's output of the last forward pass: [n, out].
+    pub fn output(&self) -> &[f32] {
+        self.acts.last().map(|a| a.as_slice()).unwrap_or(&[])
+    }
+
+    /// Bytes held for the backward (input copy and activations, not the scratch).
+    pub fn bytes(&self) -> usize {
+        4 * (self.x.len() + self.acts.iter().map(|a| a.len()).sum::<usize>())
+    }
+}
+
+fn resize(v: &mut Vec<f32>, len: usize) {
+    if v.len() != len {
+        v.resize(len, 0.0);
+    }
+}
+
+impl Mlp {
+    /// Builds the MLP and initialises it as PyTorch's `nn.Linear` does (every weight and bias of
+    /// layer l ~ `U(-1/sqrt(fan_in), 1/sqrt(fan_in))`, `fan_in` including the skip inputs),
+    /// drawing layer by layer, W (row-major) then b, from `ChaCha8Rng::seed_from_u64(seed)`.
+    pub fn new(config: &MlpConfig) -> Result<Mlp, Error> {
+        let w = &config.widths;
+        if w.len() < 2 {
+            return Err(Error::TooFewWidths { got: w.len() });
+        }
+        if let Some(index) = w.iter().position(|&v| v == 0) {
+            return Err(Error::ZeroWidth { index });
+        }
+        config.hidden.validate()?;
+        config.output.validate()?;
+        let nl = w.len() - 1;
+        for (i, &s) in config.skips.iter().enumerate() {
+            if s == 0 || s >= nl {
+                return Err(Error::SkipOutOfRange {
+                    skip: s,
+                    layers: nl,
+                });
+            }
+            if config.skips[..i].contains(&s) {
+                return Err(Error::DuplicateSkip { skip: s });
+            }
+        }
+        let mut layers = Vec::with_capacity(nl);
+        let mut offset = 0;
+        for l in 0..nl {
+            let layer = Layer {
+                inputs: w[l],
+                skip_inputs: if config.skips.contains(&l) { w[0] } else { 0 },
+                outputs: w[l + 1],
+                offset,
+                act: if l + 1 == nl {
+                    config.output
+                } else {
+                    config.hidden
+                },
+            };
+            offset += layer.num_params();
+            layers.push(layer);
+        }
+        let mut params = vec![0.0; offset];
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        for layer in &layers {
+            let bound = 1.0 / (layer.fan_in() as f32).sqrt();
+            init_uniform(
+                &mut rng,
+                &mut params[layer.offset..layer.offset + layer.num_params()],
+                bound,
+            );
+        }
+        let row_chunk = row_chunk_for(*w.iter().max().expect("validated"));
+        Ok(Mlp {
+            config: config.clone(),
+            layers,
+            params,
+            row_chunk,
+        })
+    }
+
+    /// The configuration it was built from.
+    pub fn config(&self) -> &MlpConfig {
+        &self.config
+    }
+
+    /// Number of layers (`widths.len() - 1`).
+    pub fn num_layers(&self) -> usize {
+        self.layers.len()
+    }
+
+    /// Features of each input row.
+    pub fn input_width(&self) -> usize {
+        self.config.widths[0]
+    }
+
+    /// Features of each output row.
+    pub fn output_width(&self) -> usize {
+        *self.config.widths.last().expect("validated: >= 2 widths")
+    }
+
+    /// `(fan_in, out)` of layer `l` (fan_in includes the skip inputs).
+    pub fn layer_shape(&self, l: usize) -> Option<(usize, usize)> {
+        self.layers.get(l).map(|y| (y.fan_in(), y.outputs))
+    }
+
+    /// The activation after layer `l`.
+    pub fn layer_activation(&self, l: usize) -> Option<Activation> {
+        self.layers.get(l).map(|y| y.act)
+    }
+
+    /// Total number of parameters.
+    pub fn num_params(&self) -> usize {
+        self.params.len()
+    }
+
+    /// All parameters, flat (see [`Mlp::tensors`] for the layout).
+    pub fn params(&self) -> &[f32] {
+        &self.params
+    }
+
+    /// All parameters, flat and mutable (for the optimiser or a checkpoint loader).
+    pub fn params_mut(&mut self) -> &mut [f32] {
+        &mut self.params
+    }
+
+    /// A zeroed gradient buffer of [`Mlp::num_params`] values.
+    pub fn zero_grads(&self) -> Vec<f32> {
+        vec![0.0; self.params.len()]
+    }
+
+    /// The weight of layer `l`, [fan_in, out] row-major (rows for h first, then for x at a skip).
+    pub fn weight(&self, l: usize) -> Option<&[f32]> {
+        self.layers
+            .get(l)
+            .map(|y| &self.params[y.offset..y.offset + y.weight_len()])
+    }
+
+    /// The bias of layer `l`: \[out\].
+    pub fn bias(&self, l: usize) -> Option<&[f32]> {
+        self.layers.get(l).map(|y| &self.params[y.b()])
+    }
+
+    /// The named tensors of the parameter buffer, in order: `layers.{l}.weight` ([fan_in, out])
+    /// and `layers.{l}.bias` (\[out\]) for each layer; the ranges tile `0..num_params()`.
+    pub fn tensors(&self) -> Vec<TensorInfo> {
+        let mut t = Vec::with_capacity(2 * self.layers.len());
+        for (l, y) in self.layers.iter().enumerate() {
+            t.push(TensorInfo {
+                name: format!("layers.{l}.weight"),
+                shape: vec![y.fan_in(), y.outputs],
+                range: y.offset..y.offset + y.weight_len(),
+            });
+            t.push(TensorInfo {
+                name: format!("layers.{l}.bias"),
+                shape: vec![y.outputs],
+                range: y.b(),
+            });
+        }
+        t
+    }
+
+    /// Bytes per row of the training cache: `4 * (in_0 + sum_l out_l)` (8,444 for the spec NeRF
+    /// trunk).
+    pub fn cache_bytes_per_row(&self) -> usize {
+        4 * (self.input_width() + self.layers.iter().map(|y| y.outputs).sum::<usize>())
+    }
+
+    /// Multiply-adds times two of one row of the forward: `2 * sum_l fan_in_l * out_l`.
+    pub fn forward_flops_per_row(&self) -> u64 {
+        self.layers
+            .iter()
+            .map(|y| 2 * (y.fan_in() * y.outputs) as u64)
+            .sum()
+    }
+
+    /// FLOPs of one row of the backward: `2 * fan_in * out` for each weight gradient, and
+    /// `2 * in * out` for each gradient with respect to a hidden activation; the parts with
+    /// respect to the network input (layer 0's, and the skips' x rows) only
+    /// `with_grad_input`.
+    pub fn backward_flops_per_row(&self, with_grad_input: bool) -> u64 {
+        let dw = self.forward_flops_per_row();
+        let dx: u64 = self
+            .layers
+            .iter()
+            .enumerate()
+            .map(|(l, y)| {
+                let wrt_x = if l == 0 { y.inputs } else { y.skip_inputs };
+                let wrt_h = if l == 0 { 0 } else { y.inputs };
+                let k = wrt_h + if with_grad_input { wrt_x } else { 0 };
+                2 * (k * y.outputs) as u64
+            })
+            .sum();
+        dw + dx
+    }
+
+    fn max_width(&self) -> usize {
+        *self.config.widths.iter().max().expect("validated")
+    }
+
+    /// Rows per chunk of the forward and backward passes: by default `2^20 / (widest layer)`
+    /// rounded down to a multiple of 128, within [256, 16384] (4,096 for 256-wide layers).
+    pub fn row_chunk(&self) -> usize {
+        self.row_chunk
+    }
+
+    /// The same MLP with another number of rows per chunk (>= 1), a performance knob: the
+    /// results change only by rounding (the weight-gradient sums are split at other rows).
+    pub fn with_row_chunk(mut self, rows: usize) -> Result<Mlp, Error> {
+        if rows == 0 {
+            return Err(Error::InvalidParameter {
+                what: "rows per chunk",
+                requirement: ">= 1",
+                value: 0.0,
+            });
+        }
+        self.row_chunk = rows;
+        Ok(self)
+    }
+
+    /// Layer l over one chunk of rows: `y = act(h W_h [+ x W_x] + b)`, h: [rows, in_l] (x for
+    /// l = 0), x: [rows, in_0], y: [rows, out_l].
+    fn layer_forward(&self, l: usize, h: &[f32], x: &[f32], rows: usize, y: &mut [f32]) {
+        let layer = &self.layers[l];
+        let p = &self.params;
+        sgemm(
+            1.0,
+            MatRef::row_major(h, rows, layer.inputs),
+            MatRef::row_major(&p[layer.w_h()], layer.inputs, layer.outputs),
+            0.0,
+            y,
+        );
+        if layer.skip_inputs > 0 {
+            sgemm(
+                1.0,
+                MatRef::row_major(x, rows, layer.skip_inputs),
+                MatRef::row_major(&p[layer.w_x()], layer.skip_inputs, layer.outputs),
+                1.0,
+                y,
+            );
+        }
+        bias_activation(layer.act, y, &p[layer.b()]);
+    }
+
+    /// Training forward over x: [n, in], filling `cache` (reused across calls) with what the
+    /// backward needs, and returning the output [n, out] (a view into the cache).
+    pub fn forward_train<'c>(
+        &self,
+        x: &[f32],
+        n: usize,
+        cache: &'c mut Cache,
+    ) -> Result<&'c [f32], Error> {
+        let d = self.input_width();
+        check_len("MLP input x", x.len(), n * d)?;
+        cache.n = n;
+        if cache.widths != self.config.widths || cache.skips != self.config.skips {
+            cache.widths = self.config.widths.clone();
+            cache.skips = self.config.skips.clone();
+            cache.acts = vec![Vec::new(); self.layers.len()];
+        }
+        resize(&mut cache.x, n * d);
+        cache.x.copy_from_slice(x);
+        for (a, layer) in cache.acts.iter_mut().zip(&self.layers) {
+            resize(a, n * layer.outputs);
+        }
+        let chunk_rows = self.row_chunk();
+        let mut r0 = 0;
+        while r0 < n {
+            let rows = chunk_rows.min(n - r0);
+            let xc = &x[r0 * d..(r0 + rows) * d];
+            for l in 0..self.layers.len() {
+                let (before, rest) = cache.acts.split_at_mut(l);
+                let layer = &self.layers[l];
+                let h = if l == 0 {
+                    xc
+                } else {
+                    let w = self.layers[l - 1].outputs;
+                    &before[l - 1][r0 * w..(r0 + rows) * w]
+                };
+                let y = &mut rest[0][r0 * layer.outputs..(r0 + rows) * layer.outputs];
+                self.layer_forward(l, h, xc, rows, y);
+            }
+            r0 += rows;
+        }
+        Ok(cache.output())
+    }
+
+    /// Training forward with a fresh cache: returns the output [n, out] and the cache.
+    /// (Prefer [`Mlp::forward_train`] with a reused cache in a training loop.)
+    pub fn forward(&self, x: &[f32], n: usize) -> Result<(Vec<f32>, Cache), Error> {
+        let mut cache = Cache::new();
+        let y = self.forward_train(x, n, &mut cache)?.to_vec();
+        Ok((y, cache))
+    }
+
+    /// Inference forward over x: [n, in] in chunks of [`Mlp::row_chunk`] rows with two
+    /// chunk-sized scratch buffers: memory `2 * 4 * row_chunk * max width` bytes (8 MiB for the trunk) besides the output
+    /// [n, out]. No cache.
+    pub fn forward_inference(&self, x: &[f32], n: usize) -> Result<Vec<f32>, Error> {
+        let mut out = vec![0.0; n * self.output_width()];
+        self.forward_inference_into(x, n, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`Mlp::forward_inference`] into a given output [n, out].
+    pub fn forward_inference_into(
+        &self,
+        x: &[f32],
+        n: usize,
+        out: &mut [f32],
+    ) -> Result<(), Error> {
+        let d = self.input_width();
+        let o = self.output_width();
+        check_len("MLP input x", x.len(), n * d)?;
+        check_len("MLP output", out.len(), n * o)?;
+        let mw = self.max_width();
+        let chunk_rows = self.row_chunk();
+        let mut a = vec![0.0; chunk_rows.min(n) * mw];
+        let mut b = vec![0.0; chunk_rows.min(n) * mw];
+        let nl = self.layers.len();
+        let mut r0 = 0;
+        while r0 < n {
+            let rows = chunk_rows.min(n - r0);
+            let xc = &x[r0 * d..(r0 + rows) * d];
+            for l in 0..nl {
+                let layer = &self.layers[l];
+                let h: &[f32] = if l == 0 {
+                    xc
+                } else {
+                    &a[..rows * layer.inputs]
+                };
+                if l + 1 == nl {
+                    self.layer_forward(l, h, xc, rows, &mut out[r0 * o..(r0 + rows) * o]);
+                } else {
+                    self.layer_forward(l, h, xc, rows, &mut b[..rows * layer.outputs]);
+                    std::mem::swap(&mut a, &mut b);
+                }
+            }
+            r0 += rows;
+        }
+        Ok(())
+    }
+
+    /// Backward from `grad_out = dL/dy`: [n, out] through the cache of the last
+    /// [`Mlp::forward_train`]: ADDS the parameter gradients into `grads` ([`Mlp::num_params`]
+    /// values, same layout as [`Mlp::params`]) and, if given, OVERWRITES
+    /// `grad_input` ([n, in]) with `dL/dx` (skip layers' contributions included).
+    ///
+    /// The cache's activations are left unchanged (its scratch buffers are reused, hence
+    /// `&mut`), so the backward may be run again with another `grad_out`.
+    pub fn backward(
+        &self,
+        cache: &mut Cache,
+        grad_out: &[f32],
+        grads: &mut [f32],
+        mut grad_input: Option<&mut [f32]>,
+    ) -> Result<(), Error> {
+        if cache.widths != self.config.widths || cache.skips != self.config.skips {
+            return Err(Error::CacheMismatch {
+                detail: format!(
+                    "filled by an MLP with widths {:?} and skips {:?}, this one has {:?} and {:?}",
+                    cache.widths, cache.skips, self.config.widths, self.config.skips
+                ),
+            });
+        }
+        let n = cache.n;
+        let d = self.input_width();
+        let o = self.output_width();
+        check_len("MLP grad_out", grad_out.len(), n * o)?;
+        check_len("MLP grads", grads.len(), self.num_params())?;
+        if let Some(gi) = &grad_input {
+            check_len("MLP grad_input", gi.len(), n * d)?;
+        }
+        let nl = self.layers.len();
+        let mw = self.max_width();
+        let chunk_rows = self.row_chunk();
+        let chunk = chunk_rows.min(n);
+        let Cache {
+            x,
+            acts,
+            ga,
+            gb,
+            partials,
+            db,
+            ..
+        } = cache;
+        resize(ga, chunk * mw);
+        resize(gb, chunk * mw);
+        let np = blocks(chunk) * mw;
+        if partials.len() != np {
+            partials.resize(np, 0.0);
+        }
+        let total_out: usize = self.layers.iter().map(|y| y.outputs).sum();
+        db.clear();
+        db.resize(total_out, 0.0);
+        let p = &self.params;
+        let mut r0 = 0;
+        while r0 < n {
+            let rows = chunk_rows.min(n - r0);
+            let xc = &x[r0 * d..(r0 + rows) * d];
+            let mut gi_written = false;
+            ga[..rows * o].copy_from_slice(&grad_out[r0 * o..(r0 + rows) * o]);
+            let mut db_off = total_out;
+            for l in (0..nl).rev() {
+                let layer = &self.layers[l];
+                let w = layer.outputs;
+                db_off -= w;
+                let g = &mut ga[..rows * w];
+                let y = &acts[l][r0 * w..(r0 + rows) * w];
+                activation_grad_colsum(layer.act, g, y, w, partials, &mut db[db_off..db_off + w]);
+                let g: &[f32] = g;
+                let h = if l == 0 {
+                    xc
+                } else {
+                    let wi = layer.inputs;
+                    &acts[l - 1][r0 * wi..(r0 + rows) * wi]
+                };
+                // dW_h += h^T g
+                sgemm(
+                    1.0,
+                    MatRef::row_major(h, rows, layer.inputs).t(),
+                    MatRef::row_major(g, rows, w),
+                    1.0,
+                    &mut grads[layer.w_h()],
+                );
+                if layer.skip_inputs > 0 {
+                    // dW_x += x^T g
+                    sgemm(
+                        1.0,
+                        MatRef::row_major(xc, rows, d).t(),
+                        MatRef::row_major(g, rows, w),
+                        1.0,
+                        &mut grads[layer.w_x()],
+                    );
+                    if let Some(gi) = grad_input.as_deref_mut() {
+                        // dx (+)= g W_x^T
+                        sgemm(
+                            1.0,
+                            MatRef::row_major(g, rows, w),
+                            MatRef::row_major(&p[layer.w_x()], d, w).t(),
+                            if gi_written { 1.0 } else { 0.0 },
+                            &mut gi[r0 * d..(r0 + rows) * d],
+                        );
+                        gi_written = true;
+                    }
+                }
+                if l > 0 {
+                    // dh = g W_h^T
+                    sgemm(
+                        1.0,
+                        MatRef::row_major(g, rows, w),
+                        MatRef::row_major(&p[layer.w_h()], layer.inputs, w).t(),
+                        0.0,
+                        &mut gb[..rows * layer.inputs],
+                    );
+                    std::mem::swap(ga, gb);
+                } else if let Some(gi) = grad_input.as_deref_mut() {
+                    sgemm(
+                        1.0,
+                        MatRef::row_major(g, rows, w),
+                        MatRef::row_major(&p[layer.w_h()], d, w).t(),
+                        if gi_written { 1.0 } else { 0.0 },
+                        &mut gi[r0 * d..(r0 + rows) * d],
+                    );
+                }
+            }
+            r0 += rows;
+        }
+        let mut db_off = 0;
+        for layer in &self.layers {
+            let w = layer.outputs;
+            for (g, &s) in grads[layer.b()].iter_mut().zip(&db[db_off..db_off + w]) {
+                *g = (*g as f64 + s) as f32;
+            }
+            db_off += w;
+        }
+        Ok(())
+    }
+
+    /// Gradient accumulation: forward and backward over x: [n, in] in chunks of `chunk_rows`
+    /// rows, adding every chunk's parameter gradients into `grads`, so one large batch needs
+    /// only a chunk's cache. For each chunk, `loss_grad(rows, output, grad_out)` gets the row
+    /// range, the chunk's output [rows, out], and writes `dL/dy` for those rows into
+    /// `grad_out` [rows, out]; it returns the chunk's contribution to the loss, and the sum of
+    /// those is returned. (For a mean over the whole batch, normalise by the batch's size, not
+    /// the chunk's: see [`crate::mse_chunk`].) If given, `grad_input` [n, in] is overwritten with
+    /// `dL/dx`.
+    ///
+    /// The result equals one [`Mlp::forward_train`] + [`Mlp::backward`] over all rows up to
+    /// rounding: the bias gradients are rounded to f32 once per chunk instead of once per batch,
+    /// and if `chunk_rows` is not a multiple of [`Mlp::row_chunk`] the weight-gradient sums are split
+    /// at other rows (a different order of the same f32 additions).
+    pub fn accumulate_gradients<F>(
+        &self,
+        x: &[f32],
+        n: usize,
+        chunk_rows: usize,
+        cache: &mut Cache,
+        grads: &mut [f32],
+        mut grad_input: Option<&mut [f32]>,
+        mut loss_grad: F,
+    ) -> Result<f64, Error>
+    where
+        F: FnMut(Range<usize>, &[f32], &mut [f32]) -> f64,
+    {
+        if chunk_rows == 0 {
+            return Err(Error::InvalidParameter {
+                what: "chunk_rows",
+                requirement: ">= 1",
+                value: 0.0,
+            });
+        }
+        let d = self.input_width();
+        let o = self.output_width();
+        check_len("MLP input x", x.len(), n * d)?;
+        check_len("MLP grads", grads.len(), self.num_params())?;
+        if let Some(gi) = &grad_input {
+            check_len("MLP grad_input", gi.len(), n * d)?;
+        }
+        let mut grad_out = vec![0.0; chunk_rows.min(n) * o];
+        let mut loss = 0.0;
+        let mut r0 = 0;
+        while r0 < n {
+            let rows = chunk_rows.min(n - r0);
+            let out = self.forward_train(&x[r0 * d..(r0 + rows) * d], rows, cache)?;
+            let go = &mut grad_out[..rows * o];
+            loss += loss_grad(r0..r0 + rows, out, go);
+            let gi = grad_input
+                .as_deref_mut()
+                .map(|g| &mut g[r0 * d..(r0 + rows) * d]);
+            self.backward(cache, go, grads, gi)?;
+            r0 += rows;
+        }
+        Ok(loss)
+    }
+}
