@@ -1,0 +1,223 @@
+//! The model-size study: train a grid of configs for a fixed number of steps each and record
+//! PSNR, parameter count and seconds; pick the Pareto front and the smallest good model.
+
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::FieldConfig;
+use crate::error::Error;
+use crate::target::Target;
+use crate::trainer::Trainer;
+
+/// The grid of a sweep: every combination of `freqs x widths x depths` (in that nesting
+/// order, depths innermost).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SweepGrid {
+    /// Numbers of frequencies to try (0 = raw coordinates only).
+    pub freqs: Vec<usize>,
+    /// Hidden widths to try.
+    pub widths: Vec<usize>,
+    /// Numbers of linear layers to try.
+    pub depths: Vec<usize>,
+}
+
+impl SweepGrid {
+    /// The study of issue 3: `freqs` {0, 4, 10}, `widths` {32, 64, 128, 256}, `depths`
+    /// {2, 3, 4}: 36 configs.
+    pub fn standard() -> SweepGrid {
+        SweepGrid {
+            freqs: vec![0, 4, 10],
+            widths: vec![32, 64, 128, 256],
+            depths: vec![2, 3, 4],
+        }
+    }
+
+    /// Number of configs.
+    pub fn len(&self) -> usize {
+        self.freqs.len() * self.widths.len() * self.depths.len()
+    }
+
+    /// Whether the grid has no config.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The grid's configs: `base` with each `(freqs, width, depth)` in turn.
+    pub fn configs(&self, base: &FieldConfig) -> Vec<FieldConfig> {
+        let mut out = Vec::with_capacity(self.len());
+        for &freqs in &self.freqs {
+            for &width in &self.widths {
+                for &depth in &self.depths {
+                    out.push(base.with_freqs(freqs).with_width(width).with_depth(depth));
+                }
+            }
+        }
+        out
+    }
+}
+
+/// One trained config of a sweep.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SweepPoint {
+    /// Frequencies of the encoding.
+    pub freqs: usize,
+    /// Hidden width.
+    pub width: usize,
+    /// Number of linear layers.
+    pub depth: usize,
+    /// Number of parameters.
+    pub params: usize,
+    /// Wall-clock seconds of the training steps (not of the final evaluation).
+    pub seconds: f64,
+    /// Full-image PSNR in dB after the last step.
+    pub psnr: f64,
+}
+
+/// Trains every config of `grid` (each `base` with the grid's `freqs`, `width`, `depth`; the
+/// same lr, batch and seed) for `iters` steps on `target`, timing the steps, and returns one
+/// point per config in [`SweepGrid::configs`] order. `on_point(index, point)` is called after
+/// each config (for a progress display).
+///
+/// Errors: an empty grid, `iters == 0`, or an invalid config (checked for all configs before
+/// any training starts).
+pub fn sweep<F>(
+    target: &Target,
+    grid: &SweepGrid,
+    base: &FieldConfig,
+    iters: u64,
+    mut on_point: F,
+) -> Result<Vec<SweepPoint>, Error>
+where
+    F: FnMut(usize, &SweepPoint),
+{
+    if grid.is_empty() {
+        return Err(Error::config(
+            "the sweep grid",
+            "non-empty in freqs, widths and depths",
+            format!(
+                "{} x {} x {} values",
+                grid.freqs.len(),
+                grid.widths.len(),
+                grid.depths.len()
+            ),
+        ));
+    }
+    if iters == 0 {
+        return Err(Error::config("sweep iterations", ">= 1", 0));
+    }
+    let configs = grid.configs(base);
+    for c in &configs {
+        c.validate()?;
+    }
+    let mut points = Vec::with_capacity(configs.len());
+    for (i, config) in configs.into_iter().enumerate() {
+        let mut trainer = Trainer::from_target(target.clone(), config)?;
+        let start = Instant::now();
+        for _ in 0..iters {
+            trainer.step()?;
+        }
+        let seconds = start.elapsed().as_secs_f64();
+        let point = SweepPoint {
+            freqs: config.freqs,
+            width: config.width,
+            depth: config.depth,
+            params: trainer.model().num_params(),
+            seconds,
+            psnr: trainer.psnr_full(),
+        };
+        on_point(i, &point);
+        points.push(point);
+    }
+    Ok(points)
+}
+
+/// The smallest model (fewest parameters, then fewest seconds) whose PSNR is within
+/// `tolerance_db` of the best PSNR among `points` (NaN PSNRs ignored); `None` for no points.
+///
+/// ```
+/// use field2d::{smallest_within, SweepPoint};
+/// let p = |params, psnr| SweepPoint { freqs: 10, width: 64, depth: 4, params, seconds: 1.0, psnr };
+/// let points = [p(1000, 20.0), p(5000, 27.6), p(20000, 28.0)];
+/// // best 28.0; within 0.5 dB: 27.6 and 28.0; the smaller of those has 5000 parameters.
+/// assert_eq!(smallest_within(&points, 0.5)?.unwrap().params, 5000);
+/// # Ok::<(), field2d::Error>(())
+/// ```
+///
+/// Errors: a tolerance that is negative or not finite.
+pub fn smallest_within(
+    points: &[SweepPoint],
+    tolerance_db: f64,
+) -> Result<Option<&SweepPoint>, Error> {
+    if !(tolerance_db.is_finite() && tolerance_db >= 0.0) {
+        return Err(Error::config(
+            "the PSNR tolerance",
+            "finite and >= 0 dB",
+            tolerance_db,
+        ));
+    }
+    let best = points
+        .iter()
+        .map(|p| p.psnr)
+        .filter(|v| !v.is_nan())
+        .fold(f64::NEG_INFINITY, f64::max);
+    Ok(points
+        .iter()
+        .filter(|p| p.psnr >= best - tolerance_db)
+        .min_by(|a, b| {
+            a.params
+                .cmp(&b.params)
+                .then(a.seconds.total_cmp(&b.seconds))
+        }))
+}
+
+/// The cost axis of a Pareto front.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Cost {
+    /// Training seconds.
+    Seconds,
+    /// Parameter count.
+    Params,
+}
+
+impl Cost {
+    fn of(self, p: &SweepPoint) -> f64 {
+        match self {
+            Cost::Seconds => p.seconds,
+            Cost::Params => p.params as f64,
+        }
+    }
+}
+
+/// Indices of the points on the Pareto front of (lower `cost`, higher PSNR): those that no
+/// other point beats on one axis without losing on the other. Sorted by increasing cost
+/// (so by increasing PSNR too); of exact duplicates, the first is kept. NaN PSNRs are never
+/// on the front.
+///
+/// ```
+/// use field2d::{pareto_front, Cost, SweepPoint};
+/// let p = |params, psnr| SweepPoint { freqs: 0, width: 32, depth: 2, params, seconds: 1.0, psnr };
+/// // (100, 20) and (300, 25) are on the front; (200, 19) is beaten by (100, 20).
+/// let points = [p(300, 25.0), p(200, 19.0), p(100, 20.0)];
+/// assert_eq!(pareto_front(&points, Cost::Params), vec![2, 0]);
+/// ```
+pub fn pareto_front(points: &[SweepPoint], cost: Cost) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..points.len())
+        .filter(|&i| !points[i].psnr.is_nan())
+        .collect();
+    // Increasing cost; at equal cost the best PSNR first; then by index (stable sort).
+    order.sort_by(|&a, &b| {
+        cost.of(&points[a])
+            .total_cmp(&cost.of(&points[b]))
+            .then(points[b].psnr.total_cmp(&points[a].psnr))
+    });
+    let mut front = Vec::new();
+    let mut best = f64::NEG_INFINITY;
+    for i in order {
+        if points[i].psnr > best {
+            best = points[i].psnr;
+            front.push(i);
+        }
+    }
+    front
+}
