@@ -10,8 +10,14 @@
 //! assert!(peak > 0.0);
 //! ```
 //!
-//! On the reference machine (Sapphire Rapids, 2 cores, two 512-bit FMA ports per core) the
-//! AVX-512 probe gives about 270 GFLOP/s on 2 threads and the AVX2 one about 115.
+//! On the reference machine (Sapphire Rapids under KVM, 2 cores, two 512-bit FMA ports per
+//! core) the AVX-512 probe gives 214 GFLOP/s on 1 thread and 414-429 on 2 threads, the AVX2 one
+//! about 224 on 2 threads (2026-12-13, `cargo test --release -p benches --lib -- --nocapture`).
+//! That is 64 FLOP a cycle per core at about 3.3 GHz, the turbo clock: the rounds are short and
+//! the best is kept. A C loop of the same 16 chains held for 0.17 s per round reaches about 200
+//! on one core, so the sustained peak is within 7 % of the probe's. DESIGN.md's "about 270 on
+//! both cores" is lower than either; the benchmarks divide by this probe's figure, measured in
+//! the same run, which is the harder comparison.
 #![deny(missing_docs)]
 
 use std::hint::black_box;
