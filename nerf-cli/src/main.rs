@@ -3,9 +3,18 @@
 //! The command set is fixed by the design (DESIGN.md, "Command line"); the commands arrive with
 //! the issues that build their libraries: `fit-image` (issue 3), `train`, `render`, `eval`,
 //! `rays`, `demo` (issue 4). Until then each says so and exits with code 2.
+//!
+//! The binary stays thin: it parses and validates arguments, calls the libraries (`field2d`,
+//! `artifacts`), shows progress on stderr and writes files. Every user error (bad flag, bad
+//! input file, unwritable output) is one line `error: ...` on stderr and exit code 2.
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
+
+mod fit_image;
+mod progress;
+mod run_dir;
+mod sweep;
 
 /// Neural fields on the CPU: 2D image fields and NeRF.
 #[derive(Parser)]
@@ -17,8 +26,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Fit a 2D neural field to one image (issue 3).
-    FitImage,
+    /// Fit a 2D neural field to one image, or sweep model sizes with --sweep.
+    FitImage(fit_image::FitImageArgs),
     /// Train a NeRF on posed images (issue 4).
     Train,
     /// Render novel views and depth from a checkpoint (issue 4).
@@ -33,7 +42,7 @@ enum Command {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     let (name, issue) = match cli.command {
-        Command::FitImage => ("fit-image", 3),
+        Command::FitImage(args) => return fit_image::run(&args),
         Command::Train => ("train", 4),
         Command::Render => ("render", 4),
         Command::Eval => ("eval", 4),
@@ -43,12 +52,123 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     anyhow::bail!("`nerf {name}` is not built yet (it arrives with issue {issue})")
 }
 
+/// A clap usage error as one line: the message and its tips, without the usage block
+/// (`error: invalid value 'x' for '--iters <N>': invalid digit found in string`).
+fn one_line_clap_error(e: &clap::Error) -> String {
+    let text = e.render().to_string();
+    let mut line = String::new();
+    for part in text
+        .lines()
+        .map(str::trim)
+        .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
+        .filter(|l| !l.is_empty())
+    {
+        if !line.is_empty() {
+            line.push_str(if line.ends_with(':') { " " } else { "; " });
+        }
+        line.push_str(part);
+    }
+    if line.starts_with("error:") {
+        line
+    } else {
+        format!("error: {line}")
+    }
+}
+
+/// One line, whatever the error's messages contain.
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// The error's chain joined with `": "` (as `{:#}`), on one line, leaving out a cause whose
+/// text the message before it already says (library errors that print their source, e.g.
+/// `cannot create directory x: not a directory` followed by `Not a directory (os error 20)`).
+fn error_line(e: &anyhow::Error) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    for cause in e.chain() {
+        let text = one_line(&cause.to_string());
+        let core = match text.find(" (os error ") {
+            Some(i) => &text[..i],
+            None => &text,
+        };
+        let said = parts
+            .last()
+            .is_some_and(|prev| prev.to_lowercase().contains(&core.to_lowercase()));
+        if !said {
+            parts.push(text);
+        }
+    }
+    parts.join(": ")
+}
+
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() => e.exit(), // --help, --version: print and exit 0
+        Err(e) => {
+            eprintln!("{}", one_line_clap_error(&e));
+            return ExitCode::from(2);
+        }
+    };
+    match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_line(&e));
             ExitCode::from(2)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse_error(args: &[&str]) -> String {
+        match Cli::try_parse_from(args) {
+            Ok(_) => panic!("{args:?} parsed"),
+            Err(e) => one_line_clap_error(&e),
+        }
+    }
+
+    #[test]
+    fn clap_errors_become_one_line_starting_with_error() {
+        for args in [
+            &["nerf", "fit-image", "a.png", "--iters", "x"][..],
+            &["nerf", "fit-image"],
+            &["nerf", "fit-image", "a.png", "--bogus"],
+            &["nerf", "fit-image", "a.png", "--sweep", "--width", "32"],
+        ] {
+            let line = parse_error(args);
+            assert!(line.starts_with("error: "), "{line}");
+            assert!(!line.contains('\n'), "{line}");
+            assert!(!line.contains("Usage"), "{line}");
+        }
+        assert!(parse_error(&["nerf", "fit-image"]).contains("<IMAGE>"));
+    }
+
+    #[test]
+    fn negative_and_nan_learning_rates_parse_so_validation_can_name_them() {
+        let lr = |v: &str| match Cli::try_parse_from(["nerf", "fit-image", "a.png", "--lr", v]) {
+            Ok(Cli {
+                command: Command::FitImage(a),
+            }) => a.lr,
+            _ => panic!("--lr {v} did not parse"),
+        };
+        assert_eq!(lr("-1"), -1.0);
+        assert!(lr("nan").is_nan());
+    }
+
+    #[test]
+    fn one_line_joins_lines() {
+        assert_eq!(one_line("a\n  b\tc "), "a b c");
+    }
+
+    #[test]
+    fn error_line_drops_causes_already_said() {
+        let io = std::io::Error::from(std::io::ErrorKind::NotADirectory);
+        let e = anyhow::Error::new(io).context("cannot create directory x: not a directory");
+        assert_eq!(error_line(&e), "cannot create directory x: not a directory");
+        let e = anyhow::anyhow!("no such file").context("cannot read\na.png");
+        assert_eq!(error_line(&e), "cannot read a.png: no such file");
     }
 }
