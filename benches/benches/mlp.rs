@@ -69,15 +69,16 @@ impl Step {
 }
 
 /// Seconds of the step's matrix products alone: the same GEMM shapes, chunk by chunk, on
-/// chunk-sized buffers (so without the elementwise passes and the cache's memory traffic).
+/// chunk-sized buffers (so without the elementwise passes and the cache's memory traffic), with
+/// plain (unpacked, unfused) `sgemm` calls.
 fn gemm_only_seconds(net: &Mlp, n: usize) -> f64 {
     let cfg = net.config();
     let mw = *cfg.widths.iter().max().unwrap();
     let fan = net.layer_shape(0).unwrap().0.max(mw + cfg.widths[0]);
-    let chunk = net.row_chunk();
+    let chunk = net.row_chunk().min(n);
     let a = uniform(chunk * fan, -1.0, 1.0, 3);
     let g = uniform(chunk * mw, -1.0, 1.0, 4);
-    let mut y = vec![0.0; chunk * mw];
+    let mut y = vec![0.0; chunk * fan];
     let mut dw = vec![0.0; fan * mw];
     let d = cfg.widths[0];
     let mut best = f64::INFINITY;
@@ -88,21 +89,24 @@ fn gemm_only_seconds(net: &Mlp, n: usize) -> f64 {
             let rows = chunk.min(n - r0);
             for l in 0..net.num_layers() {
                 let (fan_in, o) = net.layer_shape(l).unwrap();
-                let parts: &[usize] = if cfg.skips.contains(&l) {
-                    &[fan_in - d, d]
+                // A skip layer's weight rows are [x rows, h rows]; (k, acts on h) per part.
+                let parts: &[(usize, bool)] = if cfg.skips.contains(&l) {
+                    &[(d, false), (fan_in - d, true)]
                 } else {
-                    &[fan_in]
+                    &[(fan_in, l > 0)]
                 };
                 let w = net.weight(l).unwrap();
-                for (pi, &k) in parts.iter().enumerate() {
+                let mut row0 = 0;
+                for (pi, &(k, on_h)) in parts.iter().enumerate() {
                     let am = MatRef::row_major(&a[..rows * k], rows, k);
                     let gm = MatRef::row_major(&g[..rows * o], rows, o);
-                    let wm = MatRef::row_major(&w[..k * o], k, o);
+                    let wm = MatRef::row_major(&w[row0 * o..(row0 + k) * o], k, o);
                     sgemm(1.0, am, wm, pi as f32, &mut y[..rows * o]);
                     sgemm(1.0, am.t(), gm, 1.0, &mut dw[..k * o]);
-                    if l > 0 && pi == 0 {
+                    if on_h {
                         sgemm(1.0, gm, wm.t(), 0.0, &mut y[..rows * k]);
                     }
+                    row0 += k;
                 }
             }
             r0 += rows;
@@ -162,34 +166,43 @@ fn bench_step(c: &mut Criterion, name: &str, config: MlpConfig, n: usize, peak: 
     );
 }
 
-/// With `MLP_TUNE_CHUNKS` set: the trunk step at several rows-per-chunk, interleaved in one run
-/// (so load from other processes affects them alike), instead of the criterion benches.
+/// With `MLP_TUNE_CHUNKS` set: the trunk step (65,536 rows) and the 2D-field step (10,000
+/// rows) at several rows-per-chunk (2,048, 4,096, 8,192 and the whole batch), interleaved in
+/// one run (so load from other processes affects them alike), instead of the criterion benches.
 fn tune_row_chunk() {
-    let n = 65_536;
-    let mut steps: Vec<(usize, Step)> = [1024usize, 2048, 4096, 8192, 16384]
-        .iter()
-        .map(|&rc| {
-            let mut st = Step::new(MlpConfig::spec_nerf_trunk(), n);
-            st.net = st.net.clone().with_row_chunk(rc).unwrap();
-            (rc, st)
-        })
-        .collect();
-    let mut best = vec![f64::INFINITY; steps.len()];
-    for _round in 0..4 {
-        for (i, (_, st)) in steps.iter_mut().enumerate() {
-            let t = Instant::now();
-            st.run();
-            best[i] = best[i].min(t.elapsed().as_secs_f64());
+    let cases = [
+        ("trunk", MlpConfig::spec_nerf_trunk(), 65_536usize),
+        ("field2d", MlpConfig::spec_field2d(), 10_000),
+    ];
+    for (name, config, n) in cases {
+        let mut steps: Vec<(usize, Step)> = [2048usize, 4096, 8192, n]
+            .iter()
+            .map(|&rc| {
+                let mut st = Step::new(config.clone(), n);
+                st.net = st.net.clone().with_row_chunk(rc).unwrap();
+                st.run();
+                (rc, st)
+            })
+            .collect();
+        let mut best = vec![f64::INFINITY; steps.len()];
+        let rounds = if n > 20_000 { 4 } else { 20 };
+        for _round in 0..rounds {
+            for (i, (_, st)) in steps.iter_mut().enumerate() {
+                let t = Instant::now();
+                st.run();
+                best[i] = best[i].min(t.elapsed().as_secs_f64());
+            }
+        }
+        for ((rc, st), b) in steps.iter().zip(&best) {
+            println!(
+                "{name} {n} rows, row_chunk {rc}: best {:.1} ms = {:.1} GFLOP/s",
+                b * 1e3,
+                st.flops() as f64 / b / 1e9,
+            );
         }
     }
-    for ((rc, st), b) in steps.iter().zip(&best) {
-        println!(
-            "row_chunk {rc}: best {:.1} ms = {:.1} GFLOP/s; gemm alone {:.1} ms",
-            b * 1e3,
-            st.flops() as f64 / b / 1e9,
-            gemm_only_seconds(&st.net, n) * 1e3
-        );
-    }
+    let peak = benches::fma_peak_gflops(rayon::current_num_threads());
+    println!("FMA peak probe after the runs: {peak:.1} GFLOP/s");
 }
 
 fn benches(c: &mut Criterion) {
@@ -200,6 +213,8 @@ fn benches(c: &mut Criterion) {
     let threads = rayon::current_num_threads();
     let peak = benches::fma_peak_gflops(threads);
     println!("FMA peak probe: {peak:.1} GFLOP/s on {threads} threads (measured in this run)");
+    // The spec NeRF trunk: 63 -> 8 x 256, the encoded position concatenated again (first,
+    // `[x, h]`) as the input of the 5th layer ("after the 4th", skips = [4]).
     bench_step(
         c,
         "trunk_train_step_65536",

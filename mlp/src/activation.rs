@@ -39,7 +39,23 @@ impl Activation {
         Activation::Softplus { beta: 1.0 }
     }
 
-    /// Checks the activation's parameters (softplus `beta` finite and > 0).
+    /// Softplus with sharpness `beta`, which must be finite and > 0.
+    ///
+    /// ```
+    /// use mlp::Activation;
+    /// assert!(Activation::softplus_with_beta(2.0).is_ok());
+    /// assert!(Activation::softplus_with_beta(0.0).is_err());
+    /// ```
+    pub fn softplus_with_beta(beta: f32) -> Result<Self, Error> {
+        let a = Activation::Softplus { beta };
+        a.validate()?;
+        Ok(a)
+    }
+
+    /// Checks the activation's parameters (softplus `beta` finite and > 0). The slice
+    /// functions ([`Activation::forward`], [`Activation::backward`], ...) and [`crate::Mlp::new`]
+    /// call it; the per-value [`Activation::apply`] and [`Activation::derivative_from_output`]
+    /// do not (with an invalid `beta` they return NaN).
     pub fn validate(&self) -> Result<(), Error> {
         match *self {
             Activation::Softplus { beta } if !(beta.is_finite() && beta > 0.0) => {
@@ -83,26 +99,32 @@ impl Activation {
     }
 
     /// Forward: `y = f(x)` elementwise, x and y of any shape. The cache for
-    /// [`Activation::backward`] is `y` itself.
+    /// [`Activation::backward`] is `y` itself. An error if the parameters are invalid
+    /// ([`Activation::validate`]).
     ///
     /// ```
     /// use mlp::Activation;
-    /// assert_eq!(Activation::Relu.forward(&[-1.0, 2.0]), vec![0.0, 2.0]);
+    /// assert_eq!(Activation::Relu.forward(&[-1.0, 2.0])?, vec![0.0, 2.0]);
+    /// assert!(Activation::Softplus { beta: -1.0 }.forward(&[0.0]).is_err());
+    /// # Ok::<(), mlp::Error>(())
     /// ```
-    pub fn forward(&self, x: &[f32]) -> Vec<f32> {
+    pub fn forward(&self, x: &[f32]) -> Result<Vec<f32>, Error> {
         let mut y = x.to_vec();
-        self.forward_in_place(&mut y);
-        y
+        self.forward_in_place(&mut y)?;
+        Ok(y)
     }
 
-    /// Forward in place: `x <- f(x)`.
-    pub fn forward_in_place(&self, x: &mut [f32]) {
+    /// Forward in place: `x <- f(x)` (an error, and `x` unchanged, if the parameters are
+    /// invalid).
+    pub fn forward_in_place(&self, x: &mut [f32]) -> Result<(), Error> {
+        self.validate()?;
         if *self == Activation::Identity {
-            return;
+            return Ok(());
         }
         for v in x.iter_mut() {
             *v = self.apply(*v);
         }
+        Ok(())
     }
 
     /// Backward from the output: `grad_x = grad_y * f'(x)` with `f'` computed from `y = f(x)`.
@@ -115,6 +137,7 @@ impl Activation {
 
     /// Backward in place: `grad <- grad * f'(x)`, from the output `y = f(x)`.
     pub fn backward_in_place(&self, y: &[f32], grad: &mut [f32]) -> Result<(), Error> {
+        self.validate()?;
         crate::error::check_len("activation grad", grad.len(), y.len())?;
         if *self == Activation::Identity {
             return Ok(());
@@ -186,5 +209,17 @@ mod tests {
         assert!(Activation::Softplus { beta: 0.0 }.validate().is_err());
         assert!(Activation::Softplus { beta: f32::NAN }.validate().is_err());
         assert!(Activation::Softplus { beta: 3.0 }.validate().is_ok());
+        for beta in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+            let a = Activation::Softplus { beta };
+            assert!(Activation::softplus_with_beta(beta).is_err(), "beta {beta}");
+            assert!(a.forward(&[1.0]).is_err(), "forward with beta {beta}");
+            assert!(
+                a.backward(&[1.0], &[1.0]).is_err(),
+                "backward with beta {beta}"
+            );
+            let mut x = [1.0f32];
+            assert!(a.forward_in_place(&mut x).is_err());
+            assert_eq!(x, [1.0], "unchanged on error");
+        }
     }
 }

@@ -9,8 +9,14 @@
 //! p <- p - (lr / (1 - beta1^t)) * m / (sqrt(v) / sqrt(1 - beta2^t) + eps)
 //! ```
 //!
-//! exactly the arithmetic of `torch.optim.Adam`. The state (`m`, `v`, `t`) is public so a
-//! checkpoint can save and restore it.
+//! the formula of `torch.optim.Adam` (its default single-tensor update: `denom = sqrt(v) /
+//! sqrt(bias_correction2) + eps`, `p -= step_size * (m / denom)` with `step_size = lr /
+//! bias_correction1`), with the bias corrections and the step size computed in f64 and the
+//! per-element arithmetic in f32. It agrees with PyTorch to f32 rounding, not bit for bit:
+//! PyTorch updates `m` with `lerp` (`m + (1 - beta1) (g - m)`) where this uses
+//! `beta1 m + (1 - beta1) g`, and its betas are f64 Python floats where these are f32. The
+//! state (`m`, `v`, `t`) is public so a checkpoint can save and restore it; [`Adam::step`]
+//! checks that `m`, `v`, the parameters and the gradients all have the same length.
 
 use rayon::prelude::*;
 
@@ -116,18 +122,20 @@ impl Adam {
         Ok(Adam { config, m, v, t })
     }
 
-    /// One step: updates `params` in place from `grads` (both of the optimiser's length).
+    /// One step: updates `params` in place from `grads`; `params`, `grads`, `m` and `v` must
+    /// all have the same length (an error otherwise, before anything changes).
     pub fn step(&mut self, params: &mut [f32], grads: &[f32]) -> Result<(), Error> {
         self.config.validate()?;
-        check_len("Adam params", params.len(), self.m.len())?;
-        check_len("Adam grads", grads.len(), self.m.len())?;
+        check_len("Adam grads", grads.len(), params.len())?;
+        check_len("Adam first moments m", self.m.len(), params.len())?;
+        check_len("Adam second moments v", self.v.len(), params.len())?;
         self.t += 1;
         let c = self.config;
         let t = self.t.min(i32::MAX as u64) as i32;
         let bc1 = 1.0 - (c.beta1 as f64).powi(t);
         let bc2 = 1.0 - (c.beta2 as f64).powi(t);
         let step_size = (c.lr as f64 / bc1) as f32;
-        let inv_sqrt_bc2 = (1.0 / bc2.sqrt()) as f32;
+        let sqrt_bc2 = bc2.sqrt() as f32;
         let (b1, b2, eps, wd) = (c.beta1, c.beta2, c.eps, c.weight_decay);
         params
             .par_chunks_mut(BLOCK)
@@ -139,7 +147,7 @@ impl Adam {
                     let g = if wd > 0.0 { g + wd * *p } else { g };
                     *m = b1 * *m + (1.0 - b1) * g;
                     *v = b2 * *v + (1.0 - b2) * g * g;
-                    *p -= step_size * *m / (v.sqrt() * inv_sqrt_bc2 + eps);
+                    *p -= step_size * (*m / (v.sqrt() / sqrt_bc2 + eps));
                 }
             });
         Ok(())

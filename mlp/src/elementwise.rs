@@ -1,8 +1,9 @@
 //! The fused elementwise passes around the matrix products (private).
 //!
-//! Forward: `y <- act(y + b)` in one pass over a chunk of rows that the GEMM has just written
-//! (so it is still in cache). Backward: `g <- g * act'(y)` together with the column sums of the
-//! result (the bias gradient), again in one pass. Both split their rows into fixed blocks of
+//! Forward: `y <- act(y)` in one pass over a chunk of rows that the GEMM has just written (so it
+//! is still in cache), for the activations the GEMM's epilogue does not apply (sigmoid,
+//! softplus; bias and ReLU are fused into the GEMM). Backward: `g <- g * act'(y)` together with the column sums of the
+//! result (the bias gradient), again in one pass. The backward splits its rows into fixed blocks of
 //! [`SUB_ROWS`] rows processed in parallel with rayon; the column sums are kept per block (in
 //! `f64`) and reduced in block order, so the result does not depend on the number of threads.
 
@@ -13,6 +14,9 @@ use rayon::prelude::*;
 /// partial sums).
 pub(crate) const SUB_ROWS: usize = 128;
 
+/// Elements per parallel block of the forward activation pass.
+const BLOCK_ELEMS: usize = 1 << 13;
+
 /// Below this many elements a pass runs on the calling thread (rayon's overhead would dominate).
 const PAR_MIN_ELEMS: usize = 1 << 15;
 
@@ -21,35 +25,24 @@ pub(crate) fn blocks(rows: usize) -> usize {
     rows.div_ceil(SUB_ROWS)
 }
 
-#[inline(always)]
-fn map_rows(blk: &mut [f32], bias: &[f32], f: impl Fn(f32) -> f32) {
-    for row in blk.chunks_exact_mut(bias.len()) {
-        for (v, &b) in row.iter_mut().zip(bias) {
-            *v = f(*v + b);
-        }
-    }
-}
-
-fn bias_activation_block(act: Activation, blk: &mut [f32], bias: &[f32]) {
+fn activation_block(act: Activation, blk: &mut [f32]) {
     match act {
-        Activation::Identity => map_rows(blk, bias, |z| z),
-        Activation::Relu => map_rows(blk, bias, |z| z.max(0.0)),
-        a => map_rows(blk, bias, |z| a.apply(z)),
+        Activation::Identity => {}
+        Activation::Relu => blk.iter_mut().for_each(|v| *v = v.max(0.0)),
+        a => blk.iter_mut().for_each(|v| *v = a.apply(*v)),
     }
 }
 
-/// `y[r, j] <- act(y[r, j] + bias[j])`, y: [rows, bias.len()].
-pub(crate) fn bias_activation(act: Activation, y: &mut [f32], bias: &[f32]) {
-    let w = bias.len();
-    if w == 0 {
+/// `y <- act(y)` elementwise (the bias is added by the GEMM's epilogue).
+pub(crate) fn activation_in_place(act: Activation, y: &mut [f32]) {
+    if act == Activation::Identity {
         return;
     }
     if y.len() >= PAR_MIN_ELEMS {
-        y.par_chunks_mut(SUB_ROWS * w)
-            .for_each(|blk| bias_activation_block(act, blk, bias));
+        y.par_chunks_mut(BLOCK_ELEMS)
+            .for_each(|blk| activation_block(act, blk));
     } else {
-        y.chunks_mut(SUB_ROWS * w)
-            .for_each(|blk| bias_activation_block(act, blk, bias));
+        activation_block(act, y);
     }
 }
 

@@ -40,13 +40,15 @@
 //! ```
 //!
 //! # Speed and memory
-//! All matrix products go through [`gemm::sgemm`] (row-major or transposed views, no copies);
-//! which backend implements it, and what was measured to choose it, is described in the
-//! [`gemm`] module's documentation. Around it, rows are processed in fixed chunks of
-//! [`Mlp::row_chunk`] rows (4,096 for 256-wide layers) through all layers, with the bias, activation, activation derivative and
-//! bias-gradient sums fused into one rayon-parallel pass per layer while the chunk is in cache;
-//! no allocation happens per step once a [`Cache`] has been sized. Results are deterministic
-//! (fixed chunking, independent of the number of threads).
+//! All matrix products go through the crate's [`gemm`] module (which backend implements it,
+//! and what was measured to choose it, is described there). Each layer's weights are packed
+//! once per forward or backward call and reused over fixed chunks of [`Mlp::row_chunk`] rows
+//! (2,048 for 256-wide layers), each chunk through all layers; bias and ReLU are applied in
+//! the GEMM's write-back ([`gemm::sgemm_packed`] with an [`gemm::Epilogue`]), the activation
+//! derivative and the bias-gradient sums in one rayon-parallel pass per layer while the chunk
+//! is in cache, and the weight gradients by [`gemm::sgemm_tn_accumulate`]. No allocation
+//! happens per step once a [`Cache`] has been sized. Results are deterministic (fixed
+//! chunking; bit-identical for any number of threads).
 //!
 //! The training cache holds a copy of the input and each layer's post-activation output:
 //! `4 * (in + sum of layer widths)` bytes per row, 8,444 bytes for the spec NeRF trunk

@@ -9,7 +9,7 @@
 //! gradient buffer) and `grad_x = grad_y W^T` (overwritten).
 
 use crate::error::{check_len, Error};
-use crate::gemm::{sgemm, MatRef};
+use crate::gemm::{sgemm, sgemm_tn_accumulate, sgemm_with, Epilogue, MatRef};
 use rand::Rng;
 
 /// The shape of a dense layer `y = x W + b`, x: [n, inputs], W: [inputs, outputs].
@@ -64,14 +64,17 @@ impl Linear {
         Ok(())
     }
 
-    /// The weight W: [in, out] within `params`.
-    pub fn weight<'p>(&self, params: &'p [f32]) -> &'p [f32] {
-        &params[..self.inputs * self.outputs]
+    /// The weight W: [in, out] within `params` (which must hold [`Linear::num_params`]
+    /// values).
+    pub fn weight<'p>(&self, params: &'p [f32]) -> Result<&'p [f32], Error> {
+        check_len("linear params", params.len(), self.num_params())?;
+        Ok(&params[..self.inputs * self.outputs])
     }
 
-    /// The bias b: \[out\] within `params`.
-    pub fn bias<'p>(&self, params: &'p [f32]) -> &'p [f32] {
-        &params[self.inputs * self.outputs..self.num_params()]
+    /// The bias b: \[out\] within `params` (which must hold [`Linear::num_params`] values).
+    pub fn bias<'p>(&self, params: &'p [f32]) -> Result<&'p [f32], Error> {
+        check_len("linear params", params.len(), self.num_params())?;
+        Ok(&params[self.inputs * self.outputs..])
     }
 
     /// Forward `y = x W + b`, x: [n, in], returning y: [n, out] and the cache (x, borrowed).
@@ -110,14 +113,18 @@ impl Linear {
         if n == 0 {
             return Ok(());
         }
-        sgemm(
+        let (w, b) = params.split_at(self.inputs * self.outputs);
+        sgemm_with(
             1.0,
             MatRef::row_major(x, n, self.inputs),
-            MatRef::row_major(self.weight(params), self.inputs, self.outputs),
+            MatRef::row_major(w, self.inputs, self.outputs),
             0.0,
             y,
+            Epilogue {
+                bias: Some(b),
+                relu: false,
+            },
         );
-        crate::elementwise::bias_activation(crate::Activation::Identity, y, self.bias(params));
         Ok(())
     }
 
@@ -144,11 +151,9 @@ impl Linear {
             return Ok(());
         }
         let (gw, gb) = grads.split_at_mut(self.inputs * self.outputs);
-        sgemm(
-            1.0,
-            MatRef::row_major(cache.x, n, self.inputs).t(),
+        sgemm_tn_accumulate(
+            MatRef::row_major(cache.x, n, self.inputs),
             MatRef::row_major(grad_y, n, self.outputs),
-            1.0,
             gw,
         );
         add_column_sums(grad_y, self.outputs, gb);
@@ -156,7 +161,12 @@ impl Linear {
             sgemm(
                 1.0,
                 MatRef::row_major(grad_y, n, self.outputs),
-                MatRef::row_major(self.weight(params), self.inputs, self.outputs).t(),
+                MatRef::row_major(
+                    &params[..self.inputs * self.outputs],
+                    self.inputs,
+                    self.outputs,
+                )
+                .t(),
                 0.0,
                 gx,
             );

@@ -6,24 +6,30 @@
 //! All parameters live in one flat `Vec<f32>` ([`Mlp::params`]): layer by layer, the weight
 //! `W_l: [in_l, out_l]` (row-major) then the bias `b_l: [out_l]`; [`Mlp::tensors`] names each
 //! range (`layers.3.weight`, `layers.3.bias`). A skip layer `l` (one listed in
-//! [`MlpConfig::skips`]) takes `[h_{l-1}, x]` — the previous activation concatenated with the
-//! network input — so its weight has `in_l = out_{l-1} + in_0` rows: the first `out_{l-1}` rows
-//! act on h, the last `in_0` rows on x. No concatenation is ever copied: the layer runs two GEMMs
-//! into the same output (`h W_h`, then `+= x W_x`), and its backward two GEMMs likewise (the
-//! gradient with respect to x adds into `grad_input`).
+//! [`MlpConfig::skips`]) takes `[x, h_{l-1}]` — the network input concatenated with the
+//! previous activation, input first, as PyTorch NeRF's `torch.cat([input_pts, h], -1)` — so its
+//! weight has `in_l = in_0 + out_{l-1}` rows: the first `in_0` rows act on x, the last
+//! `out_{l-1}` rows on h. No concatenation is ever copied: the layer runs two GEMMs into the same
+//! output (`x W_x`, then `+= h W_h`), and its backward two GEMMs likewise (the gradient with
+//! respect to x adds into `grad_input`).
 //!
 //! Weights are stored as `[in, out]`, i.e. transposed relative to PyTorch's `nn.Linear.weight`
-//! (`[out, in]`).
+//! (`[out, in]`): a checkpoint converts with one transpose per weight (the skip layer's rows
+//! then line up with PyTorch's columns, x first).
 //!
 //! # Execution
-//! Rows are processed in fixed chunks of [`Mlp::row_chunk`] rows (4,096 for 256-wide layers),
-//! each chunk through all layers before the next, so the activations a layer reads were written
-//! moments ago (a 4 MiB chunk is still in the last-level cache); per layer, one (or two, at a
-//! skip) GEMM over the chunk, then one fused pass for bias and activation (forward) or
-//! activation derivative and bias-gradient column sums (backward), parallel with rayon over
-//! blocks of 128 rows. The weight gradients accumulate chunk by chunk into the gradient buffer
-//! (GEMM with `beta = 1`) in a fixed order, and the bias sums are reduced in block order: the
-//! crate's own passes do not depend on the number of threads.
+//! Each layer's weights are packed once per call ([`crate::gemm::PackedB`], kept in the
+//! [`Cache`] for reuse: `W` for the forward, `W^T` for the backward's `dh = g W^T`) and reused
+//! over the row chunks. Rows are processed in fixed chunks of [`Mlp::row_chunk`] rows, each
+//! chunk through all layers before the next, so the activations a layer reads were written
+//! moments ago; per layer, one (or two, at a skip) GEMM over the chunk with the bias and ReLU
+//! applied in its write-back ([`crate::gemm::Epilogue`]; sigmoid and softplus take one more
+//! pass), and in the backward one fused pass for the activation derivative and the
+//! bias-gradient column sums, parallel with rayon over blocks of 128 rows, then the weight
+//! gradient `dW += h^T g` ([`crate::gemm::sgemm_tn_accumulate`]) and `dh = g W^T`. The weight
+//! gradients accumulate chunk by chunk in a fixed order, and the bias sums are reduced in
+//! block order: nothing depends on the number of threads (the GEMM is bit-identical for any
+//! thread count too).
 //!
 //! # Memory
 //! The training cache keeps a copy of the input x and each layer's post-activation output,
@@ -31,7 +37,7 @@
 //! output; no concatenated copies). That is `4 * (in_0 + sum_l out_l)` bytes per row
 //! ([`Mlp::cache_bytes_per_row`]); for the spec NeRF trunk (63 inputs, 8 layers of 256),
 //! `4 * (63 + 8 * 256) = 8,444` bytes per row, 553 MB at 65,536 rows. Backward scratch is two
-//! chunk-sized buffers (`2 * 4 * row_chunk * max width`, 8 MiB for the trunk) held in the cache
+//! chunk-sized buffers (`2 * 4 * row_chunk * max width`, 4 MiB for the trunk) held in the cache
 //! and reused.
 
 use std::ops::Range;
@@ -40,21 +46,25 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::activation::Activation;
-use crate::elementwise::{activation_grad_colsum, bias_activation, blocks, SUB_ROWS};
+use crate::elementwise::{activation_grad_colsum, activation_in_place, blocks, SUB_ROWS};
 use crate::error::{check_len, Error};
-use crate::gemm::{sgemm, MatRef};
+use crate::gemm::{sgemm_packed, sgemm_tn_accumulate, Epilogue, MatRef, PackedB};
 use crate::linear::init_uniform;
 
-/// Elements (rows x widest layer) of one chunk of rows: 2^20 f32 = 4 MiB. Measured on the
-/// 2-core reference machine (spec trunk step, 65,536 rows, chunk sizes interleaved in one run,
-/// `MLP_TUNE_CHUNKS=1 cargo bench -p benches --bench mlp`): 512 and 1,024 rows per chunk were
-/// 10-25 % slower than 2,048 to 8,192, which were within the noise of one another; fewer,
-/// larger GEMM calls (longer inner dimension for the weight gradients) win over keeping the
-/// chunk in L2.
-const CHUNK_ELEMS: usize = 1 << 20;
+/// Elements (rows x widest layer) of one chunk of rows: 2^19 f32 = 2 MiB, one core's L2.
+/// Measured on the 2-core reference machine with the packed, fused layers (chunk sizes
+/// interleaved in one run, `MLP_TUNE_CHUNKS=1 cargo bench -p benches --bench mlp`, three runs
+/// under load from other processes), time relative to 2,048 rows for 2,048 / 4,096 / 8,192 /
+/// the whole batch: spec trunk at 65,536 rows 1.00 / 1.00-1.01 / 1.05-1.08 / 0.92-0.99; 2D
+/// field at 10,000 rows 1.00 / 1.03-1.11 / 1.13-1.20 / 1.15-1.21. The whole batch (weight
+/// gradients by split-K over all rows) is up to 8 % faster for the trunk but needs scratch of
+/// `2 * 4 * n * 256` bytes (128 MiB at 65,536 rows; `Mlp::with_row_chunk(n)` selects it);
+/// 2,048 rows is best or within noise elsewhere with bounded memory. (An earlier run, unpacked
+/// and unfused, found 512 and 1,024 rows 10-25 % slower than 2,048.)
+const CHUNK_ELEMS: usize = 1 << 19;
 
-/// The number of rows per chunk for a widest layer of `max_width`: `2^20 / max_width` rounded
-/// down to a multiple of 128, within [256, 16384] (4,096 rows for 256-wide layers, 16,384 for
+/// The number of rows per chunk for a widest layer of `max_width`: `2^19 / max_width` rounded
+/// down to a multiple of 128, within [256, 16384] (2,048 rows for 256-wide layers, 8,192 for
 /// 64-wide). It depends on the architecture only, never on the thread count, so results are
 /// reproducible.
 fn row_chunk_for(max_width: usize) -> usize {
@@ -72,9 +82,12 @@ pub struct MlpConfig {
     pub hidden: Activation,
     /// The activation after the last layer.
     pub output: Activation,
-    /// Indices of the layers whose input is `[h, x]` (the previous activation concatenated
-    /// with the network input). Each in `1..layers` (layer 0's input is x already), no
-    /// repeats. The spec NeRF trunk uses `vec![5]`: layer 5 (0-based) takes `[h_4, x]`.
+    /// Indices (0-based) of the layers whose input is `[x, h]`: the network input x
+    /// concatenated again, first, with the previous layer's activation h. Each in `1..layers`
+    /// (layer 0's input is x already), no repeats. "Concatenated again after the k-th layer"
+    /// (counting layers from 1) is `skips = vec![k]`: layer k (0-based), the (k+1)-th, takes
+    /// `[x, h_{k-1}]`. The spec NeRF trunk ("after the 4th") uses `vec![4]`. (PyTorch NeRF's
+    /// `skips=[4]` concatenates after its 0-based layer 4, the 5th: that is `vec![5]` here.)
     pub skips: Vec<usize>,
     /// Seed of the initialisation (`ChaCha8Rng::seed_from_u64`).
     pub seed: u64,
@@ -123,12 +136,13 @@ impl MlpConfig {
     }
 
     /// The spec NeRF trunk: `63 -> 8 x 256`, ReLU throughout (output included: the trunk's
-    /// output is the feature the heads read), with the encoded position concatenated again as
-    /// the input of layer 5 (0-based): layer 5 takes `[h_4, x]` (`256 + 63 = 319` inputs).
+    /// output is the feature the heads read), with the encoded position "concatenated again
+    /// after the 4th" layer (DESIGN.md): the 5th layer (0-based index 4, `skips = vec![4]`)
+    /// takes `[x, h_3]` (`63 + 256 = 319` inputs).
     pub fn spec_nerf_trunk() -> Self {
         MlpConfig::new(vec![63, 256, 256, 256, 256, 256, 256, 256, 256])
             .with_output(Activation::Relu)
-            .with_skips(vec![5])
+            .with_skips(vec![4])
     }
 }
 
@@ -166,13 +180,25 @@ impl Layer {
     fn num_params(&self) -> usize {
         self.weight_len() + self.outputs
     }
-    /// Range of W_h (the rows acting on h).
-    fn w_h(&self) -> Range<usize> {
-        self.offset..self.offset + self.inputs * self.outputs
-    }
-    /// Range of W_x (the rows acting on x at a skip layer; empty otherwise).
+    /// Range of W_x (the first `skip_inputs` rows, acting on x at a skip layer; empty
+    /// otherwise).
     fn w_x(&self) -> Range<usize> {
-        self.offset + self.inputs * self.outputs..self.offset + self.weight_len()
+        self.offset..self.offset + self.skip_inputs * self.outputs
+    }
+    /// Range of W_h (the rows acting on h: the last `inputs` rows).
+    fn w_h(&self) -> Range<usize> {
+        self.offset + self.skip_inputs * self.outputs..self.offset + self.weight_len()
+    }
+    /// The write-back of the layer's GEMM: bias, and ReLU when that is the activation.
+    fn epilogue<'p>(&self, params: &'p [f32]) -> Epilogue<'p> {
+        Epilogue {
+            bias: Some(&params[self.b()]),
+            relu: self.act == Activation::Relu,
+        }
+    }
+    /// Whether an activation pass must follow the GEMM (not for identity and ReLU).
+    fn needs_activation_pass(&self) -> bool {
+        !matches!(self.act, Activation::Identity | Activation::Relu)
     }
     fn b(&self) -> Range<usize> {
         self.offset + self.weight_len()..self.offset + self.num_params()
@@ -196,11 +222,16 @@ pub struct Mlp {
 #[derive(Clone, Debug, Default)]
 pub struct Cache {
     n: usize,
-    /// Widths of the MLP that filled it (to catch mix-ups).
+    /// Widths, skips and activations of the MLP that filled it (to catch mix-ups).
     widths: Vec<usize>,
     skips: Vec<usize>,
+    activations: Vec<Activation>,
     x: Vec<f32>,
     acts: Vec<Vec<f32>>,
+    /// Packed weights of the forward, per layer: W_h and W_x (empty unless a skip).
+    packed: Vec<[PackedB; 2]>,
+    /// Packed transposed weights of the backward, per layer: W_h^T and W_x^T.
+    packed_t: Vec<[PackedB; 2]>,
     // Backward scratch (chunk-sized).
     ga: Vec<f32>,
     gb: Vec<f32>,
@@ -358,7 +389,8 @@ impl Mlp {
         vec![0.0; self.params.len()]
     }
 
-    /// The weight of layer `l`, [fan_in, out] row-major (rows for h first, then for x at a skip).
+    /// The weight of layer `l`, [fan_in, out] row-major (at a skip layer the rows for x first,
+    /// then those for h, as the input `[x, h]`).
     pub fn weight(&self, l: usize) -> Option<&[f32]> {
         self.layers
             .get(l)
@@ -423,12 +455,24 @@ impl Mlp {
         dw + dx
     }
 
+    /// Whether `cache` was shaped by an MLP of this architecture (widths, skips, activations).
+    fn matches(&self, cache: &Cache) -> bool {
+        cache.widths == self.config.widths
+            && cache.skips == self.config.skips
+            && cache.activations.len() == self.layers.len()
+            && cache
+                .activations
+                .iter()
+                .zip(&self.layers)
+                .all(|(a, y)| *a == y.act)
+    }
+
     fn max_width(&self) -> usize {
         *self.config.widths.iter().max().expect("validated")
     }
 
-    /// Rows per chunk of the forward and backward passes: by default `2^20 / (widest layer)`
-    /// rounded down to a multiple of 128, within [256, 16384] (4,096 for 256-wide layers).
+    /// Rows per chunk of the forward and backward passes: by default `2^19 / (widest layer)`
+    /// rounded down to a multiple of 128, within [256, 16384] (2,048 for 256-wide layers).
     pub fn row_chunk(&self) -> usize {
         self.row_chunk
     }
@@ -447,28 +491,58 @@ impl Mlp {
         Ok(self)
     }
 
-    /// Layer l over one chunk of rows: `y = act(h W_h [+ x W_x] + b)`, h: [rows, in_l] (x for
-    /// l = 0), x: [rows, in_0], y: [rows, out_l].
-    fn layer_forward(&self, l: usize, h: &[f32], x: &[f32], rows: usize, y: &mut [f32]) {
-        let layer = &self.layers[l];
+    /// Packs every layer's W_h and W_x (forward) into `packed`, reusing its allocations.
+    fn pack_forward(&self, packed: &mut Vec<[PackedB; 2]>) {
+        packed.resize_with(self.layers.len(), Default::default);
         let p = &self.params;
-        sgemm(
-            1.0,
-            MatRef::row_major(h, rows, layer.inputs),
-            MatRef::row_major(&p[layer.w_h()], layer.inputs, layer.outputs),
-            0.0,
-            y,
-        );
-        if layer.skip_inputs > 0 {
-            sgemm(
-                1.0,
-                MatRef::row_major(x, rows, layer.skip_inputs),
-                MatRef::row_major(&p[layer.w_x()], layer.skip_inputs, layer.outputs),
-                1.0,
-                y,
-            );
+        for (pk, y) in packed.iter_mut().zip(&self.layers) {
+            pk[0].repack(MatRef::row_major(&p[y.w_h()], y.inputs, y.outputs));
+            if y.skip_inputs > 0 {
+                pk[1].repack(MatRef::row_major(&p[y.w_x()], y.skip_inputs, y.outputs));
+            }
         }
-        bias_activation(layer.act, y, &p[layer.b()]);
+    }
+
+    /// Packs `W_h^T` (and `W_x^T` at skips) of every layer for the backward's `g W^T`; the
+    /// parts that act on the network input only if `with_input` (layer 0's W, skips' W_x).
+    fn pack_backward(&self, packed: &mut Vec<[PackedB; 2]>, with_input: bool) {
+        packed.resize_with(self.layers.len(), Default::default);
+        let p = &self.params;
+        for (l, (pk, y)) in packed.iter_mut().zip(&self.layers).enumerate() {
+            if l > 0 || with_input {
+                pk[0].repack(MatRef::row_major(&p[y.w_h()], y.inputs, y.outputs).t());
+            }
+            if y.skip_inputs > 0 && with_input {
+                pk[1].repack(MatRef::row_major(&p[y.w_x()], y.skip_inputs, y.outputs).t());
+            }
+        }
+    }
+
+    /// Layer l over one chunk of rows: `y = act([x, h] W + b) = act(x W_x + h W_h + b)`,
+    /// h: [rows, in_l] (x for l = 0), x: [rows, in_0], y: [rows, out_l]; `packed` holds W_h and
+    /// W_x packed by [`Mlp::pack_forward`].
+    fn layer_forward(
+        &self,
+        l: usize,
+        packed: &[PackedB; 2],
+        h: &[f32],
+        x: &[f32],
+        rows: usize,
+        y: &mut [f32],
+    ) {
+        let layer = &self.layers[l];
+        let epi = layer.epilogue(&self.params);
+        let hm = MatRef::row_major(h, rows, layer.inputs);
+        if layer.skip_inputs > 0 {
+            let xm = MatRef::row_major(x, rows, layer.skip_inputs);
+            sgemm_packed(1.0, xm, &packed[1], 0.0, y, Epilogue::default());
+            sgemm_packed(1.0, hm, &packed[0], 1.0, y, epi);
+        } else {
+            sgemm_packed(1.0, hm, &packed[0], 0.0, y, epi);
+        }
+        if layer.needs_activation_pass() {
+            activation_in_place(layer.act, y);
+        }
     }
 
     /// Training forward over x: [n, in], filling `cache` (reused across calls) with what the
@@ -482,11 +556,13 @@ impl Mlp {
         let d = self.input_width();
         check_len("MLP input x", x.len(), n * d)?;
         cache.n = n;
-        if cache.widths != self.config.widths || cache.skips != self.config.skips {
+        if !self.matches(cache) {
             cache.widths = self.config.widths.clone();
             cache.skips = self.config.skips.clone();
+            cache.activations = self.layers.iter().map(|y| y.act).collect();
             cache.acts = vec![Vec::new(); self.layers.len()];
         }
+        self.pack_forward(&mut cache.packed);
         resize(&mut cache.x, n * d);
         cache.x.copy_from_slice(x);
         for (a, layer) in cache.acts.iter_mut().zip(&self.layers) {
@@ -507,7 +583,7 @@ impl Mlp {
                     &before[l - 1][r0 * w..(r0 + rows) * w]
                 };
                 let y = &mut rest[0][r0 * layer.outputs..(r0 + rows) * layer.outputs];
-                self.layer_forward(l, h, xc, rows, y);
+                self.layer_forward(l, &cache.packed[l], h, xc, rows, y);
             }
             r0 += rows;
         }
@@ -523,7 +599,8 @@ impl Mlp {
     }
 
     /// Inference forward over x: [n, in] in chunks of [`Mlp::row_chunk`] rows with two
-    /// chunk-sized scratch buffers: memory `2 * 4 * row_chunk * max width` bytes (8 MiB for the trunk) besides the output
+    /// chunk-sized scratch buffers: memory `2 * 4 * row_chunk * max width` bytes (4 MiB for the
+    /// trunk) and the packed weights besides the output
     /// [n, out]. No cache.
     pub fn forward_inference(&self, x: &[f32], n: usize) -> Result<Vec<f32>, Error> {
         let mut out = vec![0.0; n * self.output_width()];
@@ -547,6 +624,8 @@ impl Mlp {
         let mut a = vec![0.0; chunk_rows.min(n) * mw];
         let mut b = vec![0.0; chunk_rows.min(n) * mw];
         let nl = self.layers.len();
+        let mut packed = Vec::new();
+        self.pack_forward(&mut packed);
         let mut r0 = 0;
         while r0 < n {
             let rows = chunk_rows.min(n - r0);
@@ -558,10 +637,11 @@ impl Mlp {
                 } else {
                     &a[..rows * layer.inputs]
                 };
+                let pk = &packed[l];
                 if l + 1 == nl {
-                    self.layer_forward(l, h, xc, rows, &mut out[r0 * o..(r0 + rows) * o]);
+                    self.layer_forward(l, pk, h, xc, rows, &mut out[r0 * o..(r0 + rows) * o]);
                 } else {
-                    self.layer_forward(l, h, xc, rows, &mut b[..rows * layer.outputs]);
+                    self.layer_forward(l, pk, h, xc, rows, &mut b[..rows * layer.outputs]);
                     std::mem::swap(&mut a, &mut b);
                 }
             }
@@ -584,11 +664,17 @@ impl Mlp {
         grads: &mut [f32],
         mut grad_input: Option<&mut [f32]>,
     ) -> Result<(), Error> {
-        if cache.widths != self.config.widths || cache.skips != self.config.skips {
+        if !self.matches(cache) {
             return Err(Error::CacheMismatch {
                 detail: format!(
-                    "filled by an MLP with widths {:?} and skips {:?}, this one has {:?} and {:?}",
-                    cache.widths, cache.skips, self.config.widths, self.config.skips
+                    "filled by an MLP with widths {:?}, skips {:?} and activations {:?}, \
+                     this one has {:?}, {:?} and {:?}",
+                    cache.widths,
+                    cache.skips,
+                    cache.activations,
+                    self.config.widths,
+                    self.config.skips,
+                    self.layers.iter().map(|y| y.act).collect::<Vec<_>>()
                 ),
             });
         }
@@ -604,9 +690,11 @@ impl Mlp {
         let mw = self.max_width();
         let chunk_rows = self.row_chunk();
         let chunk = chunk_rows.min(n);
+        self.pack_backward(&mut cache.packed_t, grad_input.is_some());
         let Cache {
             x,
             acts,
+            packed_t,
             ga,
             gb,
             partials,
@@ -622,7 +710,6 @@ impl Mlp {
         let total_out: usize = self.layers.iter().map(|y| y.outputs).sum();
         db.clear();
         db.resize(total_out, 0.0);
-        let p = &self.params;
         let mut r0 = 0;
         while r0 < n {
             let rows = chunk_rows.min(n - r0);
@@ -644,53 +731,38 @@ impl Mlp {
                     let wi = layer.inputs;
                     &acts[l - 1][r0 * wi..(r0 + rows) * wi]
                 };
+                let gm = MatRef::row_major(g, rows, w);
                 // dW_h += h^T g
-                sgemm(
-                    1.0,
-                    MatRef::row_major(h, rows, layer.inputs).t(),
-                    MatRef::row_major(g, rows, w),
-                    1.0,
+                sgemm_tn_accumulate(
+                    MatRef::row_major(h, rows, layer.inputs),
+                    gm,
                     &mut grads[layer.w_h()],
                 );
+                let pt = &packed_t[l];
                 if layer.skip_inputs > 0 {
                     // dW_x += x^T g
-                    sgemm(
-                        1.0,
-                        MatRef::row_major(xc, rows, d).t(),
-                        MatRef::row_major(g, rows, w),
-                        1.0,
+                    sgemm_tn_accumulate(
+                        MatRef::row_major(xc, rows, d),
+                        gm,
                         &mut grads[layer.w_x()],
                     );
                     if let Some(gi) = grad_input.as_deref_mut() {
                         // dx (+)= g W_x^T
-                        sgemm(
-                            1.0,
-                            MatRef::row_major(g, rows, w),
-                            MatRef::row_major(&p[layer.w_x()], d, w).t(),
-                            if gi_written { 1.0 } else { 0.0 },
-                            &mut gi[r0 * d..(r0 + rows) * d],
-                        );
+                        let beta = if gi_written { 1.0 } else { 0.0 };
+                        let gi = &mut gi[r0 * d..(r0 + rows) * d];
+                        sgemm_packed(1.0, gm, &pt[1], beta, gi, Epilogue::default());
                         gi_written = true;
                     }
                 }
                 if l > 0 {
                     // dh = g W_h^T
-                    sgemm(
-                        1.0,
-                        MatRef::row_major(g, rows, w),
-                        MatRef::row_major(&p[layer.w_h()], layer.inputs, w).t(),
-                        0.0,
-                        &mut gb[..rows * layer.inputs],
-                    );
+                    let gh = &mut gb[..rows * layer.inputs];
+                    sgemm_packed(1.0, gm, &pt[0], 0.0, gh, Epilogue::default());
                     std::mem::swap(ga, gb);
                 } else if let Some(gi) = grad_input.as_deref_mut() {
-                    sgemm(
-                        1.0,
-                        MatRef::row_major(g, rows, w),
-                        MatRef::row_major(&p[layer.w_h()], d, w).t(),
-                        if gi_written { 1.0 } else { 0.0 },
-                        &mut gi[r0 * d..(r0 + rows) * d],
-                    );
+                    let beta = if gi_written { 1.0 } else { 0.0 };
+                    let gi = &mut gi[r0 * d..(r0 + rows) * d];
+                    sgemm_packed(1.0, gm, &pt[0], beta, gi, Epilogue::default());
                 }
             }
             r0 += rows;

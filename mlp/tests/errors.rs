@@ -76,6 +76,67 @@ fn mismatched_buffers_are_rejected() {
 }
 
 #[test]
+fn a_cache_of_the_same_widths_but_other_activations_is_refused() {
+    let config = MlpConfig::new(vec![3, 4, 2]).with_skips(vec![1]);
+    let relu = Mlp::new(&config).unwrap();
+    let mut cache = Cache::new();
+    relu.forward_train(&[0.5; 6], 2, &mut cache).unwrap();
+    let mut grads = relu.zero_grads();
+    for other in [
+        config.clone().with_hidden(Activation::Sigmoid),
+        config.clone().with_output(Activation::softplus()),
+        config
+            .clone()
+            .with_output(Activation::Softplus { beta: 2.0 }),
+    ] {
+        let other = Mlp::new(&other).unwrap();
+        let e = other
+            .backward(&mut cache, &[0.0; 4], &mut grads, None)
+            .unwrap_err();
+        assert!(matches!(e, Error::CacheMismatch { .. }), "{e}");
+        assert!(e.to_string().contains("activations"), "{e}");
+    }
+    // The MLP that filled it still may use it.
+    relu.backward(&mut cache, &[0.0; 4], &mut grads, None)
+        .unwrap();
+}
+
+#[test]
+fn linear_parameter_views_check_the_length() {
+    let layer = Linear::new(2, 3).unwrap();
+    let params = [0.0f32; 9]; // 2 * 3 + 3
+    assert_eq!(layer.weight(&params).unwrap().len(), 6);
+    assert_eq!(layer.bias(&params).unwrap().len(), 3);
+    for len in [0, 5, 8, 10] {
+        let p = vec![0.0f32; len];
+        assert!(
+            matches!(layer.weight(&p), Err(Error::Length { got, expected: 9, .. }) if got == len)
+        );
+        assert!(layer.bias(&p).is_err(), "bias of {len} values");
+    }
+}
+
+#[test]
+fn adam_checks_every_state_length() {
+    let mut params = [1.0f32; 3];
+    let grads = [0.5f32; 3];
+    // m of the right length, v shorter: an error, not a silent partial update.
+    let mut adam = Adam::from_state(AdamConfig::default(), vec![0.0; 3], vec![0.0; 3], 0).unwrap();
+    adam.v.truncate(2);
+    let e = adam.step(&mut params, &grads).unwrap_err();
+    assert!(e.to_string().contains("second moments"), "{e}");
+    assert_eq!(params, [1.0; 3], "nothing changed");
+    assert_eq!(adam.t, 0);
+    adam.v.push(0.0);
+    adam.m.truncate(1);
+    assert!(adam.step(&mut params, &grads).is_err());
+    adam.m.resize(3, 0.0);
+    adam.step(&mut params, &grads).unwrap();
+    assert_eq!(adam.t, 1);
+    assert!(params.iter().all(|&p| p < 1.0));
+}
+
+#[test]
 fn bad_optimiser_and_loss_arguments_are_rejected() {
     assert!(Adam::new(AdamConfig::with_lr(0.0), 3).is_err());
     assert!(Adam::new(

@@ -1,15 +1,11 @@
 //! Finite-difference checks (shared harness, crate `gradcheck`) of every differentiable piece
 //! of `mlp`, at ordinary and at extreme inputs.
 
-use gradcheck::{assert_gradients, Config, Differentiable};
-use mlp::{mse, Activation, Cache, Linear, Mlp, MlpConfig};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+mod common;
 
-fn uniform(n: usize, lo: f32, hi: f32, seed: u64) -> Vec<f32> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    (0..n).map(|_| rng.gen_range(lo..hi)).collect()
-}
+use common::uniform;
+use gradcheck::{assert_gradients, check, Config, Differentiable};
+use mlp::{mse, Activation, Cache, Linear, Mlp, MlpConfig};
 
 /// A linear layer, checked with respect to `[x, W, b]`.
 struct LinearPiece {
@@ -84,10 +80,10 @@ impl Differentiable for ActPiece {
         self.x.clone()
     }
     fn forward(&self, x: &[f32]) -> Vec<f32> {
-        self.act.forward(x)
+        self.act.forward(x).unwrap()
     }
     fn vjp(&self, x: &[f32], g: &[f32]) -> Vec<f32> {
-        let y = self.act.forward(x);
+        let y = self.act.forward(x).unwrap();
         self.act.backward(&y, g).unwrap()
     }
 }
@@ -224,8 +220,8 @@ fn small_configs() -> Vec<MlpConfig> {
 fn mlp_with_skips_gradients_wrt_input_and_all_parameters() {
     for config in small_configs() {
         let piece = MlpPiece::new(config, 4, 1.0, 1.0);
-        // ReLU kinks may fall within a step for a few coordinates.
-        assert_gradients(&piece, &Config::default().with_step(1e-3), 0.05);
+        // These seeds put no ReLU pre-activation within a step of its kink: nothing skipped.
+        assert_gradients(&piece, &Config::default().with_step(1e-3), 0.0);
     }
 }
 
@@ -235,11 +231,9 @@ fn mlp_gradients_with_large_weights_and_inputs() {
     // saturated.
     for config in small_configs() {
         let piece = MlpPiece::new(config, 3, 5.0, 4.0);
-        assert_gradients(
-            &piece,
-            &Config::default().with_step(1e-3).with_tolerance(5e-3, 2e-2),
-            0.1,
-        );
+        // The default tolerances hold here too (worst ratio 0.3 of the tolerance), and no
+        // coordinate lies at a ReLU kink.
+        assert_gradients(&piece, &Config::default().with_step(1e-3), 0.0);
     }
 }
 
@@ -305,4 +299,126 @@ fn mse_gradient_at_ordinary_and_large_errors() {
         &Config::default(),
         0.0,
     );
+}
+
+/// A fault planted in an MLP's analytic backward (a control: the harness must catch it).
+#[derive(Clone, Copy, Debug)]
+enum Fault {
+    /// One weight-gradient component (index into the parameters) multiplied by `factor`.
+    ScaleWeightGrad { index: usize, factor: f32 },
+    /// The skip layer `layer`'s contribution to the gradient with respect to x left out.
+    DropSkipGradInput { layer: usize },
+}
+
+/// An [`MlpPiece`] over ONE row whose vjp carries a [`Fault`].
+struct Planted {
+    inner: MlpPiece,
+    fault: Fault,
+}
+
+impl Differentiable for Planted {
+    fn name(&self) -> String {
+        format!("{} with {:?}", self.inner.name(), self.fault)
+    }
+    fn point(&self) -> Vec<f32> {
+        self.inner.point()
+    }
+    fn forward(&self, p: &[f32]) -> Vec<f32> {
+        self.inner.forward(p)
+    }
+    fn vjp(&self, p: &[f32], g: &[f32]) -> Vec<f32> {
+        let mut v = self.inner.vjp(p, g);
+        let d = self.inner.net.input_width();
+        let n_x = self.inner.n * d;
+        match self.fault {
+            Fault::ScaleWeightGrad { index, factor } => v[n_x + index] *= factor,
+            Fault::DropSkipGradInput { layer } => {
+                // With one row the skip layer's bias gradient IS dL/dz of that layer, so its
+                // contribution to dL/dx is W_x db (W_x: the first d rows of its weight).
+                assert_eq!(self.inner.n, 1);
+                let (net, _) = self.inner.with_params(p);
+                let t = net.tensors();
+                let (w, b) = (&t[2 * layer], &t[2 * layer + 1]);
+                let out = w.shape[1];
+                let wx = &net.params()[w.range.start..w.range.start + d * out];
+                let db: Vec<f32> = v[n_x + b.range.start..n_x + b.range.end].to_vec();
+                for k in 0..d {
+                    let c: f32 = (0..out).map(|j| wx[k * out + j] * db[j]).sum();
+                    v[k] -= c;
+                }
+            }
+        }
+        v
+    }
+}
+
+/// The analytic vjp of `piece` at its point with the harness's cotangent.
+fn analytic_vjp(piece: &MlpPiece, cfg: &Config) -> Vec<f32> {
+    let p = piece.point();
+    let m = piece.forward(&p).len();
+    piece.vjp(&p, &gradcheck::cotangent(m, cfg.seed))
+}
+
+#[test]
+fn planted_errors_in_the_mlp_backward_are_caught() {
+    let cfg = Config::default().with_step(1e-3);
+    let config = small_configs().remove(0); // [3, 5, 4, 2], skip at layer 2, ReLU, sigmoid
+    let piece = || MlpPiece::new(config.clone(), 1, 3.0, 2.0);
+    let d = config.widths[0];
+    // The largest weight-gradient component: a 2 % error on it exceeds atol + rtol |a| as soon
+    // as |a| > 1e-3 / (0.02 - 0.0102) ~ 0.1.
+    let v = analytic_vjp(&piece(), &cfg);
+    let net = &piece().net;
+    let weights: Vec<usize> = net
+        .tensors()
+        .iter()
+        .filter(|t| t.name.ends_with("weight"))
+        .flat_map(|t| t.range.clone())
+        .collect();
+    let index = *weights
+        .iter()
+        .max_by(|&&i, &&j| v[d + i].abs().total_cmp(&v[d + j].abs()))
+        .unwrap();
+    assert!(
+        v[d + index].abs() > 0.2,
+        "gradient {} too small",
+        v[d + index]
+    );
+    // Control of the control: a fault that changes nothing passes.
+    let unchanged = Planted {
+        inner: piece(),
+        fault: Fault::ScaleWeightGrad { index, factor: 1.0 },
+    };
+    check(&unchanged, &cfg).unwrap();
+    // Dropping the skip's part changes only the x components, and by a clear amount.
+    let dropped = Planted {
+        inner: piece(),
+        fault: Fault::DropSkipGradInput { layer: 2 },
+    };
+    let p = dropped.point();
+    let g = gradcheck::cotangent(dropped.forward(&p).len(), cfg.seed);
+    let vd = dropped.vjp(&p, &g);
+    assert_eq!(&vd[d..], &v[d..], "parameter gradients untouched");
+    let change: f32 = (0..d).map(|k| (vd[k] - v[k]).abs()).sum();
+    assert!(
+        change > 0.05,
+        "the skip's contribution to dL/dx is {change}"
+    );
+    for fault in [
+        Fault::ScaleWeightGrad {
+            index,
+            factor: 1.02,
+        },
+        Fault::DropSkipGradInput { layer: 2 },
+    ] {
+        let planted = Planted {
+            inner: piece(),
+            fault,
+        };
+        let r = check(&planted, &cfg);
+        assert!(
+            matches!(r, Err(gradcheck::Failure::Mismatch { .. })),
+            "{fault:?} not caught: {r:?}"
+        );
+    }
 }

@@ -4,8 +4,9 @@
 use approx::assert_relative_eq;
 use mlp::{mse, mse_chunk, Activation, Adam, AdamConfig, Cache, Mlp, MlpConfig};
 use proptest::prelude::*;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+mod common;
+
+use common::uniform;
 
 // ---------- generators ----------
 
@@ -39,11 +40,6 @@ fn config() -> impl Strategy<Value = MlpConfig> {
                 seed,
             }
         })
-}
-
-fn uniform(n: usize, lo: f32, hi: f32, seed: u64) -> Vec<f32> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    (0..n).map(|_| rng.gen_range(lo..hi)).collect()
 }
 
 // ---------- the naive f64 reference ----------
@@ -81,7 +77,8 @@ struct Reference {
     min_relu_z: f64,
 }
 
-/// Forward and backward with explicit loops and a real concatenation `[h, x]` at the skips.
+/// Forward and backward with explicit loops and a real concatenation `[x, h]` at the skips
+/// (input first, as PyTorch NeRF).
 fn reference(net: &Mlp, x: &[f32], n: usize, grad_out: &[f32]) -> Reference {
     let p: Vec<f64> = net.params().iter().map(|&v| v as f64).collect();
     let tensors = net.tensors();
@@ -98,10 +95,11 @@ fn reference(net: &Mlp, x: &[f32], n: usize, grad_out: &[f32]) -> Reference {
         let mut zs = Vec::new();
         let mut h = xr.clone();
         for l in 0..net.num_layers() {
-            let mut inp = h.clone();
-            if skips.contains(&l) {
-                inp.extend_from_slice(&xr);
-            }
+            let inp = if skips.contains(&l) {
+                [xr.clone(), h.clone()].concat()
+            } else {
+                h.clone()
+            };
             let (w, b) = (&tensors[2 * l], &tensors[2 * l + 1]);
             let (fan_in, o) = (w.shape[0], w.shape[1]);
             assert_eq!(fan_in, inp.len());
@@ -149,17 +147,17 @@ fn reference(net: &Mlp, x: &[f32], n: usize, grad_out: &[f32]) -> Reference {
             } else {
                 net.layer_shape(l - 1).unwrap().1
             };
-            if skips.contains(&l) {
-                for k in 0..d {
-                    grad_x[r * d + k] += dinp[h_width + k];
-                }
+            // The x part of a skip layer's input comes first.
+            let x_width = if skips.contains(&l) { d } else { 0 };
+            for k in 0..x_width {
+                grad_x[r * d + k] += dinp[k];
             }
             if l == 0 {
                 for k in 0..d {
                     grad_x[r * d + k] += dinp[k];
                 }
             }
-            g = dinp[..h_width].to_vec();
+            g = dinp[x_width..x_width + h_width].to_vec();
         }
     }
     Reference {
@@ -348,7 +346,7 @@ fn init_variance_is_one_over_three_fan_in() {
     // U(-a, a) has variance a^2 / 3 = 1 / (3 fan_in). 256 x 256 weights: the sample variance's
     // relative standard deviation is 3 sqrt(4/45 / 65536) = 0.35 %, so 3 % is a loose bound.
     let net = Mlp::new(&MlpConfig::spec_nerf_trunk().with_seed(11)).unwrap();
-    for (l, fan_in) in [(1usize, 256usize), (5, 319)] {
+    for (l, fan_in) in [(1usize, 256usize), (4, 319)] {
         let w = net.weight(l).unwrap();
         let mean = w.iter().map(|&v| v as f64).sum::<f64>() / w.len() as f64;
         let var = w.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / w.len() as f64;
@@ -447,7 +445,11 @@ fn tensors_tile_the_parameter_buffer_with_pytorch_names() {
     assert_eq!(t[0].name, "layers.0.weight");
     assert_eq!(t[0].shape, vec![63, 256]);
     assert_eq!(t[11].name, "layers.5.bias");
-    assert_eq!(t[10].shape, vec![319, 256]);
+    // The skip "after the 4th layer": the 5th (layers.4) takes [x, h_3], 63 + 256 rows.
+    assert_eq!(MlpConfig::spec_nerf_trunk().skips, vec![4]);
+    assert_eq!(t[8].name, "layers.4.weight");
+    assert_eq!(t[8].shape, vec![319, 256]);
+    assert_eq!(t[10].shape, vec![256, 256]);
     let mut end = 0;
     for ti in &t {
         assert_eq!(ti.range.start, end);
@@ -506,11 +508,49 @@ fn results_are_reproducible_and_independent_of_the_thread_count() {
     // The crate's own passes split rows in fixed blocks (and reduce the bias sums in block
     // order), so they do not depend on the thread count; the GEMM backend may split its work
     // by thread count, hence a tolerance here.
-    let b = step_with_threads(1);
-    for (u, v) in [(&a.0, &b.0), (&a.1, &b.1), (&a.2, &b.2)] {
-        let scale = u.iter().fold(0f32, |m, x| m.max(x.abs()));
-        for (p, q) in u.iter().zip(v) {
-            assert!((p - q).abs() <= 1e-6 * scale, "{p} vs {q}");
-        }
+    // The crate's own passes split rows in fixed blocks (and reduce the bias sums in block
+    // order), and the GEMM sums every element in an order fixed by the shapes alone: the
+    // results are bit-identical for any thread count.
+    for threads in [1, 3] {
+        let b = step_with_threads(threads);
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&a.0), bits(&b.0), "output, 2 vs {threads} threads");
+        assert_eq!(
+            bits(&a.1),
+            bits(&b.1),
+            "parameter gradients, 2 vs {threads} threads"
+        );
+        assert_eq!(
+            bits(&a.2),
+            bits(&b.2),
+            "input gradient, 2 vs {threads} threads"
+        );
     }
+}
+
+/// A skip layer's weight rows are ordered `[x rows, h rows]`, as its input `[x, h]`.
+#[test]
+fn skip_layer_weight_rows_act_on_x_first_then_h() {
+    // 2 -> 1 -> 1, identity, skip at layer 1: layer 1's weight is [2 + 1, 1] = [w_x0, w_x1, w_h].
+    let mut net = Mlp::new(
+        &MlpConfig::new(vec![2, 1, 1])
+            .with_hidden(Activation::Identity)
+            .with_skips(vec![1]),
+    )
+    .unwrap();
+    // Layer 0: W = [[1], [2]], b = [0]; layer 1: W = [[10], [20], [100]], b = [0.5].
+    net.params_mut()
+        .copy_from_slice(&[1.0, 2.0, 0.0, 10.0, 20.0, 100.0, 0.5]);
+    assert_eq!(net.weight(1).unwrap(), &[10.0, 20.0, 100.0]);
+    // x = [3, 4]: h = 1 * 3 + 2 * 4 = 11; y = 10 * 3 + 20 * 4 + 100 * 11 + 0.5 = 1210.5.
+    let y = net.forward_inference(&[3.0, 4.0], 1).unwrap();
+    assert_eq!(y, vec![1210.5]);
+    // Backward from dy = 1: dW_1 = [x, h] = [3, 4, 11]; dx = W_x + W_h * W_0 = [10 + 100, 20 + 200].
+    let (_, mut cache) = net.forward(&[3.0, 4.0], 1).unwrap();
+    let mut grads = net.zero_grads();
+    let mut gx = [0.0f32; 2];
+    net.backward(&mut cache, &[1.0], &mut grads, Some(&mut gx))
+        .unwrap();
+    assert_eq!(&grads[3..6], &[3.0, 4.0, 11.0]);
+    assert_eq!(gx, [110.0, 220.0]);
 }
