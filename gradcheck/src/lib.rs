@@ -413,7 +413,9 @@ mod tests {
             g: |x: &[f32], g: &[f32]| vec![1.05 * g[0] * x[1], g[0] * x[0]],
         };
         let e = check(&d, &Config::default()).unwrap_err();
-        assert!(matches!(e, Failure::Mismatch { ref worst, .. } if worst.len() == 1 && worst[0].index == 0));
+        assert!(
+            matches!(e, Failure::Mismatch { ref worst, .. } if worst.len() == 1 && worst[0].index == 0)
+        );
     }
 
     #[test]
@@ -458,13 +460,19 @@ mod tests {
             f: |x: &[f32]| vec![x[0]],
             g: |_: &[f32], _: &[f32]| vec![1.0, 2.0],
         };
-        assert!(matches!(check(&d, &Config::default()), Err(Failure::Shape { .. })));
+        assert!(matches!(
+            check(&d, &Config::default()),
+            Err(Failure::Shape { .. })
+        ));
         let d = Fn1 {
             x: vec![-1.0],
             f: |x: &[f32]| vec![x[0].sqrt()],
             g: |_: &[f32], g: &[f32]| g.to_vec(),
         };
-        assert!(matches!(check(&d, &Config::default()), Err(Failure::NonFinite { .. })));
+        assert!(matches!(
+            check(&d, &Config::default()),
+            Err(Failure::NonFinite { .. })
+        ));
     }
 
     #[test]
