@@ -42,13 +42,15 @@
 //! # Speed and memory
 //! All matrix products go through the crate's [`gemm`] module (which backend implements it,
 //! and what was measured to choose it, is described there). Each layer's weights are packed
-//! once per forward or backward call and reused over fixed chunks of [`Mlp::row_chunk`] rows
-//! (2,048 for 256-wide layers), each chunk through all layers; bias and ReLU are applied in
-//! the GEMM's write-back ([`gemm::sgemm_packed`] with an [`gemm::Epilogue`]), the activation
-//! derivative and the bias-gradient sums in one rayon-parallel pass per layer while the chunk
-//! is in cache, and the weight gradients by [`gemm::sgemm_tn_accumulate`]. No allocation
-//! happens per step once a [`Cache`] has been sized. Results are deterministic (fixed
-//! chunking; bit-identical for any number of threads).
+//! once per forward or backward call and shared by all threads; the rows are cut into chunks of
+//! at most [`Mlp::row_chunk`] rows (2,048 for 256-wide layers; their number depends on n only,
+//! a multiple of 8 when n allows), which run in parallel with rayon, each through all layers
+//! with single-threaded products ([`gemm::sgemm_packed_serial`]): bias and ReLU applied in the
+//! GEMM's write-back ([`gemm::Epilogue`]), the activation derivative and the bias-gradient
+//! sums in one pass while the chunk is in cache, and the weight gradients into a buffer per
+//! group of chunks, added in a fixed order at the end. No allocation happens per step once a
+//! [`Cache`] has been sized. Results are deterministic (chunking fixed by n; bit-identical for
+//! any number of threads).
 //!
 //! The training cache holds a copy of the input and each layer's post-activation output:
 //! `4 * (in + sum of layer widths)` bytes per row, 8,444 bytes for the spec NeRF trunk

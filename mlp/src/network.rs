@@ -19,40 +19,186 @@
 //!
 //! # Execution
 //! Each layer's weights are packed once per call ([`crate::gemm::PackedB`], kept in the
-//! [`Cache`] for reuse: `W` for the forward, `W^T` for the backward's `dh = g W^T`) and reused
-//! over the row chunks. Rows are processed in fixed chunks of [`Mlp::row_chunk`] rows, each
-//! chunk through all layers before the next, so the activations a layer reads were written
-//! moments ago; per layer, one (or two, at a skip) GEMM over the chunk with the bias and ReLU
-//! applied in its write-back ([`crate::gemm::Epilogue`]; sigmoid and softplus take one more
-//! pass), and in the backward one fused pass for the activation derivative and the
-//! bias-gradient column sums, parallel with rayon over blocks of 128 rows, then the weight
-//! gradient `dW += h^T g` ([`crate::gemm::sgemm_tn_accumulate`]) and `dh = g W^T`. The weight
-//! gradients accumulate chunk by chunk in a fixed order, and the bias sums are reduced in
-//! block order: nothing depends on the number of threads (the GEMM is bit-identical for any
-//! thread count too).
+//! [`Cache`] for reuse: `W` for the forward, `W^T` for the backward's `dh = g W^T`) and shared
+//! read-only by all threads. The rows are cut into chunks of balanced sizes whose number
+//! depends only on n and [`Mlp::row_chunk`] (the most rows per chunk), never on the thread
+//! count: `ceil(n / row_chunk)` rounded up to a multiple of 8 (so two or four threads get
+//! equal shares), of 32 beyond 32 chunks, but no chunk cut below 128 rows by that rounding
+//! (10,000 rows: 8 chunks of 1,250; 65,536: 32 of 2,048). The chunks run in parallel with
+//! rayon, one task per chunk, each through all layers with single-threaded products
+//! ([`crate::gemm::sgemm_packed_serial`]; no synchronisation per GEMM): per layer, one (or
+//! two, at a skip) GEMM with the bias and ReLU applied in its write-back
+//! ([`crate::gemm::Epilogue`]; sigmoid and softplus take one more pass).
+//!
+//! The backward runs consecutive chunks in gradient groups (one group per chunk up to 32
+//! chunks, 32 groups beyond), the groups in parallel: per chunk, from the last layer down, one
+//! fused pass for the activation derivative and the bias-gradient column sums (f64, in blocks
+//! of 128 rows), the weight gradient `dW = beta dW + h^T g` and `dh = g W^T`, all on the task's
+//! thread. Group 0 adds into the caller's `grads`, every other group writes its own buffer
+//! (kept in the [`Cache`]); the buffers are then added into `grads` in group order (in
+//! parallel over parameter ranges) and the bias sums, in f64, likewise. Every sum's order is
+//! fixed by n and the architecture, so results are bit-identical for any number of threads.
 //!
 //! # Memory
 //! The training cache keeps a copy of the input x and each layer's post-activation output,
 //! nothing else (no pre-activations: every activation's derivative is computed from its
 //! output; no concatenated copies). That is `4 * (in_0 + sum_l out_l)` bytes per row
 //! ([`Mlp::cache_bytes_per_row`]); for the spec NeRF trunk (63 inputs, 8 layers of 256),
-//! `4 * (63 + 8 * 256) = 8,444` bytes per row, 553 MB at 65,536 rows. Backward scratch is two
-//! chunk-sized buffers (`2 * 4 * row_chunk * max width`, 4 MiB for the trunk) held in the cache
-//! and reused.
+//! `4 * (63 + 8 * 256) = 8,444` bytes per row, 553 MB at 65,536 rows. Backward scratch, held
+//! in the cache and reused: two chunk-sized buffers per running task
+//! (`2 * 4 * row_chunk * max width`, 4 MiB for the trunk) and `groups - 1` gradient buffers of
+//! [`Mlp::num_params`] floats (at most 31: 61 MB for the trunk's 493,056 parameters).
 
 use std::ops::Range;
+use std::sync::Mutex;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 use crate::activation::Activation;
-use crate::elementwise::{activation_grad_colsum, activation_in_place, blocks, SUB_ROWS};
+use crate::elementwise::{activation_grad_colsum_serial, activation_in_place_serial, SUB_ROWS};
 use crate::error::{check_len, Error};
-use crate::gemm::{sgemm_packed, sgemm_tn_accumulate, Epilogue, MatRef, PackedB};
+use crate::gemm::{sgemm_packed_serial, sgemm_with_serial, Epilogue, MatRef, PackedB};
 use crate::linear::init_uniform;
 
+/// The number of row chunks is a multiple of this (when there are enough rows), so that a few
+/// threads get equal shares.
+const CHUNK_MULTIPLE: usize = 8;
+/// Chunks are not cut below this many rows (a small batch gets fewer chunks).
+const MIN_CHUNK_ROWS: usize = SUB_ROWS;
+/// At most this many gradient groups (each a run of consecutive chunks with its own gradient
+/// buffer in the backward), bounding the backward's scratch to `MAX_GROUPS * num_params` floats.
+const MAX_GROUPS: usize = 32;
+/// Parameters per parallel block of the reduction of the group gradients.
+const REDUCE_BLOCK: usize = 1 << 14;
+
+/// How `n` rows are cut: `chunks` chunks of balanced sizes (rows `c * n / chunks ..
+/// (c + 1) * n / chunks`), in `groups` groups of `chunks / groups` consecutive chunks. A
+/// function of `n` and the maximum rows per chunk only (never of the thread count).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Plan {
+    n: usize,
+    chunks: usize,
+    groups: usize,
+}
+
+impl Plan {
+    /// At most `max_rows` rows per chunk; `ceil(n / max_rows)` chunks rounded up to a multiple
+    /// of [`CHUNK_MULTIPLE`] (of [`MAX_GROUPS`] beyond that many), but no chunk below
+    /// [`MIN_CHUNK_ROWS`] rows where that rounding is what would make them so small (and never
+    /// more chunks than rows).
+    fn new(n: usize, max_rows: usize) -> Plan {
+        if n == 0 {
+            return Plan {
+                n,
+                chunks: 0,
+                groups: 0,
+            };
+        }
+        let need = n.div_ceil(max_rows.max(1));
+        let (chunks, groups) = if need > MAX_GROUPS {
+            let c = need.next_multiple_of(MAX_GROUPS);
+            if c <= n {
+                (c, MAX_GROUPS)
+            } else {
+                // Chunks of about one row: no rounding up, the most groups that divide them.
+                let g = (1..=MAX_GROUPS)
+                    .rev()
+                    .find(|&g| need.is_multiple_of(g))
+                    .unwrap_or(1);
+                (need, g)
+            }
+        } else {
+            let c = need
+                .next_multiple_of(CHUNK_MULTIPLE)
+                .min(n.div_ceil(MIN_CHUNK_ROWS))
+                .max(need);
+            (c, c)
+        };
+        Plan { n, chunks, groups }
+    }
+
+    /// Rows of chunk `c`.
+    fn chunk(&self, c: usize) -> Range<usize> {
+        c * self.n / self.chunks..(c + 1) * self.n / self.chunks
+    }
+
+    /// Chunks of group `g`.
+    fn group_chunks(&self, g: usize) -> Range<usize> {
+        let per = self.chunks / self.groups;
+        g * per..(g + 1) * per
+    }
+
+    /// Rows of group `g`.
+    fn group(&self, g: usize) -> Range<usize> {
+        let c = self.group_chunks(g);
+        self.chunk(c.start).start..self.chunk(c.end - 1).end
+    }
+
+    /// The most rows of any chunk.
+    fn max_rows(&self) -> usize {
+        self.n.div_ceil(self.chunks.max(1))
+    }
+}
+
+/// Splits `v` into consecutive pieces of `width * rows` values for the row ranges `ranges`
+/// (which tile `0..v.len() / width` in order).
+fn split_rows<T>(
+    mut v: &mut [T],
+    width: usize,
+    ranges: impl Iterator<Item = Range<usize>>,
+) -> Vec<&mut [T]> {
+    let mut out = Vec::new();
+    for r in ranges {
+        let (head, tail) = std::mem::take(&mut v).split_at_mut(r.len() * width);
+        out.push(head);
+        v = tail;
+    }
+    out
+}
+
+/// One forward task: its rows, their slice of the cached x, and of each layer's activation.
+type ChunkRows<'a> = (Range<usize>, &'a mut [f32], Vec<&'a mut [f32]>);
+
+/// One backward task's chunk-sized scratch.
+#[derive(Clone, Debug, Default)]
+struct Scratch {
+    ga: Vec<f32>,
+    gb: Vec<f32>,
+    partials: Vec<f64>,
+}
+
+/// Scratch buffers handed to parallel tasks (one per task running at a time), kept for reuse.
+#[derive(Debug, Default)]
+struct ScratchPool(Mutex<Vec<Scratch>>);
+
+impl ScratchPool {
+    fn take(&self) -> Scratch {
+        self.0
+            .lock()
+            .map(|mut v| v.pop())
+            .ok()
+            .flatten()
+            .unwrap_or_default()
+    }
+    fn put(&self, s: Scratch) {
+        if let Ok(mut v) = self.0.lock() {
+            v.push(s);
+        }
+    }
+}
+
+impl Clone for ScratchPool {
+    /// A clone starts with no scratch (it is only reused memory).
+    fn clone(&self) -> Self {
+        ScratchPool::default()
+    }
+}
+
 /// Elements (rows x widest layer) of one chunk of rows: 2^19 f32 = 2 MiB, one core's L2.
-/// Measured on the 2-core reference machine with the packed, fused layers (chunk sizes
+/// (The default maximum rows per chunk; see the module docs for how rows are cut.) Measured
+/// before the chunks ran in parallel (each GEMM was split over the threads then) on the 2-core reference machine with the packed, fused layers (chunk sizes
 /// interleaved in one run, `MLP_TUNE_CHUNKS=1 cargo bench -p benches --bench mlp`, three runs
 /// under load from other processes), time relative to 2,048 rows for 2,048 / 4,096 / 8,192 /
 /// the whole batch: spec trunk at 65,536 rows 1.00 / 1.00-1.01 / 1.05-1.08 / 0.92-0.99; 2D
@@ -232,11 +378,13 @@ pub struct Cache {
     packed: Vec<[PackedB; 2]>,
     /// Packed transposed weights of the backward, per layer: W_h^T and W_x^T.
     packed_t: Vec<[PackedB; 2]>,
-    // Backward scratch (chunk-sized).
-    ga: Vec<f32>,
-    gb: Vec<f32>,
-    partials: Vec<f64>,
-    db: Vec<f64>,
+    /// Backward scratch: chunk-sized buffers, one per task running at a time.
+    pool: ScratchPool,
+    /// Weight gradients of gradient groups 1.. (group 0 adds into the caller's buffer):
+    /// `(groups - 1) * num_params` values, laid out as the parameters (bias slots unused).
+    group_grads: Vec<f32>,
+    /// Bias-gradient sums of each group, `groups * sum_l out_l` values in f64.
+    group_db: Vec<f64>,
 }
 
 impl Cache {
@@ -471,14 +619,16 @@ impl Mlp {
         *self.config.widths.iter().max().expect("validated")
     }
 
-    /// Rows per chunk of the forward and backward passes: by default `2^19 / (widest layer)`
-    /// rounded down to a multiple of 128, within [256, 16384] (2,048 for 256-wide layers).
+    /// The most rows per chunk of the forward and backward passes: by default
+    /// `2^19 / (widest layer)` rounded down to a multiple of 128, within [256, 16384] (2,048 for
+    /// 256-wide layers). The rows are cut into balanced chunks of at most this many (see the
+    /// module docs).
     pub fn row_chunk(&self) -> usize {
         self.row_chunk
     }
 
-    /// The same MLP with another number of rows per chunk (>= 1), a performance knob: the
-    /// results change only by rounding (the weight-gradient sums are split at other rows).
+    /// The same MLP with another maximum number of rows per chunk (>= 1), a performance knob:
+    /// the results change only by rounding (the weight-gradient sums are split at other rows).
     pub fn with_row_chunk(mut self, rows: usize) -> Result<Mlp, Error> {
         if rows == 0 {
             return Err(Error::InvalidParameter {
@@ -518,9 +668,15 @@ impl Mlp {
         }
     }
 
-    /// Layer l over one chunk of rows: `y = act([x, h] W + b) = act(x W_x + h W_h + b)`,
-    /// h: [rows, in_l] (x for l = 0), x: [rows, in_0], y: [rows, out_l]; `packed` holds W_h and
-    /// W_x packed by [`Mlp::pack_forward`].
+    /// How `n` rows are cut into chunks and gradient groups (see [`Plan`]).
+    fn plan(&self, n: usize) -> Plan {
+        Plan::new(n, self.row_chunk)
+    }
+
+    /// Layer l over one chunk of rows on the calling thread:
+    /// `y = act([x, h] W + b) = act(x W_x + h W_h + b)`, h: [rows, in_l] (x for l = 0),
+    /// x: [rows, in_0], y: [rows, out_l]; `packed` holds W_h and W_x packed by
+    /// [`Mlp::pack_forward`].
     fn layer_forward(
         &self,
         l: usize,
@@ -535,13 +691,13 @@ impl Mlp {
         let hm = MatRef::row_major(h, rows, layer.inputs);
         if layer.skip_inputs > 0 {
             let xm = MatRef::row_major(x, rows, layer.skip_inputs);
-            sgemm_packed(1.0, xm, &packed[1], 0.0, y, Epilogue::default());
-            sgemm_packed(1.0, hm, &packed[0], 1.0, y, epi);
+            sgemm_packed_serial(1.0, xm, &packed[1], 0.0, y, Epilogue::default());
+            sgemm_packed_serial(1.0, hm, &packed[0], 1.0, y, epi);
         } else {
-            sgemm_packed(1.0, hm, &packed[0], 0.0, y, epi);
+            sgemm_packed_serial(1.0, hm, &packed[0], 0.0, y, epi);
         }
         if layer.needs_activation_pass() {
-            activation_in_place(layer.act, y);
+            activation_in_place_serial(layer.act, y);
         }
     }
 
@@ -564,29 +720,36 @@ impl Mlp {
         }
         self.pack_forward(&mut cache.packed);
         resize(&mut cache.x, n * d);
-        cache.x.copy_from_slice(x);
         for (a, layer) in cache.acts.iter_mut().zip(&self.layers) {
             resize(a, n * layer.outputs);
         }
-        let chunk_rows = self.row_chunk();
-        let mut r0 = 0;
-        while r0 < n {
-            let rows = chunk_rows.min(n - r0);
-            let xc = &x[r0 * d..(r0 + rows) * d];
-            for l in 0..self.layers.len() {
-                let (before, rest) = cache.acts.split_at_mut(l);
-                let layer = &self.layers[l];
-                let h = if l == 0 {
-                    xc
-                } else {
-                    let w = self.layers[l - 1].outputs;
-                    &before[l - 1][r0 * w..(r0 + rows) * w]
-                };
-                let y = &mut rest[0][r0 * layer.outputs..(r0 + rows) * layer.outputs];
-                self.layer_forward(l, &cache.packed[l], h, xc, rows, y);
+        let plan = self.plan(n);
+        let ranges = || (0..plan.chunks).map(|c| plan.chunk(c));
+        // Per chunk: its rows of the cached x and of every layer's activation.
+        let mut pieces: Vec<ChunkRows<'_>> = split_rows(&mut cache.x, d, ranges())
+            .into_iter()
+            .zip(ranges())
+            .map(|(xc, r)| (r, xc, Vec::with_capacity(self.layers.len())))
+            .collect();
+        for (a, layer) in cache.acts.iter_mut().zip(&self.layers) {
+            for (p, y) in pieces
+                .iter_mut()
+                .zip(split_rows(a, layer.outputs, ranges()))
+            {
+                p.2.push(y);
             }
-            r0 += rows;
         }
+        let packed = &cache.packed;
+        pieces.into_par_iter().for_each(|(r, xcopy, mut ys)| {
+            let rows = r.len();
+            let xc = &x[r.start * d..r.end * d];
+            xcopy.copy_from_slice(xc);
+            for l in 0..self.layers.len() {
+                let (before, rest) = ys.split_at_mut(l);
+                let h: &[f32] = if l == 0 { xc } else { before[l - 1] };
+                self.layer_forward(l, &packed[l], h, xc, rows, rest[0]);
+            }
+        });
         Ok(cache.output())
     }
 
@@ -598,10 +761,10 @@ impl Mlp {
         Ok((y, cache))
     }
 
-    /// Inference forward over x: [n, in] in chunks of [`Mlp::row_chunk`] rows with two
-    /// chunk-sized scratch buffers: memory `2 * 4 * row_chunk * max width` bytes (4 MiB for the
-    /// trunk) and the packed weights besides the output
-    /// [n, out]. No cache.
+    /// Inference forward over x: [n, in] in chunks of at most [`Mlp::row_chunk`] rows, run in
+    /// parallel, each with two chunk-sized scratch buffers: memory
+    /// `2 * 4 * row_chunk * max width` bytes per thread (4 MiB for the trunk) and the packed
+    /// weights besides the output [n, out]. No cache.
     pub fn forward_inference(&self, x: &[f32], n: usize) -> Result<Vec<f32>, Error> {
         let mut out = vec![0.0; n * self.output_width()];
         self.forward_inference_into(x, n, &mut out)?;
@@ -620,16 +783,22 @@ impl Mlp {
         check_len("MLP input x", x.len(), n * d)?;
         check_len("MLP output", out.len(), n * o)?;
         let mw = self.max_width();
-        let chunk_rows = self.row_chunk();
-        let mut a = vec![0.0; chunk_rows.min(n) * mw];
-        let mut b = vec![0.0; chunk_rows.min(n) * mw];
         let nl = self.layers.len();
         let mut packed = Vec::new();
         self.pack_forward(&mut packed);
-        let mut r0 = 0;
-        while r0 < n {
-            let rows = chunk_rows.min(n - r0);
-            let xc = &x[r0 * d..(r0 + rows) * d];
+        let plan = self.plan(n);
+        let ranges = (0..plan.chunks).map(|c| plan.chunk(c));
+        let pieces: Vec<(Range<usize>, &mut [f32])> =
+            ranges.clone().zip(split_rows(out, o, ranges)).collect();
+        let pool = ScratchPool::default();
+        let len = plan.max_rows() * mw;
+        pieces.into_par_iter().for_each(|(r, outc)| {
+            let rows = r.len();
+            let xc = &x[r.start * d..r.end * d];
+            let mut s = pool.take();
+            resize(&mut s.ga, len);
+            resize(&mut s.gb, len);
+            let (a, b) = (&mut s.ga, &mut s.gb);
             for l in 0..nl {
                 let layer = &self.layers[l];
                 let h: &[f32] = if l == 0 {
@@ -639,15 +808,91 @@ impl Mlp {
                 };
                 let pk = &packed[l];
                 if l + 1 == nl {
-                    self.layer_forward(l, pk, h, xc, rows, &mut out[r0 * o..(r0 + rows) * o]);
+                    self.layer_forward(l, pk, h, xc, rows, outc);
                 } else {
                     self.layer_forward(l, pk, h, xc, rows, &mut b[..rows * layer.outputs]);
-                    std::mem::swap(&mut a, &mut b);
+                    std::mem::swap(a, b);
                 }
             }
-            r0 += rows;
-        }
+            pool.put(s);
+        });
         Ok(())
+    }
+
+    /// The backward of one chunk of rows `r` on the calling thread: the weight gradients
+    /// `beta * dst + h^T g` into `dst` (laid out as the parameters; bias slots untouched),
+    /// the bias-gradient sums added into `db` (`sum_l out_l` values), and `dL/dx` of these
+    /// rows into `gi` ([rows, in]) if given.
+    #[allow(clippy::too_many_arguments)]
+    fn backward_chunk(
+        &self,
+        cache_x: &[f32],
+        acts: &[Vec<f32>],
+        packed_t: &[[PackedB; 2]],
+        r: Range<usize>,
+        grad_out: &[f32],
+        dst: &mut [f32],
+        beta: f32,
+        db: &mut [f64],
+        mut gi: Option<&mut [f32]>,
+        s: &mut Scratch,
+    ) {
+        let d = self.input_width();
+        let o = self.output_width();
+        let (r0, rows) = (r.start, r.len());
+        let xc = &cache_x[r0 * d..(r0 + rows) * d];
+        let Scratch { ga, gb, partials } = s;
+        let mut gi_written = false;
+        ga[..rows * o].copy_from_slice(&grad_out[r0 * o..(r0 + rows) * o]);
+        let mut db_off = db.len();
+        for l in (0..self.layers.len()).rev() {
+            let layer = &self.layers[l];
+            let w = layer.outputs;
+            db_off -= w;
+            let g = &mut ga[..rows * w];
+            let y = &acts[l][r0 * w..(r0 + rows) * w];
+            activation_grad_colsum_serial(
+                layer.act,
+                g,
+                y,
+                w,
+                partials,
+                &mut db[db_off..db_off + w],
+            );
+            let g: &[f32] = g;
+            let h = if l == 0 {
+                xc
+            } else {
+                let wi = layer.inputs;
+                &acts[l - 1][r0 * wi..(r0 + rows) * wi]
+            };
+            let gm = MatRef::row_major(g, rows, w);
+            let none = Epilogue::default();
+            // dW_h (= beta dW_h) + h^T g
+            let hm = MatRef::row_major(h, rows, layer.inputs);
+            sgemm_with_serial(1.0, hm.t(), gm, beta, &mut dst[layer.w_h()], none);
+            let pt = &packed_t[l];
+            if layer.skip_inputs > 0 {
+                // dW_x (= beta dW_x) + x^T g
+                let xm = MatRef::row_major(xc, rows, d);
+                sgemm_with_serial(1.0, xm.t(), gm, beta, &mut dst[layer.w_x()], none);
+                if let Some(gi) = gi.as_deref_mut() {
+                    // dx (+)= g W_x^T
+                    let beta = if gi_written { 1.0 } else { 0.0 };
+                    sgemm_packed_serial(1.0, gm, &pt[1], beta, gi, none);
+                    gi_written = true;
+                }
+            }
+            if l > 0 {
+                // dh = g W_h^T
+                let gh = &mut gb[..rows * layer.inputs];
+                sgemm_packed_serial(1.0, gm, &pt[0], 0.0, gh, none);
+                std::mem::swap(ga, gb);
+            } else if let Some(gi) = gi.as_deref_mut() {
+                let beta = if gi_written { 1.0 } else { 0.0 };
+                sgemm_packed_serial(1.0, gm, &pt[0], beta, gi, none);
+            }
+        }
     }
 
     /// Backward from `grad_out = dL/dy`: [n, out] through the cache of the last
@@ -662,7 +907,7 @@ impl Mlp {
         cache: &mut Cache,
         grad_out: &[f32],
         grads: &mut [f32],
-        mut grad_input: Option<&mut [f32]>,
+        grad_input: Option<&mut [f32]>,
     ) -> Result<(), Error> {
         if !self.matches(cache) {
             return Err(Error::CacheMismatch {
@@ -686,91 +931,92 @@ impl Mlp {
         if let Some(gi) = &grad_input {
             check_len("MLP grad_input", gi.len(), n * d)?;
         }
-        let nl = self.layers.len();
+        let plan = self.plan(n);
+        if plan.groups == 0 {
+            return Ok(());
+        }
         let mw = self.max_width();
-        let chunk_rows = self.row_chunk();
-        let chunk = chunk_rows.min(n);
+        let np = self.num_params();
         self.pack_backward(&mut cache.packed_t, grad_input.is_some());
         let Cache {
             x,
             acts,
             packed_t,
-            ga,
-            gb,
-            partials,
-            db,
+            pool,
+            group_grads,
+            group_db,
             ..
         } = cache;
-        resize(ga, chunk * mw);
-        resize(gb, chunk * mw);
-        let np = blocks(chunk) * mw;
-        if partials.len() != np {
-            partials.resize(np, 0.0);
-        }
         let total_out: usize = self.layers.iter().map(|y| y.outputs).sum();
-        db.clear();
-        db.resize(total_out, 0.0);
-        let mut r0 = 0;
-        while r0 < n {
-            let rows = chunk_rows.min(n - r0);
-            let xc = &x[r0 * d..(r0 + rows) * d];
-            let mut gi_written = false;
-            ga[..rows * o].copy_from_slice(&grad_out[r0 * o..(r0 + rows) * o]);
-            let mut db_off = total_out;
-            for l in (0..nl).rev() {
-                let layer = &self.layers[l];
-                let w = layer.outputs;
-                db_off -= w;
-                let g = &mut ga[..rows * w];
-                let y = &acts[l][r0 * w..(r0 + rows) * w];
-                activation_grad_colsum(layer.act, g, y, w, partials, &mut db[db_off..db_off + w]);
-                let g: &[f32] = g;
-                let h = if l == 0 {
-                    xc
-                } else {
-                    let wi = layer.inputs;
-                    &acts[l - 1][r0 * wi..(r0 + rows) * wi]
-                };
-                let gm = MatRef::row_major(g, rows, w);
-                // dW_h += h^T g
-                sgemm_tn_accumulate(
-                    MatRef::row_major(h, rows, layer.inputs),
-                    gm,
-                    &mut grads[layer.w_h()],
-                );
-                let pt = &packed_t[l];
-                if layer.skip_inputs > 0 {
-                    // dW_x += x^T g
-                    sgemm_tn_accumulate(
-                        MatRef::row_major(xc, rows, d),
-                        gm,
-                        &mut grads[layer.w_x()],
-                    );
-                    if let Some(gi) = grad_input.as_deref_mut() {
-                        // dx (+)= g W_x^T
-                        let beta = if gi_written { 1.0 } else { 0.0 };
-                        let gi = &mut gi[r0 * d..(r0 + rows) * d];
-                        sgemm_packed(1.0, gm, &pt[1], beta, gi, Epilogue::default());
-                        gi_written = true;
-                    }
-                }
-                if l > 0 {
-                    // dh = g W_h^T
-                    let gh = &mut gb[..rows * layer.inputs];
-                    sgemm_packed(1.0, gm, &pt[0], 0.0, gh, Epilogue::default());
-                    std::mem::swap(ga, gb);
-                } else if let Some(gi) = grad_input.as_deref_mut() {
-                    let beta = if gi_written { 1.0 } else { 0.0 };
-                    let gi = &mut gi[r0 * d..(r0 + rows) * d];
-                    sgemm_packed(1.0, gm, &pt[0], beta, gi, Epilogue::default());
-                }
+        resize(group_grads, (plan.groups - 1) * np);
+        group_db.clear();
+        group_db.resize(plan.groups * total_out, 0.0);
+        // Group 0 adds into `grads`; groups 1.. write their own buffers, added below in order.
+        let targets = std::iter::once(&mut *grads).chain(group_grads.chunks_exact_mut(np));
+        let gis: Vec<Option<&mut [f32]>> = match grad_input {
+            Some(gi) => split_rows(gi, d, (0..plan.groups).map(|g| plan.group(g)))
+                .into_iter()
+                .map(Some)
+                .collect(),
+            None => (0..plan.groups).map(|_| None).collect(),
+        };
+        let items: Vec<_> = targets
+            .zip(group_db.chunks_exact_mut(total_out))
+            .zip(gis)
+            .enumerate()
+            .collect();
+        let (x, acts, packed_t): (&[f32], &[Vec<f32>], &[[PackedB; 2]]) = (x, acts, packed_t);
+        let pool: &ScratchPool = pool;
+        let len = plan.max_rows() * mw;
+        items.into_par_iter().for_each(|(g, ((dst, db), mut gi))| {
+            let mut s = pool.take();
+            resize(&mut s.ga, len);
+            resize(&mut s.gb, len);
+            if s.partials.len() < mw {
+                s.partials.resize(mw, 0.0);
             }
-            r0 += rows;
+            let g0 = plan.group(g).start;
+            for c in plan.group_chunks(g) {
+                let r = plan.chunk(c);
+                let beta = if g == 0 || c > plan.group_chunks(g).start {
+                    1.0
+                } else {
+                    0.0
+                };
+                let gic = gi
+                    .as_deref_mut()
+                    .map(|gi| &mut gi[(r.start - g0) * d..(r.end - g0) * d]);
+                self.backward_chunk(x, acts, packed_t, r, grad_out, dst, beta, db, gic, &mut s);
+            }
+            pool.put(s);
+        });
+        // grads = ((grads + group 0) + group 1) + ...: a fixed order for every element.
+        let group_grads: &[f32] = group_grads;
+        if plan.groups > 1 {
+            for layer in &self.layers {
+                let wr = layer.offset..layer.offset + layer.weight_len();
+                grads[wr.clone()]
+                    .par_chunks_mut(REDUCE_BLOCK)
+                    .enumerate()
+                    .for_each(|(bi, out)| {
+                        let base = wr.start + bi * REDUCE_BLOCK;
+                        for buf in group_grads.chunks_exact(np) {
+                            let src = &buf[base..base + out.len()];
+                            for (v, &s) in out.iter_mut().zip(src) {
+                                *v += s;
+                            }
+                        }
+                    });
+            }
         }
         let mut db_off = 0;
         for layer in &self.layers {
             let w = layer.outputs;
-            for (g, &s) in grads[layer.b()].iter_mut().zip(&db[db_off..db_off + w]) {
+            for (j, g) in grads[layer.b()].iter_mut().enumerate() {
+                let s: f64 = group_db
+                    .chunks_exact(total_out)
+                    .map(|db| db[db_off + j])
+                    .sum();
                 *g = (*g as f64 + s) as f32;
             }
             db_off += w;
@@ -789,8 +1035,8 @@ impl Mlp {
     ///
     /// The result equals one [`Mlp::forward_train`] + [`Mlp::backward`] over all rows up to
     /// rounding: the bias gradients are rounded to f32 once per chunk instead of once per batch,
-    /// and if `chunk_rows` is not a multiple of [`Mlp::row_chunk`] the weight-gradient sums are split
-    /// at other rows (a different order of the same f32 additions).
+    /// and the weight-gradient sums are split at other rows (a different order of the same f32
+    /// additions).
     pub fn accumulate_gradients<F>(
         &self,
         x: &[f32],
@@ -833,5 +1079,53 @@ impl Mlp {
             r0 += rows;
         }
         Ok(loss)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plan_cuts_rows_into_balanced_chunks_fixed_by_n() {
+        // 10,000 rows, at most 2,048 per chunk: ceil(10000 / 2048) = 5, rounded up to 8 chunks
+        // of 10000 / 8 = 1,250 rows, one group each.
+        let p = Plan::new(10_000, 2048);
+        assert_eq!((p.chunks, p.groups), (8, 8));
+        assert!((0..8).all(|c| p.chunk(c).len() == 1250));
+        // 65,536 rows: exactly 32 chunks of 2,048.
+        let p = Plan::new(65_536, 2048);
+        assert_eq!((p.chunks, p.groups), (32, 32));
+        assert_eq!(p.chunk(31), 63_488..65_536);
+        // 300 rows: 8 chunks would be 37-38 rows, below 128: ceil(300 / 128) = 3 chunks.
+        assert_eq!(Plan::new(300, 2048).chunks, 3);
+        assert_eq!(Plan::new(5, 2048).chunks, 1);
+        // 100,000 rows at 2,048: 49 chunks needed, more than 32: 64 chunks in 32 groups of 2.
+        let p = Plan::new(100_000, 2048);
+        assert_eq!((p.chunks, p.groups), (64, 32));
+        assert_eq!(p.group(1), p.chunk(2).start..p.chunk(3).end);
+        assert_eq!(Plan::new(0, 2048).chunks, 0);
+    }
+
+    #[test]
+    fn plan_chunks_tile_the_rows_within_the_limit() {
+        for n in [1, 7, 128, 129, 1000, 4095, 4097, 10_000, 70_001] {
+            for max_rows in [1, 3, 100, 2048, 100_000] {
+                let p = Plan::new(n, max_rows);
+                assert_eq!(p.chunks % p.groups, 0, "n={n} max={max_rows}");
+                let mut next = 0;
+                for c in 0..p.chunks {
+                    let r = p.chunk(c);
+                    assert_eq!(r.start, next, "n={n} max={max_rows} chunk {c}");
+                    assert!(!r.is_empty() && r.len() <= max_rows.max(1).min(p.max_rows()));
+                    next = r.end;
+                }
+                assert_eq!(next, n);
+                let groups: Vec<_> = (0..p.groups).map(|g| p.group(g)).collect();
+                assert_eq!(groups[0].start, 0);
+                assert_eq!(groups[p.groups - 1].end, n);
+                assert!(groups.windows(2).all(|w| w[0].end == w[1].start));
+            }
+        }
     }
 }

@@ -473,9 +473,11 @@ fn tensors_tile_the_parameter_buffer_with_pytorch_names() {
     );
 }
 
-/// Forward + backward of a 20 -> 64 -> 64 -> 8 MLP with a skip over 3,000 rows (large enough for
-/// the parallel elementwise passes), inside a rayon pool of `threads` threads.
-fn step_with_threads(threads: usize) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
+/// Forward + backward of a 20 -> 64 -> 64 -> 8 MLP with a skip over 3,000 rows, at most
+/// `row_chunk` rows per chunk (the default 8,192: 8 chunks of 375 rows, one gradient group
+/// each; 40: 96 chunks of 31-32 rows in 32 groups of 3), inside a rayon pool of `threads`
+/// threads.
+fn step_with_threads(threads: usize, row_chunk: Option<usize>) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -488,6 +490,10 @@ fn step_with_threads(threads: usize) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
                 .with_seed(9),
         )
         .unwrap();
+        let net = match row_chunk {
+            Some(rows) => net.with_row_chunk(rows).unwrap(),
+            None => net,
+        };
         let n = 3000;
         let x = uniform(n * 20, -1.0, 1.0, 1);
         let dy = uniform(n * 8, -1.0, 1.0, 2);
@@ -503,16 +509,32 @@ fn step_with_threads(threads: usize) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
 
 #[test]
 fn results_are_reproducible_and_independent_of_the_thread_count() {
-    let a = step_with_threads(2);
-    assert_eq!(a, step_with_threads(2), "same thread count: bitwise equal");
-    // The crate's own passes split rows in fixed blocks (and reduce the bias sums in block
-    // order), so they do not depend on the thread count; the GEMM backend may split its work
-    // by thread count, hence a tolerance here.
-    // The crate's own passes split rows in fixed blocks (and reduce the bias sums in block
-    // order), and the GEMM sums every element in an order fixed by the shapes alone: the
-    // results are bit-identical for any thread count.
+    // Rows are cut into chunks by n alone, each chunk's products run on one thread, and the
+    // per-group gradients and bias sums are added in group order: the results are
+    // bit-identical for any thread count, with one chunk per group or several.
+    for row_chunk in [None, Some(40)] {
+        check_thread_independence(row_chunk);
+    }
+    // Cutting the rows otherwise changes only the rounding.
+    let (a, b) = (step_with_threads(2, None), step_with_threads(2, Some(40)));
+    assert_eq!(
+        a.0, b.0,
+        "the forward is row by row: chunking changes no output bit"
+    );
+    for (x, y) in a.1.iter().chain(&a.2).zip(b.1.iter().chain(&b.2)) {
+        assert!((x - y).abs() <= 1e-4 * (1.0 + y.abs()), "{x} vs {y}");
+    }
+}
+
+fn check_thread_independence(row_chunk: Option<usize>) {
+    let a = step_with_threads(2, row_chunk);
+    assert_eq!(
+        a,
+        step_with_threads(2, row_chunk),
+        "same thread count: bitwise equal"
+    );
     for threads in [1, 3] {
-        let b = step_with_threads(threads);
+        let b = step_with_threads(threads, row_chunk);
         let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&a.0), bits(&b.0), "output, 2 vs {threads} threads");
         assert_eq!(

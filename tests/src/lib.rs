@@ -25,6 +25,9 @@ pub fn data_file(test: &str, rel: &str) -> Option<PathBuf> {
             p.display()
         );
     }
-    eprintln!("SKIPPED {test}: {} not found (set NERF_DATA_DIR)", p.display());
+    eprintln!(
+        "SKIPPED {test}: {} not found (set NERF_DATA_DIR)",
+        p.display()
+    );
     None
 }

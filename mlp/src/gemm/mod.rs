@@ -8,6 +8,9 @@
 //! - [`sgemm_packed`] with [`PackedB`]: B packed once and reused over many products (a layer's
 //!   weights over the row chunks of a step).
 //! - [`sgemm_tn_accumulate`]: `dW += X^T dY`, the weight gradient.
+//! - [`sgemm_with_serial`], [`sgemm_packed_serial`], [`sgemm_tn_accumulate_serial`]: the same
+//!   products on the calling thread only (they never touch rayon), bit-identical to the parallel
+//!   forms: for tasks that each multiply their own rows (the MLP's row chunks) in parallel.
 //!
 //! ```
 //! use mlp::gemm::{sgemm, MatRef};
@@ -235,6 +238,33 @@ pub fn sgemm_with(
     c: &mut [f32],
     epi: Epilogue<'_>,
 ) {
+    sgemm_with_impl(alpha, a, b, beta, c, epi, true);
+}
+
+/// [`sgemm_with`] on the calling thread only: it never touches rayon, so it can run inside
+/// parallel tasks (one product per task, e.g. per row chunk) without nested synchronisation.
+/// Bit-identical to [`sgemm_with`] (the blocking, hence every sum's order, is the same).
+pub fn sgemm_with_serial(
+    alpha: f32,
+    a: MatRef<'_>,
+    b: MatRef<'_>,
+    beta: f32,
+    c: &mut [f32],
+    epi: Epilogue<'_>,
+) {
+    sgemm_with_impl(alpha, a, b, beta, c, epi, false);
+}
+
+/// [`sgemm_with`], in parallel over rayon's threads only if `allow_parallel`.
+fn sgemm_with_impl(
+    alpha: f32,
+    a: MatRef<'_>,
+    b: MatRef<'_>,
+    beta: f32,
+    c: &mut [f32],
+    epi: Epilogue<'_>,
+    allow_parallel: bool,
+) {
     assert_eq!(a.cols, b.rows, "sgemm: inner dimensions differ");
     let (m, k, n) = (a.rows, a.cols, b.cols);
     assert!(c.len() >= m * n, "sgemm: output too short");
@@ -257,9 +287,9 @@ pub fn sgemm_with(
     {
         if has_avx512() {
             if n <= 16 {
-                driver::<28, 1>(alpha, &a, &b, beta, c, epi);
+                driver::<28, 1>(alpha, &a, &b, beta, c, epi, allow_parallel);
             } else {
-                driver::<14, 2>(alpha, &a, &b, beta, c, epi);
+                driver::<14, 2>(alpha, &a, &b, beta, c, epi, allow_parallel);
             }
             return;
         }
@@ -356,6 +386,33 @@ pub fn sgemm_packed(
     c: &mut [f32],
     epi: Epilogue<'_>,
 ) {
+    sgemm_packed_impl(alpha, a, b, beta, c, epi, true);
+}
+
+/// [`sgemm_packed`] on the calling thread only (never touches rayon): for parallel tasks that
+/// each multiply their own rows by the same [`PackedB`], shared read-only. Bit-identical to
+/// [`sgemm_packed`].
+pub fn sgemm_packed_serial(
+    alpha: f32,
+    a: MatRef<'_>,
+    b: &PackedB,
+    beta: f32,
+    c: &mut [f32],
+    epi: Epilogue<'_>,
+) {
+    sgemm_packed_impl(alpha, a, b, beta, c, epi, false);
+}
+
+/// [`sgemm_packed`], in parallel over rayon's threads only if `allow_parallel`.
+fn sgemm_packed_impl(
+    alpha: f32,
+    a: MatRef<'_>,
+    b: &PackedB,
+    beta: f32,
+    c: &mut [f32],
+    epi: Epilogue<'_>,
+    allow_parallel: bool,
+) {
     assert_eq!(a.cols, b.k, "sgemm_packed: inner dimensions differ");
     let (m, k, n) = (a.rows, a.cols, b.n);
     assert!(c.len() >= m * n, "sgemm_packed: output too short");
@@ -377,7 +434,7 @@ pub fn sgemm_packed(
     }
     #[cfg(target_arch = "x86_64")]
     {
-        let parallel = rayon::current_num_threads() > 1 && m * n * k >= PAR_MIN;
+        let parallel = allow_parallel && rayon::current_num_threads() > 1 && m * n * k >= PAR_MIN;
         let len = n.div_ceil(16 * b.nv) * 16 * b.nv * k;
         let off = b.data.as_ptr().align_offset(64).min(16);
         // The kernels only read through this pointer.
@@ -399,6 +456,12 @@ pub fn sgemm_packed(
 /// does not depend on the thread count.
 pub fn sgemm_tn_accumulate(x: MatRef<'_>, dy: MatRef<'_>, dw: &mut [f32]) {
     sgemm(1.0, x.t(), dy, 1.0, dw);
+}
+
+/// [`sgemm_tn_accumulate`] on the calling thread only (never touches rayon; split-K, if the
+/// rows are that many, runs its chunks in order): bit-identical to it.
+pub fn sgemm_tn_accumulate_serial(x: MatRef<'_>, dy: MatRef<'_>, dw: &mut [f32]) {
+    sgemm_with_serial(1.0, x.t(), dy, 1.0, dw, Epilogue::default());
 }
 
 /// Portable path: `matrixmultiply` (which selects AVX2/FMA kernels itself), then the epilogue.
@@ -671,14 +734,15 @@ fn driver<const MR: usize, const NV: usize>(
     beta: f32,
     c: &mut [f32],
     epi: Epilogue<'_>,
+    allow_parallel: bool,
 ) {
     let (m, k, n) = (a.rows, a.cols, b.cols);
     if k >= 2 * KCHUNK && m.div_ceil(8 * MR) < 8 {
-        split_k::<MR, NV>(alpha, a, b, beta, c, epi);
+        split_k::<MR, NV>(alpha, a, b, beta, c, epi, allow_parallel);
         return;
     }
     let nr = 16 * NV;
-    let parallel = rayon::current_num_threads() > 1 && m * n * k >= PAR_MIN;
+    let parallel = allow_parallel && rayon::current_num_threads() > 1 && m * n * k >= PAR_MIN;
     with_buffer(&PACK_B, n.div_ceil(nr) * nr * k, |pb| {
         let (len, pbp) = (pb.len(), OutPtr(pb.as_mut_ptr()));
         let pack = pack_b_tasks(b, nr, pbp, len);
@@ -780,6 +844,7 @@ fn split_k<const MR: usize, const NV: usize>(
     beta: f32,
     c: &mut [f32],
     epi: Epilogue<'_>,
+    parallel: bool,
 ) {
     let (m, k, n) = (a.rows, a.cols, b.cols);
     let nr = 16 * NV;
@@ -790,7 +855,7 @@ fn split_k<const MR: usize, const NV: usize>(
     let (a_base, b_base) = (a.data.as_ptr() as usize, b.data.as_ptr() as usize);
     let mut partials = vec![0.0f32; chunks * m * n];
     let out = OutPtr(partials.as_mut_ptr());
-    run_tasks(chunks, true, |ch| {
+    run_tasks(chunks, parallel, |ch| {
         // SAFETY: chunk `ch` owns partials[ch * m * n ..][.. m * n].
         let part = unsafe { std::slice::from_raw_parts_mut(out.get().add(ch * m * n), m * n) };
         let kend = k.min((ch + 1) * kchunk);
@@ -840,7 +905,7 @@ fn split_k<const MR: usize, const NV: usize>(
     let rows_per_task = (4096 / n).max(1);
     let tasks = m.div_ceil(rows_per_task);
     let cout = OutPtr(c.as_mut_ptr());
-    run_tasks(tasks, true, |t| {
+    run_tasks(tasks, parallel, |t| {
         let (r0, r1) = (t * rows_per_task, m.min((t + 1) * rows_per_task));
         // SAFETY: task t owns rows r0 .. r1 of C.
         let cblk = unsafe { std::slice::from_raw_parts_mut(cout.get().add(r0 * n), (r1 - r0) * n) };
@@ -1147,6 +1212,57 @@ mod tests {
                         .zip(&other)
                         .all(|(x, y)| x.to_bits() == y.to_bits()),
                     "m={m} k={k} n={n}: {threads} threads differ from 1"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn serial_forms_give_the_same_bits_as_the_parallel_ones() {
+        // Large enough to run in parallel on 3 threads (700 x 256 x 64 > PAR_MIN), and a long
+        // inner dimension for the split-K path of the weight gradient.
+        for &(m, k, n) in &[(700, 256, 64), (64, 3 * KCHUNK + 5, 40)] {
+            let ad = values(m * k, 21);
+            let bd = values(k * n, 22);
+            let xd = values(k * m, 23);
+            let a = MatRef::row_major(&ad, m, k);
+            let b = MatRef::row_major(&bd, k, n);
+            let x = MatRef::row_major(&xd, k, m);
+            let bias = values(n, 24);
+            let epi = Epilogue {
+                bias: Some(&bias),
+                relu: true,
+            };
+            let packed = PackedB::new(b);
+            let run = |serial: bool| {
+                in_pool(3, || {
+                    let (mut c1, mut c2, mut c3) =
+                        (values(m * n, 25), values(m * n, 25), values(m * n, 25));
+                    if serial {
+                        sgemm_with_serial(0.7, a, b, 0.3, &mut c1, epi);
+                        sgemm_packed_serial(0.7, a, &packed, 0.3, &mut c2, epi);
+                        sgemm_tn_accumulate_serial(x, b, &mut c3);
+                    } else {
+                        sgemm_with(0.7, a, b, 0.3, &mut c1, epi);
+                        sgemm_packed(0.7, a, &packed, 0.3, &mut c2, epi);
+                        sgemm_tn_accumulate(x, b, &mut c3);
+                    }
+                    [c1, c2, c3]
+                })
+            };
+            let (par, ser) = (run(false), run(true));
+            for (p, s) in par.iter().zip(&ser) {
+                assert!(
+                    p.iter().zip(s).all(|(x, y)| x.to_bits() == y.to_bits()),
+                    "m={m} k={k} n={n}: serial differs from parallel"
+                );
+            }
+            // And they compute the product (not a no-op).
+            let want = naive(0.7, &a, &b, 0.3, &values(m * n, 25), epi);
+            for (g, w) in ser[0].iter().zip(&want) {
+                assert!(
+                    (*g as f64 - w).abs() <= 1e-3 * (1.0 + w.abs()),
+                    "{g} vs {w}"
                 );
             }
         }
