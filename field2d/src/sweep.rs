@@ -1,5 +1,6 @@
 //! The model-size study: train a grid of configs for a fixed number of steps each and record
-//! PSNR, parameter count and seconds; pick the Pareto front and the smallest good model.
+//! PSNR, parameter count and seconds. The Pareto front and the smallest good model are picked
+//! from these points by `artifacts::{pareto_front, smallest_within}` (the CLI charts them).
 
 use std::time::Instant;
 
@@ -130,94 +131,4 @@ where
         points.push(point);
     }
     Ok(points)
-}
-
-/// The smallest model (fewest parameters, then fewest seconds) whose PSNR is within
-/// `tolerance_db` of the best PSNR among `points` (NaN PSNRs ignored); `None` for no points.
-///
-/// ```
-/// use field2d::{smallest_within, SweepPoint};
-/// let p = |params, psnr| SweepPoint { freqs: 10, width: 64, depth: 4, params, seconds: 1.0, psnr };
-/// let points = [p(1000, 20.0), p(5000, 27.6), p(20000, 28.0)];
-/// // best 28.0; within 0.5 dB: 27.6 and 28.0; the smaller of those has 5000 parameters.
-/// assert_eq!(smallest_within(&points, 0.5)?.unwrap().params, 5000);
-/// # Ok::<(), field2d::Error>(())
-/// ```
-///
-/// Errors: a tolerance that is negative or not finite.
-pub fn smallest_within(
-    points: &[SweepPoint],
-    tolerance_db: f64,
-) -> Result<Option<&SweepPoint>, Error> {
-    if !(tolerance_db.is_finite() && tolerance_db >= 0.0) {
-        return Err(Error::config(
-            "the PSNR tolerance",
-            "finite and >= 0 dB",
-            tolerance_db,
-        ));
-    }
-    let best = points
-        .iter()
-        .map(|p| p.psnr)
-        .filter(|v| !v.is_nan())
-        .fold(f64::NEG_INFINITY, f64::max);
-    Ok(points
-        .iter()
-        .filter(|p| p.psnr >= best - tolerance_db)
-        .min_by(|a, b| {
-            a.params
-                .cmp(&b.params)
-                .then(a.seconds.total_cmp(&b.seconds))
-        }))
-}
-
-/// The cost axis of a Pareto front.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Cost {
-    /// Training seconds.
-    Seconds,
-    /// Parameter count.
-    Params,
-}
-
-impl Cost {
-    fn of(self, p: &SweepPoint) -> f64 {
-        match self {
-            Cost::Seconds => p.seconds,
-            Cost::Params => p.params as f64,
-        }
-    }
-}
-
-/// Indices of the points on the Pareto front of (lower `cost`, higher PSNR): those that no
-/// other point beats on one axis without losing on the other. Sorted by increasing cost
-/// (so by increasing PSNR too); of exact duplicates, the first is kept. NaN PSNRs are never
-/// on the front.
-///
-/// ```
-/// use field2d::{pareto_front, Cost, SweepPoint};
-/// let p = |params, psnr| SweepPoint { freqs: 0, width: 32, depth: 2, params, seconds: 1.0, psnr };
-/// // (100, 20) and (300, 25) are on the front; (200, 19) is beaten by (100, 20).
-/// let points = [p(300, 25.0), p(200, 19.0), p(100, 20.0)];
-/// assert_eq!(pareto_front(&points, Cost::Params), vec![2, 0]);
-/// ```
-pub fn pareto_front(points: &[SweepPoint], cost: Cost) -> Vec<usize> {
-    let mut order: Vec<usize> = (0..points.len())
-        .filter(|&i| !points[i].psnr.is_nan())
-        .collect();
-    // Increasing cost; at equal cost the best PSNR first; then by index (stable sort).
-    order.sort_by(|&a, &b| {
-        cost.of(&points[a])
-            .total_cmp(&cost.of(&points[b]))
-            .then(points[b].psnr.total_cmp(&points[a].psnr))
-    });
-    let mut front = Vec::new();
-    let mut best = f64::NEG_INFINITY;
-    for i in order {
-        if points[i].psnr > best {
-            best = points[i].psnr;
-            front.push(i);
-        }
-    }
-    front
 }

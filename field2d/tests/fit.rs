@@ -1,9 +1,7 @@
 //! Short seeded fits on a small synthetic image: PSNR that only learning reaches,
 //! bit-identical reruns, reconstruction size, and the sweep's chart data.
 
-use field2d::{
-    pareto_front, smallest_within, sweep, Cost, Field2d, FieldConfig, SweepGrid, Target, Trainer,
-};
+use field2d::{sweep, Field2d, FieldConfig, SweepGrid, Target, Trainer};
 
 /// 32 x 32: red a horizontal ramp, green a vertical ramp, blue vertical stripes 4 pixels wide
 /// (0.85 / 0.15), and a bright diagonal band in all channels.
@@ -166,19 +164,6 @@ fn sweep_produces_points_front_and_smallest_model() {
         assert_eq!(p.params, c.num_params());
         assert!(p.seconds > 0.0 && p.psnr.is_finite());
     }
-    for cost in [Cost::Seconds, Cost::Params] {
-        let front = pareto_front(&points, cost);
-        assert!(!front.is_empty());
-        let best = points.iter().map(|p| p.psnr).fold(f64::MIN, f64::max);
-        assert_eq!(points[*front.last().unwrap()].psnr, best);
-    }
-    let small = smallest_within(&points, 0.5).unwrap().unwrap();
-    let best = points.iter().map(|p| p.psnr).fold(f64::MIN, f64::max);
-    assert!(small.psnr >= best - 0.5);
-    assert!(points
-        .iter()
-        .filter(|p| p.psnr >= best - 0.5)
-        .all(|p| p.params >= small.params));
     let json = serde_json::to_string(&points[0]).unwrap();
     assert!(json.contains("\"psnr\""));
     assert!(sweep(&synthetic(), &grid, &base, 0, |_, _| {}).is_err());
@@ -187,6 +172,4 @@ fn sweep_produces_points_front_and_smallest_model() {
         ..grid.clone()
     };
     assert!(sweep(&synthetic(), &empty, &base, 5, |_, _| {}).is_err());
-    assert!(smallest_within(&points, -1.0).is_err());
-    assert_eq!(smallest_within(&[], 0.5).unwrap(), None);
 }

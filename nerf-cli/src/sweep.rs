@@ -6,8 +6,12 @@
 use std::path::Path;
 
 use anyhow::{Context, Result};
+use artifacts::{pareto_front, smallest_within};
 use artifacts::{Chart, MetricsWriter};
-use field2d::{pareto_front, smallest_within, Cost, FieldConfig, SweepGrid, SweepPoint};
+use field2d::{FieldConfig, SweepGrid, SweepPoint};
+
+/// The cost axis of a sweep chart: training seconds or parameter count of a point.
+type Cost = fn(&SweepPoint) -> f64;
 use serde::Serialize;
 
 use crate::fit_image::{grouped, ImageInfo, Input};
@@ -99,18 +103,17 @@ pub fn run(
         .filter(|p| !p.psnr.is_nan())
         .max_by(|a, b| a.psnr.total_cmp(&b.psnr))
         .context("every config of the sweep ended with a NaN PSNR")?;
-    let smallest = smallest_within(&points, TOLERANCE_DB)?
-        .context("the sweep has no point within the tolerance")?;
+    // (parameters, PSNR) for the model-size questions: the front and the smallest good model.
+    let by_params: Vec<(f64, f64)> = points.iter().map(|p| (p.params as f64, p.psnr)).collect();
+    let smallest = &points[smallest_within(&by_params, TOLERANCE_DB)
+        .context("the sweep has no point within the tolerance")?];
     let names: Vec<String> = points.iter().map(label).collect();
     let marker = format!("smallest within {TOLERANCE_DB} dB: {}", label(smallest));
-    for (stem, cost, x_label) in [
-        ("sweep_seconds", Cost::Seconds, "training seconds (log)"),
-        ("sweep_params", Cost::Params, "parameters (log)"),
-    ] {
-        let x = |p: &SweepPoint| match cost {
-            Cost::Seconds => p.seconds,
-            Cost::Params => p.params as f64,
-        };
+    let axes: [(&str, Cost, &str); 2] = [
+        ("sweep_seconds", |p| p.seconds, "training seconds (log)"),
+        ("sweep_params", |p| p.params as f64, "parameters (log)"),
+    ];
+    for (stem, x, x_label) in axes {
         let xy: Vec<(f64, f64)> = points.iter().map(|p| (x(p), p.psnr)).collect();
         let base = Chart::new(
             format!("{name} ({w}x{h}): full-image PSNR after {iters} steps"),
@@ -126,7 +129,7 @@ pub fn run(
         artifacts::save_chart(&chart, out.join(stem))?;
     }
 
-    let front: Vec<String> = pareto_front(&points, Cost::Params)
+    let front: Vec<String> = pareto_front(&by_params)
         .into_iter()
         .map(|i| format!("{} {:.2} dB", label(&points[i]), points[i].psnr))
         .collect();
