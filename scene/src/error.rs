@@ -1,0 +1,171 @@
+//! The crate's error type: every variant names the file and says what was wrong with it.
+
+use std::path::PathBuf;
+
+/// Result alias of this crate.
+pub type Result<T> = std::result::Result<T, Error>;
+
+/// What went wrong while loading a dataset. Each variant carries the file it concerns.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A file could not be opened or read.
+    #[error("{}: cannot read: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The npz (zip) container is truncated or corrupt.
+    #[error("{}: not a readable npz archive (truncated or corrupt?): {reason}", path.display())]
+    Archive {
+        /// The archive.
+        path: PathBuf,
+        /// What the zip reader reported.
+        reason: String,
+    },
+    /// An array the layout requires is absent from the archive.
+    #[error("{}: missing array `{key}` (the archive holds: {available})", path.display())]
+    MissingKey {
+        /// The archive.
+        path: PathBuf,
+        /// The missing array's name.
+        key: String,
+        /// The names the archive does hold, comma-separated.
+        available: String,
+    },
+    /// An array's `.npy` header or data is malformed.
+    #[error("{}: array `{key}` is not a valid .npy: {reason}", path.display())]
+    Npy {
+        /// The archive.
+        path: PathBuf,
+        /// The array's name.
+        key: String,
+        /// What was wrong.
+        reason: String,
+    },
+    /// An array has a data type the loader does not accept.
+    #[error("{}: array `{key}` has dtype {found}, expected {expected}", path.display())]
+    Dtype {
+        /// The archive.
+        path: PathBuf,
+        /// The array's name.
+        key: String,
+        /// The dtype found (numpy `descr`, e.g. `<i8`).
+        found: String,
+        /// The accepted dtypes.
+        expected: &'static str,
+    },
+    /// An array has the wrong shape.
+    #[error("{}: array `{key}` has shape {found:?}, expected {expected}", path.display())]
+    Shape {
+        /// The archive.
+        path: PathBuf,
+        /// The array's name.
+        key: String,
+        /// The shape found.
+        found: Vec<usize>,
+        /// The expected shape, in words (`(n, h, w, 3)`).
+        expected: String,
+    },
+    /// A split has a different number of images and poses.
+    #[error("{}: split `{split}` has {images} images but {poses} poses", path.display())]
+    CountMismatch {
+        /// The file.
+        path: PathBuf,
+        /// The split (`train`, `val`).
+        split: String,
+        /// Number of images.
+        images: usize,
+        /// Number of poses.
+        poses: usize,
+    },
+    /// A camera-to-world matrix is not a finite rigid transform.
+    #[error("{}: pose {index} of `{what}` is invalid: {source}", path.display())]
+    Pose {
+        /// The file.
+        path: PathBuf,
+        /// The array or split holding the pose.
+        what: String,
+        /// The pose's index in it.
+        index: usize,
+        /// Why the camera crate refused it.
+        #[source]
+        source: camera::Error,
+    },
+    /// The focal length, field of view or image size does not make valid intrinsics.
+    #[error("{}: invalid intrinsics: {source}", path.display())]
+    Intrinsics {
+        /// The file.
+        path: PathBuf,
+        /// Why the camera crate refused them.
+        #[source]
+        source: camera::Error,
+    },
+    /// A JSON file is malformed or misses a field.
+    #[error("{}: {source}", path.display())]
+    Json {
+        /// The file.
+        path: PathBuf,
+        /// The parser's message (it names the missing field and the line).
+        #[source]
+        source: serde_json::Error,
+    },
+    /// A frame points at an image file that does not exist.
+    #[error("{}: frame {frame} points at {}, which does not exist", json.display(), image.display())]
+    MissingImage {
+        /// The transforms file.
+        json: PathBuf,
+        /// The frame's index.
+        frame: usize,
+        /// The image path the frame resolves to.
+        image: PathBuf,
+    },
+    /// An image file could not be decoded.
+    #[error("{}: cannot decode image: {source}", path.display())]
+    Image {
+        /// The image.
+        path: PathBuf,
+        /// The decoder's error.
+        #[source]
+        source: image::ImageError,
+    },
+    /// An image's size differs from the split's or is not divisible by the downscale factor.
+    #[error("{}: image is {width}x{height}, {reason}", path.display())]
+    ImageSize {
+        /// The image.
+        path: PathBuf,
+        /// Its width.
+        width: u32,
+        /// Its height.
+        height: u32,
+        /// Why that size does not fit.
+        reason: String,
+    },
+    /// The downscale factor is 0.
+    #[error("downscale factor must be >= 1, got {0}")]
+    InvalidDownscale(u32),
+    /// A split holds no frames.
+    #[error("{}: split `{split}` has no frames", path.display())]
+    EmptySplit {
+        /// The file.
+        path: PathBuf,
+        /// The split.
+        split: String,
+    },
+    /// Image buffer length does not match `n * height * width * 3`.
+    #[error("split images hold {len} values, expected {n} x {height} x {width} x 3 = {expected}")]
+    ImageBufferLength {
+        /// Values given.
+        len: usize,
+        /// Number of images.
+        n: usize,
+        /// Image height.
+        height: u32,
+        /// Image width.
+        width: u32,
+        /// Values expected.
+        expected: usize,
+    },
+}

@@ -1,0 +1,68 @@
+//! Pixel operations of the loaders: alpha compositing and area downscaling.
+
+use crate::dataset::Background;
+
+/// Composites straight-alpha RGBA on `bg`: `c = a rgb + (1 - a) bg`.
+/// `rgba: [n, 4]` in `[0, 1]` -> `[n, 3]`.
+pub(crate) fn composite(rgba: &[f32], bg: Background) -> Vec<f32> {
+    let bg = bg.rgb();
+    let mut out = Vec::with_capacity(rgba.len() / 4 * 3);
+    for p in rgba.chunks_exact(4) {
+        let a = p[3];
+        for c in 0..3 {
+            out.push(a * p[c] + (1.0 - a) * bg[c]);
+        }
+    }
+    out
+}
+
+/// Area downscale by an integer `factor`: each output pixel is the mean of a
+/// `factor x factor` block. `rgb: [h, w, 3]` with `h`, `w` divisible by `factor` ->
+/// `[h / factor, w / factor, 3]`.
+pub(crate) fn downscale_area(rgb: &[f32], w: usize, h: usize, factor: usize) -> Vec<f32> {
+    if factor == 1 {
+        return rgb.to_vec();
+    }
+    let (ow, oh) = (w / factor, h / factor);
+    let mut out = vec![0.0f32; ow * oh * 3];
+    let inv = 1.0 / (factor * factor) as f32;
+    for oy in 0..oh {
+        for ox in 0..ow {
+            let mut acc = [0.0f32; 3];
+            for y in oy * factor..(oy + 1) * factor {
+                let row = &rgb[(y * w + ox * factor) * 3..(y * w + (ox + 1) * factor) * 3];
+                for p in row.chunks_exact(3) {
+                    acc[0] += p[0];
+                    acc[1] += p[1];
+                    acc[2] += p[2];
+                }
+            }
+            let o = (oy * ow + ox) * 3;
+            for c in 0..3 {
+                out[o + c] = acc[c] * inv;
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn composite_mixes_with_background() {
+        // a = 0.25: black gives 0.25 * 0.8 = 0.2; white gives 0.2 + 0.75 = 0.95.
+        let px = [0.8, 0.8, 0.8, 0.25];
+        assert!((composite(&px, Background::Black)[0] - 0.2).abs() < 1e-6);
+        assert!((composite(&px, Background::White)[0] - 0.95).abs() < 1e-6);
+    }
+
+    #[test]
+    fn downscale_averages_blocks() {
+        // 2x2 image, one channel varying: red = [0, 1; 2, 3] -> mean 1.5.
+        let rgb = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 2.0, 0.0, 0.0, 3.0, 0.0, 1.0];
+        let out = downscale_area(&rgb, 2, 2, 2);
+        assert_eq!(out, vec![1.5, 0.0, 0.25]);
+    }
+}

@@ -1,0 +1,48 @@
+//! NeRF datasets: posed images loaded from the course npz ([`load_npz`]) or the Blender
+//! `nerf_synthetic` layout ([`load_blender`]), as a [`Dataset`] of [`Split`]s.
+//!
+//! # Conventions
+//! - Poses are camera-to-world in the OpenCV convention (+x right, +y down, +z forward), as
+//!   the `camera` crate expects; Blender's OpenGL poses are converted on load.
+//! - Images are `[n, height, width, 3]` row-major `f32` RGB in `[0, 1]`, composited on the
+//!   dataset's [`Background`] (`c = a rgb + (1 - a) bg`).
+//! - Every view of a split shares one [`camera::Intrinsics`] (principal point at the centre).
+//! - Errors are typed ([`Error`]) and name the file and what was wrong with it: a missing
+//!   array or field, a wrong dtype or shape, a count mismatch, a non-rigid pose and its index.
+//!
+//! # Example
+//! ```
+//! use camera::{Intrinsics, Pose};
+//! use scene::{Background, Split};
+//!
+//! // A 2x1 split of one view: a red pixel and a white one.
+//! let k = Intrinsics::from_focal(2.0, 2, 1)?;
+//! let split = Split::new(k, vec![Pose::identity()], vec![1.0, 0.0, 0.0, 1.0, 1.0, 1.0])?;
+//! assert_eq!((split.len(), split.width(), split.height()), (1, 2, 1));
+//! assert_eq!(split.image(0)[3..], [1.0, 1.0, 1.0]);
+//! assert_eq!(Background::White.rgb(), [1.0; 3]);
+//!
+//! // Loading the real data (paths as in the workspace's shared data folder):
+//! let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data");
+//! if dir.join("lego_200x200.npz").exists() {
+//!     let data = scene::load_npz(dir.join("lego_200x200.npz"))?;
+//!     assert_eq!(data.train.len(), 100);
+//!     let opts = scene::BlenderOptions { downscale: 2, max_frames: Some(1), ..Default::default() };
+//!     let blender = scene::load_blender_split(dir.join("nerf_synthetic/lego"), "train", &opts)?;
+//!     assert_eq!(blender.width(), data.train.width());
+//! }
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+#![deny(missing_docs)]
+
+mod blender;
+mod dataset;
+mod error;
+mod image_ops;
+mod npy;
+mod npz;
+
+pub use blender::{load_blender, load_blender_split, BlenderOptions, BLENDER_FAR, BLENDER_NEAR};
+pub use dataset::{Background, Dataset, Split};
+pub use error::{Error, Result};
+pub use npz::{load_npz, COURSE_FAR, COURSE_NEAR};
