@@ -55,6 +55,15 @@
 //! The training cache holds a copy of the input and each layer's post-activation output:
 //! `4 * (in + sum of layer widths)` bytes per row, 8,444 bytes for the spec NeRF trunk
 //! (`4 * (63 + 8 * 256)`), i.e. 553 MB for 65,536 rows.
+//!
+//! Measured with `cargo bench -p benches --bench mlp` (2026-12-13, 2 cores, nothing else
+//! running; the FMA peak probe of the same run read 422.9 GFLOP/s): the spec trunk step at
+//! 65,536 rows (63 -> 8 x 256 with the skip, forward + backward + Adam, 188.8 GFLOP) took
+//! 778 ms best / 794 ms median, 243 / 238 GFLOP/s, 0.57 / 0.56 of the probe; the 2D-field step
+//! at 10,000 rows (8.3 GFLOP) 36.4 / 38.9 ms (0.54 / 0.51); the 32 -> 64 -> 64 -> 16 step at
+//! 65,536 rows 20.2 / 21.7 ms (0.30 / 0.28: narrow layers need a kernel of their own). Before
+//! the chunks ran in parallel (each product split over the threads instead) the trunk step
+//! reached 0.39-0.41 of the probe.
 #![deny(missing_docs)]
 
 mod activation;

@@ -79,6 +79,12 @@
 //! | nt 1024 x 256 x 256 | 265 (0.62) | 268 (0.62) | 179 (0.42) |
 //! | tn 256 x 1024 x 256 | **221 (0.52)** | 183 (0.43) | 145 (0.34) |
 //!
+//! On a quiet machine (2026-12-13, nothing else running; probe 357 GFLOP/s before the table,
+//! 330 after) the same bench gave: nn 65536 x 256 x 256 225 / 176 / 137, nt 216 / 175 / 134,
+//! tn 256 x 65536 x 256 182 / 115 / 87, nn 65536 x 63 x 256 191 / 168 / 137, nn 65536 x 64 x 64
+//! 168 / 181 / 162, nn 65536 x 64 x 16 88 / 92 / 109, nn 1024 x 256 x 256 224 / 173 / 127,
+//! tn 256 x 1024 x 256 180 / 141 / 110 (hand / matrixmultiply / gemm): the same choice.
+//!
 //! An earlier run of the same bench (probe 389 GFLOP/s) gave the same order: nn 1024 280 /
 //! 267 / 180, tn 65536 227 / 142 / 121, nn 65536 242 / 241 / 161. A later run while another
 //! process held one core (probe 212 GFLOP/s "on 2 threads", so in effect one core) gave
