@@ -149,6 +149,43 @@ fn valid<const DEPTH: bool>(r: &RayIn) -> bool {
         & (!DEPTH || all_finite(&r.t[..n]))
 }
 
+/// Walks one ray's samples in chunks of [`CHUNK`] (vectorised transmittance and weights per
+/// chunk, see [`Scratch::fill`]) and calls `visit(i, T_{i+1}, w_i)` for every sample `i` in
+/// order, stopping early at the first sample with `T_i < stop`. Returns the optical depth and
+/// transmittance where the walk ended (`S_m`, `T_m`) and `m`, the number of samples visited.
+/// The forward and the backward share it, so both see exactly the same `T` and `w`.
+#[inline]
+fn march(
+    sigmas: &[f32],
+    deltas: &[f32],
+    stop: f32,
+    ch: &mut Scratch,
+    mut visit: impl FnMut(usize, f32, f32),
+) -> (f32, f32, usize) {
+    let n = sigmas.len();
+    let mut depth_od = 0.0f32; // S_i
+    let mut trans = 1.0f32; // T_i
+    let mut start = 0;
+    while start < n {
+        let len = (n - start).min(CHUNK);
+        ch.fill(
+            &sigmas[start..start + len],
+            &deltas[start..start + len],
+            depth_od,
+        );
+        let (ts, ws) = (&ch.trans[..=len], &ch.weight[..len]);
+        for j in 0..len {
+            if ts[j] < stop {
+                return (ch.depth[j], ts[j], start + j);
+            }
+            visit(start + j, ts[j + 1], ws[j]);
+        }
+        (depth_od, trans) = (ch.depth[len], ch.trans[len]);
+        start += len;
+    }
+    (depth_od, trans, n)
+}
+
 /// Forward of one ray: `C = sum_i w_i c_i + T_N b`, `D = sum_i w_i t_i`, `A = 1 - T_N`
 /// (computed as `-expm1(-S_N)`, so it lies in `[0, 1]` and is accurate for thin media).
 #[inline]
@@ -157,36 +194,16 @@ pub(crate) fn forward_ray<const DEPTH: bool>(r: &RayIn, ch: &mut Scratch) -> Ray
     let (deltas, rgbs) = (&r.deltas[..n], &r.rgbs[..3 * n]);
     let t = if DEPTH { &r.t[..n] } else { &r.t[..0] };
     let ok = valid::<DEPTH>(r);
-    let mut depth_od = 0.0f32; // S_i
-    let mut trans = 1.0f32; // T_i
     let mut rgb = [0.0f32; 3];
     let mut depth = 0.0f32;
-    let mut start = 0;
-    'chunks: while start < n {
-        let len = (n - start).min(CHUNK);
-        ch.fill(
-            &r.sigmas[start..start + len],
-            &deltas[start..start + len],
-            depth_od,
-        );
-        let (ts, ws) = (&ch.trans[..=len], &ch.weight[..len]);
-        let cs = &rgbs[3 * start..3 * (start + len)];
-        for j in 0..len {
-            if ts[j] < r.stop {
-                (depth_od, trans) = (ch.depth[j], ts[j]);
-                break 'chunks;
-            }
-            let w = ws[j];
-            rgb[0] += w * cs[3 * j];
-            rgb[1] += w * cs[3 * j + 1];
-            rgb[2] += w * cs[3 * j + 2];
-            if DEPTH {
-                depth += w * t[start + j];
-            }
+    let (depth_od, trans, _) = march(r.sigmas, deltas, r.stop, ch, |i, _, w| {
+        rgb[0] += w * rgbs[3 * i];
+        rgb[1] += w * rgbs[3 * i + 1];
+        rgb[2] += w * rgbs[3 * i + 2];
+        if DEPTH {
+            depth += w * t[i];
         }
-        (depth_od, trans) = (ch.depth[len], ts[len]);
-        start += len;
-    }
+    });
     for ch in 0..3 {
         rgb[ch] += trans * r.background[ch];
     }
@@ -222,34 +239,10 @@ pub(crate) fn backward_ray<const DEPTH: bool>(
     let t = if DEPTH { &r.t[..n] } else { &r.t[..0] };
     let ok = valid::<DEPTH>(r);
     // Sweep 1 (forward): T_{k+1} -> gs[k], w_k -> gr[3k].
-    let mut depth_od = 0.0f32;
-    let mut trans = 1.0f32;
-    let mut m = n;
-    let mut start = 0;
-    'chunks: while start < n {
-        let len = (n - start).min(CHUNK);
-        ch.fill(
-            &r.sigmas[start..start + len],
-            &deltas[start..start + len],
-            depth_od,
-        );
-        let (ts, ws) = (&ch.trans[..=len], &ch.weight[..len]);
-        let (gs, gr) = (
-            &mut gs[start..start + len],
-            &mut gr[3 * start..3 * (start + len)],
-        );
-        for j in 0..len {
-            if ts[j] < r.stop {
-                trans = ts[j];
-                m = start + j;
-                break 'chunks;
-            }
-            gs[j] = ts[j + 1];
-            gr[3 * j] = ws[j];
-        }
-        (depth_od, trans) = (ch.depth[len], ts[len]);
-        start += len;
-    }
+    let (_, trans, m) = march(r.sigmas, deltas, r.stop, ch, |k, t_next, w| {
+        gs[k] = t_next;
+        gr[3 * k] = w;
+    });
     gs[m..].fill(0.0);
     gr[3 * m..].fill(0.0);
     // Sweep 2 (reverse). rest = R_k = sum_{i>k} w_i v_i + T_N (g . b), v_i = g . c_i + g_D t_i.
