@@ -162,6 +162,36 @@ pub enum Error {
         /// Image height.
         height: u32,
     },
+    /// A lens distortion coefficient (`k1`, `k2`, `p1`, `p2`) is NaN or infinite.
+    #[error("distortion coefficient {name} must be finite, got {value}")]
+    InvalidDistortion {
+        /// `"k1"`, `"k2"`, `"p1"` or `"p2"`.
+        name: &'static str,
+        /// The value given.
+        value: f32,
+    },
+    /// Undistortion (Newton's method) found no valid preimage of a distorted point: the
+    /// iteration did not converge, or converged where the distortion folds over (Jacobian
+    /// determinant <= 0), as happens with extreme coefficients or points far outside the image.
+    #[error(
+        "cannot undistort normalised point ({xd}, {yd}) with k1 = {k1}, k2 = {k2}, p1 = {p1}, p2 = {p2}: {reason}"
+    )]
+    UndistortFailed {
+        /// Distorted normalised x.
+        xd: f32,
+        /// Distorted normalised y.
+        yd: f32,
+        /// Radial coefficient k1.
+        k1: f32,
+        /// Radial coefficient k2.
+        k2: f32,
+        /// Tangential coefficient p1.
+        p1: f32,
+        /// Tangential coefficient p2.
+        p2: f32,
+        /// Why (no convergence, fold-over).
+        reason: String,
+    },
 }
 
 /// Shorthand for `Result<T, camera::Error>`.

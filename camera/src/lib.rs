@@ -49,12 +49,16 @@
 //! ```
 #![deny(missing_docs)]
 
+mod distortion;
 mod error;
 mod intrinsics;
 mod look_at;
 mod pose;
 mod ray;
 
+pub use distortion::{
+    image_rays_distorted, pixel_to_ray_distorted, Distortion, UNDISTORT_MAX_ITERATIONS,
+};
 pub use error::{Error, Result};
 pub use intrinsics::Intrinsics;
 pub use pose::{transform, Pose, RIGIDITY_TOLERANCE};
