@@ -63,13 +63,7 @@ pub fn load_blender(dir: impl AsRef<Path>, options: &BlenderOptions) -> Result<D
     } else {
         None
     };
-    let test_json = dir.join("transforms_test.json");
-    let test_poses = if test_json.exists() {
-        let t = read_transforms(&test_json)?;
-        frame_poses(&test_json, "test", &t.frames, options.max_frames)?
-    } else {
-        Vec::new()
-    };
+    let test_poses = blender_test_poses(dir, options.max_frames)?;
     Ok(Dataset {
         train,
         val,
@@ -77,6 +71,7 @@ pub fn load_blender(dir: impl AsRef<Path>, options: &BlenderOptions) -> Result<D
         near: BLENDER_NEAR,
         far: BLENDER_FAR,
         background: options.background,
+        aabb: None,
     })
 }
 
@@ -135,6 +130,16 @@ pub fn load_blender_split(
     let k = Intrinsics::from_fov_x(t.camera_angle_x as f32, w, h)
         .map_err(|source| Error::Intrinsics { path: json, source })?;
     Split::new(k, poses, pixels)
+}
+
+/// The poses of `dir/transforms_test.json` (OpenCV), empty when the file does not exist.
+pub(crate) fn blender_test_poses(dir: &Path, max_frames: Option<usize>) -> Result<Vec<Pose>> {
+    let test_json = dir.join("transforms_test.json");
+    if !test_json.exists() {
+        return Ok(Vec::new());
+    }
+    let t = read_transforms(&test_json)?;
+    frame_poses(&test_json, "test", &t.frames, max_frames)
 }
 
 fn read_transforms(json: &Path) -> Result<Transforms> {

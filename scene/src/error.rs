@@ -168,4 +168,85 @@ pub enum Error {
         /// Values expected.
         expected: usize,
     },
+    /// A JSON field is missing, of the wrong type, or has a value out of range
+    /// (`fl_x <= 0`, `w` not a positive integer, a malformed `transform_matrix`, ...).
+    #[error("{}: `{key}` {reason}", path.display())]
+    Field {
+        /// The file.
+        path: PathBuf,
+        /// The field, with its frame when it is one (`frames[3].transform_matrix`).
+        key: String,
+        /// What is wrong with it, with the value found.
+        reason: String,
+    },
+    /// A JSON file holds `NaN` or `Infinity` (written by Python's `json.dump` for non-finite
+    /// numbers), which JSON does not allow.
+    #[error(
+        "{}: line {line}, column {column}: NaN or Infinity is not valid JSON (a non-finite value, e.g. a NaN pose)",
+        path.display()
+    )]
+    NonFiniteJson {
+        /// The file.
+        path: PathBuf,
+        /// Line of the first offending token (1-based).
+        line: usize,
+        /// Its column (1-based).
+        column: usize,
+    },
+    /// A frame overrides an intrinsic parameter with a value different from the dataset's.
+    #[error(
+        "{}: frame {frame} has `{key}` = {value}, but the dataset's is {global}; per-frame intrinsics are not supported",
+        path.display()
+    )]
+    PerFrameIntrinsics {
+        /// The file.
+        path: PathBuf,
+        /// The frame's index.
+        frame: usize,
+        /// The parameter (`fl_x`, `k1`, ...).
+        key: &'static str,
+        /// The frame's value.
+        value: f64,
+        /// The dataset's value (top level, or else the first frame's).
+        global: f64,
+    },
+    /// The lens distortion is invalid or cannot be inverted over the image.
+    #[error("{}: distortion k1, k2, p1, p2 unusable: {source}", path.display())]
+    Distortion {
+        /// The file.
+        path: PathBuf,
+        /// Why the camera crate refused it.
+        #[source]
+        source: camera::Error,
+    },
+    /// A path that holds none of the known dataset layouts.
+    #[error(
+        "{}: {reason}; expected a course .npz file, a folder holding transforms_train.json (Blender) or transforms.json (instant-ngp / nerfstudio), or a transforms.json file",
+        path.display()
+    )]
+    UnknownLayout {
+        /// The path given.
+        path: PathBuf,
+        /// What was found there.
+        reason: String,
+    },
+    /// A view index past the end of a split.
+    #[error("view {view} is out of range: the split has {len} views")]
+    ViewIndex {
+        /// The index given.
+        view: usize,
+        /// Number of views.
+        len: usize,
+    },
+    /// A flat pixel index past the end of an image.
+    #[error("pixel index {index} is out of range: the image has {pixels} pixels")]
+    PixelIndex {
+        /// The index given.
+        index: u32,
+        /// `width * height`.
+        pixels: usize,
+    },
+    /// A camera computation (rays, undistortion) refused its input.
+    #[error("camera: {0}")]
+    Camera(#[source] camera::Error),
 }

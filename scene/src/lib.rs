@@ -1,12 +1,16 @@
-//! NeRF datasets: posed images loaded from the course npz ([`load_npz`]) or the Blender
-//! `nerf_synthetic` layout ([`load_blender`]), as a [`Dataset`] of [`Split`]s.
+//! NeRF datasets: posed images loaded from the course npz ([`load_npz`]), the Blender
+//! `nerf_synthetic` layout ([`load_blender`]) or the instant-ngp / nerfstudio layout
+//! ([`load_ngp`]), as a [`Dataset`] of [`Split`]s. [`load`] detects the layout of a path.
 //!
 //! # Conventions
 //! - Poses are camera-to-world in the OpenCV convention (+x right, +y down, +z forward), as
 //!   the `camera` crate expects; Blender's OpenGL poses are converted on load.
 //! - Images are `[n, height, width, 3]` row-major `f32` RGB in `[0, 1]`, composited on the
 //!   dataset's [`Background`] (`c = a rgb + (1 - a) bg`).
-//! - Every view of a split shares one [`camera::Intrinsics`] (principal point at the centre).
+//! - Every view of a split shares one [`camera::Intrinsics`] and, for instant-ngp data, one
+//!   lens [`camera::Distortion`]; [`Split::rays`] and [`Split::image_rays`] apply it.
+//! - A dataset without a val split holds out every [`DEFAULT_HOLDOUT_EVERY`]-th frame
+//!   ([`LoadOptions::holdout_every`], [`holdout_split`]).
 //! - Errors are typed ([`Error`]) and name the file and what was wrong with it: a missing
 //!   array or field, a wrong dtype or shape, a count mismatch, a non-rigid pose and its index.
 //!
@@ -39,10 +43,21 @@ mod blender;
 mod dataset;
 mod error;
 mod image_ops;
+mod load;
+mod ngp;
 mod npy;
 mod npz;
+mod procedural;
 
 pub use blender::{load_blender, load_blender_split, BlenderOptions, BLENDER_FAR, BLENDER_NEAR};
-pub use dataset::{Background, Dataset, Split};
+pub use dataset::{Aabb, Background, Dataset, Split, NGP_SCALE};
 pub use error::{Error, Result};
+pub use load::{load, LoadOptions};
+pub use ngp::{holdout_split, load_ngp, DEFAULT_HOLDOUT_EVERY, NEAR_FLOOR_FRACTION};
 pub use npz::{load_npz, COURSE_FAR, COURSE_NEAR};
+pub use procedural::{
+    procedural_poses, procedural_scene, AnalyticScene, Hit, Light, Object, ProceduralOptions,
+    ProceduralScene, Renders, Shape, MAX_SUPERSAMPLE, PROCEDURAL_FAR, PROCEDURAL_MAX_ELEVATION_DEG,
+    PROCEDURAL_MIN_ELEVATION_DEG, PROCEDURAL_NEAR, PROCEDURAL_RADIUS,
+    PROCEDURAL_TEST_ELEVATION_DEG,
+};

@@ -55,6 +55,7 @@ pub fn load_npz(path: impl AsRef<Path>) -> Result<Dataset> {
         near: COURSE_NEAR,
         far: COURSE_FAR,
         background: Background::Black,
+        aabb: None,
     })
 }
 
