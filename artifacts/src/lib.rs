@@ -55,6 +55,8 @@ mod font;
 mod gif;
 mod image;
 mod pareto;
+mod ply;
+mod topview;
 
 pub use crate::atomic::{ensure_dir, write_atomic, write_json_atomic};
 pub use crate::chart::{
@@ -73,4 +75,6 @@ pub use crate::image::{
     save_grey_png, save_png, save_rgb_png,
 };
 pub use crate::pareto::{dominates, pareto_front, smallest_within};
+pub use crate::ply::{ply_bytes, write_ply, Frustum, Geometry, PlyFormat, Point, Segment};
+pub use crate::topview::{Background, TopProjection, TopView};
 pub use ::image::{GrayImage, RgbImage};
