@@ -1,0 +1,201 @@
+//! Checkpoints: `checkpoint.safetensors` (the parameters of the three networks, named
+//! `trunk.layers.0.weight` ..., and the Adam moments `optim.trunk.m` ...) plus `config.json`
+//! (the [`NerfConfig`]), both written atomically. The safetensors metadata repeats the
+//! configuration and holds the step count and each optimiser's step, so the one file is
+//! enough to resume.
+
+use std::path::{Path, PathBuf};
+
+use artifacts::{load_checkpoint, save_checkpoint, write_json_atomic, TensorRef, CONFIG_KEY};
+use mlp::{Adam, AdamConfig};
+
+use crate::config::NerfConfig;
+use crate::error::{Error, Result};
+use crate::field::RadianceField;
+use crate::train::Trainer;
+
+/// File name of the parameters inside a run directory.
+pub const CHECKPOINT_FILE: &str = "checkpoint.safetensors";
+/// File name of the configuration inside a run directory.
+pub const CONFIG_FILE: &str = "config.json";
+/// The `format` metadata value of the checkpoints this crate writes.
+pub const FORMAT: &str = "nerf-rs/radiance-field/1";
+
+const NETS: [&str; 3] = ["trunk", "head", "colour"];
+
+/// A checkpoint read back.
+#[derive(Debug, Clone)]
+pub struct Loaded {
+    /// The configuration it was trained with.
+    pub config: NerfConfig,
+    /// The field with its trained parameters.
+    pub field: RadianceField,
+    /// The optimisers of the trunk, head and colour networks.
+    pub adams: [Adam; 3],
+    /// Steps taken.
+    pub step: u64,
+}
+
+/// Writes `dir/checkpoint.safetensors` and `dir/config.json` for a trainer (atomically: a
+/// reader sees the old file or the new one, never a mix).
+pub fn save(dir: impl AsRef<Path>, trainer: &Trainer) -> Result<()> {
+    save_parts(
+        dir,
+        trainer.config(),
+        trainer.field(),
+        trainer.adams(),
+        trainer.step_count(),
+    )
+}
+
+/// [`save`] from the parts.
+pub fn save_parts(
+    dir: impl AsRef<Path>,
+    config: &NerfConfig,
+    field: &RadianceField,
+    adams: &[Adam; 3],
+    step: u64,
+) -> Result<()> {
+    let dir = dir.as_ref();
+    let nets = field.networks();
+    let tensors_info = field.tensors();
+    let shapes: Vec<Vec<usize>> = (0..3).map(|i| vec![nets[i].1.num_params()]).collect();
+    let moment_names: Vec<(String, String)> = NETS
+        .iter()
+        .map(|n| (format!("optim.{n}.m"), format!("optim.{n}.v")))
+        .collect();
+    let mut tensors: Vec<TensorRef> = tensors_info
+        .iter()
+        .map(|(i, t)| TensorRef {
+            name: &t.name,
+            shape: &t.shape,
+            data: &nets[*i].1.params()[t.range.clone()],
+        })
+        .collect();
+    for i in 0..3 {
+        tensors.push(TensorRef {
+            name: &moment_names[i].0,
+            shape: &shapes[i],
+            data: &adams[i].m,
+        });
+        tensors.push(TensorRef {
+            name: &moment_names[i].1,
+            shape: &shapes[i],
+            data: &adams[i].v,
+        });
+    }
+    let config_json = serde_json::to_string(config).map_err(|e| Error::ConfigFile {
+        path: dir.join(CONFIG_FILE),
+        source: e,
+    })?;
+    let step_s = step.to_string();
+    let adam_t: Vec<String> = adams.iter().map(|a| a.t.to_string()).collect();
+    let metadata = [
+        ("format", FORMAT),
+        (CONFIG_KEY, config_json.as_str()),
+        ("step", step_s.as_str()),
+        ("optim.trunk.t", adam_t[0].as_str()),
+        ("optim.head.t", adam_t[1].as_str()),
+        ("optim.colour.t", adam_t[2].as_str()),
+    ];
+    save_checkpoint(dir.join(CHECKPOINT_FILE), &tensors, &metadata)?;
+    write_json_atomic(dir.join(CONFIG_FILE), config)?;
+    Ok(())
+}
+
+/// The checkpoint file of a run directory (or the path itself if it names a file).
+pub fn checkpoint_path(dir_or_file: &Path) -> PathBuf {
+    if dir_or_file.is_file() {
+        dir_or_file.to_path_buf()
+    } else {
+        dir_or_file.join(CHECKPOINT_FILE)
+    }
+}
+
+/// Reads a run directory's checkpoint (the configuration from its metadata, which
+/// `config.json` repeats for people and tools). Every tensor's name, shape and finiteness is
+/// checked against the configuration.
+pub fn load(dir_or_file: impl AsRef<Path>) -> Result<Loaded> {
+    let path = checkpoint_path(dir_or_file.as_ref());
+    let bad = |reason: String| Error::Checkpoint {
+        path: path.clone(),
+        reason,
+    };
+    // First pass: the metadata only, to know the architecture.
+    let any = artifacts::load_checkpoint_any(&path)?;
+    match any.metadata.get("format") {
+        Some(f) if f == FORMAT => {}
+        Some(f) => return Err(bad(format!("format `{f}`, expected `{FORMAT}`"))),
+        None => return Err(bad(format!("no `format` metadata (expected `{FORMAT}`)"))),
+    }
+    let config_json = any
+        .config()
+        .ok_or_else(|| bad("no `config` metadata".into()))?;
+    let config: NerfConfig = serde_json::from_str(config_json)
+        .map_err(|e| bad(format!("its `config` metadata does not parse: {e}")))?;
+    config
+        .validate()
+        .map_err(|e| bad(format!("its configuration is invalid: {e}")))?;
+    let meta_u64 = |key: &str| -> Result<u64> {
+        any.metadata
+            .get(key)
+            .ok_or_else(|| bad(format!("no `{key}` metadata")))?
+            .parse::<u64>()
+            .map_err(|e| bad(format!("metadata `{key}` is not an integer: {e}")))
+    };
+    let step = meta_u64("step")?;
+    let mut field = RadianceField::new(&config.model)?;
+    let infos = field.tensors();
+    let nums: Vec<usize> = field
+        .networks()
+        .iter()
+        .map(|(_, n)| n.num_params())
+        .collect();
+    let moment_shapes: Vec<[usize; 1]> = nums.iter().map(|&n| [n]).collect();
+    let moment_names: Vec<(String, String)> = NETS
+        .iter()
+        .map(|n| (format!("optim.{n}.m"), format!("optim.{n}.v")))
+        .collect();
+    let mut expected: Vec<(&str, &[usize])> = infos
+        .iter()
+        .map(|(_, t)| (t.name.as_str(), t.shape.as_slice()))
+        .collect();
+    for i in 0..3 {
+        expected.push((&moment_names[i].0, &moment_shapes[i]));
+        expected.push((&moment_names[i].1, &moment_shapes[i]));
+    }
+    let ck = load_checkpoint(&path, &expected)?;
+    {
+        let params = field.params_mut();
+        let mut params: Vec<&mut [f32]> = params.into_iter().collect();
+        for (k, (i, t)) in infos.iter().enumerate() {
+            params[*i][t.range.clone()].copy_from_slice(&ck.tensors[k].data);
+        }
+    }
+    let base = infos.len();
+    let mut adams = Vec::with_capacity(3);
+    for (i, net) in NETS.iter().enumerate() {
+        let m = ck.tensors[base + 2 * i].data.clone();
+        let v = ck.tensors[base + 2 * i + 1].data.clone();
+        let t = meta_u64(&format!("optim.{net}.t"))?;
+        adams.push(Adam::from_state(
+            AdamConfig::with_lr(config.train.lr),
+            m,
+            v,
+            t,
+        )?);
+    }
+    let adams: [Adam; 3] = adams.try_into().expect("three optimisers");
+    Ok(Loaded {
+        config,
+        field,
+        adams,
+        step,
+    })
+}
+
+/// Resumes training from a run directory on the given training split.
+pub fn resume(dir: impl AsRef<Path>, train: &scene::Split) -> Result<Trainer> {
+    let l = load(dir)?;
+    Trainer::from_parts(l.config, l.field, l.adams, l.step, train)
+}

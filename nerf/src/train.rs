@@ -1,0 +1,285 @@
+//! Training: rays drawn uniformly over all training pixels, stratified samples, MSE, Adam, with
+//! the batch run in chunks of rays whose gradients accumulate (memory of one chunk).
+
+use mlp::{Adam, AdamConfig};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use sampling::{points_into, stratified, Bounds, Mode};
+use volume::{composite_backward_into, composite_into, CompositeGrads, CompositeInput};
+
+use crate::config::NerfConfig;
+use crate::error::{Error, Result};
+use crate::field::{FieldGrads, RadianceField, Workspace};
+use crate::render::background_of;
+
+/// The training rays: every pixel of every training view, with its colour.
+#[derive(Debug, Clone)]
+pub struct TrainRays {
+    /// Ray origins per view `[views, 3]` (the camera centres).
+    origins: Vec<f32>,
+    /// Unit directions of every pixel, `[views * pixels, 3]`, view-major, image order.
+    directions: Vec<f32>,
+    /// Colours of every pixel, `[views * pixels, 3]`.
+    colours: Vec<f32>,
+    /// Pixels per view.
+    pixels: usize,
+}
+
+impl TrainRays {
+    /// The rays of a split (pixel-centre rays; the split's distortion applied when it has one).
+    pub fn from_split(split: &scene::Split) -> Result<Self> {
+        let pixels = split.pixels_per_image();
+        let mut origins = Vec::with_capacity(3 * split.len());
+        let mut directions = Vec::with_capacity(3 * pixels * split.len());
+        for view in 0..split.len() {
+            let rays = view_rays(split, view)?;
+            origins.extend_from_slice(&rays.origins[..3]);
+            directions.extend_from_slice(&rays.directions);
+        }
+        Ok(TrainRays {
+            origins,
+            directions,
+            colours: split.images().to_vec(),
+            pixels,
+        })
+    }
+
+    /// Number of rays (pixels of all views).
+    pub fn len(&self) -> usize {
+        self.colours.len() / 3
+    }
+
+    /// Whether there are no rays.
+    pub fn is_empty(&self) -> bool {
+        self.colours.is_empty()
+    }
+}
+
+/// The rays of every pixel of view `view` of a split, in image order.
+pub fn view_rays(split: &scene::Split, view: usize) -> Result<camera::Rays> {
+    Ok(split.image_rays(view)?)
+}
+
+/// What one step measured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepStats {
+    /// The step just taken (1-based: the number of steps taken so far).
+    pub step: u64,
+    /// Mean squared error of the batch (over rays and channels).
+    pub loss: f64,
+    /// `-10 log10(loss)`.
+    pub psnr: f64,
+}
+
+/// A training run's state: the field, its optimisers and the step count.
+#[derive(Debug, Clone)]
+pub struct Trainer {
+    config: NerfConfig,
+    field: RadianceField,
+    adams: [Adam; 3],
+    grads: FieldGrads,
+    ws: Workspace,
+    rays: TrainRays,
+    step: u64,
+    scratch: Scratch,
+}
+
+#[derive(Debug, Clone, Default)]
+struct Scratch {
+    origins: Vec<f32>,
+    dirs: Vec<f32>,
+    target: Vec<f32>,
+    points: Vec<f32>,
+    rgb: Vec<f32>,
+    opacity: Vec<f32>,
+    d_rgb: Vec<f32>,
+    d_sigma: Vec<f32>,
+    d_rgbs: Vec<f32>,
+}
+
+fn resize(v: &mut Vec<f32>, n: usize) {
+    if v.len() != n {
+        v.resize(n, 0.0);
+    }
+}
+
+impl Trainer {
+    /// A fresh run on the training split.
+    pub fn new(config: NerfConfig, train: &scene::Split) -> Result<Self> {
+        config.validate()?;
+        let field = RadianceField::new(&config.model)?;
+        let adam = |n: usize| Adam::new(AdamConfig::with_lr(config.train.lr), n);
+        let adams = [
+            adam(field.networks()[0].1.num_params())?,
+            adam(field.networks()[1].1.num_params())?,
+            adam(field.networks()[2].1.num_params())?,
+        ];
+        Self::from_parts(config, field, adams, 0, train)
+    }
+
+    /// A run from saved parts (see [`crate::checkpoint`]).
+    pub fn from_parts(
+        config: NerfConfig,
+        field: RadianceField,
+        adams: [Adam; 3],
+        step: u64,
+        train: &scene::Split,
+    ) -> Result<Self> {
+        config.validate()?;
+        if train.is_empty() {
+            return Err(Error::config("training split", "at least one view", 0));
+        }
+        let grads = field.zero_grads();
+        Ok(Trainer {
+            config,
+            field,
+            adams,
+            grads,
+            ws: Workspace::default(),
+            rays: TrainRays::from_split(train)?,
+            step,
+            scratch: Scratch::default(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &NerfConfig {
+        &self.config
+    }
+
+    /// The field being trained.
+    pub fn field(&self) -> &RadianceField {
+        &self.field
+    }
+
+    /// The optimisers of the trunk, head and colour networks.
+    pub fn adams(&self) -> &[Adam; 3] {
+        &self.adams
+    }
+
+    /// Steps taken so far.
+    pub fn step_count(&self) -> u64 {
+        self.step
+    }
+
+    /// Bytes of the chunk workspace (the forward caches and gradient buffers of one chunk).
+    pub fn workspace_bytes(&self) -> usize {
+        self.ws.bytes()
+    }
+
+    /// The random generator of step `step` (0-based): stream `step` of the run's seed, so any
+    /// step's draws are known without replaying the earlier ones.
+    fn rng_for(&self, step: u64) -> ChaCha8Rng {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.config.train.seed);
+        rng.set_stream(step);
+        rng
+    }
+
+    /// One training step: draw `batch_rays` rays uniformly over all training pixels, jittered
+    /// stratified samples, render in chunks of `chunk_rays` accumulating the gradient of the
+    /// batch MSE, then one Adam step on every network.
+    ///
+    /// Errors: [`Error::NonFinite`] if the loss or a gradient is not finite (the parameters are
+    /// left as they were).
+    pub fn step(&mut self) -> Result<StepStats> {
+        let tc = self.config.train.clone();
+        let rc = self.config.render.clone();
+        let b = tc.batch_rays;
+        let s = rc.samples;
+        let mut rng = self.rng_for(self.step);
+        let total = self.rays.len();
+        let sc = &mut self.scratch;
+        resize(&mut sc.origins, 3 * b);
+        resize(&mut sc.dirs, 3 * b);
+        resize(&mut sc.target, 3 * b);
+        for r in 0..b {
+            let i = rng.gen_range(0..total);
+            let view = i / self.rays.pixels;
+            sc.origins[3 * r..3 * r + 3]
+                .copy_from_slice(&self.rays.origins[3 * view..3 * view + 3]);
+            sc.dirs[3 * r..3 * r + 3].copy_from_slice(&self.rays.directions[3 * i..3 * i + 3]);
+            sc.target[3 * r..3 * r + 3].copy_from_slice(&self.rays.colours[3 * i..3 * i + 3]);
+        }
+        let samples = stratified(
+            b,
+            Bounds::global(rc.near, rc.far),
+            s,
+            Mode::Jitter,
+            &mut rng,
+        )?;
+        self.grads.zero();
+        let background = background_of(&rc);
+        let norm = 1.0 / (3 * b) as f64;
+        let mut sse = 0.0f64;
+        let mut r0 = 0;
+        while r0 < b {
+            let r1 = (r0 + tc.chunk_rays).min(b);
+            let c = r1 - r0;
+            let m = c * s;
+            resize(&mut sc.points, 3 * m);
+            let o = &sc.origins[3 * r0..3 * r1];
+            let d = &sc.dirs[3 * r0..3 * r1];
+            let t = &samples.t[r0 * s..r1 * s];
+            let deltas = &samples.deltas[r0 * s..r1 * s];
+            points_into(o, d, t, s, &mut sc.points)?;
+            self.field.forward_train(&sc.points, d, s, &mut self.ws)?;
+            let input = CompositeInput::new(s, self.ws.sigma(), self.ws.rgb(), deltas)
+                .with_background(background);
+            resize(&mut sc.rgb, 3 * c);
+            resize(&mut sc.opacity, c);
+            composite_into(&input, &mut sc.rgb, None, &mut sc.opacity)?;
+            resize(&mut sc.d_rgb, 3 * c);
+            for ((g, &p), &y) in sc
+                .d_rgb
+                .iter_mut()
+                .zip(&sc.rgb)
+                .zip(&sc.target[3 * r0..3 * r1])
+            {
+                let e = p as f64 - y as f64;
+                sse += e * e;
+                *g = (2.0 * e * norm) as f32;
+            }
+            resize(&mut sc.d_sigma, m);
+            resize(&mut sc.d_rgbs, 3 * m);
+            composite_backward_into(
+                &input,
+                &CompositeGrads::rgb(&sc.d_rgb),
+                &mut sc.d_sigma,
+                &mut sc.d_rgbs,
+            )?;
+            self.field
+                .backward(&sc.d_sigma, &sc.d_rgbs, &mut self.ws, &mut self.grads)?;
+            r0 = r1;
+        }
+        let loss = sse * norm;
+        if !loss.is_finite() {
+            return Err(Error::NonFinite {
+                what: "loss",
+                step: self.step + 1,
+            });
+        }
+        if !self.grads.all_finite() {
+            return Err(Error::NonFinite {
+                what: "gradient",
+                step: self.step + 1,
+            });
+        }
+        let lr = tc.lr_at(self.step);
+        let params = self.field.params_mut();
+        for ((adam, p), g) in self.adams.iter_mut().zip(params).zip(self.grads.parts()) {
+            adam.config.lr = lr;
+            adam.step(p, g)?;
+        }
+        self.step += 1;
+        Ok(StepStats {
+            step: self.step,
+            loss,
+            psnr: -10.0 * loss.log10(),
+        })
+    }
+
+    /// Gives the parts back: config, field, optimisers, step.
+    pub fn into_parts(self) -> (NerfConfig, RadianceField, [Adam; 3], u64) {
+        (self.config, self.field, self.adams, self.step)
+    }
+}
