@@ -11,10 +11,12 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+mod data;
 mod fit_image;
 mod progress;
 mod run_dir;
 mod sweep;
+mod train;
 
 /// Neural fields on the CPU: 2D image fields and NeRF.
 #[derive(Parser)]
@@ -28,8 +30,8 @@ struct Cli {
 enum Command {
     /// Fit a 2D neural field to one image, or sweep model sizes with --sweep.
     FitImage(fit_image::FitImageArgs),
-    /// Train a NeRF on posed images (issue 4).
-    Train,
+    /// Train a NeRF on posed images (a course npz, a Blender or an instant-ngp folder).
+    Train(train::TrainArgs),
     /// Render novel views and depth from a checkpoint (issue 4).
     Render,
     /// Evaluate a checkpoint on a dataset split (issue 4).
@@ -43,7 +45,7 @@ enum Command {
 fn run(cli: Cli) -> anyhow::Result<()> {
     let (name, issue) = match cli.command {
         Command::FitImage(args) => return fit_image::run(&args),
-        Command::Train => ("train", 4),
+        Command::Train(args) => return train::run(&args),
         Command::Render => ("render", 4),
         Command::Eval => ("eval", 4),
         Command::Rays => ("rays", 4),

@@ -1,0 +1,156 @@
+//! Loading a DATA argument (a course npz, a Blender folder, an instant-ngp/nerfstudio
+//! `transforms.json`), the options that go with it, and evaluating a field on a split.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use nerf::{RadianceField, RenderConfig, RenderedImage};
+use serde::{Deserialize, Serialize};
+
+/// The colour RGBA images are composited on.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BackgroundArg {
+    /// Black (the course npz's convention).
+    Black,
+    /// White (the usual Blender convention).
+    White,
+}
+
+/// Flags that say how to read DATA.
+#[derive(clap::Args, Debug, Clone, Serialize, Deserialize)]
+pub struct DataArgs {
+    /// Background for RGBA images (Blender and instant-ngp layouts; the npz is black).
+    #[arg(long, value_enum, default_value = "black")]
+    pub background: BackgroundArg,
+    /// Integer downscale factor of the images (area-averaged), e.g. 2 for the 400x400 Blender
+    /// lego at the course's 200x200.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub downscale: u32,
+    /// Without a validation split, every N-th frame is held out for validation (0: none).
+    #[arg(long, value_name = "N", default_value_t = 8)]
+    pub holdout_every: usize,
+}
+
+impl Default for DataArgs {
+    fn default() -> Self {
+        DataArgs {
+            background: BackgroundArg::Black,
+            downscale: 1,
+            holdout_every: 8,
+        }
+    }
+}
+
+/// Where a dataset came from, for `config.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct DataInfo {
+    /// The path as given.
+    pub path: PathBuf,
+    /// How it was read.
+    pub options: DataArgs,
+}
+
+/// Loads DATA: a `.npz` in the course layout, a folder with `transforms_train.json`
+/// (Blender) or `transforms.json` (instant-ngp / nerfstudio), or such a JSON file itself.
+pub fn load(path: &Path, args: &DataArgs) -> Result<scene::Dataset> {
+    let background = match args.background {
+        BackgroundArg::Black => scene::Background::Black,
+        BackgroundArg::White => scene::Background::White,
+    };
+    let options = scene::LoadOptions {
+        background,
+        downscale: args.downscale,
+        max_frames: None,
+        holdout_every: args.holdout_every,
+    };
+    let data = scene::load(path, &options)?;
+    Ok(data)
+}
+
+/// The render settings for a dataset: its bounds and background.
+pub fn render_for(data: &scene::Dataset, mut render: RenderConfig) -> RenderConfig {
+    render.near = data.near;
+    render.far = data.far;
+    render.background = data.background.rgb();
+    render
+}
+
+/// One evaluated view.
+pub struct ViewEval {
+    /// The render.
+    pub image: RenderedImage,
+    /// PSNR against the ground truth, dB.
+    pub psnr: f64,
+}
+
+/// Renders view `i` of `split` and compares it with its image.
+pub fn eval_view(
+    field: &RadianceField,
+    split: &scene::Split,
+    i: usize,
+    render: &RenderConfig,
+) -> Result<ViewEval> {
+    let rays = nerf::view_rays(split, i)?;
+    let image = nerf::render_image_rays(field, split.width(), split.height(), &rays, render)
+        .with_context(|| format!("rendering view {i}"))?;
+    let psnr = metrics::psnr(&image.rays.rgb, split.image(i))?;
+    Ok(ViewEval { image, psnr })
+}
+
+/// Ground truth | render | depth (normalised over this image), as one captioned strip.
+pub fn comparison(truth: &[f32], view: &ViewEval, caption: &str) -> Result<artifacts::RgbImage> {
+    let (w, h) = (view.image.width as usize, view.image.height as usize);
+    let gt = artifacts::rgb_f32_to_image(truth, w, h)?;
+    let render = artifacts::rgb_f32_to_image(&view.image.rays.rgb, w, h)?;
+    let depth = depth_image(&view.image, None)?;
+    Ok(artifacts::hstack(
+        &[gt, render, depth],
+        &[
+            "ground truth".to_string(),
+            format!("{caption}: {:.2} dB", view.psnr),
+            "depth".to_string(),
+        ],
+    )?)
+}
+
+/// The depth of a render as an RGB image (near = dark, far = light) over `range`, or over the
+/// image's own range of opaque pixels when `None`. Pixels of opacity < 0.5 show as black.
+pub fn depth_image(
+    image: &RenderedImage,
+    range: Option<(f32, f32)>,
+) -> Result<artifacts::RgbImage> {
+    let d = masked_depth(image);
+    let (lo, hi) = range
+        .or_else(|| artifacts::finite_range(&d))
+        .unwrap_or((0.0, 1.0));
+    let hi = if hi > lo { hi } else { lo + 1.0 };
+    // Opaque pixels map to [40, 255] so that the nearest is still distinguishable from empty.
+    let grey: Vec<f32> = d
+        .iter()
+        .map(|&v| {
+            if v.is_finite() {
+                (40.0 + 215.0 * ((v - lo) / (hi - lo)).clamp(0.0, 1.0)) / 255.0
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let rgb: Vec<f32> = grey.iter().flat_map(|&g| [g, g, g]).collect();
+    Ok(artifacts::rgb_f32_to_image(
+        &rgb,
+        image.width as usize,
+        image.height as usize,
+    )?)
+}
+
+/// Normalised depth where opacity >= 0.5, infinity elsewhere.
+pub fn masked_depth(image: &RenderedImage) -> Vec<f32> {
+    image
+        .rays
+        .normalized_depth()
+        .iter()
+        .zip(&image.rays.opacity)
+        .map(|(&d, &a)| if a >= 0.5 { d } else { f32::INFINITY })
+        .collect()
+}

@@ -1,0 +1,533 @@
+//! `nerf train DATA`: train a radiance field and write its run directory: `config.json`,
+//! `metrics.csv`, the PSNR charts (against steps and against seconds, SVG and PNG), validation
+//! renders beside the ground truth, and `checkpoint.safetensors`; `--resume` continues a run.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use artifacts::{Chart, MetricsWriter, Series};
+use nerf::{checkpoint, ModelConfig, NerfConfig, Trainer};
+use serde::{Deserialize, Serialize};
+
+use crate::data::{self, DataArgs, DataInfo};
+use crate::{progress, run_dir};
+
+/// Columns of `metrics.csv`.
+pub const METRICS_COLUMNS: [&str; 4] = ["step", "seconds", "train_psnr", "val_psnr"];
+/// A metrics row every this many steps (and at every evaluation).
+const LOG_EVERY: u64 = 10;
+
+/// The presets of `--preset`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Preset {
+    /// The course's model and settings (DESIGN.md).
+    Spec,
+    /// Hash grid, tiny MLPs, occupancy grid (issue 5: not built yet).
+    Fast,
+}
+
+/// Arguments of `nerf train`.
+#[derive(clap::Args, Debug)]
+pub struct TrainArgs {
+    /// The dataset: a course-layout .npz, a folder with transforms_train.json (Blender) or
+    /// transforms.json (instant-ngp / nerfstudio).
+    pub data: PathBuf,
+    /// Run directory [default: runs/train-STEM].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Model and settings preset.
+    #[arg(long, value_enum, default_value = "spec")]
+    pub preset: Preset,
+    /// Training steps in total (a resumed run continues up to this count) [default: 1000].
+    #[arg(long, value_name = "N", conflicts_with = "minutes")]
+    pub iters: Option<u64>,
+    /// Train for this many minutes of training time instead of a number of steps.
+    #[arg(long, value_name = "M")]
+    pub minutes: Option<f64>,
+    /// Rays per step [default: 10000, the course's].
+    #[arg(long, value_name = "N")]
+    pub batch_rays: Option<usize>,
+    /// Samples per ray [default: 64].
+    #[arg(long, value_name = "N")]
+    pub samples: Option<usize>,
+    /// Adam's learning rate [default: 5e-4].
+    #[arg(long, value_name = "X", allow_negative_numbers = true)]
+    pub lr: Option<f32>,
+    /// Rays per chunk of the gradient accumulation (bounds the memory) [default: 1024].
+    #[arg(long, value_name = "N")]
+    pub chunk_rays: Option<usize>,
+    /// Evaluate on the validation views every N steps (0: only at the end).
+    #[arg(long, value_name = "N", default_value_t = 500)]
+    pub eval_every: u64,
+    /// Do not evaluate at all.
+    #[arg(long)]
+    pub no_eval: bool,
+    /// Evaluate on the first N validation views only [default: all].
+    #[arg(long, value_name = "N")]
+    pub eval_views: Option<usize>,
+    /// Write a checkpoint every N steps (0: at evaluations and at the end only).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub checkpoint_every: u64,
+    /// Seed of the initialisation and of the ray and sample draws [default: 0].
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// Continue the run in --out from its checkpoint (optimiser state and random draws
+    /// included: the result matches an uninterrupted run).
+    #[arg(long)]
+    pub resume: bool,
+    /// Model: frequencies of the positional encoding of points [default: 10].
+    #[arg(long, value_name = "L")]
+    pub pos_freqs: Option<usize>,
+    /// Model: frequencies of the encoding of view directions; "none" for a colour that does
+    /// not depend on the view [default: 4].
+    #[arg(long, value_name = "L|none")]
+    pub dir_freqs: Option<String>,
+    /// Model: width of the trunk's layers [default: 256].
+    #[arg(long, value_name = "W")]
+    pub width: Option<usize>,
+    /// Model: number of trunk layers [default: 8].
+    #[arg(long, value_name = "D")]
+    pub depth: Option<usize>,
+    /// Model: the trunk layer that takes the encoded point again, 0-based; "none" for no skip
+    /// [default: 4].
+    #[arg(long, value_name = "K|none")]
+    pub skip: Option<String>,
+    /// Model: width of the feature and of the colour branch's hidden layer [defaults: 256, 128].
+    #[arg(long, value_name = "W")]
+    pub feature: Option<usize>,
+    /// Model: width of the colour branch's hidden layer [default: 128].
+    #[arg(long, value_name = "W")]
+    pub colour_width: Option<usize>,
+    /// How to read DATA.
+    #[command(flatten)]
+    pub data_args: DataArgs,
+}
+
+/// `config.json` of a training run: the configuration that rebuilds the model (`model`,
+/// `render`, `train`, as [`NerfConfig`]) and how the run was set up.
+#[derive(Serialize, Deserialize, Debug, Clone)]
+pub struct RunConfig {
+    /// The command.
+    pub command: String,
+    /// The crate version that wrote it.
+    pub version: String,
+    /// The dataset.
+    pub data: DataInfo,
+    /// The preset.
+    pub preset: Preset,
+    /// Step budget (None with --minutes).
+    pub iters: Option<u64>,
+    /// Minutes budget.
+    pub minutes: Option<f64>,
+    /// Evaluation period (0: at the end; None: never).
+    pub eval_every: Option<u64>,
+    /// Validation views evaluated.
+    pub eval_views: usize,
+    /// Parameters of the model.
+    pub params: usize,
+    /// Model, rendering and training settings.
+    #[serde(flatten)]
+    pub nerf: NerfConfig,
+}
+
+fn parse_opt(flag: &str, v: &Option<String>) -> Result<Option<Option<usize>>> {
+    match v.as_deref() {
+        None => Ok(None),
+        Some("none") => Ok(Some(None)),
+        Some(s) => s
+            .parse::<usize>()
+            .map(|n| Some(Some(n)))
+            .with_context(|| format!("--{flag} must be a number or `none`, got {s:?}")),
+    }
+}
+
+/// The configuration that the flags describe (defaults from the preset).
+pub fn config_from_args(args: &TrainArgs) -> Result<NerfConfig> {
+    if args.preset == Preset::Fast {
+        bail!("--preset fast is not built yet (it arrives with issue 5); use --preset spec");
+    }
+    let mut c = NerfConfig::spec();
+    let m: &mut ModelConfig = &mut c.model;
+    if let Some(v) = args.pos_freqs {
+        m.pos_freqs = v;
+    }
+    if let Some(v) = parse_opt("dir-freqs", &args.dir_freqs)? {
+        m.dir_freqs = v;
+    }
+    if let Some(v) = args.width {
+        m.width = v;
+    }
+    if let Some(v) = args.depth {
+        m.depth = v;
+        if m.skip.is_some_and(|s| s >= v) && args.skip.is_none() {
+            m.skip = None;
+        }
+    }
+    if let Some(v) = parse_opt("skip", &args.skip)? {
+        m.skip = v;
+    }
+    if let Some(v) = args.feature {
+        m.feature = v;
+    }
+    if let Some(v) = args.colour_width {
+        m.colour_width = v;
+    }
+    if let Some(s) = args.seed {
+        m.seed = s;
+        c.train.seed = s;
+    }
+    if let Some(v) = args.batch_rays {
+        c.train.batch_rays = v;
+    }
+    if let Some(v) = args.chunk_rays {
+        c.train.chunk_rays = v;
+    }
+    if let Some(v) = args.lr {
+        c.train.lr = v;
+    }
+    if let Some(v) = args.samples {
+        c.render.samples = v;
+    }
+    c.validate().map_err(flag_error)?;
+    Ok(c)
+}
+
+/// A configuration error in the words of the flags.
+fn flag_error(e: nerf::Error) -> anyhow::Error {
+    match e {
+        nerf::Error::Config {
+            what,
+            requirement,
+            value,
+        } => anyhow::anyhow!(
+            "--{} must be {requirement}, got {value}",
+            what.replace('_', "-")
+        ),
+        other => other.into(),
+    }
+}
+
+/// Runs `nerf train`.
+pub fn run(args: &TrainArgs) -> Result<()> {
+    if let Some(m) = args.minutes {
+        if !(m.is_finite() && m > 0.0) {
+            bail!("--minutes must be finite and > 0, got {m}");
+        }
+    }
+    if args.iters == Some(0) {
+        bail!("--iters must be >= 1, got 0");
+    }
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| run_dir::default_for(&args.data, "train", ""));
+    let dataset = data::load(&args.data, &args.data_args)?;
+    let (trainer, run_config) = if args.resume {
+        let ck = checkpoint::checkpoint_path(&out);
+        if !ck.is_file() {
+            bail!(
+                "--resume: {} holds no checkpoint ({} does not exist)",
+                out.display(),
+                ck.display()
+            );
+        }
+        let trainer = checkpoint::resume(&out, &dataset.train)?;
+        let cfg_path = out.join(checkpoint::CONFIG_FILE);
+        let mut rc: RunConfig = serde_json::from_str(
+            &std::fs::read_to_string(&cfg_path)
+                .with_context(|| format!("cannot read {}", cfg_path.display()))?,
+        )
+        .with_context(|| format!("{}: not a `nerf train` config", cfg_path.display()))?;
+        rc.iters = args.iters.or(rc.iters);
+        rc.minutes = args.minutes.or(if args.iters.is_some() {
+            None
+        } else {
+            rc.minutes
+        });
+        (trainer, rc)
+    } else {
+        let mut nerf_config = config_from_args(args)?;
+        nerf_config.render = data::render_for(&dataset, nerf_config.render);
+        let trainer = Trainer::new(nerf_config.clone(), &dataset.train)?;
+        let val_len = dataset.val.as_ref().map_or(0, |v| v.len());
+        let rc = RunConfig {
+            command: "train".into(),
+            version: env!("CARGO_PKG_VERSION").into(),
+            data: DataInfo {
+                path: args.data.clone(),
+                options: args.data_args.clone(),
+            },
+            preset: args.preset,
+            iters: if args.minutes.is_some() {
+                None
+            } else {
+                Some(args.iters.unwrap_or(1000))
+            },
+            minutes: args.minutes,
+            eval_every: if args.no_eval {
+                None
+            } else {
+                Some(args.eval_every)
+            },
+            eval_views: args.eval_views.unwrap_or(val_len).min(val_len),
+            params: trainer.field().num_params(),
+            nerf: nerf_config,
+        };
+        run_dir::create(&out)?;
+        (trainer, rc)
+    };
+    train(trainer, &dataset, &run_config, args, &out)
+}
+
+/// The training loop of a run directory, fresh or resumed.
+fn train(
+    mut trainer: Trainer,
+    data: &scene::Dataset,
+    rc: &RunConfig,
+    args: &TrainArgs,
+    out: &Path,
+) -> Result<()> {
+    let start_step = trainer.step_count();
+    let metrics_path = out.join("metrics.csv");
+    let (mut metrics, mut seconds, mut curves) = if args.resume {
+        let old = artifacts::read_metrics(&metrics_path)?;
+        let curves = Curves::from_metrics(&old, start_step);
+        let seconds = curves.last_seconds;
+        // Rows after the checkpoint's step belong to the interrupted run: rewrite without them.
+        let mut w = MetricsWriter::create(&metrics_path, &METRICS_COLUMNS)?;
+        for row in &curves.rows {
+            w.write_row_opt(row)?;
+        }
+        (w, seconds, curves)
+    } else {
+        (
+            MetricsWriter::create(&metrics_path, &METRICS_COLUMNS)?,
+            0.0,
+            Curves::default(),
+        )
+    };
+    artifacts::write_json_atomic(out.join(checkpoint::CONFIG_FILE), rc)?;
+    let val = data.val.as_ref().filter(|v| !v.is_empty());
+    let eval_every = rc.eval_every.filter(|_| val.is_some() && rc.eval_views > 0);
+    if rc.eval_every.is_some() && eval_every.is_none() {
+        eprintln!(
+            "note: {} has no validation views: no evaluation",
+            rc.data.path.display()
+        );
+    }
+    let budget_steps = rc.iters;
+    let budget_seconds = rc.minutes.map(|m| m * 60.0);
+    let bar = match budget_steps {
+        Some(n) => progress::steps(n),
+        None => progress::steps(0),
+    };
+    bar.set_position(start_step);
+    let fields = trainer.field().num_params();
+    progress::log(
+        &bar,
+        &format!(
+            "training {} parameters on {} views of {}x{} ({} rays a step, {} samples a ray)",
+            crate::fit_image::grouped(fields),
+            data.train.len(),
+            data.train.width(),
+            data.train.height(),
+            rc.nerf.train.batch_rays,
+            rc.nerf.render.samples
+        ),
+    );
+    let mut step = start_step;
+    loop {
+        let done = match (budget_steps, budget_seconds) {
+            (Some(n), _) => step >= n,
+            (None, Some(s)) => seconds >= s,
+            (None, None) => true,
+        };
+        if done {
+            break;
+        }
+        let t0 = Instant::now();
+        let stats = trainer.step().map_err(|e| match e {
+            nerf::Error::NonFinite { .. } => anyhow::anyhow!("{e}; try a smaller --lr"),
+            other => other.into(),
+        })?;
+        seconds += t0.elapsed().as_secs_f64();
+        step = stats.step;
+        bar.set_position(step);
+        bar.set_message(format!("{:.2} dB", stats.psnr));
+        let last = match (budget_steps, budget_seconds) {
+            (Some(n), _) => step >= n,
+            (None, Some(s)) => seconds >= s,
+            _ => true,
+        };
+        let eval_now = eval_every.is_some_and(|e| (e > 0 && step % e == 0) || last);
+        let val_psnr = if eval_now {
+            let v = val.expect("eval only with val views");
+            Some(evaluate(&trainer, v, rc, step, out, &bar)?)
+        } else {
+            None
+        };
+        if step % LOG_EVERY == 0 || eval_now || last {
+            let row = [Some(step as f64), Some(seconds), Some(stats.psnr), val_psnr];
+            metrics.write_row_opt(&row)?;
+            curves.push(row);
+        }
+        let ck_now =
+            eval_now || last || (args.checkpoint_every > 0 && step % args.checkpoint_every == 0);
+        if ck_now {
+            metrics.sync()?;
+            checkpoint::save(out, &trainer)?;
+            artifacts::write_json_atomic(out.join(checkpoint::CONFIG_FILE), rc)?;
+            curves.chart(out, rc)?;
+        }
+    }
+    bar.finish_and_clear();
+    metrics.sync()?;
+    if step == start_step {
+        println!(
+            "nothing to do: the run in {} is at step {step} already",
+            out.display()
+        );
+        return Ok(());
+    }
+    let val_line = curves
+        .val
+        .last()
+        .map(|(_, p)| format!(", validation PSNR {p:.2} dB"))
+        .unwrap_or_default();
+    println!(
+        "trained {} steps ({} to {step}) in {seconds:.1} s of training ({:.3} s/step){val_line}",
+        step - start_step,
+        start_step,
+        if step > 0 { seconds / step as f64 } else { 0.0 }
+    );
+    println!(
+        "wrote {}: config.json metrics.csv psnr_steps.{{svg,png}} psnr_seconds.{{svg,png}} val/ checkpoint.safetensors",
+        out.display()
+    );
+    Ok(())
+}
+
+/// Renders the first `rc.eval_views` validation views, writes `val/step_NNNNNN.png` (ground
+/// truth, render and depth of the first views) and returns the mean PSNR over the views.
+fn evaluate(
+    trainer: &Trainer,
+    val: &scene::Split,
+    rc: &RunConfig,
+    step: u64,
+    out: &Path,
+    bar: &indicatif::ProgressBar,
+) -> Result<f64> {
+    let n = rc.eval_views.min(val.len());
+    let t0 = Instant::now();
+    let mut sum = 0.0;
+    let mut strips = Vec::new();
+    for i in 0..n {
+        bar.set_message(format!("evaluating view {}/{n}", i + 1));
+        let v = data::eval_view(trainer.field(), val, i, &trainer.config().render)?;
+        sum += v.psnr;
+        if i < 3 {
+            strips.push(data::comparison(val.image(i), &v, &format!("step {step}"))?);
+        }
+    }
+    let mean = sum / n as f64;
+    let dir = out.join("val");
+    artifacts::ensure_dir(&dir)?;
+    let stacked = stack_vertically(&strips);
+    artifacts::save_png(dir.join(format!("step_{step:06}.png")), &stacked)?;
+    progress::log(
+        bar,
+        &format!(
+            "step {step}: validation PSNR {mean:.2} dB over {n} views ({:.1} s to render)",
+            t0.elapsed().as_secs_f64()
+        ),
+    );
+    Ok(mean)
+}
+
+/// Images of the same width one above the other.
+fn stack_vertically(images: &[artifacts::RgbImage]) -> artifacts::RgbImage {
+    let w = images.iter().map(|i| i.width()).max().unwrap_or(1);
+    let h: u32 = images.iter().map(|i| i.height()).sum::<u32>().max(1);
+    let mut out = artifacts::RgbImage::from_pixel(w, h, image::Rgb([255, 255, 255]));
+    let mut y = 0;
+    for img in images {
+        image::imageops::replace(&mut out, img, 0, y as i64);
+        y += img.height();
+    }
+    out
+}
+
+/// The logged curves, for the charts.
+#[derive(Default)]
+struct Curves {
+    rows: Vec<[Option<f64>; 4]>,
+    train: Vec<(f64, f64, f64)>,
+    val: Vec<(f64, f64)>,
+    val_seconds: Vec<(f64, f64)>,
+    last_seconds: f64,
+}
+
+impl Curves {
+    fn from_metrics(m: &artifacts::Metrics, up_to_step: u64) -> Self {
+        let mut c = Curves::default();
+        let cols: Vec<Vec<Option<f64>>> = METRICS_COLUMNS
+            .iter()
+            .map(|name| m.column(name).unwrap_or_default())
+            .collect();
+        for i in 0..cols[0].len() {
+            let row = [cols[0][i], cols[1][i], cols[2][i], cols[3][i]];
+            if row[0].is_some_and(|s| s <= up_to_step as f64) {
+                c.push(row);
+            }
+        }
+        c
+    }
+
+    fn push(&mut self, row: [Option<f64>; 4]) {
+        self.rows.push(row);
+        let (Some(step), Some(secs)) = (row[0], row[1]) else {
+            return;
+        };
+        self.last_seconds = secs;
+        if let Some(p) = row[2].filter(|p| p.is_finite()) {
+            self.train.push((step, secs, p));
+        }
+        if let Some(p) = row[3].filter(|p| p.is_finite()) {
+            self.val.push((step, p));
+            self.val_seconds.push((secs, p));
+        }
+    }
+
+    fn chart(&self, out: &Path, rc: &RunConfig) -> Result<()> {
+        let m = &rc.nerf.model;
+        let title = format!(
+            "{}: PE {}/{}, {} x {}, {} parameters",
+            rc.data
+                .path
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+            m.pos_freqs,
+            m.dir_freqs.map_or("-".into(), |l| l.to_string()),
+            m.depth,
+            m.width,
+            crate::fit_image::grouped(rc.params)
+        );
+        let train_steps: Vec<(f64, f64)> = self.train.iter().map(|&(s, _, p)| (s, p)).collect();
+        let train_secs: Vec<(f64, f64)> = self.train.iter().map(|&(_, t, p)| (t, p)).collect();
+        let by_steps = Chart::new(title.clone(), "step", "PSNR (dB)")
+            .with_series(Series::line("train (batch)", train_steps))
+            .with_series(Series::line_and_points("validation", self.val.clone()));
+        artifacts::save_chart(&by_steps, out.join("psnr_steps"))?;
+        let by_secs = Chart::new(title, "training seconds", "PSNR (dB)")
+            .with_series(Series::line("train (batch)", train_secs))
+            .with_series(Series::line_and_points(
+                "validation",
+                self.val_seconds.clone(),
+            ));
+        artifacts::save_chart(&by_secs, out.join("psnr_seconds"))?;
+        Ok(())
+    }
+}
