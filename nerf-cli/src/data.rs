@@ -154,3 +154,84 @@ pub fn masked_depth(image: &RenderedImage) -> Vec<f32> {
         .map(|(&d, &a)| if a >= 0.5 { d } else { f32::INFINITY })
         .collect()
 }
+
+/// A trained run read back from its directory: `config.json` (a [`crate::train::RunConfig`])
+/// and the checkpoint (model, render settings, step).
+pub struct Run {
+    /// The run directory as given.
+    pub dir: PathBuf,
+    /// Its `config.json`.
+    pub config: crate::train::RunConfig,
+    /// Its `checkpoint.safetensors`.
+    pub checkpoint: nerf::checkpoint::Loaded,
+}
+
+/// Reads a run directory written by `nerf train` (or the checkpoint file itself): a missing
+/// directory, a directory without `checkpoint.safetensors` or `config.json`, and a truncated or
+/// corrupt checkpoint are errors naming the file.
+pub fn load_run(dir_or_file: &Path) -> Result<Run> {
+    use nerf::checkpoint;
+    if !dir_or_file.exists() {
+        anyhow::bail!("{}: no such run directory", dir_or_file.display());
+    }
+    let ck = checkpoint::checkpoint_path(dir_or_file);
+    let dir = if dir_or_file.is_file() {
+        dir_or_file
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."))
+            .to_path_buf()
+    } else {
+        dir_or_file.to_path_buf()
+    };
+    if !ck.is_file() {
+        anyhow::bail!(
+            "{} holds no checkpoint ({} does not exist); expected the directory of a `nerf train` run",
+            dir.display(),
+            ck.display()
+        );
+    }
+    let cfg_path = dir.join(checkpoint::CONFIG_FILE);
+    let text = std::fs::read_to_string(&cfg_path)
+        .with_context(|| format!("cannot read {}", cfg_path.display()))?;
+    let config: crate::train::RunConfig = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not a `nerf train` config", cfg_path.display()))?;
+    let checkpoint = checkpoint::load(&ck)?;
+    Ok(Run {
+        dir,
+        config,
+        checkpoint,
+    })
+}
+
+/// The rays of every pixel of a novel view: the camera of `split` (intrinsics and lens
+/// distortion) placed at `pose`, in image order.
+pub fn pose_rays(split: &scene::Split, pose: &camera::Pose) -> Result<camera::Rays> {
+    let k = split.intrinsics();
+    Ok(match split.distortion() {
+        Some(d) => camera::image_rays_distorted(k, d, pose)?,
+        None => camera::image_rays(k, pose),
+    })
+}
+
+/// The world range `(lo, hi)` of the opaque pixels' depth ([`masked_depth`]) over all
+/// `images`, for depth pictures normalised over a whole video; `None` when no pixel is opaque.
+pub fn depth_range<'a>(images: impl IntoIterator<Item = &'a RenderedImage>) -> Option<(f32, f32)> {
+    images
+        .into_iter()
+        .filter_map(|im| artifacts::finite_range(&masked_depth(im)))
+        .reduce(|(a, b), (c, d)| (a.min(c), b.max(d)))
+}
+
+/// A progress bar over the views of a render or an evaluation: position, views per second,
+/// a message (e.g. the last PSNR), ETA. Drawn only when stderr is a terminal.
+pub fn views_bar(len: u64, what: &str) -> indicatif::ProgressBar {
+    let template = format!(
+        "{{elapsed_precise}} [{{bar:30}}] {{pos}}/{{len}} {what}, {{per_sec}}, ETA {{eta}} {{msg}}"
+    );
+    let style = indicatif::ProgressStyle::with_template(&template)
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .progress_chars("=> ");
+    indicatif::ProgressBar::with_draw_target(Some(len), indicatif::ProgressDrawTarget::stderr())
+        .with_style(style)
+}

@@ -12,8 +12,12 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 mod data;
+mod demo;
+mod eval;
 mod fit_image;
 mod progress;
+mod rays;
+mod render;
 mod run_dir;
 mod sweep;
 mod train;
@@ -32,26 +36,25 @@ enum Command {
     FitImage(fit_image::FitImageArgs),
     /// Train a NeRF on posed images (a course npz, a Blender or an instant-ngp folder).
     Train(train::TrainArgs),
-    /// Render novel views and depth from a checkpoint (issue 4).
-    Render,
-    /// Evaluate a checkpoint on a dataset split (issue 4).
-    Eval,
-    /// Write cameras, rays and samples for inspection (issue 4).
-    Rays,
-    /// Train and render the built-in scene (issue 4).
-    Demo,
+    /// Render novel views (and depth) from a checkpoint as PNG frames and GIFs.
+    Render(render::Args),
+    /// Evaluate a checkpoint on a dataset split: PSNR and SSIM per view and their means.
+    Eval(eval::Args),
+    /// Write cameras, rays and samples as a PLY file and a picture from above.
+    Rays(rays::Args),
+    /// Train on the built-in scene and render its orbit and depth GIFs (no download).
+    Demo(demo::Args),
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
-    let (name, issue) = match cli.command {
-        Command::FitImage(args) => return fit_image::run(&args),
-        Command::Train(args) => return train::run(&args),
-        Command::Render => ("render", 4),
-        Command::Eval => ("eval", 4),
-        Command::Rays => ("rays", 4),
-        Command::Demo => ("demo", 4),
-    };
-    anyhow::bail!("`nerf {name}` is not built yet (it arrives with issue {issue})")
+    match cli.command {
+        Command::FitImage(args) => fit_image::run(&args),
+        Command::Train(args) => train::run(&args),
+        Command::Render(args) => render::run(&args),
+        Command::Eval(args) => eval::run(&args),
+        Command::Rays(args) => rays::run(&args),
+        Command::Demo(args) => demo::run(&args),
+    }
 }
 
 /// A clap usage error as one line: the message and its tips, without the usage block

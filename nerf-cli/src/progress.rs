@@ -33,3 +33,11 @@ fn bar(len: u64, template: &str) -> ProgressBar {
 pub fn log(bar: &ProgressBar, line: &str) {
     bar.suspend(|| eprintln!("{line}"));
 }
+
+/// A bar over rendered frames or views.
+pub fn frames(len: u64) -> ProgressBar {
+    bar(
+        len,
+        "{elapsed_precise} [{bar:30}] {pos}/{len} frames, ETA {eta}",
+    )
+}

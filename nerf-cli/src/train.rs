@@ -278,17 +278,40 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         run_dir::create(&out)?;
         (trainer, rc)
     };
-    train(trainer, &dataset, &run_config, args, &out)
+    let options = LoopOptions {
+        resume: args.resume,
+        checkpoint_every: args.checkpoint_every,
+    };
+    train(trainer, &dataset, &run_config, &options, &out)?;
+    Ok(())
 }
 
-/// The training loop of a run directory, fresh or resumed.
-fn train(
+/// How the training loop runs besides its [`RunConfig`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LoopOptions {
+    /// Continue the metrics of an existing run directory.
+    pub resume: bool,
+    /// A checkpoint every this many steps (0: at evaluations and at the end).
+    pub checkpoint_every: u64,
+}
+
+/// What a training loop ended with.
+pub struct Outcome {
+    /// The trained state.
+    pub trainer: Trainer,
+    /// Training seconds (evaluation excluded).
+    pub seconds: f64,
+}
+
+/// The training loop of a run directory, fresh or resumed: metrics rows, evaluations,
+/// validation renders, checkpoints and charts.
+pub fn train(
     mut trainer: Trainer,
     data: &scene::Dataset,
     rc: &RunConfig,
-    args: &TrainArgs,
+    args: &LoopOptions,
     out: &Path,
-) -> Result<()> {
+) -> Result<Outcome> {
     let start_step = trainer.step_count();
     let metrics_path = out.join("metrics.csv");
     let (mut metrics, mut seconds, mut curves) = if args.resume {
@@ -361,20 +384,21 @@ fn train(
             (None, Some(s)) => seconds >= s,
             _ => true,
         };
-        let eval_now = eval_every.is_some_and(|e| (e > 0 && step % e == 0) || last);
+        let eval_now = eval_every.is_some_and(|e| (e > 0 && step.is_multiple_of(e)) || last);
         let val_psnr = if eval_now {
             let v = val.expect("eval only with val views");
             Some(evaluate(&trainer, v, rc, step, out, &bar)?)
         } else {
             None
         };
-        if step % LOG_EVERY == 0 || eval_now || last {
+        if step.is_multiple_of(LOG_EVERY) || eval_now || last {
             let row = [Some(step as f64), Some(seconds), Some(stats.psnr), val_psnr];
             metrics.write_row_opt(&row)?;
             curves.push(row);
         }
-        let ck_now =
-            eval_now || last || (args.checkpoint_every > 0 && step % args.checkpoint_every == 0);
+        let ck_now = eval_now
+            || last
+            || (args.checkpoint_every > 0 && step.is_multiple_of(args.checkpoint_every));
         if ck_now {
             metrics.sync()?;
             checkpoint::save(out, &trainer)?;
@@ -389,7 +413,7 @@ fn train(
             "nothing to do: the run in {} is at step {step} already",
             out.display()
         );
-        return Ok(());
+        return Ok(Outcome { trainer, seconds });
     }
     let val_line = curves
         .val
@@ -406,7 +430,7 @@ fn train(
         "wrote {}: config.json metrics.csv psnr_steps.{{svg,png}} psnr_seconds.{{svg,png}} val/ checkpoint.safetensors",
         out.display()
     );
-    Ok(())
+    Ok(Outcome { trainer, seconds })
 }
 
 /// Renders the first `rc.eval_views` validation views, writes `val/step_NNNNNN.png` (ground

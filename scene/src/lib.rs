@@ -47,6 +47,7 @@ mod load;
 mod ngp;
 mod npy;
 mod npz;
+mod poses;
 mod procedural;
 
 pub use blender::{load_blender, load_blender_split, BlenderOptions, BLENDER_FAR, BLENDER_NEAR};
@@ -55,6 +56,7 @@ pub use error::{Error, Result};
 pub use load::{load, LoadOptions};
 pub use ngp::{holdout_split, load_ngp, DEFAULT_HOLDOUT_EVERY, NEAR_FLOOR_FRACTION};
 pub use npz::{load_npz, COURSE_FAR, COURSE_NEAR};
+pub use poses::load_poses_npz;
 pub use procedural::{
     procedural_poses, procedural_scene, AnalyticScene, Hit, Light, Object, ProceduralOptions,
     ProceduralScene, Renders, Shape, MAX_SUPERSAMPLE, PROCEDURAL_FAR, PROCEDURAL_MAX_ELEVATION_DEG,
