@@ -276,6 +276,43 @@ impl NerfConfig {
         }
     }
 
+    /// The model and settings sized for the built-in procedural scene
+    /// (`scene::procedural_scene`), used by `nerf demo`.
+    ///
+    /// The scene is four solid-coloured shapes on a ground disk, lit by one directional light
+    /// without shadows or highlights: its colour depends on the position only (Lambertian), and
+    /// its detail is smooth shading plus sharp silhouettes at 64x64 pixels. The course's model
+    /// is sized for lego at 200x200 with view-dependent effects; here the colour branch gets no
+    /// view direction, and the trunk is 4 layers of 128 (a quarter of the spec's
+    /// multiply-adds per layer, half its depth, no skip: about 60 k parameters against 600 k).
+    /// Positions keep 8 frequencies, because the silhouettes need them. Every camera is 4 from
+    /// the origin and the scene lies within `[-1, 1]^3`, within sqrt(3) of the origin, so rays
+    /// are sampled in `[4 - 1.8, 4 + 1.8]` rather than the generic `[2, 6]`, which puts more of
+    /// the 48 samples near the surfaces. With a model this small a larger learning rate
+    /// (3e-3, decaying 5x per 1,000 steps) is stable and converges faster.
+    pub fn builtin_scene(seed: u64) -> Self {
+        let mut c = NerfConfig::spec();
+        c.model = ModelConfig {
+            pos_freqs: 8,
+            dir_freqs: None,
+            width: 128,
+            depth: 4,
+            skip: None,
+            feature: 64,
+            colour_width: 64,
+            seed,
+            ..ModelConfig::spec()
+        };
+        c.train.batch_rays = 1024;
+        c.train.lr = 3e-3;
+        c.train.lr_decay = 0.2;
+        c.train.seed = seed;
+        c.render.samples = 48;
+        c.render.near = scene::PROCEDURAL_RADIUS - 1.8;
+        c.render.far = scene::PROCEDURAL_RADIUS + 1.8;
+        c
+    }
+
     /// Checks all three parts.
     pub fn validate(&self) -> Result<()> {
         self.model.validate()?;

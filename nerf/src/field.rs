@@ -348,7 +348,7 @@ impl RadianceField {
 
     /// Densities only at `points: [m, 3]` (the colour branch is skipped).
     pub fn density(&self, points: &[f32]) -> Result<Vec<f32>> {
-        if points.len() % 3 != 0 {
+        if !points.len().is_multiple_of(3) {
             return Err(Error::config(
                 "points",
                 "a multiple of 3 values",
@@ -370,7 +370,7 @@ impl RadianceField {
         if samples == 0 {
             return Err(Error::config("samples", ">= 1", 0));
         }
-        if dirs.len() % 3 != 0 {
+        if !dirs.len().is_multiple_of(3) {
             return Err(Error::config(
                 "dirs [rays, 3]",
                 "a multiple of 3 values",

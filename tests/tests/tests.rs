@@ -5,3 +5,6 @@ mod volrend_reference;
 
 // The Blender lego poses and intrinsics through `camera`.
 mod lego_poses;
+
+// NeRF training with small budgets: the built-in scene's depth, lego's PSNR.
+mod nerf_training;

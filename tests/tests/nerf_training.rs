@@ -1,0 +1,117 @@
+//! End-to-end NeRF training with small budgets: the built-in scene (no data needed) must learn
+//! its exact depth, and the real lego data must reach a PSNR that only a working pipeline
+//! reaches.
+
+use nerf::{ModelConfig, NerfConfig, RenderedImage, Trainer};
+
+fn render_view(t: &Trainer, split: &scene::Split, i: usize) -> RenderedImage {
+    let rays = nerf::view_rays(split, i).unwrap();
+    nerf::render_image_rays(
+        t.field(),
+        split.width(),
+        split.height(),
+        &rays,
+        &t.config().render,
+    )
+    .unwrap()
+}
+
+/// The best constant prediction (each channel's mean over the views) and its PSNR: what a
+/// model that learnt nothing about the geometry reaches.
+fn constant_baseline_psnr(split: &scene::Split, views: usize) -> f64 {
+    let n = views * split.pixels_per_image();
+    let imgs = &split.images()[..3 * n];
+    let mut mean = [0.0f64; 3];
+    for px in imgs.chunks_exact(3) {
+        for c in 0..3 {
+            mean[c] += px[c] as f64 / n as f64;
+        }
+    }
+    let pred: Vec<f32> = (0..3 * n).map(|i| mean[i % 3] as f32).collect();
+    metrics::psnr(&pred, imgs).unwrap()
+}
+
+#[test]
+fn the_built_in_scene_is_learnt_with_its_exact_depth() {
+    let built = scene::procedural_scene(&scene::ProceduralOptions::default()).unwrap();
+    let val = built.dataset.val.as_ref().unwrap();
+    let mut t = Trainer::new(NerfConfig::builtin_scene(0), &built.dataset.train).unwrap();
+    // The demo's budget (`nerf demo` trains 800 steps of this configuration).
+    for _ in 0..800 {
+        t.step().unwrap();
+    }
+    let pixels = val.pixels_per_image();
+    let (mut abs, mut count, mut lo, mut hi) = (0.0f64, 0usize, f32::INFINITY, 0.0f32);
+    let mut psnr = 0.0;
+    let views = val.len();
+    for i in 0..views {
+        let r = render_view(&t, val, i);
+        psnr += metrics::psnr(&r.rays.rgb, val.image(i)).unwrap() / views as f64;
+        let exact = &built.val_depth[i * pixels..(i + 1) * pixels];
+        for ((&d, &e), &a) in r
+            .rays
+            .normalized_depth()
+            .iter()
+            .zip(exact)
+            .zip(&r.rays.opacity)
+        {
+            if a > 0.9 && e.is_finite() {
+                abs += (d as f64 - e as f64).abs();
+                count += 1;
+                lo = lo.min(e);
+                hi = hi.max(e);
+            }
+        }
+    }
+    let baseline = constant_baseline_psnr(val, views);
+    let mae = abs / count as f64;
+    let range = (hi - lo) as f64;
+    println!(
+        "built-in scene after 800 steps: val PSNR {psnr:.2} dB (constant colour {baseline:.2}); depth MAE {mae:.4} = {:.2}% of the range {range:.2} over {count} pixels",
+        100.0 * mae / range
+    );
+    // Roughly a quarter of each view is object: enough opaque pixels to mean something.
+    assert!(count > views * pixels / 6, "only {count} opaque pixels");
+    assert!(mae < 0.05 * range, "depth MAE {mae} >= 5% of {range}");
+    assert!(
+        psnr > 26.0 && psnr > baseline + 10.0,
+        "PSNR {psnr} vs constant {baseline}"
+    );
+}
+
+#[test]
+fn lego_learns_within_a_small_budget() {
+    let Some(path) = tests::data_file("lego_learns_within_a_small_budget", "lego_200x200.npz")
+    else {
+        return;
+    };
+    let data = scene::load_npz(&path).unwrap();
+    let val = data.val.as_ref().unwrap();
+    let mut config = NerfConfig::spec();
+    config.model = ModelConfig {
+        width: 128,
+        depth: 4,
+        skip: None,
+        feature: 128,
+        colour_width: 64,
+        ..ModelConfig::spec()
+    };
+    config.train.batch_rays = 1024;
+    config.train.lr = 1e-3;
+    let mut t = Trainer::new(config, &data.train).unwrap();
+    let mut last = 0.0;
+    for _ in 0..120 {
+        last = t.step().unwrap().psnr;
+    }
+    let views = 2;
+    let psnr: f64 = (0..views)
+        .map(|i| metrics::psnr(&render_view(&t, val, i).rays.rgb, val.image(i)).unwrap())
+        .sum::<f64>()
+        / views as f64;
+    let baseline = constant_baseline_psnr(val, views);
+    println!("lego after 120 steps: val PSNR {psnr:.2} dB over {views} views (constant colour {baseline:.2}), batch PSNR {last:.2}");
+    assert!(
+        psnr > 15.0 && psnr > baseline + 3.0,
+        "PSNR {psnr} vs constant {baseline}"
+    );
+}
