@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use artifacts::{Chart, MetricsWriter, Series};
-use nerf::{checkpoint, ModelConfig, NerfConfig, Trainer};
+use nerf::{checkpoint, DensityActivation, ModelConfig, NerfConfig, Trainer};
 use serde::{Deserialize, Serialize};
 
 use crate::data::{self, DataArgs, DataInfo};
@@ -17,6 +17,51 @@ use crate::{progress, run_dir};
 pub const METRICS_COLUMNS: [&str; 4] = ["step", "seconds", "train_psnr", "val_psnr"];
 /// A metrics row every this many steps (and at every evaluation).
 const LOG_EVERY: u64 = 10;
+
+/// Below this fraction of live (non-zero) densities at initialisation, `train` warns.
+const DEAD_DENSITY_FRACTION: f64 = 0.05;
+
+/// The density activations of `--density`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DensityArg {
+    /// `max(0, x)`.
+    Relu,
+    /// `ln(1 + e^x)`.
+    Softplus,
+}
+
+/// Warns when the initial field has zero density at nearly every sample (all but
+/// [`DEAD_DENSITY_FRACTION`]) of a probe of training rays:
+/// a ReLU density head whose pre-activation is negative everywhere gets no gradient, and the
+/// run stays at the colour of the background until the features drift (seed 0 of the spec
+/// model on lego does this; see the closing note of issue 4).
+pub fn warn_if_density_dead(trainer: &Trainer, train: &scene::Split) -> Result<()> {
+    let rays = nerf::view_rays(train, 0)?;
+    let render = &trainer.config().render;
+    let n = rays.len();
+    let step = (n / 512).max(1);
+    let picked: Vec<usize> = (0..n).step_by(step).collect();
+    let s = 16;
+    let mut pts = Vec::with_capacity(picked.len() * s * 3);
+    for &r in &picked {
+        for i in 0..s {
+            let t = render.near + (i as f32 + 0.5) * (render.far - render.near) / s as f32;
+            pts.extend(rays.point_at(r, t));
+        }
+    }
+    let sigma = trainer.field().density(&pts)?;
+    let alive = sigma.iter().filter(|&&v| v > 0.0).count() as f64 / sigma.len().max(1) as f64;
+    if alive < DEAD_DENSITY_FRACTION {
+        eprintln!(
+            "warning: the initial density is 0 at {:.1}% of {} probe samples (a dead ReLU \
+             density head): training may stay at the background colour for hundreds of \
+             steps; try another --seed or --density softplus",
+            100.0 * (1.0 - alive),
+            sigma.len()
+        );
+    }
+    Ok(())
+}
 
 /// The presets of `--preset`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -100,6 +145,9 @@ pub struct TrainArgs {
     /// Model: width of the colour branch's hidden layer [default: 128].
     #[arg(long, value_name = "W")]
     pub colour_width: Option<usize>,
+    /// Model: the density activation, relu (the course's) or softplus [default: relu].
+    #[arg(long, value_enum)]
+    pub density: Option<DensityArg>,
     /// How to read DATA.
     #[command(flatten)]
     pub data_args: DataArgs,
@@ -173,6 +221,12 @@ pub fn config_from_args(args: &TrainArgs) -> Result<NerfConfig> {
     }
     if let Some(v) = args.colour_width {
         m.colour_width = v;
+    }
+    if let Some(d) = args.density {
+        m.density = match d {
+            DensityArg::Relu => DensityActivation::Relu,
+            DensityArg::Softplus => DensityActivation::Softplus,
+        };
     }
     if let Some(s) = args.seed {
         m.seed = s;
@@ -276,6 +330,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
             nerf: nerf_config,
         };
         run_dir::create(&out)?;
+        warn_if_density_dead(&trainer, &dataset.train)?;
         (trainer, rc)
     };
     let options = LoopOptions {
@@ -426,8 +481,13 @@ pub fn train(
         start_step,
         if step > 0 { seconds / step as f64 } else { 0.0 }
     );
+    let val_dir = if out.join("val").is_dir() {
+        " val/"
+    } else {
+        ""
+    };
     println!(
-        "wrote {}: config.json metrics.csv psnr_steps.{{svg,png}} psnr_seconds.{{svg,png}} val/ checkpoint.safetensors",
+        "wrote {}: config.json metrics.csv psnr_steps.{{svg,png}} psnr_seconds.{{svg,png}}{val_dir} checkpoint.safetensors",
         out.display()
     );
     Ok(Outcome { trainer, seconds })
