@@ -8,6 +8,8 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Result};
 use artifacts::{Geometry, PlyFormat, TopView};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 use crate::data::{self, DataArgs};
 use crate::run_dir;
@@ -44,39 +46,6 @@ pub struct Args {
     /// How to read DATA.
     #[command(flatten)]
     pub data_args: DataArgs,
-}
-
-/// SplitMix64 (Steele, Lea, Flood 2014): a small seeded generator, enough for picking rays to
-/// look at (the binary has no `rand` dependency).
-struct SplitMix64(u64);
-
-impl SplitMix64 {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in `[0, 1)` (the top 24 bits).
-    fn unit(&mut self) -> f32 {
-        (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32
-    }
-
-    /// Uniform in `0..n` (`n >= 1`; the modulo bias is below 2^-40 for the sizes here).
-    fn below(&mut self, n: u64) -> u64 {
-        self.next_u64() % n
-    }
-}
-
-/// Stratified samples of `[near, far]` in `s` equal bins, one uniform draw in each:
-/// `t_i = near + (i + u_i) (far - near) / s`, increasing.
-fn stratified(near: f32, far: f32, s: usize, rng: &mut SplitMix64) -> Vec<f32> {
-    let step = (far - near) / s as f32;
-    (0..s)
-        .map(|i| near + (i as f32 + rng.unit()) * step)
-        .collect()
 }
 
 fn lerp(a: [u8; 3], b: [u8; 3], x: f32) -> [u8; 3] {
@@ -140,15 +109,22 @@ pub fn run(args: &Args) -> Result<()> {
     }
     g.add_axes([0.0; 3], 0.25 * d_mean.max(far - near))?;
 
-    let mut rng = SplitMix64(args.seed);
-    let pixels = train.pixels_per_image() as u64;
+    let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
+    let pixels = train.pixels_per_image() as u32;
     for _ in 0..args.rays {
-        let view = rng.below(train.len() as u64) as usize;
-        let pixel = rng.below(pixels) as u32;
+        let view = rng.gen_range(0..train.len());
+        let pixel = rng.gen_range(0..pixels);
         let ray = train.rays(view, &[pixel])?;
         let (o, d) = (ray.origin(0), ray.direction(0));
         g.add_ray(o, d, near, far, RAY_COLOUR)?;
-        for t in stratified(near, far, args.samples, &mut rng) {
+        let samples = sampling::stratified(
+            1,
+            sampling::Bounds::global(near, far),
+            args.samples,
+            sampling::Mode::Jitter,
+            &mut rng,
+        )?;
+        for &t in &samples.t {
             let x = (t - near) / (far - near);
             g.add_point(ray.point_at(0, t), lerp(NEAR_POINT, FAR_POINT, x));
         }
@@ -199,32 +175,4 @@ pub fn run(args: &Args) -> Result<()> {
         g.segments.len()
     );
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn stratified_samples_fall_one_in_each_bin() {
-        let mut rng = SplitMix64(7);
-        let t = stratified(2.0, 6.0, 8, &mut rng);
-        for (i, &ti) in t.iter().enumerate() {
-            // bin i of width 0.5: [2 + 0.5 i, 2 + 0.5 (i + 1))
-            assert!(
-                ti >= 2.0 + 0.5 * i as f32 && ti < 2.0 + 0.5 * (i + 1) as f32,
-                "{t:?}"
-            );
-        }
-    }
-
-    #[test]
-    fn same_seed_same_draws() {
-        let (mut a, mut b, mut c) = (SplitMix64(1), SplitMix64(1), SplitMix64(2));
-        let xa: Vec<u64> = (0..4).map(|_| a.next_u64()).collect();
-        let xb: Vec<u64> = (0..4).map(|_| b.next_u64()).collect();
-        let xc: Vec<u64> = (0..4).map(|_| c.next_u64()).collect();
-        assert_eq!(xa, xb);
-        assert_ne!(xa, xc);
-    }
 }
