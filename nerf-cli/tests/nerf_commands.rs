@@ -674,3 +674,56 @@ fn copy_dir(from: &Path, to: &Path) {
         }
     }
 }
+
+#[test]
+fn demo_writes_both_gifs_and_its_summary() {
+    // A small budget at 16x16: the files and their shapes, not the demo's PSNR (that is
+    // measured by running `nerf demo` itself, see the README and the closing note of issue 4).
+    let root = tempfile::tempdir().unwrap();
+    let o = ok(nerf(
+        root.path(),
+        &[
+            "demo",
+            "--out",
+            "d",
+            "--iters",
+            "20",
+            "--eval-every",
+            "0",
+            "--size",
+            "16",
+        ],
+    ));
+    let out = root.path().join("d");
+    for f in [
+        "rgb.gif",
+        "depth.gif",
+        "demo.json",
+        "config.json",
+        "metrics.csv",
+        "checkpoint.safetensors",
+        "psnr_steps.svg",
+        "psnr_seconds.png",
+        "val/step_000020.png",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    // The built-in scene's test orbit has 40 poses: one frame each.
+    assert_eq!(gif_frames(&out.join("rgb.gif")), 40);
+    assert_eq!(gif_frames(&out.join("depth.gif")), 40);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("demo.json")).unwrap()).unwrap();
+    assert_eq!(summary["steps"], 20);
+    assert_eq!(summary["val_views"], 10);
+    assert!(summary["val_psnr"].as_f64().unwrap().is_finite());
+    assert!(stdout(&o).contains("validation PSNR"), "{}", stdout(&o));
+    // Bad flags are refused before anything is written.
+    let bad = nerf(root.path(), &["demo", "--out", "e", "--size", "3"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(
+        stderr(&bad).starts_with("error: --size"),
+        "{}",
+        stderr(&bad)
+    );
+    assert!(!root.path().join("e").exists());
+}

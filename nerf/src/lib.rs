@@ -12,6 +12,23 @@
 //!   the optimisers and the step, and each step's random draws depend on the seed and step
 //!   number only, so a resumed run is bit-identical to an uninterrupted one.
 //!
+//! # Speed, memory, accuracy (measured on the 2-core reference machine, 2026-12-13, quiet)
+//! - `cargo bench -p benches --bench nerf_step`: the spec step at 10,000 rays x 64 samples
+//!   (chunks of 1,024 rays) takes 10.2 s (median of 5; PyTorch on this machine kind: 24.2 s)
+//!   with 1.32 GB peak resident memory (PyTorch: 9.0 GB); at 1,024 rays 1.08 s (PyTorch: 3.0 s).
+//!   That is about 219 GFLOP/s, 0.51 of the FMA probe of the same run.
+//! - Rendering a 200x200 spec view (64 samples a ray) takes about 15.6 s (PyTorch: 40.5 s).
+//! - Lego 200x200, batch 1,024, lr 5e-4, seed 1: validation PSNR over the 10 val views 16.55 /
+//!   18.96 / 19.58 dB after 100 / 200 / 300 steps (PyTorch: 16.5 / 18.6 / 19.5).
+//!
+//! # A dead start
+//! With ReLU density, the head's pre-activation at initialisation is nearly constant over the
+//! scene (the trunk's output depends little on x at PyTorch's default initialisation), so for
+//! some seeds it is negative everywhere: every density is 0, no gradient reaches the density,
+//! and the render stays at the background colour until the colour path moves the features
+//! (seed 0 of the spec model on lego: still at 11.9 dB, the constant-colour level, after 100
+//! steps). `nerf train` warns about it; [`DensityActivation::Softplus`] cannot start dead.
+//!
 //! # Example: a few steps on a tiny field
 //! ```
 //! use nerf::{ModelConfig, NerfConfig, Trainer};
