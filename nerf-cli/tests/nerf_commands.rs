@@ -727,3 +727,63 @@ fn demo_writes_both_gifs_and_its_summary() {
     );
     assert!(!root.path().join("e").exists());
 }
+
+/// `.npy` bytes of a u8 array.
+fn npy_u8(shape: &[usize], values: &[u8]) -> Vec<u8> {
+    let mut out = npy_f8(shape, &[]);
+    let at = out
+        .windows(5)
+        .position(|w| w == b"'<f8'")
+        .expect("the header names its dtype");
+    out[at..at + 5].copy_from_slice(b"'|u1'");
+    out.extend_from_slice(values);
+    out
+}
+
+#[test]
+fn train_refuses_a_broken_course_npz_naming_it_and_writes_nothing() {
+    let root = tempfile::tempdir().unwrap();
+    let pose = |nan: bool| -> Vec<f64> {
+        let mut m = vec![
+            1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, -4.0, 0.0, 0.0, 0.0, 1.0,
+        ];
+        if nan {
+            m[3] = f64::NAN;
+        }
+        m
+    };
+    let images = npy_u8(&[2, 4, 4, 3], &[128; 2 * 4 * 4 * 3]);
+    let focal = npy_f8(&[], &[4.0]);
+    let cases: [(&str, Vec<f64>, usize, &str); 2] = [
+        ("nan.npz", [pose(false), pose(true)].concat(), 2, "pose 1"),
+        (
+            "count.npz",
+            [pose(false), pose(false), pose(false)].concat(),
+            3,
+            "2 images but 3 poses",
+        ),
+    ];
+    for (name, poses, n, expect) in cases {
+        let npz = zip_stored(&[
+            ("images_train.npy".into(), images.clone()),
+            ("c2ws_train.npy".into(), npy_f8(&[n, 4, 4], &poses)),
+            ("focal.npy".into(), focal.clone()),
+        ]);
+        std::fs::write(root.path().join(name), npz).unwrap();
+        let o = nerf(
+            root.path(),
+            &["train", name, "--out", "run", "--iters", "1"],
+        );
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{name}: {e}");
+        assert!(
+            e.starts_with("error: ") && e.trim_end().lines().count() == 1,
+            "{e}"
+        );
+        assert!(e.contains(name) && e.contains(expect), "{name}: {e}");
+        assert!(
+            !root.path().join("run").exists(),
+            "{name}: a run directory was created"
+        );
+    }
+}
