@@ -51,9 +51,40 @@ pub struct DataInfo {
     pub options: DataArgs,
 }
 
+/// The DATA name of the built-in procedural scene at its default size; `builtin:procedural:N`
+/// gives it at N x N pixels.
+pub const BUILTIN: &str = "builtin:procedural";
+
+/// The built-in scene named by a DATA argument (`builtin:procedural[:N]`), if it names it.
+pub fn builtin(path: &Path) -> Result<Option<scene::ProceduralScene>> {
+    let Some(name) = path.to_str().filter(|s| s.starts_with(BUILTIN)) else {
+        return Ok(None);
+    };
+    let mut options = scene::ProceduralOptions::default();
+    match &name[BUILTIN.len()..] {
+        "" => {}
+        rest => {
+            let size: u32 = rest
+                .strip_prefix(':')
+                .and_then(|n| n.parse().ok())
+                .filter(|n| (16..=512).contains(n))
+                .with_context(|| {
+                    format!("{name}: expected {BUILTIN} or {BUILTIN}:N with N in 16..=512")
+                })?;
+            options.width = size;
+            options.height = size;
+        }
+    }
+    Ok(Some(scene::procedural_scene(&options)?))
+}
+
 /// Loads DATA: a `.npz` in the course layout, a folder with `transforms_train.json`
-/// (Blender) or `transforms.json` (instant-ngp / nerfstudio), or such a JSON file itself.
+/// (Blender) or `transforms.json` (instant-ngp / nerfstudio), such a JSON file itself, or the
+/// built-in scene ([`BUILTIN`]).
 pub fn load(path: &Path, args: &DataArgs) -> Result<scene::Dataset> {
+    if let Some(b) = builtin(path)? {
+        return Ok(b.dataset);
+    }
     let background = match args.background {
         BackgroundArg::Black => scene::Background::Black,
         BackgroundArg::White => scene::Background::White,

@@ -71,10 +71,16 @@ pub fn run(args: &Args) -> Result<()> {
     if !(16..=512).contains(&args.size) {
         anyhow::bail!("--size must be in 16..=512, got {}", args.size);
     }
+    let options = scene::ProceduralOptions::default();
+    let name = if args.size == options.width {
+        data::BUILTIN.to_string()
+    } else {
+        format!("{}:{}", data::BUILTIN, args.size)
+    };
     let options = scene::ProceduralOptions {
         width: args.size,
         height: args.size,
-        ..scene::ProceduralOptions::default()
+        ..options
     };
     let built = scene::procedural_scene(&options)?;
     let config = NerfConfig::builtin_scene(args.seed);
@@ -84,7 +90,7 @@ pub fn run(args: &Args) -> Result<()> {
         command: "demo".into(),
         version: env!("CARGO_PKG_VERSION").into(),
         data: DataInfo {
-            path: PathBuf::from("<built-in procedural scene>"),
+            path: PathBuf::from(name),
             options: DataArgs::default(),
         },
         preset: Preset::Spec,

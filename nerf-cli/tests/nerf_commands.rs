@@ -717,6 +717,18 @@ fn demo_writes_both_gifs_and_its_summary() {
     assert_eq!(summary["val_views"], 10);
     assert!(summary["val_psnr"].as_f64().unwrap().is_finite());
     assert!(stdout(&o).contains("validation PSNR"), "{}", stdout(&o));
+    // The run names its data `builtin:procedural:16`, so render and eval find it again.
+    ok(nerf(root.path(), &["render", "d", "--depth"]));
+    assert_eq!(gif_frames(&out.join("render/depth.gif")), 40);
+    ok(nerf(root.path(), &["eval", "d", "builtin:procedural:16"]));
+    assert!(out.join("eval_val.json").is_file());
+    let bad = nerf(root.path(), &["eval", "d", "builtin:procedural:7"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(
+        stderr(&bad).contains("builtin:procedural:7"),
+        "{}",
+        stderr(&bad)
+    );
     // Bad flags are refused before anything is written.
     let bad = nerf(root.path(), &["demo", "--out", "e", "--size", "3"]);
     assert_eq!(bad.status.code(), Some(2));
