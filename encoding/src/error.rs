@@ -64,4 +64,24 @@ pub enum Error {
         /// The value.
         value: f32,
     },
+    /// A configuration value is outside its accepted range (hash grid, spherical harmonics).
+    #[error("{name} must be {expected}, got {got}")]
+    OutOfRange {
+        /// Which setting (`"levels"`, `"log2_table_size"`, `"degree"`, ...).
+        name: &'static str,
+        /// What it must be (`"in 1..=32"`, `"one of 1, 2, 4, 8"`, ...).
+        expected: &'static str,
+        /// The value given.
+        got: f64,
+    },
+    /// The hash grid's box is empty or not finite on an axis.
+    #[error("aabb must have finite min < max on every axis; axis {axis} has min {min}, max {max}")]
+    BadAabb {
+        /// The offending axis (0 = x, 1 = y, 2 = z).
+        axis: usize,
+        /// The box's lower bound on that axis.
+        min: f32,
+        /// The box's upper bound on that axis.
+        max: f32,
+    },
 }

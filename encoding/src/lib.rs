@@ -10,6 +10,10 @@
 //! `[x, sin(2^0 pi x), cos(2^0 pi x), ..., sin(2^(L-1) pi x), cos(2^(L-1) pi x)]`, each
 //! term a block of `d` values (see its docs for the exact layout), `d (1 + 2L)` outputs.
 //!
+//! [`HashGrid`]: Instant-NGP's multiresolution hash grid over a box (trainable, sparse backward).
+//!
+//! [`SphericalHarmonics`]: real spherical harmonics of unit directions, 1 to 4 bands (1-16 outs).
+//!
 //! ```
 //! use encoding::{Encoding, PositionalEncoding};
 //!
@@ -67,11 +71,15 @@
 #![deny(missing_docs)]
 
 mod error;
+mod hashgrid;
 mod positional;
+mod sh;
 mod sincospi;
 mod traits;
 mod validate;
 
 pub use error::Error;
+pub use hashgrid::{HashGrid, HashGridConfig, MAX_LEVELS, MAX_LOG2_TABLE_SIZE, MAX_RESOLUTION};
 pub use positional::{PositionalEncoding, MAX_FREQS};
+pub use sh::{SphericalHarmonics, MAX_SH_DEGREE};
 pub use traits::Encoding;
