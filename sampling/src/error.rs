@@ -133,6 +133,86 @@ pub enum Error {
         /// The ray.
         ray: usize,
     },
+    /// Packed samples: `ray_offsets` is empty (it needs `n_rays + 1` entries).
+    #[error("ray_offsets must have n_rays + 1 >= 1 entries, got none")]
+    EmptyOffsets,
+    /// Packed samples: `ray_offsets[0]` is not 0.
+    #[error("ray_offsets[0] must be 0, got {0}")]
+    OffsetsStart(u32),
+    /// Packed samples: `ray_offsets` decreases somewhere.
+    #[error(
+        "ray_offsets must be non-decreasing, got ray_offsets[{index}] = {value} after {previous}"
+    )]
+    OffsetsDecreasing {
+        /// The position in `ray_offsets`.
+        index: usize,
+        /// `ray_offsets[index]`.
+        value: u32,
+        /// `ray_offsets[index - 1]`.
+        previous: u32,
+    },
+    /// Packed samples: `ray_indices[sample]` names another ray than the offsets give it.
+    #[error("ray_indices[{sample}] must be {expected} (from ray_offsets), got {got}")]
+    RayIndexMismatch {
+        /// The sample.
+        sample: usize,
+        /// The ray that `ray_offsets` puts the sample in.
+        expected: u32,
+        /// The ray index stored.
+        got: u32,
+    },
+    /// More samples (or cells) than a `u32` index can address.
+    #[error("{what} must be at most {max}, got {got}")]
+    TooLarge {
+        /// Which count.
+        what: &'static str,
+        /// The largest allowed.
+        max: usize,
+        /// The count received.
+        got: usize,
+    },
+    /// A value that must be > 0 is zero or negative.
+    #[error("{what} must be > 0, got {value}")]
+    NotPositive {
+        /// Which argument.
+        what: &'static str,
+        /// The value.
+        value: f32,
+    },
+    /// A value outside the closed interval it must lie in.
+    #[error("{what} must be in [{lo}, {hi}], got {value}")]
+    OutOfRange {
+        /// Which argument.
+        what: &'static str,
+        /// The value.
+        value: f32,
+        /// Lower bound.
+        lo: f32,
+        /// Upper bound.
+        hi: f32,
+    },
+    /// An occupancy-grid box with no extent on some axis.
+    #[error(
+        "occupancy grid box must have max > min on every axis, got {min} = {max} on axis {axis}"
+    )]
+    FlatBox {
+        /// The axis (0 = x, 1 = y, 2 = z).
+        axis: usize,
+        /// The minimum on that axis.
+        min: f32,
+        /// The maximum on that axis.
+        max: f32,
+    },
+    /// A cell index past the last cell of an occupancy grid.
+    #[error("cell index must be < n_cells = {n_cells}, got {cell} at index {index}")]
+    CellOutOfRange {
+        /// The cell index received.
+        cell: u32,
+        /// Number of cells, `resolution^3`.
+        n_cells: usize,
+        /// Position in the argument array.
+        index: usize,
+    },
 }
 
 fn ray_suffix(ray: Option<usize>) -> String {

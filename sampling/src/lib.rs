@@ -13,10 +13,12 @@
 //! | points and view directions per sample | [`points`], [`points_into`], [`repeat_directions`], [`points_packed`] |
 //! | fine samples from coarse weights | [`importance`], [`sample_pdf`], [`merge`] |
 //! | near/far per ray from the scene box | [`ray_aabb`], [`Aabb::intersect`] |
+//! | occupancy grid: decayed max density per cell, occupied bits | [`OccupancyGrid`] |
+//! | fixed-step marching in occupied cells only, packed samples | [`march`], [`MarchConfig`], [`PackedSamples`] |
 //!
 //! The dense [`Samples`] layout has the same number of samples for every ray; the packed
-//! layout of occupancy-grid marching (variable samples per ray, `ray_indices`) starts with
-//! [`points_packed`] and will grow beside it.
+//! layout [`PackedSamples`] of occupancy-grid marching has a variable number (CSR
+//! `ray_offsets` plus `ray_indices`, whose points [`points_packed`] computes).
 //!
 //! ```
 //! use rand::SeedableRng;
@@ -58,6 +60,8 @@
 mod aabb;
 mod error;
 mod importance;
+mod occupancy;
+mod packed;
 mod points;
 mod samples;
 mod stratified;
@@ -65,6 +69,8 @@ mod stratified;
 pub use aabb::{ray_aabb, Aabb, RayBoxHit};
 pub use error::Error;
 pub use importance::{importance, merge, sample_pdf, WEIGHT_EPSILON};
+pub use occupancy::{march, MarchConfig, OccupancyGrid};
+pub use packed::PackedSamples;
 pub use points::{points, points_into, points_packed, repeat_directions};
 pub use samples::{deltas_from_t, deltas_from_t_to_end, Samples};
 pub use stratified::{midpoints, stratified, Bounds, Mode};
