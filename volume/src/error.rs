@@ -46,4 +46,22 @@ pub enum Error {
         "grad_depth was given but the input has no sample distances t (depth was not rendered)"
     )]
     DepthWithoutT,
+    /// Packed rays: `ray_offsets` is empty (it needs `rays + 1` entries).
+    #[error("ray_offsets must have rays + 1 >= 1 entries, got none")]
+    NoOffsets,
+    /// Packed rays: `ray_offsets[0]` is not 0.
+    #[error("ray_offsets[0] must be 0, got {0}")]
+    OffsetsStart(u32),
+    /// Packed rays: `ray_offsets` decreases somewhere.
+    #[error(
+        "ray_offsets must be non-decreasing, got ray_offsets[{index}] = {value} after {previous}"
+    )]
+    OffsetsDecrease {
+        /// The first index where it decreases.
+        index: usize,
+        /// `ray_offsets[index]`.
+        value: u32,
+        /// `ray_offsets[index - 1]`.
+        previous: u32,
+    },
 }

@@ -133,6 +133,9 @@ pub(crate) struct RayOut {
     pub rgb: [f32; 3],
     pub depth: f32,
     pub opacity: f32,
+    /// Samples composited: `samples` without early termination, else the index of the first
+    /// sample with `T_i < stop`.
+    pub used: usize,
     /// Every input read was in its domain.
     pub ok: bool,
 }
@@ -196,7 +199,7 @@ pub(crate) fn forward_ray<const DEPTH: bool>(r: &RayIn, ch: &mut Scratch) -> Ray
     let ok = valid::<DEPTH>(r);
     let mut rgb = [0.0f32; 3];
     let mut depth = 0.0f32;
-    let (depth_od, trans, _) = march(r.sigmas, deltas, r.stop, ch, |i, _, w| {
+    let (depth_od, trans, used) = march(r.sigmas, deltas, r.stop, ch, |i, _, w| {
         rgb[0] += w * rgbs[3 * i];
         rgb[1] += w * rgbs[3 * i + 1];
         rgb[2] += w * rgbs[3 * i + 2];
@@ -211,8 +214,29 @@ pub(crate) fn forward_ray<const DEPTH: bool>(r: &RayIn, ch: &mut Scratch) -> Ray
         rgb,
         depth,
         opacity: one_minus_exp_neg(depth_od),
+        used,
         ok,
     }
+}
+
+/// The number of samples of one ray that early termination at `stop` keeps (the `used` of
+/// [`forward_ray`], without compositing), and whether `sigmas` and `deltas` are in their
+/// domain.
+#[inline]
+pub(crate) fn used_ray(
+    sigmas: &[f32],
+    deltas: &[f32],
+    stop: f32,
+    ch: &mut Scratch,
+) -> (usize, bool) {
+    let deltas = &deltas[..sigmas.len()];
+    let ok = all_non_neg(sigmas) & all_non_neg(deltas);
+    if stop <= 0.0 {
+        // `T_i >= 0` is never below 0: every sample is used.
+        return (sigmas.len(), ok);
+    }
+    let (_, _, used) = march(sigmas, deltas, stop, ch, |_, _, _| {});
+    (used, ok)
 }
 
 /// Backward of one ray (see the crate docs for the formulas). Writes (overwrites) the ray's

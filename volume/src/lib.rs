@@ -37,6 +37,15 @@
 //! variable number of samples can reuse them; early ray termination
 //! ([`CompositeInput::early_stop`]) is supported and gives the same bits as the truncated ray.
 //!
+//! **Packed rays.** [`composite_packed`] and [`composite_packed_backward`] take rays with a
+//! variable number of samples (0 included) in CSR layout ([`PackedInput::ray_offsets`]
+//! `[rays + 1]`; ray `r` owns samples `ray_offsets[r]..ray_offsets[r + 1]`, as an occupancy
+//! grid's ray marcher emits them), through the same per-ray kernels: a packed batch of equal
+//! lengths gives the same bits as the dense one. With early termination
+//! ([`PackedInput::early_stop`]), [`composite_packed_into`] (or [`packed_samples_used`])
+//! reports how many leading samples of each ray were used, so that the network's backward can
+//! skip the rest (their gradients are exactly 0).
+//!
 //! Measured with `cargo bench -p benches --bench volume` (10,000 rays x 64 samples, depth on,
 //! 2 threads, AVX-512, while other jobs shared the 2 cores, so absolute figures are rough),
 //! libm-based scalar kernels before, the vectorised ones after, back to back:
@@ -80,6 +89,7 @@ mod composite;
 mod error;
 mod kernel;
 mod math;
+mod packed;
 pub mod reference;
 mod validate;
 mod weights;
@@ -87,4 +97,8 @@ mod weights;
 pub use backward::{composite_backward, composite_backward_into, CompositeGrads, InputGrads};
 pub use composite::{composite, composite_into, Background, CompositeInput, Rendered};
 pub use error::Error;
+pub use packed::{
+    composite_packed, composite_packed_backward, composite_packed_backward_into,
+    composite_packed_into, packed_samples_used, PackedInput,
+};
 pub use weights::{alphas, render_weight_from_density, transmittance, weights, RenderWeights};

@@ -1,0 +1,425 @@
+//! Compositing packed rays: a variable number of samples per ray, in CSR layout.
+//!
+//! The samples of all rays lie back to back; ray `r` owns the samples
+//! `ray_offsets[r]..ray_offsets[r + 1]`. Each ray goes through the same per-ray kernels as the
+//! dense [`composite`](crate::composite), so a packed batch whose rays all have `s` samples
+//! gives the same bits as the dense one with `samples = s`.
+
+use rayon::prelude::*;
+
+use crate::backward::{CompositeGrads, InputGrads};
+use crate::composite::{Background, Rendered};
+use crate::kernel::{backward_ray, forward_ray, used_ray, RayIn, Scratch};
+use crate::validate::{check_len, check_values, finite, non_neg, FINITE, NON_NEG};
+use crate::Error;
+
+/// Rays per parallel task. Each ray's result depends only on that ray, so the output is the
+/// same for any thread count.
+const BLOCK: usize = 64;
+
+/// The samples of a batch of packed rays (any number of samples per ray, 0 included), and how
+/// to composite them.
+///
+/// Shapes, with `rays = ray_offsets.len() - 1` and `total = ray_offsets[rays]`:
+/// `ray_offsets` `[rays + 1]` (CSR: starts at 0, non-decreasing), `sigmas` `[total]`, `rgbs`
+/// `[total, 3]`, `deltas` `[total]`, `t` `[total]`, a per-ray background `[rays, 3]`.
+///
+/// Domain as for [`CompositeInput`](crate::CompositeInput): `sigmas` and `deltas` finite and
+/// `>= 0`, `rgbs`, `t` and the background finite, `early_stop` in `[0, 1]`.
+#[derive(Clone, Copy, Debug)]
+pub struct PackedInput<'a> {
+    /// Ray `r` owns samples `ray_offsets[r]..ray_offsets[r + 1]`, `[rays + 1]`.
+    pub ray_offsets: &'a [u32],
+    /// Densities `sigma_i >= 0`, `[total]`.
+    pub sigmas: &'a [f32],
+    /// Colours `c_i`, `[total, 3]`.
+    pub rgbs: &'a [f32],
+    /// Interval lengths `delta_i >= 0`, `[total]`.
+    pub deltas: &'a [f32],
+    /// Sample distances `t_i`, `[total]`; needed for the expected depth only.
+    pub t: Option<&'a [f32]>,
+    /// Background colour (per ray: `[rays, 3]`).
+    pub background: Background<'a>,
+    /// Early ray termination: when `> 0`, each ray stops at the first sample whose exclusive
+    /// transmittance `T_i` is below this (as in
+    /// [`CompositeInput::early_stop`](crate::CompositeInput::early_stop)). In `[0, 1]`.
+    pub early_stop: f32,
+}
+
+impl<'a> PackedInput<'a> {
+    /// Input without depth, background or early termination.
+    pub fn new(
+        ray_offsets: &'a [u32],
+        sigmas: &'a [f32],
+        rgbs: &'a [f32],
+        deltas: &'a [f32],
+    ) -> Self {
+        PackedInput {
+            ray_offsets,
+            sigmas,
+            rgbs,
+            deltas,
+            t: None,
+            background: Background::None,
+            early_stop: 0.0,
+        }
+    }
+
+    /// The same input with sample distances, so that depth is rendered.
+    pub fn with_t(mut self, t: &'a [f32]) -> Self {
+        self.t = Some(t);
+        self
+    }
+
+    /// The same input with a background.
+    pub fn with_background(mut self, background: Background<'a>) -> Self {
+        self.background = background;
+        self
+    }
+
+    /// The same input with early termination below transmittance `eps`.
+    pub fn with_early_stop(mut self, eps: f32) -> Self {
+        self.early_stop = eps;
+        self
+    }
+
+    /// Checks `ray_offsets` (non-empty, starts at 0, non-decreasing, ends at `sigmas.len()`),
+    /// every other shape, the background and `early_stop`; returns the number of rays.
+    /// One pass over the offsets; does not scan the per-sample values (the kernels do that).
+    pub fn rays(&self) -> Result<usize, Error> {
+        let offsets = self.ray_offsets;
+        let (&first, _) = offsets.split_first().ok_or(Error::NoOffsets)?;
+        if first != 0 {
+            return Err(Error::OffsetsStart(first));
+        }
+        if let Some(i) = offsets.windows(2).position(|w| w[1] < w[0]) {
+            return Err(Error::OffsetsDecrease {
+                index: i + 1,
+                value: offsets[i + 1],
+                previous: offsets[i],
+            });
+        }
+        let rays = offsets.len() - 1;
+        let total = offsets[rays] as usize;
+        const TOTAL: &str = "[ray_offsets[rays]]";
+        check_len("sigmas", self.sigmas.len(), total, TOTAL)?;
+        check_len("rgbs", self.rgbs.len(), 3 * total, "[ray_offsets[rays], 3]")?;
+        check_len("deltas", self.deltas.len(), total, TOTAL)?;
+        if let Some(t) = self.t {
+            check_len("t", t.len(), total, TOTAL)?;
+        }
+        match self.background {
+            Background::None => {}
+            Background::Constant(b) => check_values("background", &b, finite, FINITE)?,
+            Background::PerRay(b) => {
+                check_len("background", b.len(), rays * 3, "[rays, 3]")?;
+                check_values("background", b, finite, FINITE)?;
+            }
+        }
+        if !(0.0..=1.0).contains(&self.early_stop) {
+            return Err(Error::Value {
+                name: "early_stop",
+                index: 0,
+                value: self.early_stop,
+                requirement: "in [0, 1]",
+            });
+        }
+        Ok(rays)
+    }
+
+    /// The total number of samples, `ray_offsets[rays]` (0 for empty offsets; not validated).
+    pub fn total(&self) -> usize {
+        self.ray_offsets.last().map_or(0, |&o| o as usize)
+    }
+
+    /// Scans every per-sample value; the first one out of its domain (flat sample index) is
+    /// the error.
+    fn check_sample_values(&self) -> Result<(), Error> {
+        check_values("sigmas", self.sigmas, non_neg, NON_NEG)?;
+        check_values("deltas", self.deltas, non_neg, NON_NEG)?;
+        check_values("rgbs", self.rgbs, finite, FINITE)?;
+        if let Some(t) = self.t {
+            check_values("t", t, finite, FINITE)?;
+        }
+        Ok(())
+    }
+
+    /// The sample range of ray `r` (offsets already checked).
+    #[inline]
+    fn span(&self, r: usize) -> (usize, usize) {
+        (
+            self.ray_offsets[r] as usize,
+            self.ray_offsets[r + 1] as usize,
+        )
+    }
+
+    /// The slices of ray `r` (shapes already checked).
+    #[inline]
+    fn ray(&self, r: usize) -> RayIn<'a> {
+        let (a, b) = self.span(r);
+        let background = match self.background {
+            Background::None => [0.0; 3],
+            Background::Constant(c) => c,
+            Background::PerRay(c) => [c[3 * r], c[3 * r + 1], c[3 * r + 2]],
+        };
+        RayIn {
+            sigmas: &self.sigmas[a..b],
+            deltas: &self.deltas[a..b],
+            rgbs: &self.rgbs[3 * a..3 * b],
+            t: match self.t {
+                Some(t) => &t[a..b],
+                None => &[],
+            },
+            background,
+            stop: self.early_stop,
+        }
+    }
+}
+
+/// Composites packed rays: per ray `r` with samples `ray_offsets[r]..ray_offsets[r + 1]`, the
+/// colour `C = sum_i w_i c_i + T_N b`, expected depth `D = sum_i w_i t_i` (with `t`) and
+/// opacity `A = 1 - T_N`, exactly as [`composite`](crate::composite) (same kernels, same
+/// bits). A ray with no samples gives `C = b`, `D = 0`, `A = 0`.
+///
+/// Returns rgb `[rays, 3]`, depth `[rays]`, opacity `[rays]`. With early termination, the
+/// number of samples each ray used comes from [`composite_packed_into`] or
+/// [`packed_samples_used`].
+///
+/// ```
+/// use volume::{composite_packed, PackedInput};
+/// // Ray 0 has two samples, ray 1 none, ray 2 one.
+/// let offsets = [0, 2, 2, 3];
+/// let sigmas = [1.0, 2.0, 3.0];
+/// let rgbs = [1.0; 9];
+/// let deltas = [0.5; 3];
+/// let out = composite_packed(&PackedInput::new(&offsets, &sigmas, &rgbs, &deltas))?;
+/// // Ray 0: optical depth 0.5 + 1 = 1.5; ray 1 empty; ray 2: optical depth 1.5.
+/// assert!((out.opacity[0] - (1.0 - (-1.5f32).exp())).abs() < 1e-6);
+/// assert_eq!(out.opacity[1], 0.0);
+/// assert_eq!(out.opacity[0], out.opacity[2]);
+/// # Ok::<(), volume::Error>(())
+/// ```
+pub fn composite_packed(input: &PackedInput) -> Result<Rendered, Error> {
+    let rays = input.rays()?;
+    let mut rgb = vec![0.0; rays * 3];
+    let mut opacity = vec![0.0; rays];
+    let mut depth = input.t.map(|_| vec![0.0; rays]);
+    composite_packed_into(input, &mut rgb, depth.as_deref_mut(), &mut opacity, None)?;
+    Ok(Rendered {
+        rgb,
+        depth,
+        opacity,
+    })
+}
+
+/// [`composite_packed`] into caller-provided buffers: `rgb` `[rays, 3]`, `depth` `[rays]`
+/// (optional; only with `t`), `opacity` `[rays]`, and optionally `samples_used` `[rays]`: the
+/// number of leading samples of each ray that were composited (its sample count without early
+/// termination; with it, the index within the ray of the first sample whose `T_i` is below
+/// `early_stop`). Samples past it have weight 0 and gradient 0, so a trainer can skip them.
+/// The buffers are overwritten; after an error their contents are unspecified.
+pub fn composite_packed_into(
+    input: &PackedInput,
+    rgb: &mut [f32],
+    depth: Option<&mut [f32]>,
+    opacity: &mut [f32],
+    samples_used: Option<&mut [u32]>,
+) -> Result<(), Error> {
+    let rays = input.rays()?;
+    check_len("rgb", rgb.len(), rays * 3, "[rays, 3]")?;
+    check_len("opacity", opacity.len(), rays, "[rays]")?;
+    if let Some(d) = &depth {
+        if input.t.is_none() {
+            return Err(Error::DepthWithoutT);
+        }
+        check_len("depth", d.len(), rays, "[rays]")?;
+    }
+    if let Some(u) = &samples_used {
+        check_len("samples_used", u.len(), rays, "[rays]")?;
+    }
+    // Per-ray outputs split into blocks of BLOCK rays; the optional ones are empty slices when
+    // absent (so one zip serves every combination).
+    let blocks = rays.div_ceil(BLOCK);
+    let with_depth = depth.is_some();
+    let depth_blocks: Vec<&mut [f32]> = match depth {
+        Some(d) => d.chunks_mut(BLOCK).collect(),
+        None => std::iter::repeat_with(|| &mut [][..])
+            .take(blocks)
+            .collect(),
+    };
+    let used_blocks: Vec<&mut [u32]> = match samples_used {
+        Some(u) => u.chunks_mut(BLOCK).collect(),
+        None => std::iter::repeat_with(|| &mut [][..])
+            .take(blocks)
+            .collect(),
+    };
+    let rgb_blocks = rgb.par_chunks_mut(3 * BLOCK);
+    let op_blocks = opacity.par_chunks_mut(BLOCK);
+    let ok = rgb_blocks
+        .zip(op_blocks)
+        .zip(depth_blocks)
+        .zip(used_blocks)
+        .enumerate()
+        .map(|(b, (((rgb, opacity), depth), used))| {
+            let r0 = b * BLOCK;
+            let mut ok = true;
+            let mut ch = Scratch::new();
+            for j in 0..opacity.len() {
+                let ray = input.ray(r0 + j);
+                let o = if with_depth {
+                    forward_ray::<true>(&ray, &mut ch)
+                } else {
+                    forward_ray::<false>(&ray, &mut ch)
+                };
+                rgb[3 * j..3 * j + 3].copy_from_slice(&o.rgb);
+                opacity[j] = o.opacity;
+                if with_depth {
+                    depth[j] = o.depth;
+                }
+                if let Some(u) = used.get_mut(j) {
+                    *u = o.used as u32;
+                }
+                ok &= o.ok;
+            }
+            ok
+        })
+        .reduce(|| true, |a, b| a & b);
+    if !ok {
+        input.check_sample_values()?;
+    }
+    Ok(())
+}
+
+/// The number of samples of each packed ray that compositing uses, `[rays]`: a ray's sample
+/// count without early termination; with it, the index within the ray of the first sample
+/// whose exclusive transmittance is below `early_stop` (the same numbers as the
+/// `samples_used` of [`composite_packed_into`], without compositing). Checks `sigmas` and
+/// `deltas` but not the colours or `t`.
+pub fn packed_samples_used(input: &PackedInput) -> Result<Vec<u32>, Error> {
+    let rays = input.rays()?;
+    let mut used = vec![0u32; rays];
+    let ok = used
+        .par_chunks_mut(BLOCK)
+        .enumerate()
+        .map(|(b, used)| {
+            let mut ok = true;
+            let mut ch = Scratch::new();
+            for (j, u) in used.iter_mut().enumerate() {
+                let (a, e) = input.span(b * BLOCK + j);
+                let (n, good) = used_ray(
+                    &input.sigmas[a..e],
+                    &input.deltas[a..e],
+                    input.early_stop,
+                    &mut ch,
+                );
+                *u = n as u32;
+                ok &= good;
+            }
+            ok
+        })
+        .reduce(|| true, |a, b| a & b);
+    if !ok {
+        check_values("sigmas", input.sigmas, non_neg, NON_NEG)?;
+        check_values("deltas", input.deltas, non_neg, NON_NEG)?;
+    }
+    Ok(used)
+}
+
+/// The backward of [`composite_packed`]: from `dL/dC` `[rays, 3]`, `dL/dD` `[rays]` and
+/// `dL/dA` `[rays]` to `dL/dsigma` `[total]` and `dL/dc` `[total, 3]`, per ray by the formulas
+/// of [`composite_backward`](crate::composite_backward) (same kernel, same bits). Samples
+/// skipped by early termination, and rays with no samples, get gradient 0.
+pub fn composite_packed_backward(
+    input: &PackedInput,
+    grads: &CompositeGrads,
+) -> Result<InputGrads, Error> {
+    input.rays()?;
+    let total = input.total();
+    let mut sigmas = vec![0.0; total];
+    let mut rgbs = vec![0.0; 3 * total];
+    composite_packed_backward_into(input, grads, &mut sigmas, &mut rgbs)?;
+    Ok(InputGrads { sigmas, rgbs })
+}
+
+/// [`composite_packed_backward`] into caller-provided buffers `grad_sigmas` `[total]` and
+/// `grad_rgbs` `[total, 3]`, which are overwritten (not accumulated into); after an error
+/// their contents are unspecified.
+pub fn composite_packed_backward_into(
+    input: &PackedInput,
+    grads: &CompositeGrads,
+    grad_sigmas: &mut [f32],
+    grad_rgbs: &mut [f32],
+) -> Result<(), Error> {
+    let rays = input.rays()?;
+    let total = input.total();
+    check_len("grad_rgb", grads.rgb.len(), rays * 3, "[rays, 3]")?;
+    check_values("grad_rgb", grads.rgb, finite, FINITE)?;
+    if let Some(gd) = grads.depth {
+        if input.t.is_none() {
+            return Err(Error::DepthWithoutT);
+        }
+        check_len("grad_depth", gd.len(), rays, "[rays]")?;
+        check_values("grad_depth", gd, finite, FINITE)?;
+    }
+    if let Some(ga) = grads.opacity {
+        check_len("grad_opacity", ga.len(), rays, "[rays]")?;
+        check_values("grad_opacity", ga, finite, FINITE)?;
+    }
+    check_len(
+        "grad_sigmas",
+        grad_sigmas.len(),
+        total,
+        "[ray_offsets[rays]]",
+    )?;
+    check_len(
+        "grad_rgbs",
+        grad_rgbs.len(),
+        3 * total,
+        "[ray_offsets[rays], 3]",
+    )?;
+    // Split the per-sample outputs at block boundaries (BLOCK rays each, variable samples).
+    let blocks = rays.div_ceil(BLOCK);
+    let mut parts = Vec::with_capacity(blocks);
+    let (mut gs, mut gr) = (grad_sigmas, grad_rgbs);
+    for b in 0..blocks {
+        let (a, e) = (
+            input.ray_offsets[b * BLOCK] as usize,
+            input.ray_offsets[((b + 1) * BLOCK).min(rays)] as usize,
+        );
+        let (head, tail) = std::mem::take(&mut gs).split_at_mut(e - a);
+        let (head_rgb, tail_rgb) = std::mem::take(&mut gr).split_at_mut(3 * (e - a));
+        parts.push((b, head, head_rgb));
+        (gs, gr) = (tail, tail_rgb);
+    }
+    let with_depth = grads.depth.is_some();
+    let ok = parts
+        .into_par_iter()
+        .map(|(b, gs, gr)| {
+            let r0 = b * BLOCK;
+            let base = input.ray_offsets[r0] as usize;
+            let mut ok = true;
+            let mut ch = Scratch::new();
+            for r in r0..((b + 1) * BLOCK).min(rays) {
+                let (a, e) = input.span(r);
+                let ray = input.ray(r);
+                let g = [grads.rgb[3 * r], grads.rgb[3 * r + 1], grads.rgb[3 * r + 2]];
+                let ga = grads.opacity.map_or(0.0, |o| o[r]);
+                let (gs, gr) = (
+                    &mut gs[a - base..e - base],
+                    &mut gr[3 * (a - base)..3 * (e - base)],
+                );
+                ok &= if with_depth {
+                    let gd = grads.depth.map_or(0.0, |d| d[r]);
+                    backward_ray::<true>(&ray, g, gd, ga, gs, gr, &mut ch)
+                } else {
+                    backward_ray::<false>(&ray, g, 0.0, ga, gs, gr, &mut ch)
+                };
+            }
+            ok
+        })
+        .reduce(|| true, |a, b| a & b);
+    if !ok {
+        input.check_sample_values()?;
+    }
+    Ok(())
+}
