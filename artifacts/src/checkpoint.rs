@@ -254,6 +254,54 @@ pub fn load_checkpoint(
     load(path, Some(expected)).map_err(|e| e.at(path))
 }
 
+/// Read only the `__metadata__` map of a checkpoint (the 8-byte length and the JSON header,
+/// not the tensors), e.g. to learn from a stored configuration which tensors to expect before
+/// [`load_checkpoint`]. Errors name the file: unreadable, a header that is cut short or is not
+/// JSON, metadata values that are not strings.
+pub fn load_checkpoint_metadata(path: impl AsRef<Path>) -> Result<BTreeMap<String, String>> {
+    use std::io::Read;
+    let path = path.as_ref();
+    let mut file = std::fs::File::open(path).map_err(|e| Error::io("read", path, e))?;
+    let file_len = file
+        .metadata()
+        .map_err(|e| Error::io("read", path, e))?
+        .len();
+    let mut len = [0u8; 8];
+    file.read_exact(&mut len).map_err(|_| {
+        ckpt_err(
+            path,
+            None,
+            "not a valid safetensors file (shorter than 8 bytes)",
+        )
+    })?;
+    let n = u64::from_le_bytes(len);
+    if n > file_len.saturating_sub(8) {
+        return Err(ckpt_err(
+            path,
+            None,
+            format!("not a valid safetensors file (truncated or corrupt?): a {n}-byte header in a {file_len}-byte file"),
+        ));
+    }
+    let mut header = vec![0u8; n as usize];
+    file.read_exact(&mut header)
+        .map_err(|e| Error::io("read", path, e))?;
+    let json: serde_json::Value = serde_json::from_slice(&header)
+        .map_err(|e| ckpt_err(path, None, format!("unreadable header: {e}")))?;
+    let mut out = BTreeMap::new();
+    if let Some(meta) = json.get("__metadata__") {
+        let map = meta
+            .as_object()
+            .ok_or_else(|| ckpt_err(path, None, "`__metadata__` is not a map"))?;
+        for (k, v) in map {
+            let v = v
+                .as_str()
+                .ok_or_else(|| ckpt_err(path, None, format!("metadata `{k}` is not a string")))?;
+            out.insert(k.clone(), v.to_string());
+        }
+    }
+    Ok(out)
+}
+
 /// Load every tensor of a checkpoint, whatever their names and shapes (sorted by name); the
 /// dtype (F32) and finiteness are still checked. For inspection and tools.
 pub fn load_checkpoint_any(path: impl AsRef<Path>) -> Result<Checkpoint> {

@@ -64,8 +64,8 @@ pub use crate::chart::{
     PALETTE,
 };
 pub use crate::checkpoint::{
-    load_checkpoint, load_checkpoint_any, save_checkpoint, Checkpoint, Tensor, TensorRef,
-    CONFIG_KEY,
+    load_checkpoint, load_checkpoint_any, load_checkpoint_metadata, save_checkpoint, Checkpoint,
+    Tensor, TensorRef, CONFIG_KEY,
 };
 pub use crate::csv::{read_metrics, Metrics, MetricsWriter};
 pub use crate::error::{Error, Result};

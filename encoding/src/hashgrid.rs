@@ -596,16 +596,10 @@ impl Encoding for HashGrid {
 
     fn forward(&self, x: &[f32], out: &mut [f32]) -> Result<(), Error> {
         let od = self.output_dim();
-        let n = validate::rows("x", x, 3)?;
-        validate::length("out", out, n, od)?;
-        validate::finite("x", x)?;
-        if n <= ROWS_PER_TASK {
-            self.forward_rows(x, out);
-        } else {
-            x.par_chunks(ROWS_PER_TASK * 3)
-                .zip(out.par_chunks_mut(ROWS_PER_TASK * od))
-                .for_each(|(xc, oc)| self.forward_rows(xc, oc));
-        }
+        validate::forward_args(x, 3, out, od)?;
+        validate::for_row_tasks(x, 3, out, od, ROWS_PER_TASK, |xc, oc| {
+            self.forward_rows(xc, oc)
+        });
         Ok(())
     }
 
@@ -617,28 +611,19 @@ impl Encoding for HashGrid {
         grad_params: &mut [f32],
     ) -> Result<(), Error> {
         let od = self.output_dim();
-        let n = validate::rows("x", x, 3)?;
-        validate::length("grad_out", grad_out, n, od)?;
-        if grad_params.len() != self.params.len() {
-            return Err(Error::ParamsLength {
-                expected: self.params.len(),
-                got: grad_params.len(),
-            });
-        }
-        if let Some(gx) = grad_x.as_deref() {
-            validate::length("grad_x", gx, n, 3)?;
-        }
-        validate::finite("x", x)?;
+        let np = self.params.len();
+        validate::backward_args(x, 3, grad_out, od, grad_x.as_deref(), grad_params, np)?;
         self.backward_params(x, grad_out, grad_params);
         if let Some(gx) = grad_x {
-            if n <= ROWS_PER_TASK {
-                self.grad_x_rows(x, grad_out, gx);
-            } else {
-                x.par_chunks(ROWS_PER_TASK * 3)
-                    .zip(grad_out.par_chunks(ROWS_PER_TASK * od))
-                    .zip(gx.par_chunks_mut(ROWS_PER_TASK * 3))
-                    .for_each(|((xc, gc), gxc)| self.grad_x_rows(xc, gc, gxc));
-            }
+            validate::for_row_tasks_backward(
+                x,
+                3,
+                grad_out,
+                od,
+                gx,
+                ROWS_PER_TASK,
+                |xc, gc, gxc| self.grad_x_rows(xc, gc, gxc),
+            );
         }
         Ok(())
     }

@@ -1,7 +1,5 @@
 //! Sinusoidal positional encoding (NeRF's `gamma`), forward and backward.
 
-use rayon::prelude::*;
-
 use crate::sincospi::sincos_pi_pow2;
 use crate::{validate, Encoding, Error};
 
@@ -214,16 +212,10 @@ impl Encoding for PositionalEncoding {
 
     fn forward(&self, x: &[f32], out: &mut [f32]) -> Result<(), Error> {
         let (d, od) = (self.dims, self.output_dim());
-        let n = validate::rows("x", x, d)?;
-        validate::length("out", out, n, od)?;
-        validate::finite("x", x)?;
-        if n <= ROWS_PER_TASK {
-            self.forward_rows(x, out);
-        } else {
-            x.par_chunks(ROWS_PER_TASK * d)
-                .zip(out.par_chunks_mut(ROWS_PER_TASK * od))
-                .for_each(|(xc, oc)| self.forward_rows(xc, oc));
-        }
+        validate::forward_args(x, d, out, od)?;
+        validate::for_row_tasks(x, d, out, od, ROWS_PER_TASK, |xc, oc| {
+            self.forward_rows(xc, oc)
+        });
         Ok(())
     }
 
@@ -235,31 +227,15 @@ impl Encoding for PositionalEncoding {
         grad_params: &mut [f32],
     ) -> Result<(), Error> {
         let (d, od) = (self.dims, self.output_dim());
-        let n = validate::rows("x", x, d)?;
-        validate::length("grad_out", grad_out, n, od)?;
-        if !grad_params.is_empty() {
-            return Err(Error::ParamsLength {
-                expected: 0,
-                got: grad_params.len(),
-            });
-        }
-        if let Some(gx) = grad_x.as_deref() {
-            validate::length("grad_x", gx, n, d)?;
-        }
-        // Checked with or without `grad_x`, as the trait documents: a non-finite `x` is an
-        // error even when there is nothing to write (one read of `x`, no trig).
-        validate::finite("x", x)?;
+        // `x` is checked finite with or without `grad_x`, as the trait documents: a non-finite
+        // `x` is an error even when there is nothing to write (one read of `x`, no trig).
+        validate::backward_args(x, d, grad_out, od, grad_x.as_deref(), grad_params, 0)?;
         let Some(gx) = grad_x else {
             return Ok(());
         };
-        if n <= ROWS_PER_TASK {
-            self.backward_rows(x, grad_out, gx);
-        } else {
-            x.par_chunks(ROWS_PER_TASK * d)
-                .zip(grad_out.par_chunks(ROWS_PER_TASK * od))
-                .zip(gx.par_chunks_mut(ROWS_PER_TASK * d))
-                .for_each(|((xc, gc), gxc)| self.backward_rows(xc, gc, gxc));
-        }
+        validate::for_row_tasks_backward(x, d, grad_out, od, gx, ROWS_PER_TASK, |xc, gc, gxc| {
+            self.backward_rows(xc, gc, gxc)
+        });
         Ok(())
     }
 }

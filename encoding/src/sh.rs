@@ -1,7 +1,5 @@
 //! Real spherical-harmonics encoding of directions, forward and backward.
 
-use rayon::prelude::*;
-
 use crate::{validate, Encoding, Error};
 
 /// The largest accepted number of bands (`degree`): 4 bands, 16 outputs.
@@ -162,16 +160,10 @@ impl Encoding for SphericalHarmonics {
 
     fn forward(&self, x: &[f32], out: &mut [f32]) -> Result<(), Error> {
         let od = self.output_dim();
-        let n = validate::rows("x", x, 3)?;
-        validate::length("out", out, n, od)?;
-        validate::finite("x", x)?;
-        if n <= ROWS_PER_TASK {
-            self.forward_rows(x, out);
-        } else {
-            x.par_chunks(ROWS_PER_TASK * 3)
-                .zip(out.par_chunks_mut(ROWS_PER_TASK * od))
-                .for_each(|(xc, oc)| self.forward_rows(xc, oc));
-        }
+        validate::forward_args(x, 3, out, od)?;
+        validate::for_row_tasks(x, 3, out, od, ROWS_PER_TASK, |xc, oc| {
+            self.forward_rows(xc, oc)
+        });
         Ok(())
     }
 
@@ -183,29 +175,13 @@ impl Encoding for SphericalHarmonics {
         grad_params: &mut [f32],
     ) -> Result<(), Error> {
         let od = self.output_dim();
-        let n = validate::rows("x", x, 3)?;
-        validate::length("grad_out", grad_out, n, od)?;
-        if !grad_params.is_empty() {
-            return Err(Error::ParamsLength {
-                expected: 0,
-                got: grad_params.len(),
-            });
-        }
-        if let Some(gx) = grad_x.as_deref() {
-            validate::length("grad_x", gx, n, 3)?;
-        }
-        validate::finite("x", x)?;
+        validate::backward_args(x, 3, grad_out, od, grad_x.as_deref(), grad_params, 0)?;
         let Some(gx) = grad_x else {
             return Ok(());
         };
-        if n <= ROWS_PER_TASK {
-            self.backward_rows(x, grad_out, gx);
-        } else {
-            x.par_chunks(ROWS_PER_TASK * 3)
-                .zip(grad_out.par_chunks(ROWS_PER_TASK * od))
-                .zip(gx.par_chunks_mut(ROWS_PER_TASK * 3))
-                .for_each(|((xc, gc), gxc)| self.backward_rows(xc, gc, gxc));
-        }
+        validate::for_row_tasks_backward(x, 3, grad_out, od, gx, ROWS_PER_TASK, |xc, gc, gxc| {
+            self.backward_rows(xc, gc, gxc)
+        });
         Ok(())
     }
 }

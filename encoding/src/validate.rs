@@ -7,6 +7,83 @@ use crate::Error;
 /// Values per parallel task when scanning for non-finite inputs.
 const SCAN_CHUNK: usize = 1 << 14;
 
+/// The checks every [`Encoding::forward`](crate::Encoding::forward) makes: `x: [n, d]`,
+/// `out: [n, od]`, `x` finite. Returns `n`.
+pub(crate) fn forward_args(x: &[f32], d: usize, out: &[f32], od: usize) -> Result<usize, Error> {
+    let n = rows("x", x, d)?;
+    length("out", out, n, od)?;
+    finite("x", x)?;
+    Ok(n)
+}
+
+/// The checks every [`Encoding::backward`](crate::Encoding::backward) makes, in this order:
+/// `x: [n, d]`, `grad_out: [n, od]`, `grad_params: [num_params]`, `grad_x: [n, d]` if given,
+/// and `x` finite (also without `grad_x`, as the trait documents). Returns `n`.
+pub(crate) fn backward_args(
+    x: &[f32],
+    d: usize,
+    grad_out: &[f32],
+    od: usize,
+    grad_x: Option<&[f32]>,
+    grad_params: &[f32],
+    num_params: usize,
+) -> Result<usize, Error> {
+    let n = rows("x", x, d)?;
+    length("grad_out", grad_out, n, od)?;
+    if grad_params.len() != num_params {
+        return Err(Error::ParamsLength {
+            expected: num_params,
+            got: grad_params.len(),
+        });
+    }
+    if let Some(gx) = grad_x {
+        length("grad_x", gx, n, d)?;
+    }
+    finite("x", x)?;
+    Ok(n)
+}
+
+/// Runs `f(x_rows, out_rows)` over tasks of `rows_per_task` rows (`x: [n, d]`,
+/// `out: [n, od]`), in parallel when there is more than one task. Each row is computed on its
+/// own, so the result does not depend on the thread count.
+pub(crate) fn for_row_tasks(
+    x: &[f32],
+    d: usize,
+    out: &mut [f32],
+    od: usize,
+    rows_per_task: usize,
+    f: impl Fn(&[f32], &mut [f32]) + Sync + Send,
+) {
+    if x.len() <= rows_per_task * d {
+        f(x, out);
+    } else {
+        x.par_chunks(rows_per_task * d)
+            .zip(out.par_chunks_mut(rows_per_task * od))
+            .for_each(|(xc, oc)| f(xc, oc));
+    }
+}
+
+/// [`for_row_tasks`] with a second input `g: [n, od]` and the output `gx: [n, d]` (the shape
+/// of a backward to the input).
+pub(crate) fn for_row_tasks_backward(
+    x: &[f32],
+    d: usize,
+    g: &[f32],
+    od: usize,
+    gx: &mut [f32],
+    rows_per_task: usize,
+    f: impl Fn(&[f32], &[f32], &mut [f32]) + Sync + Send,
+) {
+    if x.len() <= rows_per_task * d {
+        f(x, g, gx);
+    } else {
+        x.par_chunks(rows_per_task * d)
+            .zip(g.par_chunks(rows_per_task * od))
+            .zip(gx.par_chunks_mut(rows_per_task * d))
+            .for_each(|((xc, gc), gxc)| f(xc, gc, gxc));
+    }
+}
+
 /// Number of rows of `a` (named `name`) with rows of `width` values.
 pub(crate) fn rows(name: &'static str, a: &[f32], width: usize) -> Result<usize, Error> {
     if width == 0 || !a.len().is_multiple_of(width) {

@@ -36,19 +36,20 @@ pub enum DensityArg {
 /// run stays at the colour of the background until the features drift (seed 0 of the spec
 /// model on lego does this; see the closing note of issue 4).
 pub fn warn_if_density_dead(trainer: &Trainer, train: &scene::Split) -> Result<()> {
-    let rays = nerf::view_rays(train, 0)?;
+    let all = nerf::view_rays(train, 0)?;
     let render = &trainer.config().render;
-    let n = rays.len();
-    let step = (n / 512).max(1);
-    let picked: Vec<usize> = (0..n).step_by(step).collect();
+    // Every (n / 512)-th ray of the first view, 16 bin midpoints each.
+    let step = (all.len() / 512).max(1);
+    let picked =
+        |v: &[f32]| -> Vec<f32> { v.chunks_exact(3).step_by(step).flatten().copied().collect() };
+    let (origins, directions) = (picked(&all.origins), picked(&all.directions));
     let s = 16;
-    let mut pts = Vec::with_capacity(picked.len() * s * 3);
-    for &r in &picked {
-        for i in 0..s {
-            let t = render.near + (i as f32 + 0.5) * (render.far - render.near) / s as f32;
-            pts.extend(rays.point_at(r, t));
-        }
-    }
+    let bins = sampling::midpoints(
+        origins.len() / 3,
+        sampling::Bounds::global(render.near, render.far),
+        s,
+    )?;
+    let pts = sampling::points(&origins, &directions, &bins.t, s)?;
     let sigma = trainer.field().density(&pts)?;
     let alive = sigma.iter().filter(|&&v| v > 0.0).count() as f64 / sigma.len().max(1) as f64;
     if alive < DEAD_DENSITY_FRACTION {
@@ -372,7 +373,7 @@ pub fn train(
     let (mut metrics, mut seconds, mut curves) = if args.resume {
         let old = artifacts::read_metrics(&metrics_path)?;
         let curves = Curves::from_metrics(&old, start_step);
-        let seconds = curves.last_seconds;
+        let seconds = curves.last_seconds();
         // Rows after the checkpoint's step belong to the interrupted run: rewrite without them.
         let mut w = MetricsWriter::create(&metrics_path, &METRICS_COLUMNS)?;
         for row in &curves.rows {
@@ -456,8 +457,7 @@ pub fn train(
             || (args.checkpoint_every > 0 && step.is_multiple_of(args.checkpoint_every));
         if ck_now {
             metrics.sync()?;
-            checkpoint::save(out, &trainer)?;
-            artifacts::write_json_atomic(out.join(checkpoint::CONFIG_FILE), rc)?;
+            checkpoint::save_with_config_json(out, &trainer, rc)?;
             curves.chart(out, rc)?;
         }
     }
@@ -471,7 +471,7 @@ pub fn train(
         return Ok(Outcome { trainer, seconds });
     }
     let val_line = curves
-        .val
+        .series(0, 3)
         .last()
         .map(|(_, p)| format!(", validation PSNR {p:.2} dB"))
         .unwrap_or_default();
@@ -543,45 +543,42 @@ fn stack_vertically(images: &[artifacts::RgbImage]) -> artifacts::RgbImage {
     out
 }
 
-/// The logged curves, for the charts.
+/// The logged rows of `metrics.csv` (step, seconds, train PSNR, val PSNR), from which the
+/// charts' series are drawn.
 #[derive(Default)]
 struct Curves {
     rows: Vec<[Option<f64>; 4]>,
-    train: Vec<(f64, f64, f64)>,
-    val: Vec<(f64, f64)>,
-    val_seconds: Vec<(f64, f64)>,
-    last_seconds: f64,
 }
 
 impl Curves {
     fn from_metrics(m: &artifacts::Metrics, up_to_step: u64) -> Self {
-        let mut c = Curves::default();
         let cols: Vec<Vec<Option<f64>>> = METRICS_COLUMNS
             .iter()
             .map(|name| m.column(name).unwrap_or_default())
             .collect();
-        for i in 0..cols[0].len() {
-            let row = [cols[0][i], cols[1][i], cols[2][i], cols[3][i]];
-            if row[0].is_some_and(|s| s <= up_to_step as f64) {
-                c.push(row);
-            }
-        }
-        c
+        let rows = (0..cols[0].len())
+            .map(|i| [cols[0][i], cols[1][i], cols[2][i], cols[3][i]])
+            .filter(|row| row[0].is_some_and(|s| s <= up_to_step as f64))
+            .collect();
+        Curves { rows }
     }
 
     fn push(&mut self, row: [Option<f64>; 4]) {
         self.rows.push(row);
-        let (Some(step), Some(secs)) = (row[0], row[1]) else {
-            return;
-        };
-        self.last_seconds = secs;
-        if let Some(p) = row[2].filter(|p| p.is_finite()) {
-            self.train.push((step, secs, p));
-        }
-        if let Some(p) = row[3].filter(|p| p.is_finite()) {
-            self.val.push((step, p));
-            self.val_seconds.push((secs, p));
-        }
+    }
+
+    /// Training seconds of the last logged row (0 before any).
+    fn last_seconds(&self) -> f64 {
+        self.rows.iter().rev().find_map(|r| r[1]).unwrap_or(0.0)
+    }
+
+    /// `(x, PSNR)` of every row with a finite value in `column` (2 train, 3 val) and its x
+    /// (0 step, 1 seconds).
+    fn series(&self, x: usize, column: usize) -> Vec<(f64, f64)> {
+        self.rows
+            .iter()
+            .filter_map(|r| Some((r[x]?, r[column].filter(|p| p.is_finite())?)))
+            .collect()
     }
 
     fn chart(&self, out: &Path, rc: &RunConfig) -> Result<()> {
@@ -599,19 +596,15 @@ impl Curves {
             m.width,
             crate::fit_image::grouped(rc.params)
         );
-        let train_steps: Vec<(f64, f64)> = self.train.iter().map(|&(s, _, p)| (s, p)).collect();
-        let train_secs: Vec<(f64, f64)> = self.train.iter().map(|&(_, t, p)| (t, p)).collect();
-        let by_steps = Chart::new(title.clone(), "step", "PSNR (dB)")
-            .with_series(Series::line("train (batch)", train_steps))
-            .with_series(Series::line_and_points("validation", self.val.clone()));
-        artifacts::save_chart(&by_steps, out.join("psnr_steps"))?;
-        let by_secs = Chart::new(title, "training seconds", "PSNR (dB)")
-            .with_series(Series::line("train (batch)", train_secs))
-            .with_series(Series::line_and_points(
-                "validation",
-                self.val_seconds.clone(),
-            ));
-        artifacts::save_chart(&by_secs, out.join("psnr_seconds"))?;
+        for (x, x_label, stem) in [
+            (0, "step", "psnr_steps"),
+            (1, "training seconds", "psnr_seconds"),
+        ] {
+            let chart = Chart::new(title.clone(), x_label, "PSNR (dB)")
+                .with_series(Series::line("train (batch)", self.series(x, 2)))
+                .with_series(Series::line_and_points("validation", self.series(x, 3)));
+            artifacts::save_chart(&chart, out.join(stem))?;
+        }
         Ok(())
     }
 }

@@ -3,27 +3,12 @@
 
 use std::collections::BTreeSet;
 use std::path::Path;
-use std::process::{Command, Output};
 
 use field2d::FieldConfig;
 use image::{ImageBuffer, Luma, Rgb, RgbImage, Rgba};
 
-/// Runs `nerf ARGS` with `dir` as the working directory.
-fn nerf(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_nerf"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("the nerf binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
+mod common;
+use common::{nerf, stderr, stdout};
 
 /// A smooth test picture with some structure: gradients and a bright disc.
 fn picture(w: u32, h: u32) -> RgbImage {

@@ -3,26 +3,12 @@
 //! scene (16x16 pixels, 6 train, 2 val and 3 test views), with a tiny model.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use camera::Pose;
 
-/// Runs `nerf ARGS` with `dir` as the working directory.
-fn nerf(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_nerf"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("the nerf binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
+mod common;
+use common::{nerf, stderr, stdout};
 
 /// Asserts success, showing stderr otherwise.
 fn ok(o: Output) -> Output {

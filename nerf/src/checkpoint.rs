@@ -36,25 +36,38 @@ pub struct Loaded {
     pub step: u64,
 }
 
-/// Writes `dir/checkpoint.safetensors` and `dir/config.json` for a trainer (atomically: a
-/// reader sees the old file or the new one, never a mix).
+/// Writes `dir/checkpoint.safetensors` and `dir/config.json` (the [`NerfConfig`]) for a
+/// trainer (atomically: a reader sees the old file or the new one, never a mix).
 pub fn save(dir: impl AsRef<Path>, trainer: &Trainer) -> Result<()> {
+    save_with_config_json(dir, trainer, trainer.config())
+}
+
+/// [`save`] with another `config.json`: any value that holds the run's settings (a caller's
+/// run description with the [`NerfConfig`] flattened in, for example). The checkpoint's own
+/// metadata always holds the [`NerfConfig`].
+pub fn save_with_config_json(
+    dir: impl AsRef<Path>,
+    trainer: &Trainer,
+    config_file: &impl serde::Serialize,
+) -> Result<()> {
     save_parts(
         dir,
         trainer.config(),
         trainer.field(),
         trainer.adams(),
         trainer.step_count(),
+        config_file,
     )
 }
 
-/// [`save`] from the parts.
+/// [`save_with_config_json`] from the parts.
 pub fn save_parts(
     dir: impl AsRef<Path>,
     config: &NerfConfig,
     field: &RadianceField,
     adams: &[Adam; 3],
     step: u64,
+    config_file: &impl serde::Serialize,
 ) -> Result<()> {
     let dir = dir.as_ref();
     let nets = field.networks();
@@ -99,7 +112,7 @@ pub fn save_parts(
         ("optim.colour.t", adam_t[2].as_str()),
     ];
     save_checkpoint(dir.join(CHECKPOINT_FILE), &tensors, &metadata)?;
-    write_json_atomic(dir.join(CONFIG_FILE), config)?;
+    write_json_atomic(dir.join(CONFIG_FILE), config_file)?;
     Ok(())
 }
 
@@ -121,15 +134,15 @@ pub fn load(dir_or_file: impl AsRef<Path>) -> Result<Loaded> {
         path: path.clone(),
         reason,
     };
-    // First pass: the metadata only, to know the architecture.
-    let any = artifacts::load_checkpoint_any(&path)?;
-    match any.metadata.get("format") {
+    // The header only, to know the architecture and so the tensors to expect.
+    let metadata = artifacts::load_checkpoint_metadata(&path)?;
+    match metadata.get("format") {
         Some(f) if f == FORMAT => {}
         Some(f) => return Err(bad(format!("format `{f}`, expected `{FORMAT}`"))),
         None => return Err(bad(format!("no `format` metadata (expected `{FORMAT}`)"))),
     }
-    let config_json = any
-        .config()
+    let config_json = metadata
+        .get(CONFIG_KEY)
         .ok_or_else(|| bad("no `config` metadata".into()))?;
     let config: NerfConfig = serde_json::from_str(config_json)
         .map_err(|e| bad(format!("its `config` metadata does not parse: {e}")))?;
@@ -137,7 +150,7 @@ pub fn load(dir_or_file: impl AsRef<Path>) -> Result<Loaded> {
         .validate()
         .map_err(|e| bad(format!("its configuration is invalid: {e}")))?;
     let meta_u64 = |key: &str| -> Result<u64> {
-        any.metadata
+        metadata
             .get(key)
             .ok_or_else(|| bad(format!("no `{key}` metadata")))?
             .parse::<u64>()

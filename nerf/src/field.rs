@@ -4,7 +4,7 @@
 use encoding::{Encoding, PositionalEncoding};
 use mlp::{Activation, Cache, Mlp, MlpConfig, TensorInfo};
 
-use crate::config::{DensityActivation, ModelConfig};
+use crate::config::ModelConfig;
 use crate::error::{Error, Result};
 
 /// A radiance field `F(x, d) = (sigma, c)`, built from a [`ModelConfig`].
@@ -329,16 +329,7 @@ impl RadianceField {
         samples: usize,
     ) -> Result<(Vec<f32>, Vec<f32>)> {
         let (_, m) = self.check_shapes(points, dirs, samples)?;
-        let enc = self.pos.encode(points)?;
-        let h = self.trunk.forward_inference(&enc, m)?;
-        drop(enc);
-        let head = self.head.forward_inference(&h, m)?;
-        drop(h);
-        let act = self.config.density;
-        let sigma: Vec<f32> = head
-            .chunks_exact(1 + self.config.feature)
-            .map(|row| act.apply(row[0]))
-            .collect();
+        let (sigma, head) = self.head_inference(points)?;
         let (mut dir_enc, mut colour_in) = (Vec::new(), Vec::new());
         self.colour_input(&head, dirs, samples, &mut dir_enc, &mut colour_in)?;
         drop(head);
@@ -348,36 +339,30 @@ impl RadianceField {
 
     /// Densities only at `points: [m, 3]` (the colour branch is skipped).
     pub fn density(&self, points: &[f32]) -> Result<Vec<f32>> {
-        if !points.len().is_multiple_of(3) {
-            return Err(Error::config(
-                "points",
-                "a multiple of 3 values",
-                points.len(),
-            ));
-        }
-        let m = points.len() / 3;
+        Ok(self.head_inference(points)?.0)
+    }
+
+    /// Inference through the encoding, trunk and head at `points: [m, 3]`: the densities `[m]`
+    /// and the head's output `[m, 1 + feature]` (which the colour branch reads).
+    fn head_inference(&self, points: &[f32]) -> Result<(Vec<f32>, Vec<f32>)> {
+        let m = rows3("points", points.len())?;
         let enc = self.pos.encode(points)?;
         let h = self.trunk.forward_inference(&enc, m)?;
+        drop(enc);
         let head = self.head.forward_inference(&h, m)?;
         let act = self.config.density;
-        Ok(head
+        let sigma = head
             .chunks_exact(1 + self.config.feature)
             .map(|row| act.apply(row[0]))
-            .collect())
+            .collect();
+        Ok((sigma, head))
     }
 
     fn check_shapes(&self, points: &[f32], dirs: &[f32], samples: usize) -> Result<(usize, usize)> {
         if samples == 0 {
             return Err(Error::config("samples", ">= 1", 0));
         }
-        if !dirs.len().is_multiple_of(3) {
-            return Err(Error::config(
-                "dirs [rays, 3]",
-                "a multiple of 3 values",
-                dirs.len(),
-            ));
-        }
-        let rays = dirs.len() / 3;
+        let rays = rows3("dirs [rays, 3]", dirs.len())?;
         check_len(
             "points [rays * samples, 3]",
             points.len(),
@@ -385,6 +370,14 @@ impl RadianceField {
         )?;
         Ok((rays, rays * samples))
     }
+}
+
+/// The number of rows of an `[n, 3]` array of `len` values.
+fn rows3(what: &'static str, len: usize) -> Result<usize> {
+    if !len.is_multiple_of(3) {
+        return Err(Error::config(what, "a multiple of 3 values", len));
+    }
+    Ok(len / 3)
 }
 
 fn check_len(what: &'static str, got: usize, expected: usize) -> Result<()> {
@@ -396,11 +389,4 @@ fn check_len(what: &'static str, got: usize, expected: usize) -> Result<()> {
         });
     }
     Ok(())
-}
-
-impl DensityActivation {
-    /// Whether the activation can output exactly 0 (and so kill a sample's gradient).
-    pub fn can_be_zero(self) -> bool {
-        matches!(self, DensityActivation::Relu)
-    }
 }

@@ -1,6 +1,7 @@
 //! Ray / axis-aligned box intersection by the slab method.
 
-use crate::error::{check_finite, check_len, Error};
+use crate::error::{check_finite, Error};
+use crate::points::check_rays;
 
 /// An axis-aligned box `[min, max]` (the scene's bounds; later the occupancy grid's domain).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -96,6 +97,21 @@ impl Aabb {
     }
 }
 
+/// The checks of rays that meet a box: `rays_o`, `rays_d` both `[n, 3]`, finite, no zero
+/// direction. Returns `n`.
+pub(crate) fn check_box_rays(rays_o: &[f32], rays_d: &[f32]) -> Result<usize, Error> {
+    let n = check_rays(rays_o, rays_d)?;
+    check_finite("rays_o", rays_o)?;
+    check_finite("rays_d", rays_d)?;
+    if let Some(ray) = rays_d
+        .chunks_exact(3)
+        .position(|d| d[0] == 0.0 && d[1] == 0.0 && d[2] == 0.0)
+    {
+        return Err(Error::ZeroDirection { ray });
+    }
+    Ok(n)
+}
+
 /// Intersections of many rays `o + t d` with a box, by the slab method.
 ///
 /// rays_o: [n, 3], rays_d: [n, 3] (any non-zero length; `t` is in units of `|d|`); returns
@@ -128,22 +144,7 @@ pub fn ray_aabb(
     rays_d: &[f32],
     aabb: &Aabb,
 ) -> Result<Vec<Option<RayBoxHit>>, Error> {
-    if !rays_o.len().is_multiple_of(3) {
-        return Err(Error::NotMultiple {
-            what: "rays_o [n, 3]",
-            width: 3,
-            got: rays_o.len(),
-        });
-    }
-    check_len("rays_d [n, 3]", rays_d, rays_o.len())?;
-    check_finite("rays_o", rays_o)?;
-    check_finite("rays_d", rays_d)?;
-    if let Some(ray) = rays_d
-        .chunks_exact(3)
-        .position(|d| d[0] == 0.0 && d[1] == 0.0 && d[2] == 0.0)
-    {
-        return Err(Error::ZeroDirection { ray });
-    }
+    check_box_rays(rays_o, rays_d)?;
     Ok(rays_o
         .chunks_exact(3)
         .zip(rays_d.chunks_exact(3))

@@ -4,7 +4,7 @@
 
 use rand::Rng;
 
-use crate::aabb::Aabb;
+use crate::aabb::{check_box_rays, Aabb};
 use crate::error::{check_finite, check_len, Error};
 use crate::packed::PackedSamples;
 
@@ -524,22 +524,7 @@ pub fn march(
     rng: &mut impl Rng,
 ) -> Result<PackedSamples, Error> {
     config.validate()?;
-    if !rays_o.len().is_multiple_of(3) {
-        return Err(Error::NotMultiple {
-            what: "rays_o [n, 3]",
-            width: 3,
-            got: rays_o.len(),
-        });
-    }
-    check_len("rays_d [n, 3]", rays_d, rays_o.len())?;
-    check_finite("rays_o", rays_o)?;
-    check_finite("rays_d", rays_d)?;
-    if let Some(ray) = rays_d
-        .chunks_exact(3)
-        .position(|d| d[0] == 0.0 && d[1] == 0.0 && d[2] == 0.0)
-    {
-        return Err(Error::ZeroDirection { ray });
-    }
+    check_box_rays(rays_o, rays_d)?;
     let n = rays_o.len() / 3;
     if n > u32::MAX as usize {
         return Err(Error::TooLarge {

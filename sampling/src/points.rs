@@ -2,7 +2,8 @@
 
 use crate::error::{check_len, Error};
 
-fn check_rays(rays_o: &[f32], rays_d: &[f32]) -> Result<usize, Error> {
+/// `rays_o`, `rays_d` both `[n, 3]`; returns `n`.
+pub(crate) fn check_rays(rays_o: &[f32], rays_d: &[f32]) -> Result<usize, Error> {
     if !rays_o.len().is_multiple_of(3) {
         return Err(Error::NotMultiple {
             what: "rays_o [n, 3]",

@@ -8,7 +8,7 @@ use serde::Deserialize;
 
 use crate::dataset::{Background, Dataset, Split};
 use crate::error::{Error, Result};
-use crate::image_ops::{composite, downscale_area};
+use crate::image_ops::{decode_rgba, rgb_on};
 
 /// Ray bounds of the Blender synthetic scenes.
 pub const BLENDER_NEAR: f32 = 2.0;
@@ -197,12 +197,7 @@ fn resolve_image(dir: &Path, json: &Path, frame: usize, file_path: &str) -> Resu
 
 /// Decodes, composites and downscales one image: `([h / f, w / f, 3], w / f, h / f)`.
 fn load_image(path: &Path, bg: Background, factor: u32) -> Result<(Vec<f32>, u32, u32)> {
-    let img = image::open(path)
-        .map_err(|source| Error::Image {
-            path: path.to_path_buf(),
-            source,
-        })?
-        .into_rgba32f();
+    let img = decode_rgba(path)?;
     let (w, h) = img.dimensions();
     if w % factor != 0 || h % factor != 0 {
         return Err(Error::ImageSize {
@@ -212,7 +207,5 @@ fn load_image(path: &Path, bg: Background, factor: u32) -> Result<(Vec<f32>, u32
             reason: format!("not divisible by the downscale factor {factor}"),
         });
     }
-    let rgb = composite(img.as_raw(), bg);
-    let small = downscale_area(&rgb, w as usize, h as usize, factor as usize);
-    Ok((small, w / factor, h / factor))
+    Ok((rgb_on(&img, bg, factor), w / factor, h / factor))
 }

@@ -1,6 +1,9 @@
-//! Pixel operations of the loaders: alpha compositing and area downscaling.
+//! Pixel operations of the loaders: decoding, alpha compositing and area downscaling.
+
+use std::path::Path;
 
 use crate::dataset::Background;
+use crate::error::{Error, Result};
 
 /// Composites straight-alpha RGBA on `bg`: `c = a rgb + (1 - a) bg`.
 /// `rgba: [n, 4]` in `[0, 1]` -> `[n, 3]`.
@@ -44,6 +47,25 @@ pub(crate) fn downscale_area(rgb: &[f32], w: usize, h: usize, factor: usize) -> 
         }
     }
     out
+}
+
+/// Decodes an image file as straight-alpha RGBA in `[0, 1]` (any of the `image` crate's
+/// formats and bit depths; RGB gets alpha 1).
+pub(crate) fn decode_rgba(path: &Path) -> Result<image::Rgba32FImage> {
+    Ok(image::open(path)
+        .map_err(|source| Error::Image {
+            path: path.to_path_buf(),
+            source,
+        })?
+        .into_rgba32f())
+}
+
+/// Composites a decoded image on `bg` and downscales it by `factor` (its size divisible by
+/// it): `[h / f, w / f, 3]`.
+pub(crate) fn rgb_on(img: &image::Rgba32FImage, bg: Background, factor: u32) -> Vec<f32> {
+    let (w, h) = img.dimensions();
+    let rgb = composite(img.as_raw(), bg);
+    downscale_area(&rgb, w as usize, h as usize, factor as usize)
 }
 
 #[cfg(test)]

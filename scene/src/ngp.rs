@@ -10,7 +10,7 @@ use serde_json::{Map, Value};
 
 use crate::dataset::{Aabb, Dataset, Split};
 use crate::error::{Error, Result};
-use crate::image_ops::{composite, downscale_area};
+use crate::image_ops::{decode_rgba, rgb_on};
 use crate::load::LoadOptions;
 
 /// Every `N`-th frame (0, N, 2N, ...) goes to validation when a dataset has no val split, as
@@ -582,12 +582,7 @@ fn load_image(
     bg: crate::Background,
     factor: u32,
 ) -> Result<Vec<f32>> {
-    let img = image::open(path)
-        .map_err(|source| Error::Image {
-            path: path.to_path_buf(),
-            source,
-        })?
-        .into_rgba32f();
+    let img = decode_rgba(path)?;
     let (iw, ih) = img.dimensions();
     if (iw, ih) != (w, h) {
         return Err(Error::ImageSize {
@@ -597,13 +592,7 @@ fn load_image(
             reason: format!("but {} gives the size w x h = {w}x{h}", json.display()),
         });
     }
-    let rgb = composite(img.as_raw(), bg);
-    Ok(downscale_area(
-        &rgb,
-        w as usize,
-        h as usize,
-        factor as usize,
-    ))
+    Ok(rgb_on(&img, bg, factor))
 }
 
 #[cfg(test)]

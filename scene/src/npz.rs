@@ -44,7 +44,7 @@ pub fn load_npz(path: impl AsRef<Path>) -> Result<Dataset> {
         None
     };
     let test_poses = if npz.contains("c2ws_test") {
-        read_poses(&npz, "c2ws_test")?
+        read_poses(&npz, "c2ws_test", 0)?
     } else {
         Vec::new()
     };
@@ -89,10 +89,21 @@ fn read_focal(npz: &Npz) -> Result<f32> {
     }
 }
 
-fn read_poses(npz: &Npz, key: &str) -> Result<Vec<Pose>> {
+/// The camera-to-world poses of array `key`: shape `(n, 4, 4)` or `(n, 3, 4)` with
+/// `n >= at_least`, dtype f8 or f4; each pose checked rigid (errors name the file, the array
+/// and the pose's index).
+pub(crate) fn read_poses(npz: &Npz, key: &str, at_least: usize) -> Result<Vec<Pose>> {
     let a = npz.array(key)?;
-    if a.shape.len() != 3 || a.shape[1..] != [4, 4] && a.shape[1..] != [3, 4] {
-        return Err(shape_err(npz, key, &a, "(n, 4, 4) or (n, 3, 4)"));
+    if a.shape.len() != 3
+        || a.shape[0] < at_least
+        || a.shape[1..] != [4, 4] && a.shape[1..] != [3, 4]
+    {
+        let expected = if at_least > 0 {
+            format!("(n, 4, 4) or (n, 3, 4) with n >= {at_least}")
+        } else {
+            "(n, 4, 4) or (n, 3, 4)".to_string()
+        };
+        return Err(shape_err(npz, key, &a, &expected));
     }
     let m = a.shape[1] * a.shape[2];
     let checked = |index: usize, r: camera::Result<Pose>| {
@@ -142,7 +153,7 @@ fn read_split(npz: &Npz, split: &str, focal: f32) -> Result<Split> {
         }
         _ => return Err(dtype_err(npz, &key, &a, "u1 (or f4 in [0, 1])")),
     };
-    let poses = read_poses(npz, &format!("c2ws_{split}"))?;
+    let poses = read_poses(npz, &format!("c2ws_{split}"), 0)?;
     if poses.len() != n {
         return Err(Error::CountMismatch {
             path: npz.path().to_path_buf(),

@@ -5,8 +5,9 @@ use std::path::Path;
 
 use camera::Pose;
 
-use crate::error::{Error, Result};
-use crate::npy::{Data, Npz};
+use crate::error::Result;
+use crate::npy::Npz;
+use crate::npz::read_poses;
 
 /// Reads the camera-to-world poses stored as array `key` of the npz at `path`: shape
 /// `(n, 4, 4)` or `(n, 3, 4)` with `n >= 1`, dtype f8 or f4, in the OpenCV convention (as the
@@ -23,44 +24,7 @@ use crate::npy::{Data, Npz};
 /// ```
 pub fn load_poses_npz(path: impl AsRef<Path>, key: &str) -> Result<Vec<Pose>> {
     let npz = Npz::open(path.as_ref())?;
-    let a = npz.array(key)?;
-    let shape_ok =
-        a.shape.len() == 3 && a.shape[0] >= 1 && (a.shape[1..] == [4, 4] || a.shape[1..] == [3, 4]);
-    if !shape_ok {
-        return Err(Error::Shape {
-            path: npz.path().to_path_buf(),
-            key: key.to_owned(),
-            found: a.shape.clone(),
-            expected: "(n, 4, 4) or (n, 3, 4) with n >= 1".into(),
-        });
-    }
-    let m = a.shape[1] * a.shape[2];
-    let checked = |index: usize, r: camera::Result<Pose>| {
-        r.map_err(|source| Error::Pose {
-            path: npz.path().to_path_buf(),
-            what: key.to_owned(),
-            index,
-            source,
-        })
-    };
-    match &a.data {
-        Data::F64(v) => v
-            .chunks_exact(m)
-            .enumerate()
-            .map(|(i, c)| checked(i, Pose::from_slice_f64(c)))
-            .collect(),
-        Data::F32(v) => v
-            .chunks_exact(m)
-            .enumerate()
-            .map(|(i, c)| checked(i, Pose::from_slice(c)))
-            .collect(),
-        Data::U8(_) | Data::Other => Err(Error::Dtype {
-            path: npz.path().to_path_buf(),
-            key: key.to_owned(),
-            found: a.descr.clone(),
-            expected: "f8 or f4",
-        }),
-    }
+    read_poses(&npz, key, 1)
 }
 
 #[cfg(test)]

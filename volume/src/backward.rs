@@ -38,6 +38,27 @@ pub struct InputGrads {
     pub rgbs: Vec<f32>,
 }
 
+impl CompositeGrads<'_> {
+    /// Checks the incoming gradients for `rays` rays (shapes, finiteness; a depth gradient
+    /// needs `t`): shared by the dense and the packed backward.
+    pub(crate) fn check(&self, rays: usize, has_t: bool) -> Result<(), Error> {
+        check_len("grad_rgb", self.rgb.len(), rays * 3, "[rays, 3]")?;
+        check_values("grad_rgb", self.rgb, finite, FINITE)?;
+        if let Some(gd) = self.depth {
+            if !has_t {
+                return Err(Error::DepthWithoutT);
+            }
+            check_len("grad_depth", gd.len(), rays, "[rays]")?;
+            check_values("grad_depth", gd, finite, FINITE)?;
+        }
+        if let Some(ga) = self.opacity {
+            check_len("grad_opacity", ga.len(), rays, "[rays]")?;
+            check_values("grad_opacity", ga, finite, FINITE)?;
+        }
+        Ok(())
+    }
+}
+
 /// The backward of [`composite`](crate::composite): from `dL/dC` (`g`, `[rays, 3]`), `dL/dD`
 /// (`g_D`, `[rays]`) and `dL/dA` (`g_A`, `[rays]`) to `dL/dsigma` `[rays, samples]` and `dL/dc`
 /// `[rays, samples, 3]`.
@@ -86,19 +107,7 @@ pub fn composite_backward_into(
 ) -> Result<(), Error> {
     let rays = input.rays()?;
     let s = input.samples;
-    check_len("grad_rgb", grads.rgb.len(), rays * 3, "[rays, 3]")?;
-    check_values("grad_rgb", grads.rgb, finite, FINITE)?;
-    if let Some(gd) = grads.depth {
-        if input.t.is_none() {
-            return Err(Error::DepthWithoutT);
-        }
-        check_len("grad_depth", gd.len(), rays, "[rays]")?;
-        check_values("grad_depth", gd, finite, FINITE)?;
-    }
-    if let Some(ga) = grads.opacity {
-        check_len("grad_opacity", ga.len(), rays, "[rays]")?;
-        check_values("grad_opacity", ga, finite, FINITE)?;
-    }
+    grads.check(rays, input.t.is_some())?;
     check_len(
         "grad_sigmas",
         grad_sigmas.len(),

@@ -95,22 +95,7 @@ impl<'a> CompositeInput<'a> {
         if let Some(t) = self.t {
             check_len("t", t.len(), rays * s, "[rays, samples]")?;
         }
-        match self.background {
-            Background::None => {}
-            Background::Constant(b) => check_values("background", &b, finite, FINITE)?,
-            Background::PerRay(b) => {
-                check_len("background", b.len(), rays * 3, "[rays, 3]")?;
-                check_values("background", b, finite, FINITE)?;
-            }
-        }
-        if !(0.0..=1.0).contains(&self.early_stop) {
-            return Err(Error::Value {
-                name: "early_stop",
-                index: 0,
-                value: self.early_stop,
-                requirement: "in [0, 1]",
-            });
-        }
+        check_background_and_early_stop(&self.background, self.early_stop, rays)?;
         Ok(rays)
     }
 
@@ -146,6 +131,32 @@ impl<'a> CompositeInput<'a> {
             stop: self.early_stop,
         }
     }
+}
+
+/// Checks a background for `rays` rays (finite; `[rays, 3]` when per ray) and an early-stop
+/// threshold (in `[0, 1]`): the checks that dense and packed inputs share.
+pub(crate) fn check_background_and_early_stop(
+    background: &Background,
+    early_stop: f32,
+    rays: usize,
+) -> Result<(), Error> {
+    match *background {
+        Background::None => {}
+        Background::Constant(b) => check_values("background", &b, finite, FINITE)?,
+        Background::PerRay(b) => {
+            check_len("background", b.len(), rays * 3, "[rays, 3]")?;
+            check_values("background", b, finite, FINITE)?;
+        }
+    }
+    if !(0.0..=1.0).contains(&early_stop) {
+        return Err(Error::Value {
+            name: "early_stop",
+            index: 0,
+            value: early_stop,
+            requirement: "in [0, 1]",
+        });
+    }
+    Ok(())
 }
 
 /// Composited values of a batch of rays.

@@ -8,7 +8,7 @@
 use rayon::prelude::*;
 
 use crate::backward::{CompositeGrads, InputGrads};
-use crate::composite::{Background, Rendered};
+use crate::composite::{check_background_and_early_stop, Background, Rendered};
 use crate::kernel::{backward_ray, forward_ray, used_ray, RayIn, Scratch};
 use crate::validate::{check_len, check_values, finite, non_neg, FINITE, NON_NEG};
 use crate::Error;
@@ -108,22 +108,7 @@ impl<'a> PackedInput<'a> {
         if let Some(t) = self.t {
             check_len("t", t.len(), total, TOTAL)?;
         }
-        match self.background {
-            Background::None => {}
-            Background::Constant(b) => check_values("background", &b, finite, FINITE)?,
-            Background::PerRay(b) => {
-                check_len("background", b.len(), rays * 3, "[rays, 3]")?;
-                check_values("background", b, finite, FINITE)?;
-            }
-        }
-        if !(0.0..=1.0).contains(&self.early_stop) {
-            return Err(Error::Value {
-                name: "early_stop",
-                index: 0,
-                value: self.early_stop,
-                requirement: "in [0, 1]",
-            });
-        }
+        check_background_and_early_stop(&self.background, self.early_stop, rays)?;
         Ok(rays)
     }
 
@@ -352,19 +337,7 @@ pub fn composite_packed_backward_into(
 ) -> Result<(), Error> {
     let rays = input.rays()?;
     let total = input.total();
-    check_len("grad_rgb", grads.rgb.len(), rays * 3, "[rays, 3]")?;
-    check_values("grad_rgb", grads.rgb, finite, FINITE)?;
-    if let Some(gd) = grads.depth {
-        if input.t.is_none() {
-            return Err(Error::DepthWithoutT);
-        }
-        check_len("grad_depth", gd.len(), rays, "[rays]")?;
-        check_values("grad_depth", gd, finite, FINITE)?;
-    }
-    if let Some(ga) = grads.opacity {
-        check_len("grad_opacity", ga.len(), rays, "[rays]")?;
-        check_values("grad_opacity", ga, finite, FINITE)?;
-    }
+    grads.check(rays, input.t.is_some())?;
     check_len(
         "grad_sigmas",
         grad_sigmas.len(),
