@@ -13,10 +13,9 @@ use crate::npz::read_poses;
 /// `(n, 4, 4)` or `(n, 3, 4)` with `n >= 1`, dtype f8 or f4, in the OpenCV convention (as the
 /// course npz stores `c2ws_train`, `c2ws_val` and `c2ws_test`).
 ///
-/// Errors name the file and the array: [`Error::Io`] / [`Error::Archive`] (unreadable or
-/// corrupt), [`Error::MissingKey`] (listing the arrays it does hold), [`Error::Npy`],
-/// [`Error::Dtype`], [`Error::Shape`] (also for `n = 0`), [`Error::Pose`] (a non-finite or
-/// non-rigid matrix, with its index).
+/// Errors name the file and the array (variants of [`Error`](crate::Error)): `Io` / `Archive`
+/// (unreadable or corrupt), `MissingKey` (listing the arrays it does hold), `Npy`, `Dtype`,
+/// `Shape` (also for `n = 0`), `Pose` (a non-finite or non-rigid matrix, with its index).
 ///
 /// ```
 /// let err = scene::load_poses_npz("/no/such/cameras.npz", "c2ws_test").unwrap_err();
