@@ -1,6 +1,8 @@
 //! Benchmarks of `mlp`: full training steps (forward + backward + Adam) of the spec NeRF trunk,
-//! the spec 2D field and a 64-wide MLP, with their GFLOP/s and the ratio to the FMA peak
-//! measured in the same run. `MLP_TUNE_CHUNKS=1` compares rows-per-chunk settings instead.
+//! the spec 2D field and a 64-wide MLP, and forward + backward (with the input gradient) of
+//! the fast preset's two tiny nets (density 32 -> 64 -> 16, colour 32 -> 64 -> 64 -> 3 with a
+//! sigmoid) over 131,072 rows, with their GFLOP/s and the ratio to the FMA peak measured in the
+//! same run. `MLP_TUNE_CHUNKS=1` compares rows-per-chunk settings instead.
 
 #![allow(missing_docs)] // criterion's macros generate undocumented functions
 
@@ -205,6 +207,61 @@ fn tune_row_chunk() {
     println!("FMA peak probe after the runs: {peak:.1} GFLOP/s");
 }
 
+/// Forward + backward of one of the fast preset's nets over `n` rows, the input gradient
+/// included (it flows into the hash grid / the features), as the preset calls them: one call
+/// over all rows.
+fn bench_fast_net(c: &mut Criterion, name: &str, config: MlpConfig, n: usize, peak: f64) {
+    let net = Mlp::new(&config).unwrap();
+    let x = uniform(n * net.input_width(), -1.0, 1.0, 1);
+    let grad_out = uniform(n * net.output_width(), -1e-3, 1e-3, 2);
+    let mut grads = net.zero_grads();
+    let mut gi = vec![0.0; n * net.input_width()];
+    let mut cache = Cache::new();
+    let flops = n as u64 * (net.forward_flops_per_row() + net.backward_flops_per_row(true));
+    let mut run = || {
+        net.forward_train(&x, n, &mut cache).unwrap();
+        net.backward(&mut cache, &grad_out, &mut grads, Some(&mut gi))
+            .unwrap();
+    };
+    run();
+    let times = RefCell::new(Vec::new());
+    let mut group = c.benchmark_group("mlp");
+    group
+        .sample_size(10)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(3))
+        .throughput(Throughput::Elements(flops));
+    group.bench_function(name, |b| {
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iters {
+                let t = Instant::now();
+                run();
+                let dt = t.elapsed();
+                times.borrow_mut().push(dt.as_secs_f64());
+                total += dt;
+            }
+            total
+        })
+    });
+    group.finish();
+    let mut t = times.into_inner();
+    t.sort_by(f64::total_cmp);
+    let (best, median) = (t[0], t[t.len() / 2]);
+    let gflops = |s: f64| flops as f64 / s / 1e9;
+    println!(
+        "{name}: {:.2} GFLOP per forward + backward; best {:.2} ms = {:.1} GFLOP/s = {:.2} of peak; \
+         median {:.2} ms = {:.1} GFLOP/s = {:.2} of peak",
+        flops as f64 / 1e9,
+        best * 1e3,
+        gflops(best),
+        gflops(best) / peak,
+        median * 1e3,
+        gflops(median),
+        gflops(median) / peak,
+    );
+}
+
 fn benches(c: &mut Criterion) {
     if std::env::var_os("MLP_TUNE_CHUNKS").is_some() {
         tune_row_chunk();
@@ -229,6 +286,23 @@ fn benches(c: &mut Criterion) {
         10_000,
         peak,
     );
+    // The fast preset's nets (crate `nerf`): density (hash-grid features -> 64 -> 16, the first
+    // output the density, identity output) and colour (16 SH coefficients + 16 features -> 64 ->
+    // 64 -> 3, sigmoid).
+    bench_fast_net(
+        c,
+        "fast_density_32_64_16_train_131072",
+        MlpConfig::new(vec![32, 64, 16]),
+        131_072,
+        peak,
+    );
+    bench_fast_net(
+        c,
+        "fast_colour_32_64_64_3_train_131072",
+        MlpConfig::new(vec![32, 64, 64, 3]).with_output(mlp::Activation::Sigmoid),
+        131_072,
+        peak,
+    );
     bench_step(
         c,
         "tiny_mlp_64_step_65536",
@@ -236,6 +310,8 @@ fn benches(c: &mut Criterion) {
         65_536,
         peak,
     );
+    let after = benches::fma_peak_gflops(threads);
+    println!("FMA peak probe after the benches: {after:.1} GFLOP/s");
 }
 
 criterion_group!(mlp_benches, benches);

@@ -61,9 +61,18 @@
 //! 65,536 rows (63 -> 8 x 256 with the skip, forward + backward + Adam, 188.8 GFLOP) took
 //! 778 ms best / 794 ms median, 243 / 238 GFLOP/s, 0.57 / 0.56 of the probe; the 2D-field step
 //! at 10,000 rows (8.3 GFLOP) 36.4 / 38.9 ms (0.54 / 0.51); the 32 -> 64 -> 64 -> 16 step at
-//! 65,536 rows 20.2 / 21.7 ms (0.30 / 0.28: narrow layers need a kernel of their own). Before
-//! the chunks ran in parallel (each product split over the threads instead) the trunk step
-//! reached 0.39-0.41 of the probe.
+//! 65,536 rows 20.2 / 21.7 ms (0.30 / 0.28). Before the chunks ran in parallel (each product
+//! split over the threads instead) the trunk step reached 0.39-0.41 of the probe.
+//!
+//! Narrow networks (no layer wider than 64: the fast preset's) take the tiny-width kernels of
+//! [`gemm`] (A read unpacked, the tile as wide as C) and chunks of 1,024 rows. Forward +
+//! backward with the input gradient over 131,072 rows, measured 2026-12-13 under heavy load
+//! (load average 5-6 on the 2 cores, so wall-clock ratios to the probe mean little; the old and
+//! new code interleaved in one run): one thread timed by CPU time (probe 215 GFLOP/s), density
+//! net 32 -> 64 -> 16 58.0 -> 38.0 ms (0.19 -> 0.30 of the probe, 1.53x), colour net
+//! 32 -> 64 -> 64 -> 3 (sigmoid) 106.5 -> 71.0 ms (0.22 -> 0.33, 1.50x); two threads, wall clock,
+//! 1.29x and 1.45x (1.59x and 1.36x in an earlier run before the chunk-size change). Inference
+//! over the same rows: 1.4-1.9x faster.
 #![deny(missing_docs)]
 
 mod activation;

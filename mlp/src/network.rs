@@ -209,14 +209,27 @@ impl Clone for ScratchPool {
 /// and unfused, found 512 and 1,024 rows 10-25 % slower than 2,048.)
 const CHUNK_ELEMS: usize = 1 << 19;
 
-/// The number of rows per chunk for a widest layer of `max_width`: `2^19 / max_width` rounded
-/// down to a multiple of 128, within [256, 16384] (2,048 rows for 256-wide layers, 8,192 for
-/// 64-wide). It depends on the architecture only, never on the thread count, so results are
+/// The number of rows per chunk for a widest layer of `max_width`: [`NARROW_ROWS`] up to
+/// [`NARROW_WIDTH`], else `2^19 / max_width` rounded down to a multiple of 128, within
+/// [256, 16384] (2,048 rows for 256-wide layers). It depends on the architecture only, never on the thread count, so results are
 /// reproducible.
 fn row_chunk_for(max_width: usize) -> usize {
+    if max_width <= NARROW_WIDTH {
+        return NARROW_ROWS;
+    }
     let rows = CHUNK_ELEMS / max_width.max(1);
     (rows / SUB_ROWS * SUB_ROWS).clamp(256, 16384)
 }
+
+/// Networks at most this wide (the fast preset's 16-64) use [`NARROW_ROWS`] rows per chunk.
+const NARROW_WIDTH: usize = 64;
+/// Rows per chunk of narrow networks: 1,024 (a chunk's activations and the backward's two
+/// scratch buffers, 256 KiB each at width 64, stay in L2 together). Measured 2026-12-13 under
+/// heavy load (load average 6 on the 2 cores; interleaved in one run, best of 12, forward +
+/// backward with `grad_input`, 131,072 rows), time relative to 1,024 rows for 8,192 / 4,096 /
+/// 2,048 rows: density net 32 -> 64 -> 16 1.48 / 1.26 / 1.15 on two threads, 1.05 / 1.20 /
+/// 1.01 on one; colour net 32 -> 64 -> 64 -> 3 1.51 / 1.13 / 1.07 and 1.50 / 1.46 / 1.25.
+const NARROW_ROWS: usize = 1024;
 
 /// The description of an MLP.
 #[derive(Clone, Debug, PartialEq)]
@@ -619,9 +632,9 @@ impl Mlp {
         *self.config.widths.iter().max().expect("validated")
     }
 
-    /// The most rows per chunk of the forward and backward passes: by default
-    /// `2^19 / (widest layer)` rounded down to a multiple of 128, within [256, 16384] (2,048 for
-    /// 256-wide layers). The rows are cut into balanced chunks of at most this many (see the
+    /// The most rows per chunk of the forward and backward passes: by default 1,024 when no
+    /// layer is wider than 64, else `2^19 / (widest layer)` rounded down to a multiple of 128,
+    /// within [256, 16384] (2,048 for 256-wide layers). The rows are cut into balanced chunks of at most this many (see the
     /// module docs).
     pub fn row_chunk(&self) -> usize {
         self.row_chunk

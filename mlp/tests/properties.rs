@@ -474,7 +474,7 @@ fn tensors_tile_the_parameter_buffer_with_pytorch_names() {
 }
 
 /// Forward + backward of a 20 -> 64 -> 64 -> 8 MLP with a skip over 3,000 rows, at most
-/// `row_chunk` rows per chunk (the default 8,192: 8 chunks of 375 rows, one gradient group
+/// `row_chunk` rows per chunk (the default for nets at most 64 wide, 1,024: 8 chunks of 375 rows, one gradient group
 /// each; 40: 96 chunks of 31-32 rows in 32 groups of 3), inside a rayon pool of `threads`
 /// threads.
 fn step_with_threads(threads: usize, row_chunk: Option<usize>) -> (Vec<f32>, Vec<f32>, Vec<f32>) {

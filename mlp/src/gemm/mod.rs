@@ -51,6 +51,14 @@
 //! - Determinism: every element of C is summed over k in an order fixed by k alone (K blocks
 //!   of 256, split-K chunks fixed by k, added in order); how C is cut into tasks, and how many
 //!   threads run them, changes no bit of the result (tested).
+//! - Tiny widths (the fast preset's 16-64-wide layers): a product whose C is at most 64 wide
+//!   takes the kernels of `small.rs` instead, which read A unpacked and cover all of C's width
+//!   in one tile: `nn` (A row-major, `k <= 256`: the forward `x W` and the input gradients
+//!   `g W^T`; B copied once into a dense zero-padded block, kept in [`PackedB`] for packed
+//!   weights) and `tn` (A the transpose of a row-major matrix, C at most 64 x 64, on one thread
+//!   and below split-K: the weight gradient `h^T g` of a row chunk, the wider of h and g held in
+//!   vectors). They sum every element in the same order and write back as the blocked kernel
+//!   does, so the results are bit-identical to it (tested).
 //! - Buffers for packing are thread-local, 64-byte aligned and reused: no allocation per call
 //!   after the first (split-K allocates its partial products).
 //!
@@ -110,8 +118,21 @@
 //! bit-identical for any thread count. matrixmultiply stays as the portable fallback. On the
 //! fast preset's narrow layers (k <= 64, n <= 64) the comparison is mixed (ahead on one thread,
 //! behind matrixmultiply and `gemm` on two in the bench table; n = 16 is the weakest, where
-//! packing A costs as much as the arithmetic): a candidate for a later kernel that reads A
-//! unpacked.
+//! packing A costs as much as the arithmetic), hence the tiny-width kernels.
+//!
+//! # What was measured (tiny widths)
+//! The tiny-width kernels alone, one thread, timed by CPU time (2026-12-13, load average 5-6
+//! from other builds; one-thread probe 215 GFLOP/s), on row chunks of 2,048 (in L2), GFLOP/s
+//! (ratio to the probe): `nn` (forward, bias + ReLU) k x n = 32 x 64: 149 (0.69), 64 x 16: 138
+//! (0.64), 64 x 64: 166 (0.77), 16 x 64: 125 (0.58), 64 x 3: 26 (0.12: 3 of 16 lanes), 3 x 64: 45
+//! (0.21); `tn` (weight gradient `h^T g` over the 2,048 rows) 32 x 64: 121 (0.57), 64 x 16: 100
+//! (0.46), 64 x 64: 132 (0.61), 64 x 3: 81 (0.38). Over 131,072 rows (from DRAM) the same `nn`
+//! runs at 0.25-0.70 and `tn` at 0.05-0.44 of the probe, which is why the MLP cuts its rows
+//! into L2-sized chunks. The blocked path reached 0.20 of the two-thread probe on
+//! 65536 x 64 x 16 (the table above). In the MLP (forward + backward with the input gradient,
+//! 131,072 rows, one thread by CPU time) the kernels take about half of the time; the rest is
+//! memory traffic (the cached x and activations are written once and read once, 1.2-1.6 KB
+//! per row), the activation-derivative / bias-sum pass and the copies of x and dL/dy.
 
 // Off x86-64 only the portable path is compiled in; some shared helpers go unused there.
 #![cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
@@ -119,6 +140,8 @@
 #[cfg(target_arch = "x86_64")]
 mod kernel_avx512;
 mod pack;
+#[cfg(target_arch = "x86_64")]
+mod small;
 
 use std::cell::RefCell;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -292,6 +315,40 @@ fn sgemm_with_impl(
     #[cfg(target_arch = "x86_64")]
     {
         if has_avx512() {
+            let parallel =
+                allow_parallel && rayon::current_num_threads() > 1 && m * n * k >= PAR_MIN;
+            if !parallel
+                && k < 2 * KCHUNK
+                && epi.is_none()
+                && small_allowed()
+                && small::tn_applies(&a, &b)
+            {
+                // SAFETY: AVX-512F/FMA detected; the views lie within their slices (checked)
+                // and C holds m x n values.
+                unsafe {
+                    small::tn(
+                        m,
+                        k,
+                        n,
+                        alpha,
+                        a.data.as_ptr(),
+                        a.col_stride,
+                        b.data.as_ptr(),
+                        b.row_stride,
+                        beta,
+                        c.as_mut_ptr(),
+                    )
+                };
+                return;
+            }
+            if small_allowed() && small::nn_applies(&a, n) {
+                let np = 16 * small::nv_for(n);
+                with_buffer(&PACK_B, k * np, |pb| {
+                    small::pack_dense(&b, pb);
+                    small_nn(alpha, &a, pb, n, beta, c, epi, parallel);
+                });
+                return;
+            }
             if n <= 16 {
                 driver::<28, 1>(alpha, &a, &b, beta, c, epi, allow_parallel);
             } else {
@@ -319,6 +376,16 @@ fn has_avx512() -> bool {
     }
 }
 
+/// Whether the tiny-width kernels may run (tests turn them off to compare with the blocked
+/// path).
+fn small_allowed() -> bool {
+    #[cfg(test)]
+    if tests::FORCE_BLOCKED.with(|f| f.get()) {
+        return false;
+    }
+    true
+}
+
 /// A right-hand side B: [k, n] packed once for many products (a layer's weights, multiplied
 /// by every row chunk of a step), so [`sgemm_packed`] skips the packing that [`sgemm`] does on
 /// every call.
@@ -342,6 +409,9 @@ pub struct PackedB {
     n: usize,
     /// Vectors of 16 per column panel (1 or 2), or 0 for a plain row-major copy (no AVX-512).
     nv: usize,
+    /// For small B (`k <= 256`, `n <= 64`, AVX-512): a dense `[k, 16 ceil(n / 16)]`
+    /// zero-padded copy from a 64-byte boundary, for the tiny-width kernel; else empty.
+    dense: Vec<f32>,
 }
 
 impl PackedB {
@@ -363,6 +433,13 @@ impl PackedB {
             let nr = 16 * self.nv;
             let len = n.div_ceil(nr) * nr * k;
             pack_b_all(&b, nr, aligned(&mut self.data, len));
+            #[cfg(target_arch = "x86_64")]
+            if k <= small::SMALL_K && n <= small::SMALL_N && n > 0 {
+                let np = 16 * small::nv_for(n);
+                small::pack_dense(&b, aligned(&mut self.dense, k * np));
+            } else {
+                self.dense.clear();
+            }
         } else {
             self.nv = 0;
             self.data.clear();
@@ -441,6 +518,21 @@ fn sgemm_packed_impl(
     #[cfg(target_arch = "x86_64")]
     {
         let parallel = allow_parallel && rayon::current_num_threads() > 1 && m * n * k >= PAR_MIN;
+        if !b.dense.is_empty() && small_allowed() && small::nn_applies(&a, n) {
+            let np = 16 * small::nv_for(n);
+            let off = b.dense.as_ptr().align_offset(64).min(16);
+            small_nn(
+                alpha,
+                &a,
+                &b.dense[off..off + k * np],
+                n,
+                beta,
+                c,
+                epi,
+                parallel,
+            );
+            return;
+        }
         let len = n.div_ceil(16 * b.nv) * 16 * b.nv * k;
         let off = b.data.as_ptr().align_offset(64).min(16);
         // The kernels only read through this pointer.
@@ -840,6 +932,51 @@ fn driver_packed<const MR: usize, const NV: usize>(
     run_phased(pack.0, pack.1, tasks, task, parallel);
 }
 
+/// `C = epi(alpha A B + beta C)` by the tiny-width kernel ([`small::nn`]): A row-major
+/// ([`small::nn_applies`]), `pb` the dense copy of B from a 64-byte boundary. In parallel over
+/// blocks of rows when `parallel` (each row's result does not depend on the blocks).
+#[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
+fn small_nn(
+    alpha: f32,
+    a: &MatRef<'_>,
+    pb: &[f32],
+    n: usize,
+    beta: f32,
+    c: &mut [f32],
+    epi: Epilogue<'_>,
+    parallel: bool,
+) {
+    let (m, k) = (a.rows, a.cols);
+    let nv = small::nv_for(n);
+    debug_assert!(pb.len() >= k * 16 * nv && pb.as_ptr().align_offset(64) == 0);
+    let tasks = if parallel {
+        TASKS_PER_THREAD * rayon::current_num_threads()
+    } else {
+        1
+    };
+    // Rows per task: a multiple of 24 (every tile height divides it).
+    let per = m.div_ceil(tasks).next_multiple_of(24);
+    let tasks = m.div_ceil(per);
+    let out = OutPtr(c.as_mut_ptr());
+    run_tasks(tasks, parallel, |t| {
+        let (i0, rows) = (t * per, per.min(m - t * per));
+        let (ap, cp) = (a.data[i0 * a.row_stride..].as_ptr(), out.get());
+        // SAFETY: AVX-512F/FMA detected by the caller; rows i0 .. i0 + rows of A lie within its
+        // slice (the view was checked) and of C (m x n), which no other task writes.
+        unsafe {
+            let cp = cp.add(i0 * n);
+            let (lda, pbp) = (a.row_stride, pb.as_ptr());
+            match nv {
+                1 => small::nn::<1>(rows, k, n, alpha, ap, lda, pbp, beta, cp, n, epi),
+                2 => small::nn::<2>(rows, k, n, alpha, ap, lda, pbp, beta, cp, n, epi),
+                3 => small::nn::<3>(rows, k, n, alpha, ap, lda, pbp, beta, cp, n, epi),
+                _ => small::nn::<4>(rows, k, n, alpha, ap, lda, pbp, beta, cp, n, epi),
+            }
+        }
+    });
+}
+
 /// Long inner dimension, small C (the weight gradient `X^T dY`): fixed chunks of `k_chunk(k)`
 /// along k run in parallel into partial products, which are then added in chunk order.
 #[cfg(target_arch = "x86_64")]
@@ -1016,6 +1153,74 @@ mod tests {
     thread_local! {
         /// Makes [`has_avx512`] answer false on this thread (tests of the portable path).
         pub(super) static FORCE_PORTABLE: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+        /// Makes [`small_allowed`] answer false on this thread (the blocked path only).
+        pub(super) static FORCE_BLOCKED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    }
+
+    #[test]
+    fn tiny_width_kernels_give_the_same_bits_as_the_blocked_path() {
+        // The fast preset's shapes (nn: forward and dh = g W^T; tn: dW = h^T g over more than
+        // one K block of 256 rows), odd sizes, alpha/beta and the epilogues.
+        let shapes = [
+            (1000, 32, 64),
+            (1000, 64, 16),
+            (1000, 64, 3),
+            (1000, 16, 64),
+            (1000, 3, 64),
+            (37, 5, 49),
+            (13, 256, 33),
+        ];
+        for &(m, k, n) in &shapes {
+            for &(alpha, beta, epi_kind) in &[(1.0, 0.0, 2u8), (0.5, 1.0, 1), (1.0, -0.5, 0)] {
+                let ad = values(m * k, 51 + m as u64);
+                let bd = values(k * n, 52 + n as u64);
+                let bias = values(n, 53);
+                let epi = match epi_kind {
+                    0 => Epilogue::default(),
+                    1 => Epilogue {
+                        bias: Some(&bias),
+                        relu: false,
+                    },
+                    _ => Epilogue {
+                        bias: Some(&bias),
+                        relu: true,
+                    },
+                };
+                let a = MatRef::row_major(&ad, m, k);
+                let b = MatRef::row_major(&bd, k, n);
+                let bt = MatRef::row_major(&bd, n, k).t();
+                // tn: C [k, n] = A^T B' with A^T: [k, m] of a row-major [m, k], B': [m, n].
+                let b2d = values(m * n, 54);
+                let b2 = MatRef::row_major(&b2d, m, n);
+                let run = |blocked: bool| {
+                    FORCE_BLOCKED.with(|f| f.set(blocked));
+                    let c0 = values(m * n, 55);
+                    let (mut c1, mut c2) = (c0.clone(), c0);
+                    sgemm_with_serial(alpha, a, b, beta, &mut c1, epi);
+                    let packed = PackedB::new(bt);
+                    sgemm_packed_serial(alpha, a, &packed, beta, &mut c2, epi);
+                    let mut c4 = values(k * n, 56);
+                    sgemm_with_serial(alpha, a.t(), b2, beta, &mut c4, Epilogue::default());
+                    FORCE_BLOCKED.with(|f| f.set(false));
+                    [c1, c2, c4]
+                };
+                let (fast, blocked) = (run(false), run(true));
+                for (f, b) in fast.iter().zip(&blocked) {
+                    assert!(
+                        f.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()),
+                        "m={m} k={k} n={n} alpha={alpha} beta={beta} epi={epi_kind}"
+                    );
+                }
+                // And the product itself (not a shared mistake).
+                let want = naive(alpha, &a, &b, beta, &values(m * n, 55), epi);
+                for (g, w) in fast[0].iter().zip(&want) {
+                    assert!(
+                        (*g as f64 - w).abs() <= 1e-4 * (1.0 + w.abs()),
+                        "{g} vs {w}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]
