@@ -13,8 +13,8 @@
 //! | points and view directions per sample | [`points`], [`points_into`], [`repeat_directions`], [`points_packed`] |
 //! | fine samples from coarse weights | [`importance`], [`sample_pdf`], [`merge`] |
 //! | near/far per ray from the scene box | [`ray_aabb`], [`Aabb::intersect`] |
-//! | occupancy grid: decayed max density per cell, occupied bits | [`OccupancyGrid`] |
-//! | fixed-step marching in occupied cells only, packed samples | [`march`], [`MarchConfig`], [`PackedSamples`] |
+//! | occupancy grid: decayed max density per cell, occupied bits, dilation | [`OccupancyGrid`] ([`update_k`](OccupancyGrid::update_k), [`stratified_positions`](OccupancyGrid::stratified_positions), [`dilate`](OccupancyGrid::dilate)) |
+//! | fixed-step marching in occupied cells only (parallel), packed samples | [`march`], [`MarchConfig`], [`PackedSamples`] ([`points`](PackedSamples::points), [`directions`](PackedSamples::directions)) |
 //!
 //! The dense [`Samples`] layout has the same number of samples for every ray; the packed
 //! layout [`PackedSamples`] of occupancy-grid marching has a variable number (CSR
@@ -60,8 +60,10 @@
 mod aabb;
 mod error;
 mod importance;
+mod march;
 mod occupancy;
 mod packed;
+mod packed_points;
 mod points;
 mod samples;
 mod stratified;
@@ -69,7 +71,8 @@ mod stratified;
 pub use aabb::{ray_aabb, Aabb, RayBoxHit};
 pub use error::Error;
 pub use importance::{importance, merge, sample_pdf, WEIGHT_EPSILON};
-pub use occupancy::{march, MarchConfig, OccupancyGrid};
+pub use march::{march, MarchConfig};
+pub use occupancy::OccupancyGrid;
 pub use packed::PackedSamples;
 pub use points::{points, points_into, points_packed, repeat_directions};
 pub use samples::{deltas_from_t, deltas_from_t_to_end, Samples};

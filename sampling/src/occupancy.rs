@@ -1,12 +1,12 @@
-//! The occupancy grid over the scene's box (a decayed maximum of the model's density per
-//! cell, thresholded into a bitfield) and ray marching that emits samples only in occupied
-//! cells, in the [`PackedSamples`] layout.
+//! The occupancy grid over the scene's box: a decayed maximum of the model's density per
+//! cell, thresholded into a bitfield (optionally dilated), and the points where to query the
+//! model for it. Marching through it is in `march.rs`.
 
 use rand::Rng;
+use rayon::prelude::*;
 
-use crate::aabb::{check_box_rays, Aabb};
+use crate::aabb::Aabb;
 use crate::error::{check_finite, check_len, Error};
-use crate::packed::PackedSamples;
 
 /// A cubic grid of `resolution^3` cells over a box, each holding a decayed maximum of the
 /// density the model gave at points of the cell, and an occupied bit.
@@ -213,41 +213,171 @@ impl OccupancyGrid {
     ///
     /// Errors: a cell index `>= n_cells`.
     pub fn cell_centres(&self, cells: &[u32]) -> Result<Vec<f32>, Error> {
-        self.positions(cells, |_| [0.5; 3])
+        self.check_cells(cells)?;
+        Ok(self.positions(cells, 1, |_| [0.5; 3]))
     }
 
     /// One uniform point in each of `cells` (where to query the model's density):
     /// `[cells.len(), 3]`, `min + (i + u) * size` per axis with `u ~ U[0, 1)`, three draws per
     /// cell (x, y, z) from `rng` in the order of `cells`.
     ///
+    /// One point per cell finds a dense structure only where the point lands in it: a slab
+    /// of a tenth of a cell's thickness is missed 9 times in 10. See
+    /// [`stratified_positions`](Self::stratified_positions) for a guarantee, and
+    /// [`dilate`](Self::dilate).
+    ///
     /// Errors: a cell index `>= n_cells`.
     pub fn jittered_positions(&self, cells: &[u32], rng: &mut impl Rng) -> Result<Vec<f32>, Error> {
+        self.jittered_positions_k(cells, 1, rng)
+    }
+
+    /// `k` independent uniform points in each of `cells`: `[cells.len() * k, 3]`, row
+    /// `j * k + s` the `s`-th point of `cells[j]`, `min + (i + u) * size` per axis with
+    /// `u ~ U[0, 1)`; three draws per point (x, y, z) from `rng` in row order (`k = 1` is
+    /// [`jittered_positions`](Self::jittered_positions), draw for draw). Query the model at
+    /// them and fold the maximum of each cell's `k` densities in with
+    /// [`update_k`](Self::update_k).
+    ///
+    /// A structure that fills a fraction `f` of a cell's volume is found with probability
+    /// `1 - (1 - f)^k` per query (an axis-aligned slab of thickness `w` through the whole
+    /// cell: `f = w / size`); nothing is certain. For a certain catch, see
+    /// [`stratified_positions`](Self::stratified_positions).
+    ///
+    /// Errors: `k == 0`, a cell index `>= n_cells`, more than `usize::MAX` coordinates.
+    pub fn jittered_positions_k(
+        &self,
+        cells: &[u32],
+        k: usize,
+        rng: &mut impl Rng,
+    ) -> Result<Vec<f32>, Error> {
+        self.check_points(cells, k)?;
+        Ok(self.positions(cells, k, |_| [rng.gen(), rng.gen(), rng.gen()]))
+    }
+
+    /// `n^3` points in each of `cells`, one uniform point in each of the `n^3` sub-cells of
+    /// side `size / n`: `[cells.len() * n^3, 3]`, row `j * n^3 + (a * n + b) * n + c` the
+    /// point of sub-cell `(a, b, c)` of `cells[j]`, at `min + (i + (a + u) / n) * size` on x
+    /// (likewise `b` on y, `c` on z) with `u ~ U[0, 1)`; three draws per point from `rng` in
+    /// row order. Fold the maximum of each cell's `n^3` densities in with
+    /// [`update_k`](Self::update_k) (`k = n^3`).
+    ///
+    /// **Guarantee** (cubic cells of side `size`, `h = size / n` the sub-cell side): if the model's density exceeds the cut at every point of some sub-cell of a
+    /// queried cell, that cell's queried maximum exceeds it, so the next
+    /// [`refresh_occupancy`](Self::refresh_occupancy) keeps the cell. Consequently, if the
+    /// dense region (density above `threshold`, which is at least the cut) is a union of balls
+    /// of radius `sqrt(3) h` (it has no part thinner than `2 sqrt(3) h`: e.g. a slab of any
+    /// orientation at least `2 sqrt(3) h` thick, `0.43` of a cell for `n = 8`), then after
+    /// querying **every** cell, [`update_k`](Self::update_k), a refresh and
+    /// [`dilate(1)`](Self::dilate), every cell that meets the region is occupied: a point `q`
+    /// of the region lies in a ball whose centre is within `sqrt(3) h < size` of `q` (`n >= 2`),
+    /// the ball holds the centre's whole sub-cell, so the centre's cell is detected and `q`'s
+    /// cell is its neighbour.
+    ///
+    /// **Not guaranteed**: parts thinner than that, found only where a point happens to land
+    /// in them (as with [`jittered_positions_k`](Self::jittered_positions_k)); cells not
+    /// queried at this update (their density has only decayed since their last query); the
+    /// region of a model that changes between queries and rendering. The cost is `n^3` model
+    /// evaluations per cell (`n = 2`: 8).
+    ///
+    /// Errors: `n == 0`, a cell index `>= n_cells`, more than `usize::MAX` coordinates.
+    ///
+    /// ```
+    /// use rand::SeedableRng;
+    /// use sampling::{Aabb, OccupancyGrid};
+    /// let grid = OccupancyGrid::new(Aabb::new([0.0; 3], [1.0; 3])?, 1, 0.01)?;
+    /// let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    /// let x = grid.stratified_positions(&[0], 2, &mut rng)?; // 8 points, one per octant
+    /// assert_eq!(x.len(), 8 * 3);
+    /// // the point of sub-cell (a, b, c) = (1, 0, 1) is row (1 * 2 + 0) * 2 + 1 = 5
+    /// assert!(x[15] >= 0.5 && x[16] < 0.5 && x[17] >= 0.5);
+    /// # Ok::<(), sampling::Error>(())
+    /// ```
+    pub fn stratified_positions(
+        &self,
+        cells: &[u32],
+        n: usize,
+        rng: &mut impl Rng,
+    ) -> Result<Vec<f32>, Error> {
+        let k = n
+            .checked_mul(n)
+            .and_then(|n2| n2.checked_mul(n))
+            .ok_or(Error::TooLarge {
+                what: "points per cell (n^3)",
+                max: usize::MAX,
+                got: n,
+            })?;
+        if n == 0 {
+            return Err(Error::Zero {
+                what: "sub-cells per axis",
+            });
+        }
+        self.check_points(cells, k)?;
+        let inv_n = 1.0 / n as f32;
+        Ok(self.positions(cells, k, |s| {
+            let sub = [s / (n * n), (s / n) % n, s % n];
+            let u: [f32; 3] = [rng.gen(), rng.gen(), rng.gen()];
+            // clamped to the sub-cell when `(a + u) / n` rounds up to its upper edge
+            std::array::from_fn(|a| {
+                let lo = sub[a] as f32 * inv_n;
+                let hi = (sub[a] + 1) as f32 * inv_n;
+                ((sub[a] as f32 + u[a]) * inv_n).clamp(lo, hi)
+            })
+        }))
+    }
+
+    /// Checks the cells and the size of `k` points per cell.
+    fn check_points(&self, cells: &[u32], k: usize) -> Result<(), Error> {
+        if k == 0 {
+            return Err(Error::Zero {
+                what: "points per cell",
+            });
+        }
+        if cells
+            .len()
+            .checked_mul(k)
+            .and_then(|m| m.checked_mul(3))
+            .is_none()
+        {
+            return Err(Error::TooLarge {
+                what: "query points (cells * points per cell)",
+                max: usize::MAX / 3,
+                got: cells.len(),
+            });
+        }
+        self.check_cells(cells)
+    }
+
+    fn check_cells(&self, cells: &[u32]) -> Result<(), Error> {
         for (index, &cell) in cells.iter().enumerate() {
             self.check_cell(cell, index)?;
         }
-        self.positions(cells, |_| [rng.gen(), rng.gen(), rng.gen()])
+        Ok(())
     }
 
+    /// `per_cell` points in each of the (checked) `cells`, the `s`-th at fractions `frac(s)`
+    /// of its cell (called in row order): `[cells.len() * per_cell, 3]`.
     fn positions(
         &self,
         cells: &[u32],
+        per_cell: usize,
         mut frac: impl FnMut(usize) -> [f32; 3],
-    ) -> Result<Vec<f32>, Error> {
+    ) -> Vec<f32> {
         let min = self.aabb.min();
         let size = self.cell_size();
-        let mut out = Vec::with_capacity(3 * cells.len());
-        for (index, &cell) in cells.iter().enumerate() {
-            self.check_cell(cell, index)?;
+        let mut out = Vec::with_capacity(3 * cells.len() * per_cell);
+        for &cell in cells {
             let ijk = self.coords(cell as usize);
-            let u = frac(index);
-            for a in 0..3 {
-                // keep the point in its cell when `i + u` rounds up to the next edge
-                let lo = min[a] + ijk[a] as f32 * size[a];
-                let hi = min[a] + (ijk[a] + 1) as f32 * size[a];
-                out.push((min[a] + (ijk[a] as f32 + u[a]) * size[a]).clamp(lo, hi));
+            // keep the point in its cell when `i + u` rounds up to the next edge
+            let lo: [f32; 3] = std::array::from_fn(|a| min[a] + ijk[a] as f32 * size[a]);
+            let hi: [f32; 3] = std::array::from_fn(|a| min[a] + (ijk[a] + 1) as f32 * size[a]);
+            for s in 0..per_cell {
+                let u = frac(s);
+                for a in 0..3 {
+                    out.push((min[a] + (ijk[a] as f32 + u[a]) * size[a]).clamp(lo[a], hi[a]));
+                }
             }
         }
-        Ok(out)
+        out
     }
 
     /// Decays every cell and folds in new densities:
@@ -291,6 +421,52 @@ impl OccupancyGrid {
             *d = d.max(new);
         }
         Ok(())
+    }
+
+    /// [`update`](Self::update) with `k` densities per cell, of which the largest is kept:
+    /// `d[c] = decay * d[c]` for every cell, then
+    /// `d[cells[j]] = max(d[cells[j]], densities[j * k + s] for s in 0..k)`.
+    ///
+    /// densities: `[cells.len(), k]` (the model at
+    /// [`jittered_positions_k`](Self::jittered_positions_k) or
+    /// [`stratified_positions`](Self::stratified_positions) of `cells`, `k = n^3`), finite
+    /// and `>= 0`; cells and decay as in [`update`](Self::update).
+    ///
+    /// Errors: `k == 0`, `densities.len() != cells.len() * k`, non-finite or negative
+    /// densities, a cell `>= n_cells`, `decay` outside `[0, 1]`; the grid is left unchanged
+    /// on error.
+    ///
+    /// ```
+    /// use sampling::{Aabb, OccupancyGrid};
+    /// let mut grid = OccupancyGrid::new(Aabb::new([0.0; 3], [2.0; 3])?, 2, 0.01)?;
+    /// // cells 3 and 5, two densities each: max(0, 4) = 4 and max(1, 0.5) = 1
+    /// grid.update_k(&[0.0, 4.0, 1.0, 0.5], &[3, 5], 2, 1.0)?;
+    /// assert_eq!((grid.density()[3], grid.density()[5]), (4.0, 1.0));
+    /// # Ok::<(), sampling::Error>(())
+    /// ```
+    pub fn update_k(
+        &mut self,
+        densities: &[f32],
+        cells: &[u32],
+        k: usize,
+        decay: f32,
+    ) -> Result<(), Error> {
+        if k == 0 {
+            return Err(Error::Zero {
+                what: "densities per cell",
+            });
+        }
+        let expected = cells.len().checked_mul(k).ok_or(Error::TooLarge {
+            what: "densities (cells * k)",
+            max: usize::MAX,
+            got: cells.len(),
+        })?;
+        check_densities("densities [cells, k]", densities, expected)?;
+        let maxes: Vec<f32> = densities
+            .chunks_exact(k)
+            .map(|row| row.iter().fold(0.0f32, |m, &d| m.max(d)))
+            .collect();
+        self.update(&maxes, cells, decay)
     }
 
     /// Recomputes the occupied bits: cell `c` is occupied iff `d[c] > min(threshold, mean(d))`
@@ -338,8 +514,74 @@ impl OccupancyGrid {
         Ok(())
     }
 
+    /// Marks occupied every cell within `radius` cells (Chebyshev distance: the
+    /// `(2 radius + 1)^3` block around it, clipped to the grid) of an occupied cell: a
+    /// binary max-filter, separable, one pass per axis.
+    ///
+    /// **Guarantee**: after `dilate(r)`, a cell is occupied if some cell at most `r` cells
+    /// away on every axis was occupied before, so [`march`](crate::march) samples every cell
+    /// adjacent (`r = 1`) to a cell whose queried density passed the cut: density that spills
+    /// from a detected cell into its neighbours, too thin there to be detected itself, is not
+    /// culled. **Not guaranteed**: anything about cells farther than `r` from a detected
+    /// cell; a structure that no query point found in any cell stays culled (see
+    /// [`stratified_positions`](Self::stratified_positions) for what the queries guarantee).
+    ///
+    /// Only the occupied bits change (the densities do not), and the next
+    /// [`refresh_occupancy`](Self::refresh_occupancy) recomputes them undilated: call this
+    /// after every refresh. `radius = 0` changes nothing; a radius of `resolution` or more
+    /// occupies every cell of a grid with one occupied cell.
+    ///
+    /// ```
+    /// use sampling::{Aabb, OccupancyGrid};
+    /// // 4^3 cells, only (0, 0, 0) dense
+    /// let mut d = vec![0.0; 64];
+    /// d[0] = 1.0;
+    /// let mut grid = OccupancyGrid::from_densities(Aabb::new([0.0; 3], [4.0; 3])?, 4, d, 0.01)?;
+    /// grid.dilate(1);
+    /// // the 2 x 2 x 2 corner block: (0 or 1, 0 or 1, 0 or 1)
+    /// assert_eq!(grid.n_occupied(), 8);
+    /// assert!(grid.is_occupied([1.5, 1.5, 1.5]) && !grid.is_occupied([2.5, 0.5, 0.5]));
+    /// # Ok::<(), sampling::Error>(())
+    /// ```
+    pub fn dilate(&mut self, radius: usize) {
+        let r = self.resolution;
+        if radius == 0 || self.n_occupied == 0 || self.n_occupied == self.n_cells() {
+            return;
+        }
+        let radius = radius.min(r - 1);
+        let plane = r * r;
+        let mut a: Vec<u8> = (0..self.n_cells()).map(|c| self.bit(c) as u8).collect();
+        let mut b = vec![0u8; self.n_cells()];
+        // z (fastest): within each row
+        b.par_chunks_mut(r)
+            .zip(a.par_chunks(r))
+            .for_each(|(out, row)| max_filter_row(row, out, radius, 1));
+        // y: rows of a slab
+        a.par_chunks_mut(plane)
+            .zip(b.par_chunks(plane))
+            .for_each(|(out, slab)| max_filter_row(slab, out, radius, r));
+        // x: whole slabs
+        b.par_chunks_mut(plane).enumerate().for_each(|(i, out)| {
+            out.fill(0);
+            for j in i.saturating_sub(radius)..(i + radius + 1).min(r) {
+                or_into(out, &a[j * plane..(j + 1) * plane]);
+            }
+        });
+        // repack into bits
+        self.occupied
+            .par_iter_mut()
+            .zip(b.par_chunks(64))
+            .for_each(|(word, bytes)| {
+                *word = bytes
+                    .iter()
+                    .enumerate()
+                    .fold(0u64, |w, (i, &v)| w | ((v as u64) << i));
+            });
+        self.n_occupied = self.occupied.iter().map(|w| w.count_ones() as usize).sum();
+    }
+
     #[inline]
-    fn bit(&self, c: usize) -> bool {
+    pub(crate) fn bit(&self, c: usize) -> bool {
         (self.occupied[c >> 6] >> (c & 63)) & 1 == 1
     }
 
@@ -352,7 +594,7 @@ impl OccupancyGrid {
     /// Per-axis cell coordinates of `p`, clamped into the grid (for points a rounding error
     /// outside the box).
     #[inline]
-    fn coords_clamped(&self, p: [f32; 3]) -> [usize; 3] {
+    pub(crate) fn coords_clamped(&self, p: [f32; 3]) -> [usize; 3] {
         let min = self.aabb.min();
         std::array::from_fn(|a| {
             let f = (p[a] - min[a]) * self.inv_size[a];
@@ -407,224 +649,23 @@ fn check_densities(what: &'static str, values: &[f32], expected: usize) -> Resul
     Ok(())
 }
 
-/// How [`march`] steps along the rays.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MarchConfig {
-    /// Near bound on `t`, finite and `>= 0`.
-    pub near: f32,
-    /// Far bound on `t`, finite and `> near`.
-    pub far: f32,
-    /// Distance between consecutive samples (in units of `|d|`), finite and `> 0`; every
-    /// sample's delta.
-    pub step: f32,
-    /// At most this many samples per ray (the nearest ones are kept), `> 0`.
-    pub max_samples_per_ray: usize,
-    /// `true` (training): one uniform offset `u ~ U[0, 1)` per ray shifts all its samples;
-    /// `false` (evaluation): `u = 0.5`, the midpoints of the steps.
-    pub jitter: bool,
-}
-
-impl MarchConfig {
-    /// `near`, `far`, `step`, at most 1024 samples per ray, no jitter.
-    pub fn new(near: f32, far: f32, step: f32) -> Self {
-        MarchConfig {
-            near,
-            far,
-            step,
-            max_samples_per_ray: 1024,
-            jitter: false,
+/// `out = max over |m| <= radius of input[. + m * stride]`, on 0/1 bytes, over a line of
+/// `input.len() / stride` groups of `stride` contiguous bytes (group `g` is
+/// `input[g * stride..(g + 1) * stride]`), clipped at the ends.
+fn max_filter_row(input: &[u8], out: &mut [u8], radius: usize, stride: usize) {
+    let len = input.len() / stride;
+    for g in 0..len {
+        let o = &mut out[g * stride..(g + 1) * stride];
+        o.fill(0);
+        for h in g.saturating_sub(radius)..(g + radius + 1).min(len) {
+            or_into(o, &input[h * stride..(h + 1) * stride]);
         }
-    }
-
-    fn validate(&self) -> Result<(), Error> {
-        check_finite("near", &[self.near])?;
-        check_finite("far", &[self.far])?;
-        check_finite("step", &[self.step])?;
-        if self.near < 0.0 {
-            return Err(Error::NegativeNear {
-                near: self.near,
-                ray: None,
-            });
-        }
-        if self.near >= self.far {
-            return Err(Error::NearNotBelowFar {
-                near: self.near,
-                far: self.far,
-                ray: None,
-            });
-        }
-        if self.step <= 0.0 {
-            return Err(Error::NotPositive {
-                what: "step",
-                value: self.step,
-            });
-        }
-        if self.max_samples_per_ray == 0 {
-            return Err(Error::Zero {
-                what: "max_samples_per_ray",
-            });
-        }
-        Ok(())
     }
 }
 
-/// Ray marching through an occupancy grid: samples at a fixed step along each ray, kept only
-/// where the grid is occupied, in the packed layout (variable samples per ray).
-///
-/// rays_o: [n, 3], rays_d: [n, 3] (any non-zero length; `t` in units of `|d|`); returns
-/// [`PackedSamples`] over the `n` rays. For ray `r`, with `[t_near, t_far]` its interval in the
-/// grid's box ([`Aabb::intersect`]), `t_lo = max(t_near, near)` and `t_hi = min(t_far, far)`,
-/// the candidates are
-///
-/// `t_k = t_lo + (k + u) * step`, `k = 0, 1, ...` while `t_k < t_hi`,
-///
-/// with `u = 0.5` (no jitter: `t_k` is the midpoint of the step `[t_lo + k step,
-/// t_lo + (k + 1) step]`) or one `u ~ U[0, 1)` per ray (jitter). `t_k` is kept when the cell
-/// containing the point `o + t_k d` is occupied (a point a rounding error outside the box
-/// counts as in the nearest cell), so `t` is where the grid was tested and where the model is
-/// to be evaluated; every kept sample has `delta = step` (nerfacc's `t_ends = t + step`; the
-/// last interval may reach past `t_hi` by less than a step). At most
-/// `max_samples_per_ray` samples are kept per ray, the nearest ones. A ray that misses the
-/// box, has `t_lo >= t_hi`, or meets no occupied cell gets no samples.
-///
-/// Empty cells are skipped: from a candidate in an empty cell, marching jumps to the first
-/// candidate past where the ray leaves that cell, so the cost is about one test per empty
-/// cell crossed plus one per kept sample, and the result equals testing every `t_k`.
-///
-/// With jitter, `rng` gives exactly one `f32` per ray, in ray order, hit or miss: the same
-/// seed gives the same samples.
-///
-/// Errors: `rays_o.len()` not a multiple of 3, `rays_d` of another length, non-finite
-/// origins or directions, a zero direction, a bad [`MarchConfig`] (non-finite values,
-/// `near < 0`, `near >= far`, `step <= 0`, `max_samples_per_ray == 0`), more than
-/// `u32::MAX` samples or rays.
-///
-/// ```
-/// use rand::SeedableRng;
-/// use sampling::{march, Aabb, MarchConfig, OccupancyGrid};
-/// // 4^3 cells over [0, 4]^3, cell (2, 1, 1) = [2, 3] x [1, 2] x [1, 2] occupied
-/// let mut d = vec![0.0; 64];
-/// d[(2 * 4 + 1) * 4 + 1] = 1.0;
-/// let grid = OccupancyGrid::from_densities(Aabb::new([0.0; 3], [4.0; 3])?, 4, d, 0.01)?;
-/// // along +x through y = z = 1.5 from x = -1: in the box for t in [1, 5], the cell for t in [3, 4]
-/// let o = [-1.0, 1.5, 1.5];
-/// let dir = [1.0, 0.0, 0.0];
-/// let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-/// let s = march(&o, &dir, &grid, &MarchConfig::new(0.0, 10.0, 0.25), &mut rng)?;
-/// // midpoints t_k = 1 + (k + 0.5) 0.25 in [3, 4]: 3.125, 3.375, 3.625, 3.875
-/// assert_eq!(s.t, vec![3.125, 3.375, 3.625, 3.875]);
-/// assert_eq!(s.ray_offsets, vec![0, 4]);
-/// # Ok::<(), sampling::Error>(())
-/// ```
-pub fn march(
-    rays_o: &[f32],
-    rays_d: &[f32],
-    grid: &OccupancyGrid,
-    config: &MarchConfig,
-    rng: &mut impl Rng,
-) -> Result<PackedSamples, Error> {
-    config.validate()?;
-    check_box_rays(rays_o, rays_d)?;
-    let n = rays_o.len() / 3;
-    if n > u32::MAX as usize {
-        return Err(Error::TooLarge {
-            what: "number of rays",
-            max: u32::MAX as usize,
-            got: n,
-        });
-    }
-
-    let mut out = PackedSamples {
-        ray_offsets: Vec::with_capacity(n + 1),
-        ..Default::default()
-    };
-    out.ray_offsets.push(0);
-    for (r, (o, d)) in rays_o
-        .chunks_exact(3)
-        .zip(rays_d.chunks_exact(3))
-        .enumerate()
-    {
-        let u = if config.jitter { rng.gen::<f32>() } else { 0.5 };
-        let (o, d) = ([o[0], o[1], o[2]], [d[0], d[1], d[2]]);
-        march_ray(grid, config, o, d, u, r as u32, &mut out);
-        if out.t.len() > u32::MAX as usize {
-            return Err(Error::TooLarge {
-                what: "total samples",
-                max: u32::MAX as usize,
-                got: out.t.len(),
-            });
-        }
-        out.ray_offsets.push(out.t.len() as u32);
-    }
-    Ok(out)
-}
-
-/// How far (in steps) before a cell's computed exit marching resumes after an empty cell.
-const SKIP_MARGIN: f32 = 0.01;
-
-/// One ray of [`march`] on validated input, appending to `out` (all but the offsets).
 #[inline]
-fn march_ray(
-    grid: &OccupancyGrid,
-    config: &MarchConfig,
-    o: [f32; 3],
-    d: [f32; 3],
-    u: f32,
-    ray: u32,
-    out: &mut PackedSamples,
-) {
-    // validated input: intersect cannot fail
-    let Ok(Some(hit)) = grid.aabb.intersect(o, d) else {
-        return;
-    };
-    let t_lo = hit.t_near.max(config.near);
-    let t_hi = hit.t_far.min(config.far);
-    if t_lo >= t_hi || t_lo.is_nan() {
-        return;
-    }
-    let step = config.step;
-    let min = grid.aabb.min();
-    let size = grid.cell_size();
-    let r = grid.resolution;
-    let inv_d: [f32; 3] = std::array::from_fn(|a| 1.0 / d[a]);
-    let mut kept = 0usize;
-    let mut k = 0u64;
-    loop {
-        let t = t_lo + (k as f32 + u) * step;
-        if t >= t_hi || kept == config.max_samples_per_ray {
-            break;
-        }
-        let p = [o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]];
-        let ijk = grid.coords_clamped(p);
-        let cell = (ijk[0] * r + ijk[1]) * r + ijk[2];
-        if grid.bit(cell) {
-            out.t.push(t);
-            out.deltas.push(step);
-            out.ray_indices.push(ray);
-            kept += 1;
-            k += 1;
-        } else {
-            // where the ray leaves this cell: the nearest exit face over the axes
-            let mut t_exit = f32::INFINITY;
-            for a in 0..3 {
-                if d[a] != 0.0 {
-                    let face = if d[a] > 0.0 { ijk[a] + 1 } else { ijk[a] };
-                    let tf = (min[a] + face as f32 * size[a] - o[a]) * inv_d[a];
-                    t_exit = t_exit.min(tf);
-                }
-            }
-            // the first candidate past the exit, less a hundredth of a step: a candidate that
-            // rounding puts just before the face is tested again (and found in this empty
-            // cell), so no sample of the next cell is ever skipped
-            let k_exit = ((t_exit - t_lo) / step - u - SKIP_MARGIN).ceil();
-            let next = if k_exit.is_finite() && k_exit > (k + 1) as f32 {
-                k_exit as u64
-            } else {
-                k + 1
-            };
-            k = next;
-        }
-    }
+fn or_into(out: &mut [u8], input: &[u8]) {
+    out.iter_mut().zip(input).for_each(|(o, &i)| *o |= i);
 }
 
 #[cfg(test)]
