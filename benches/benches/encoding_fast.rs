@@ -1,16 +1,29 @@
-//! Benchmarks of the fast encodings: the hash grid (Instant-NGP's default: 16 levels, F = 2,
-//! T = 2^19, base 16, finest 2048) forward and backward, and spherical harmonics (4 bands),
-//! on 2^18 points (about a fast-preset training step's samples).
+//! Benchmarks of the fast encodings: the hash grid forward and backward, and spherical
+//! harmonics (4 bands).
+//!
+//! Hash-grid inputs:
+//! - `rays`: 4,096 random rays through the box x 32 evenly spaced samples each, in ray order
+//!   (131,072 points, the coherent order of a training step);
+//! - `random`: 2^18 points uniform in the box (the worst case for the caches).
+//!
+//! Configs: Instant-NGP's default (L16 F2 T2^19, base 16, finest 2048) and the fast CPU one
+//! (L16 F2 T2^17, base 16, finest 1024). Each hash-grid case runs the crate (`new`) and, for
+//! comparison in the same run, `old`: a copy of the previous implementation (level-outer over
+//! chunks of 2,048 rows for the forward; blocks of 8,192 rows with the levels in parallel for
+//! the backward), written here over the public accessors.
 //!
 //! `cargo bench -p benches --bench encoding_fast`. Throughput is in points per second.
 
-use criterion::{black_box, criterion_main, Criterion, Throughput};
-use encoding::{Encoding, HashGrid, HashGridConfig, SphericalHarmonics};
+use criterion::{black_box, criterion_main, BenchmarkGroup, Criterion, Throughput};
+use encoding::{huge_page_buffer, Encoding, HashGrid, HashGridConfig, SphericalHarmonics};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::time::Duration;
 
 const ROWS: usize = 1 << 18;
+const RAYS: usize = 4096;
+const SAMPLES: usize = 32;
+const BOX: [[f32; 3]; 2] = [[-1.5; 3], [1.5; 3]];
 
 /// Seeded values in [lo, hi).
 fn uniform(n: usize, lo: f32, hi: f32, seed: u64) -> Vec<f32> {
@@ -18,40 +31,277 @@ fn uniform(n: usize, lo: f32, hi: f32, seed: u64) -> Vec<f32> {
     (0..n).map(|_| rng.gen_range(lo..hi)).collect()
 }
 
+/// `rays` random lines through the box (a uniform point inside, a uniform direction), each
+/// clipped to the box and sampled at `samples` evenly spaced midpoints: `[rays * samples, 3]`
+/// in ray order.
+fn ray_points(rays: usize, samples: usize, seed: u64) -> Vec<f32> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut pts = Vec::with_capacity(rays * samples * 3);
+    for _ in 0..rays {
+        let o: [f32; 3] = std::array::from_fn(|a| rng.gen_range(BOX[0][a]..BOX[1][a]));
+        let d = loop {
+            let v: [f32; 3] = std::array::from_fn(|_| rng.gen_range(-1.0f32..1.0));
+            let r2 = v.iter().map(|c| c * c).sum::<f32>();
+            if r2 > 1e-4 && r2 <= 1.0 {
+                break v.map(|c| c / r2.sqrt());
+            }
+        };
+        // Slab intersection of o + t d with the box (o is inside, so t0 < 0 < t1).
+        let (mut t0, mut t1) = (f32::NEG_INFINITY, f32::INFINITY);
+        for a in 0..3 {
+            if d[a].abs() > 1e-9 {
+                let (ta, tb) = ((BOX[0][a] - o[a]) / d[a], (BOX[1][a] - o[a]) / d[a]);
+                t0 = t0.max(ta.min(tb));
+                t1 = t1.min(ta.max(tb));
+            }
+        }
+        for s in 0..samples {
+            let t = t0 + (t1 - t0) * (s as f32 + 0.5) / samples as f32;
+            for a in 0..3 {
+                pts.push((o[a] + t * d[a]).clamp(BOX[0][a], BOX[1][a]));
+            }
+        }
+    }
+    pts
+}
+
+/// The previous implementation, for the old/new ratio in the same run.
+mod old {
+    use encoding::{Encoding, HashGrid};
+    use rayon::prelude::*;
+
+    const PRIME_Y: u32 = 2_654_435_761;
+    const PRIME_Z: u32 = 805_459_861;
+
+    #[derive(Clone, Copy)]
+    struct Level {
+        res: u32,
+        scale: f32,
+        dense: bool,
+        stride_y: u32,
+        stride_z: u32,
+        mask: u32,
+        entries: usize,
+        offset: usize,
+    }
+
+    fn levels(g: &HashGrid) -> Vec<Level> {
+        let t = 1u32 << g.config().log2_table_size;
+        (0..g.num_levels())
+            .map(|l| {
+                let res = g.level_resolution(l);
+                let side = res as u64 + 1;
+                Level {
+                    res,
+                    scale: res as f32,
+                    dense: g.level_is_dense(l),
+                    stride_y: side as u32,
+                    stride_z: (side * side).min(u32::MAX as u64) as u32,
+                    mask: t - 1,
+                    entries: g.level_entries(l),
+                    offset: g.level_offset(l),
+                }
+            })
+            .collect()
+    }
+
+    fn normalise(g: &HashGrid, xr: &[f32]) -> [f32; 3] {
+        let b = g.aabb();
+        std::array::from_fn(|a| ((xr[a] - b[0][a]) * (1.0 / (b[1][a] - b[0][a]))).clamp(0.0, 1.0))
+    }
+
+    fn corners(lv: &Level, u: [f32; 3]) -> ([usize; 8], [f32; 8]) {
+        let mut cell = [0u32; 3];
+        let mut frac = [0.0f32; 3];
+        for a in 0..3 {
+            let p = u[a] * lv.scale;
+            let i = (p as u32).min(lv.res - 1);
+            cell[a] = i;
+            frac[a] = p - i as f32;
+        }
+        let mut idx = [0usize; 8];
+        if lv.dense {
+            let base = cell[0] + cell[1] * lv.stride_y + cell[2] * lv.stride_z;
+            for (c, v) in idx.iter_mut().enumerate() {
+                let c = c as u32;
+                *v = (base + (c & 1) + ((c >> 1) & 1) * lv.stride_y + (c >> 2) * lv.stride_z)
+                    as usize;
+            }
+        } else {
+            let hx = [cell[0], cell[0] + 1];
+            let hy = [
+                cell[1].wrapping_mul(PRIME_Y),
+                (cell[1] + 1).wrapping_mul(PRIME_Y),
+            ];
+            let hz = [
+                cell[2].wrapping_mul(PRIME_Z),
+                (cell[2] + 1).wrapping_mul(PRIME_Z),
+            ];
+            for (c, v) in idx.iter_mut().enumerate() {
+                *v = ((hx[c & 1] ^ hy[(c >> 1) & 1] ^ hz[c >> 2]) & lv.mask) as usize;
+            }
+        }
+        let wx = [1.0 - frac[0], frac[0]];
+        let wy = [1.0 - frac[1], frac[1]];
+        let wz = [1.0 - frac[2], frac[2]];
+        let w = std::array::from_fn(|c| wx[c & 1] * wy[(c >> 1) & 1] * wz[c >> 2]);
+        (idx, w)
+    }
+
+    /// Old forward for F = 2: chunks of 2,048 rows in parallel, level-outer inside.
+    pub fn forward(g: &HashGrid, x: &[f32], out: &mut [f32]) {
+        let lvs = levels(g);
+        let od = g.output_dim();
+        let p = g.params();
+        x.par_chunks(2048 * 3)
+            .zip(out.par_chunks_mut(2048 * od))
+            .for_each(|(xc, oc)| {
+                for (l, lv) in lvs.iter().enumerate() {
+                    let table = &p[lv.offset..lv.offset + lv.entries * 2];
+                    for (xr, or) in xc.chunks_exact(3).zip(oc.chunks_exact_mut(od)) {
+                        let (idx, w) = corners(lv, normalise(g, xr));
+                        let mut acc = [0.0f32; 2];
+                        for c in 0..8 {
+                            for k in 0..2 {
+                                acc[k] += w[c] * table[idx[c] * 2 + k];
+                            }
+                        }
+                        or[l * 2..l * 2 + 2].copy_from_slice(&acc);
+                    }
+                }
+            });
+    }
+
+    /// Old parameter backward for F = 2: blocks of 8,192 rows, levels in parallel per block.
+    pub fn backward_params(g: &HashGrid, x: &[f32], go: &[f32], gp: &mut [f32]) {
+        let lvs = levels(g);
+        let od = g.output_dim();
+        let mut slices: Vec<(usize, Level, &mut [f32])> = Vec::new();
+        let mut rest = gp;
+        for (l, lv) in lvs.iter().enumerate() {
+            let (s, r) = rest.split_at_mut(lv.entries * 2);
+            slices.push((l, *lv, s));
+            rest = r;
+        }
+        for (xb, gb) in x.chunks(8192 * 3).zip(go.chunks(8192 * od)) {
+            slices.par_iter_mut().for_each(|(l, lv, s)| {
+                for (xr, gr) in xb.chunks_exact(3).zip(gb.chunks_exact(od)) {
+                    let gl = [gr[*l * 2], gr[*l * 2 + 1]];
+                    if gl == [0.0, 0.0] {
+                        continue;
+                    }
+                    let (idx, w) = corners(lv, normalise(g, xr));
+                    for c in 0..8 {
+                        for k in 0..2 {
+                            s[idx[c] * 2 + k] += w[c] * gl[k];
+                        }
+                    }
+                }
+            });
+        }
+    }
+}
+
+/// Forward and parameter backward of `grid` on `x`, new and old.
+fn bench_grid(
+    group: &mut BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    grid: &HashGrid,
+    x: &[f32],
+    with_old: bool,
+) {
+    let n = x.len() / 3;
+    let od = grid.output_dim();
+    let mut out = vec![0.0f32; n * od];
+    let g = uniform(n * od, -1.0, 1.0, 8);
+    // As a trainer should allocate it (the tables themselves are in huge pages).
+    let mut gp = huge_page_buffer(grid.num_params());
+    group.throughput(Throughput::Elements(n as u64));
+    group.bench_function(format!("{name}_forward_new"), |b| {
+        b.iter(|| grid.forward(black_box(x), black_box(&mut out)).unwrap())
+    });
+    if with_old {
+        group.bench_function(format!("{name}_forward_old"), |b| {
+            b.iter(|| old::forward(grid, black_box(x), black_box(&mut out)))
+        });
+    }
+    group.bench_function(format!("{name}_backward_params_new"), |b| {
+        b.iter(|| {
+            grid.backward(black_box(x), black_box(&g), None, &mut gp)
+                .unwrap()
+        })
+    });
+    if with_old {
+        group.bench_function(format!("{name}_backward_params_old"), |b| {
+            b.iter(|| old::backward_params(grid, black_box(x), black_box(&g), &mut gp))
+        });
+    }
+}
+
 fn bench_fast(c: &mut Criterion) {
     let mut group = c.benchmark_group("encoding_fast");
     group
         .sample_size(10)
-        .measurement_time(Duration::from_secs(4))
-        .warm_up_time(Duration::from_secs(1))
-        .throughput(Throughput::Elements(ROWS as u64));
+        .measurement_time(Duration::from_secs(3))
+        .warm_up_time(Duration::from_secs(1));
 
-    let grid = HashGrid::new(HashGridConfig::default(), [[-1.5; 3], [1.5; 3]]).unwrap();
-    let x = uniform(ROWS * 3, -1.5, 1.5, 7);
-    let od = grid.output_dim();
-    let mut out = vec![0.0f32; ROWS * od];
+    let fast_cfg = HashGridConfig {
+        log2_table_size: 17,
+        finest_resolution: 1024,
+        ..HashGridConfig::default()
+    };
+    let fast = HashGrid::new(fast_cfg, BOX).unwrap();
+    let default = HashGrid::new(HashGridConfig::default(), BOX).unwrap();
+    let rays = ray_points(RAYS, SAMPLES, 5);
+    let random = uniform(ROWS * 3, -1.5, 1.5, 7);
+    let nr = RAYS * SAMPLES;
+    bench_grid(
+        &mut group,
+        &format!("hashgrid_L16_F2_T2^17_N1024_rays{nr}"),
+        &fast,
+        &rays,
+        true,
+    );
+    bench_grid(
+        &mut group,
+        &format!("hashgrid_L16_F2_T2^19_N2048_rays{nr}"),
+        &default,
+        &rays,
+        true,
+    );
+    bench_grid(
+        &mut group,
+        &format!("hashgrid_L16_F2_T2^17_N1024_random{ROWS}"),
+        &fast,
+        &random,
+        true,
+    );
+    bench_grid(
+        &mut group,
+        &format!("hashgrid_L16_F2_T2^19_N2048_random{ROWS}"),
+        &default,
+        &random,
+        true,
+    );
+
+    let od = default.output_dim();
     let g = uniform(ROWS * od, -1.0, 1.0, 8);
-    let mut gp = vec![0.0f32; grid.num_params()];
+    let mut gp = huge_page_buffer(default.num_params());
     let mut gx = vec![0.0f32; ROWS * 3];
-    let name = format!("hashgrid_L16_F2_T2^19_{ROWS}");
-    group.bench_function(format!("{name}_forward"), |b| {
-        b.iter(|| grid.forward(black_box(&x), black_box(&mut out)).unwrap())
-    });
-    group.bench_function(format!("{name}_backward_params"), |b| {
-        b.iter(|| {
-            grid.backward(black_box(&x), black_box(&g), None, &mut gp)
-                .unwrap()
-        })
-    });
-    group.bench_function(format!("{name}_backward_params_and_x"), |b| {
-        b.iter(|| {
-            grid.backward(black_box(&x), black_box(&g), Some(&mut gx), &mut gp)
-                .unwrap()
-        })
-    });
+    group.throughput(Throughput::Elements(ROWS as u64));
+    group.bench_function(
+        format!("hashgrid_L16_F2_T2^19_N2048_random{ROWS}_backward_params_and_x"),
+        |b| {
+            b.iter(|| {
+                default
+                    .backward(black_box(&random), black_box(&g), Some(&mut gx), &mut gp)
+                    .unwrap()
+            })
+        },
+    );
 
     let sh = SphericalHarmonics::new(4).unwrap();
-    let d: Vec<f32> = x
+    let d: Vec<f32> = random
         .chunks(3)
         .flat_map(|v| {
             let r = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt().max(1e-6);

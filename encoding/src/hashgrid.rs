@@ -9,6 +9,23 @@ use rayon::prelude::*;
 
 use crate::{validate, Encoding, Error};
 
+mod kernel;
+
+use kernel::{Coords, Corners, BLOCK};
+
+/// Whether the AVX-512 gather of [`kernel`] can run (checked at run time; cached by std).
+#[inline]
+fn avx512_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        is_x86_feature_detected!("avx512f")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 /// The largest accepted number of levels.
 pub const MAX_LEVELS: usize = 32;
 /// The largest accepted `log2_table_size` (2^24 entries a level).
@@ -24,9 +41,8 @@ const INIT_RANGE: f64 = 1e-4;
 /// Rows per parallel task in the forward and the dL/dx pass (a fixed split, so results do
 /// not depend on the thread count).
 const ROWS_PER_TASK: usize = 2048;
-/// Rows per block of the parameter backward: for each block the levels run in parallel, each
-/// level scattering its block's rows in order.
-const BACKWARD_BLOCK: usize = 8192;
+/// Below this many rows the parameter backward runs on one thread.
+const BACKWARD_MIN_PARALLEL: usize = 4096;
 
 /// Settings of a [`HashGrid`].
 ///
@@ -176,9 +192,10 @@ struct Level {
 /// streams (the same seed gives the same tables).
 ///
 /// The backward adds `dL/dtable = sum over points and corners of weight * dL/dout` into
-/// `grad_params` (a sparse scatter): blocks of rows in order, the levels of a block in
-/// parallel, each level's rows in order, so the result is bit-for-bit the same for any thread
-/// count. `dL/dx` (only when asked for) goes through the trilinear weights:
+/// `grad_params` (a sparse scatter): the levels are split into groups run in parallel (one
+/// per thread), and each level adds its rows in order, corners in order, so the result is
+/// bit-for-bit the same for any thread count (and the same as adding point by point).
+/// `dL/dx` (only when asked for) goes through the trilinear weights:
 /// `d out / d u_d = N_l sum_c (c_d ? 1 : -1) prod_(e != d) (...) table[..]`, times
 /// `1 / (max_d - min_d)` inside the box (faces included) and 0 outside. The encoding is
 /// continuous but only piecewise smooth: on a cell boundary `dL/dx` is the derivative from
@@ -201,6 +218,48 @@ struct Level {
 /// assert!((total - 2.0 * 2.0 * 4.0).abs() < 1e-4);
 /// # Ok::<(), encoding::Error>(())
 /// ```
+///
+/// # Speed
+///
+/// The forward splits the rows into fixed tasks of 2,048 run in parallel; within a task,
+/// blocks of 64 rows are normalised once and then go level by level: one branch-free loop
+/// over the block computes the 8 corner indices (dense or hashed, u32) and weights of every
+/// point (the compiler vectorises it), then a gather sums them into the block's output rows
+/// (for `F = 2` an AVX-512 `vpgatherdq` of 8 entries as `u64`s, chosen at run time, with a
+/// scalar fallback that gives the same bits). The parameter backward runs one task per
+/// group of levels (level `l` in group `l mod threads`), each over all rows in blocks of 64,
+/// skipping a level of a block whose output gradients are all zero. Nothing is allocated
+/// per row or block. The tables are allocated by [`huge_page_buffer`] (2 MiB pages on
+/// Linux, where the kernel agrees): a lookup is a random access over megabytes, and with
+/// 4 KiB pages most lookups also miss the TLB. Allocate `grad_params` (and the optimiser's
+/// moments) the same way for the same gain in the backward.
+///
+/// Measured on 2026-12-13 (`cargo bench -p benches --bench encoding_fast`, 2 threads, the
+/// 2-core AVX-512 machine shared with other builds: absolute figures are low and noisy, the
+/// old/new ratios come from the same run), in million points per second, L16 F2 base 16;
+/// `rays` = 4,096 random rays x 32 samples in ray order, `random` = 2^18 uniform points;
+/// "old" is the previous code (level-outer over all rows of a task, per-point loops,
+/// backward in blocks of 8,192 rows with the levels in parallel), kept in the bench:
+///
+/// | case | forward new / old | backward (params) new / old |
+/// | --- | --- | --- |
+/// | T 2^17, finest 1024, rays, load ~2, 4 KiB pages | 7.3 / 4.0 (1.8x) | 6.9 / 2.5 (2.7x) |
+/// | T 2^19, finest 2048, rays, load ~2, 4 KiB pages | 3.0 / 1.7 (1.8x) | 3.1 / 1.1 (2.8x) |
+/// | T 2^17, finest 1024, random, load ~2, 4 KiB pages | 4.1 / 0.57 (7.3x) | 2.4 / 0.61 (3.9x) |
+/// | T 2^19, finest 2048, random, load ~2, 4 KiB pages | 0.62 / 0.27 (2.3x) | 0.63 / 0.32 (2.0x) |
+/// | T 2^17, finest 1024, rays, load ~4.5, huge pages | 4.5 / 2.1 (2.2x) | 3.0 / 1.1 (2.8x) |
+/// | T 2^19, finest 2048, rays, load ~4.5, huge pages | 2.3 / 0.81 (2.9x) | 1.4 / 0.59 (2.3x) |
+/// | T 2^17, finest 1024, random, load ~4.5, huge pages | 4.3 / 2.5 (1.7x) | 6.0 / 1.4 (4.4x) |
+/// | T 2^19, finest 2048, random, load ~4.5, huge pages | 2.3 / 0.86 (2.6x) | 2.9 / 1.6 (1.9x) |
+///
+/// In the huge-page rows "old" reads the same huge-page tables and `grad_params`, so its
+/// figures include that gain: huge pages alone took the old random T 2^17 forward from 0.57
+/// to 2.5 M/s. Under this much load the figures move by +-30% from run to run. On ONE
+/// thread (`RAYON_NUM_THREADS=1`, load ~3, tight intervals, huge pages) T 2^17 rays gave
+/// forward 4.7 / 2.4 (2.0x) and backward 4.1 / 1.3 (3.2x) M/s per core; two threads in the
+/// same minutes gave no more (the second core was busy), so the fast-preset targets
+/// (forward >= 8 M/s, backward >= 5 M/s on two cores) hold if the two cores scale, which
+/// the loaded machine could not show.
 #[derive(Clone, Debug, PartialEq)]
 pub struct HashGrid {
     config: HashGridConfig,
@@ -319,119 +378,101 @@ impl HashGrid {
 
     /// Forward over whole rows: `x: [m, 3]`, `out: [m, L F]`; inputs already validated.
     fn forward_rows(&self, x: &[f32], out: &mut [f32]) {
-        for (l, lv) in self.levels.iter().enumerate() {
-            match self.config.features_per_level {
-                1 => self.forward_level::<1>(lv, l, x, out),
-                2 => self.forward_level::<2>(lv, l, x, out),
-                4 => self.forward_level::<4>(lv, l, x, out),
-                _ => self.forward_level::<8>(lv, l, x, out),
-            }
+        match self.config.features_per_level {
+            1 => self.forward_rows_f::<1>(x, out),
+            2 => self.forward_rows_f::<2>(x, out),
+            4 => self.forward_rows_f::<4>(x, out),
+            _ => self.forward_rows_f::<8>(x, out),
         }
     }
 
-    fn forward_level<const F: usize>(&self, lv: &Level, l: usize, x: &[f32], out: &mut [f32]) {
-        if lv.dense {
-            self.forward_level_impl::<F, true>(lv, l, x, out)
-        } else {
-            self.forward_level_impl::<F, false>(lv, l, x, out)
-        }
-    }
-
-    fn forward_level_impl<const F: usize, const DENSE: bool>(
-        &self,
-        lv: &Level,
-        l: usize,
-        x: &[f32],
-        out: &mut [f32],
-    ) {
+    /// Blocks of [`kernel::BLOCK`] rows, each normalised once, then level by level: the
+    /// block's corners ([`Corners::compute`]) and the gather into its output rows.
+    fn forward_rows_f<const F: usize>(&self, x: &[f32], out: &mut [f32]) {
         let od = self.output_dim();
-        let table = level_table::<F>(&self.params, lv);
-        for (xr, or) in x.chunks_exact(3).zip(out.chunks_exact_mut(od)) {
-            let (u, _) = self.normalise(xr);
-            let (cell, frac) = locate(lv, u);
-            let idx = corner_indices::<DENSE>(lv, cell);
-            let w = corner_weights(frac);
-            let mut acc = [0.0f32; F];
-            for c in 0..8 {
-                let e = &table[idx[c]];
-                for k in 0..F {
-                    acc[k] += w[c] * e[k];
-                }
+        let avx512 = avx512_available();
+        let mut coords = Coords::new();
+        let mut k = Corners::new();
+        for (xb, ob) in x.chunks(BLOCK * 3).zip(out.chunks_mut(BLOCK * od)) {
+            let m = xb.len() / 3;
+            coords.load(xb, &self.aabb[0], &self.inv_extent);
+            for (l, lv) in self.levels.iter().enumerate() {
+                self.level_corners(l, &coords, &mut k);
+                let table = level_table::<F>(&self.params, lv);
+                kernel::gather::<F>(table, &k, m, ob, od, l * F, avx512);
             }
-            or[l * F..(l + 1) * F].copy_from_slice(&acc);
         }
     }
 
-    /// Adds one block's parameter gradients of level `l` into its table gradient `grad`.
-    fn backward_level<const F: usize>(
+    /// Corners of level `l` for a block.
+    #[inline(always)]
+    fn level_corners(&self, l: usize, coords: &Coords, k: &mut Corners) {
+        let lv = &self.levels[l];
+        if lv.dense {
+            k.compute::<true>(lv, coords);
+        } else {
+            k.compute::<false>(lv, coords);
+        }
+    }
+
+    /// Adds the parameter gradients of the levels in `group` (level index, its table
+    /// gradient `[entries, F]`) over all rows: blocks of rows in order, within a block the
+    /// group's levels, each scattering the block's rows in order.
+    fn backward_group<const F: usize>(
         &self,
-        lv: &Level,
-        l: usize,
         x: &[f32],
         g: &[f32],
-        grad: &mut [f32],
-    ) {
-        if lv.dense {
-            self.backward_level_impl::<F, true>(lv, l, x, g, grad)
-        } else {
-            self.backward_level_impl::<F, false>(lv, l, x, g, grad)
-        }
-    }
-
-    fn backward_level_impl<const F: usize, const DENSE: bool>(
-        &self,
-        lv: &Level,
-        l: usize,
-        x: &[f32],
-        g: &[f32],
-        grad: &mut [f32],
+        group: &mut [(usize, &mut [f32])],
     ) {
         let od = self.output_dim();
-        let (grad, _) = grad.as_chunks_mut::<F>();
-        for (xr, gr) in x.chunks_exact(3).zip(g.chunks_exact(od)) {
-            let go: [f32; F] = gr[l * F..(l + 1) * F].try_into().expect("F values");
-            if go.iter().all(|&v| v == 0.0) {
-                continue;
-            }
-            let (u, _) = self.normalise(xr);
-            let (cell, frac) = locate(lv, u);
-            let idx = corner_indices::<DENSE>(lv, cell);
-            let w = corner_weights(frac);
-            for c in 0..8 {
-                let e = &mut grad[idx[c]];
-                for k in 0..F {
-                    e[k] += w[c] * go[k];
+        let mut coords = Coords::new();
+        let mut k = Corners::new();
+        for (xb, gb) in x.chunks(BLOCK * 3).zip(g.chunks(BLOCK * od)) {
+            let m = xb.len() / 3;
+            coords.load(xb, &self.aabb[0], &self.inv_extent);
+            for (l, s) in group.iter_mut() {
+                let col = *l * F;
+                let any = gb
+                    .chunks_exact(od)
+                    .any(|r| r[col..col + F].iter().any(|&v| v != 0.0));
+                if !any {
+                    continue;
                 }
+                self.level_corners(*l, &coords, &mut k);
+                kernel::scatter::<F>(s.as_chunks_mut::<F>().0, &k, m, gb, od, col);
             }
         }
     }
 
+    /// `grad_params += dL/dtable`. Each level's gradient depends only on the rows in order,
+    /// so the levels are split into groups (level `l` in group `l mod G`, `G` the thread
+    /// count) run in parallel, and the result is the same for any `G`.
     fn backward_params(&self, x: &[f32], g: &[f32], grad_params: &mut [f32]) {
         let f = self.config.features_per_level;
-        let od = self.output_dim();
-        // Disjoint per-level slices of the gradient (one small Vec a call, not a point).
-        let mut slices: Vec<(usize, &Level, &mut [f32])> = Vec::with_capacity(self.levels.len());
+        let n = x.len() / 3;
+        let groups = if n < BACKWARD_MIN_PARALLEL {
+            1
+        } else {
+            rayon::current_num_threads().clamp(1, self.levels.len())
+        };
+        // Disjoint per-level slices of the gradient (a few small Vecs a call, not a point).
+        let mut tasks: Vec<Vec<(usize, &mut [f32])>> = (0..groups).map(|_| Vec::new()).collect();
         let mut rest = grad_params;
         for (l, lv) in self.levels.iter().enumerate() {
             let (s, r) = rest.split_at_mut(lv.entries * f);
-            slices.push((l, lv, s));
+            tasks[l % groups].push((l, s));
             rest = r;
         }
-        let run = |(l, lv, s): &mut (usize, &Level, &mut [f32]), xb: &[f32], gb: &[f32]| match f {
-            1 => self.backward_level::<1>(lv, *l, xb, gb, s),
-            2 => self.backward_level::<2>(lv, *l, xb, gb, s),
-            4 => self.backward_level::<4>(lv, *l, xb, gb, s),
-            _ => self.backward_level::<8>(lv, *l, xb, gb, s),
+        let run = |t: &mut Vec<(usize, &mut [f32])>| match f {
+            1 => self.backward_group::<1>(x, g, t),
+            2 => self.backward_group::<2>(x, g, t),
+            4 => self.backward_group::<4>(x, g, t),
+            _ => self.backward_group::<8>(x, g, t),
         };
-        for (xb, gb) in x
-            .chunks(BACKWARD_BLOCK * 3)
-            .zip(g.chunks(BACKWARD_BLOCK * od))
-        {
-            if xb.len() < 3 * 512 {
-                slices.iter_mut().for_each(|s| run(s, xb, gb));
-            } else {
-                slices.par_iter_mut().for_each(|s| run(s, xb, gb));
-            }
+        if groups == 1 {
+            tasks.iter_mut().for_each(run);
+        } else {
+            tasks.par_iter_mut().for_each(run);
         }
     }
 
@@ -544,24 +585,43 @@ fn corner_indices<const DENSE: bool>(lv: &Level, cell: [u32; 3]) -> [usize; 8] {
     idx
 }
 
-/// Trilinear weights of the 8 corners (same order as [`corner_indices`]).
-#[inline(always)]
-fn corner_weights(frac: [f32; 3]) -> [f32; 8] {
-    let wx = [1.0 - frac[0], frac[0]];
-    let wy = [1.0 - frac[1], frac[1]];
-    let wz = [1.0 - frac[2], frac[2]];
-    let mut w = [0.0f32; 8];
-    for (c, v) in w.iter_mut().enumerate() {
-        *v = wx[c & 1] * wy[(c >> 1) & 1] * wz[c >> 2];
-    }
-    w
+/// `len` zeros in memory that Linux is asked (`madvise(MADV_HUGEPAGE)`, before the first
+/// touch) to back with 2 MiB pages where it can: a table lookup is a random access over
+/// megabytes, and with 4 KiB pages most of them also miss the TLB. Elsewhere, or when the
+/// kernel declines, it is an ordinary zeroed `Vec`.
+pub fn huge_page_buffer(len: usize) -> Vec<f32> {
+    // `vec![0.0; n]` is a calloc: large ones are fresh, untouched mmap pages.
+    let mut v = vec![0.0f32; len];
+    advise_huge_pages(&mut v);
+    v
 }
+
+#[cfg(target_os = "linux")]
+fn advise_huge_pages(v: &mut [f32]) {
+    const HUGE: usize = 2 << 20;
+    const MADV_HUGEPAGE: i32 = 14;
+    extern "C" {
+        fn madvise(addr: *mut std::ffi::c_void, len: usize, advice: i32) -> i32;
+    }
+    let start = v.as_mut_ptr() as usize;
+    let end = start + std::mem::size_of_val(v);
+    let (a, b) = (start.next_multiple_of(HUGE), end / HUGE * HUGE);
+    if b > a {
+        // SAFETY: [a, b) is page-aligned and inside `v`'s allocation; MADV_HUGEPAGE only
+        // changes how the kernel backs the pages, never their contents. The result is a hint:
+        // failure (e.g. THP disabled) is fine and ignored.
+        let _ = unsafe { madvise(a as *mut std::ffi::c_void, b - a, MADV_HUGEPAGE) };
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn advise_huge_pages(_v: &mut [f32]) {}
 
 /// `count` values `U(-1e-4, 1e-4)`: chunk `c` of 65,536 values is drawn from stream `c` of a
 /// `ChaCha8Rng` seeded with `seed`, so the result does not depend on how the work is split
 /// over threads.
 fn init_params(count: usize, seed: u64) -> Vec<f32> {
-    let mut p = vec![0.0f32; count];
+    let mut p = huge_page_buffer(count);
     p.par_chunks_mut(1 << 16).enumerate().for_each(|(ci, ch)| {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(ci as u64);

@@ -11,6 +11,7 @@
 //! term a block of `d` values (see its docs for the exact layout), `d (1 + 2L)` outputs.
 //!
 //! [`HashGrid`]: Instant-NGP's multiresolution hash grid over a box (trainable, sparse backward).
+//! Allocate its gradient buffer with [`huge_page_buffer`] (2 MiB pages on Linux: faster lookups).
 //!
 //! [`SphericalHarmonics`]: real spherical harmonics of unit directions, 1 to 4 bands (1-16 outs).
 //!
@@ -79,7 +80,9 @@ mod traits;
 mod validate;
 
 pub use error::Error;
-pub use hashgrid::{HashGrid, HashGridConfig, MAX_LEVELS, MAX_LOG2_TABLE_SIZE, MAX_RESOLUTION};
+pub use hashgrid::{
+    huge_page_buffer, HashGrid, HashGridConfig, MAX_LEVELS, MAX_LOG2_TABLE_SIZE, MAX_RESOLUTION,
+};
 pub use positional::{PositionalEncoding, MAX_FREQS};
 pub use sh::{SphericalHarmonics, MAX_SH_DEGREE};
 pub use traits::Encoding;

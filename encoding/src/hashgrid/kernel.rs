@@ -1,0 +1,286 @@
+//! Block kernels of the hash grid: blocks of [`BLOCK`] points x all levels.
+//!
+//! A block's points are normalised once into structure-of-arrays coordinates ([`Coords`]);
+//! then, level by level, a branch-free loop over the whole block computes the 8 corner
+//! indices and trilinear weights of every point ([`Corners`], a loop the compiler vectorises),
+//! and a second loop gathers (forward) or scatters (backward) the table entries. The products
+//! and sums are the same `f32` operations in the same order as the per-point definition
+//! (`w = (wx wy) wz`, `acc = ((0 + w_0 e_0) + w_1 e_1) + ...`, multiply then add, never
+//! fused), so both paths below give bit-identical results.
+//!
+//! The forward gather for `F = 2` has an AVX-512 path (`vpgatherdq` of 8 entries as `u64`s,
+//! selected at run time with `is_x86_feature_detected!("avx512f")`); the scalar loop is the
+//! fallback and gives identical bits.
+
+use super::{Level, PRIME_Y, PRIME_Z};
+
+/// Points per block: the block's corner indices and weights (`2 * 8 * BLOCK * 4` bytes) and
+/// its output rows stay in L1.
+pub(super) const BLOCK: usize = 64;
+
+/// Normalised coordinates `u: [3][BLOCK]` of up to [`BLOCK`] points; unused lanes are 0.
+pub(super) struct Coords {
+    pub(super) u: [[f32; BLOCK]; 3],
+}
+
+impl Coords {
+    pub(super) fn new() -> Self {
+        Coords {
+            u: [[0.0; BLOCK]; 3],
+        }
+    }
+
+    /// `u = clamp((x - min) * inv_extent, 0, 1)` for the rows of `x: [m, 3]`, `m <= BLOCK`
+    /// (the same formula as [`HashGrid::normalise`](super::HashGrid)); lanes `m..` become 0.
+    #[inline(always)]
+    pub(super) fn load(&mut self, x: &[f32], lo: &[f32; 3], inv: &[f32; 3]) {
+        let m = x.len() / 3;
+        debug_assert!(m <= BLOCK);
+        for (i, xr) in x.chunks_exact(3).enumerate() {
+            for a in 0..3 {
+                self.u[a][i] = ((xr[a] - lo[a]) * inv[a]).clamp(0.0, 1.0);
+            }
+        }
+        for a in 0..3 {
+            self.u[a][m..].fill(0.0);
+        }
+    }
+}
+
+/// One level's corner table indices `idx: [8][BLOCK]` and trilinear weights `w: [8][BLOCK]`
+/// for a block, corner `c` being `cell + (c & 1, (c >> 1) & 1, c >> 2)`.
+pub(super) struct Corners {
+    pub(super) idx: [[u32; BLOCK]; 8],
+    pub(super) w: [[f32; BLOCK]; 8],
+}
+
+impl Corners {
+    pub(super) fn new() -> Self {
+        Corners {
+            idx: [[0; BLOCK]; 8],
+            w: [[0.0; BLOCK]; 8],
+        }
+    }
+
+    /// Fills all [`BLOCK`] lanes for level `lv` from `c` (unused lanes get valid indices, the
+    /// corners of cell 0). Cell `i = min(floor(u N), N - 1)`, fraction `f = u N - i`, weights
+    /// `(w_x w_y) w_z` with `w_d = c_d ? f_d : 1 - f_d`; indices dense
+    /// `x + (N+1) y + (N+1)^2 z` or hashed `(x ^ y PRIME_Y ^ z PRIME_Z) & (T - 1)` (u32).
+    #[inline(always)]
+    pub(super) fn compute<const DENSE: bool>(&mut self, lv: &Level, c: &Coords) {
+        let scale = lv.scale;
+        let rmax = lv.res - 1;
+        let (sy, sz, mask) = (lv.stride_y, lv.stride_z, lv.mask);
+        for i in 0..BLOCK {
+            let mut cell = [0u32; 3];
+            let mut f = [0.0f32; 3];
+            for a in 0..3 {
+                let p = c.u[a][i] * scale;
+                // SAFETY: u is in [0, 1] and scale <= MAX_RESOLUTION = 2^20, so p is finite
+                // and in [0, 2^20]: it fits an i32, and the truncation is the floor.
+                let t = unsafe { p.to_int_unchecked::<i32>() } as u32;
+                let ci = t.min(rmax);
+                cell[a] = ci;
+                f[a] = p - ci as f32;
+            }
+            let (wx0, wx1) = (1.0 - f[0], f[0]);
+            let (wy0, wy1) = (1.0 - f[1], f[1]);
+            let (wz0, wz1) = (1.0 - f[2], f[2]);
+            let wxy = [wx0 * wy0, wx1 * wy0, wx0 * wy1, wx1 * wy1];
+            for j in 0..4 {
+                self.w[j][i] = wxy[j] * wz0;
+                self.w[j + 4][i] = wxy[j] * wz1;
+            }
+            if DENSE {
+                let base = cell[0] + cell[1] * sy + cell[2] * sz;
+                let off = [0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1];
+                for j in 0..8 {
+                    self.idx[j][i] = base + off[j];
+                }
+            } else {
+                let hx = [cell[0], cell[0] + 1];
+                let hy0 = cell[1].wrapping_mul(PRIME_Y);
+                let hy = [hy0, hy0.wrapping_add(PRIME_Y)];
+                let hz0 = cell[2].wrapping_mul(PRIME_Z);
+                let hz = [hz0, hz0.wrapping_add(PRIME_Z)];
+                for j in 0..8 {
+                    self.idx[j][i] = (hx[j & 1] ^ hy[(j >> 1) & 1] ^ hz[j >> 2]) & mask;
+                }
+            }
+        }
+    }
+}
+
+/// Forward of one level for the first `m` points of a block: `out[i od + col + k] =
+/// sum_c w[c][i] table[idx[c][i]][k]`, `out: [m, od]`, `table: [entries, F]`.
+#[inline(always)]
+pub(super) fn gather<const F: usize>(
+    table: &[[f32; F]],
+    k: &Corners,
+    m: usize,
+    out: &mut [f32],
+    od: usize,
+    col: usize,
+    avx512: bool,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if F == 2 && avx512 {
+        // SAFETY: AVX-512F was detected; indices are < table.len() (see `gather2_avx512`).
+        unsafe { gather2_avx512(table.as_ptr().cast(), k, m, out, od, col) };
+        return;
+    }
+    let _ = avx512;
+    gather_scalar::<F>(table, k, m, out, od, col);
+}
+
+/// The portable forward gather (see [`gather`]).
+#[inline(always)]
+pub(super) fn gather_scalar<const F: usize>(
+    table: &[[f32; F]],
+    k: &Corners,
+    m: usize,
+    out: &mut [f32],
+    od: usize,
+    col: usize,
+) {
+    for (i, or) in out.chunks_exact_mut(od).take(m).enumerate() {
+        let mut acc = [0.0f32; F];
+        for c in 0..8 {
+            let e = &table[k.idx[c][i] as usize];
+            let w = k.w[c][i];
+            for j in 0..F {
+                acc[j] += w * e[j];
+            }
+        }
+        or[col..col + F].copy_from_slice(&acc);
+    }
+}
+
+/// The AVX-512 forward gather for `F = 2`: 8 points at a time, each corner one
+/// `vpgatherdq` of 8 entries (`[f0, f1]` as one `u64`), weights duplicated to
+/// `[w0, w0, w1, w1, ...]`, multiply then add (as the scalar loop); the 8 results are stored
+/// as `u64`s into the output rows.
+///
+/// # Safety
+/// AVX-512F must be available; `table` must point to the level's `[entries, 2]` table and
+/// every index in `k` must be `< entries` (true for [`Corners::compute`] of that level).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn gather2_avx512(
+    table: *const i64,
+    k: &Corners,
+    m: usize,
+    out: &mut [f32],
+    od: usize,
+    col: usize,
+) {
+    use std::arch::x86_64::*;
+    debug_assert!(out.len() >= m * od);
+    let dup = _mm512_set_epi32(7, 7, 6, 6, 5, 5, 4, 4, 3, 3, 2, 2, 1, 1, 0, 0);
+    let mut i = 0;
+    while i < m {
+        let mut acc = _mm512_setzero_ps();
+        for c in 0..8 {
+            // SAFETY: i + 8 <= BLOCK (m <= BLOCK, BLOCK a multiple of 8); the gathered
+            // indices are in the table (caller's contract).
+            let e = unsafe {
+                let vi = _mm256_loadu_si256(k.idx[c].as_ptr().add(i).cast());
+                _mm512_castsi512_ps(_mm512_i32gather_epi64::<8>(vi, table))
+            };
+            let w8 = unsafe { _mm256_loadu_ps(k.w[c].as_ptr().add(i)) };
+            let wd = _mm512_permutexvar_ps(dup, _mm512_castps256_ps512(w8));
+            acc = _mm512_add_ps(acc, _mm512_mul_ps(wd, e));
+        }
+        let mut tmp = [0u64; 8];
+        // SAFETY: tmp holds 8 u64 = 64 bytes.
+        unsafe { _mm512_storeu_si512(tmp.as_mut_ptr().cast(), _mm512_castps_si512(acc)) };
+        let rows = (m - i).min(8);
+        for (j, &v) in tmp.iter().enumerate().take(rows) {
+            let o = (i + j) * od + col;
+            let pair = [f32::from_bits(v as u32), f32::from_bits((v >> 32) as u32)];
+            out[o..o + 2].copy_from_slice(&pair);
+        }
+        i += 8;
+    }
+}
+
+/// Backward of one level for the first `m` points of a block: `grad[idx[c][i]][k] +=
+/// w[c][i] g[i od + col + k]`, points in order, corners in order; a point whose `F` output
+/// gradients are all zero is skipped. `g: [m, od]`, `grad: [entries, F]`.
+#[inline(always)]
+pub(super) fn scatter<const F: usize>(
+    grad: &mut [[f32; F]],
+    k: &Corners,
+    m: usize,
+    g: &[f32],
+    od: usize,
+    col: usize,
+) {
+    for (i, gr) in g.chunks_exact(od).take(m).enumerate() {
+        let go: [f32; F] = gr[col..col + F].try_into().expect("F values");
+        if go.iter().all(|&v| v == 0.0) {
+            continue;
+        }
+        for c in 0..8 {
+            let w = k.w[c][i];
+            let e = &mut grad[k.idx[c][i] as usize];
+            for j in 0..F {
+                e[j] += w * go[j];
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Encoding, HashGrid, HashGridConfig};
+
+    /// The AVX-512 gather and the scalar one give the same bits, on a dense and a hashed
+    /// level, for a full and a partial block.
+    #[test]
+    fn avx512_and_scalar_gathers_agree_bit_for_bit() {
+        if !super::super::avx512_available() {
+            return;
+        }
+        let cfg = HashGridConfig {
+            levels: 2,
+            log2_table_size: 10,
+            features_per_level: 2,
+            base_resolution: 5,
+            finest_resolution: 60,
+            seed: 4,
+        };
+        let mut g = HashGrid::new(cfg, [[0.0; 3], [1.0; 3]]).unwrap();
+        for (i, p) in g.params_mut().iter_mut().enumerate() {
+            *p = ((i * 7919 + 13) % 2001) as f32 / 1000.0 - 1.0;
+        }
+        assert!(g.levels[0].dense && !g.levels[1].dense);
+        let x: Vec<f32> = (0..3 * BLOCK)
+            .map(|i| ((i * 37 + 11) % 101) as f32 / 100.0)
+            .collect();
+        let od = g.output_dim();
+        for m in [BLOCK, 13] {
+            let mut coords = Coords::new();
+            coords.load(&x[..3 * m], &g.aabb[0], &g.inv_extent);
+            let mut k = Corners::new();
+            for (l, lv) in g.levels.iter().enumerate() {
+                if lv.dense {
+                    k.compute::<true>(lv, &coords);
+                } else {
+                    k.compute::<false>(lv, &coords);
+                }
+                let table = super::super::level_table::<2>(&g.params, lv);
+                let (mut a, mut b) = (vec![0.0f32; m * od], vec![1.0f32; m * od]);
+                gather::<2>(table, &k, m, &mut a, od, 2 * l, true);
+                gather_scalar::<2>(table, &k, m, &mut b, od, 2 * l);
+                for i in 0..m {
+                    for j in 0..2 {
+                        let o = i * od + 2 * l + j;
+                        assert_eq!(a[o].to_bits(), b[o].to_bits(), "m {m} level {l} row {i}");
+                    }
+                }
+            }
+        }
+    }
+}
