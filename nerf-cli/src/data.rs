@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use nerf::{RadianceField, RenderConfig, RenderedImage};
+use nerf::{RenderConfig, RenderedImage};
 use serde::{Deserialize, Serialize};
 
 /// The colour RGBA images are composited on.
@@ -115,15 +115,11 @@ pub struct ViewEval {
     pub psnr: f64,
 }
 
-/// Renders view `i` of `split` and compares it with its image.
-pub fn eval_view(
-    field: &RadianceField,
-    split: &scene::Split,
-    i: usize,
-    render: &RenderConfig,
-) -> Result<ViewEval> {
+/// Renders view `i` of `split` with `model` and compares it with its image.
+pub fn eval_view(model: &nerf::Model, split: &scene::Split, i: usize) -> Result<ViewEval> {
     let rays = nerf::view_rays(split, i)?;
-    let image = nerf::render_image_rays(field, split.width(), split.height(), &rays, render)
+    let image = model
+        .render_image_rays(split.width(), split.height(), &rays)
         .with_context(|| format!("rendering view {i}"))?;
     let psnr = metrics::psnr(&image.rays.rgb, split.image(i))?;
     Ok(ViewEval { image, psnr })
@@ -186,15 +182,21 @@ pub fn masked_depth(image: &RenderedImage) -> Vec<f32> {
         .collect()
 }
 
-/// A trained run read back from its directory: `config.json` (a [`crate::train::RunConfig`])
-/// and the checkpoint (model, render settings, step).
+/// A trained run read back from its directory: the dataset named in `config.json` and the
+/// checkpoint (the model of either preset with its render settings, and its step).
 pub struct Run {
     /// The run directory as given.
     pub dir: PathBuf,
-    /// Its `config.json`.
-    pub config: crate::train::RunConfig,
+    /// The dataset of its `config.json`.
+    pub data: DataInfo,
     /// Its `checkpoint.safetensors`.
-    pub checkpoint: nerf::checkpoint::Loaded,
+    pub checkpoint: nerf::LoadedModel,
+}
+
+/// The part of a run's `config.json` that rendering needs.
+#[derive(serde::Deserialize)]
+struct RunHeader {
+    data: DataInfo,
 }
 
 /// Reads a run directory written by `nerf train` (or the checkpoint file itself): a missing
@@ -225,12 +227,12 @@ pub fn load_run(dir_or_file: &Path) -> Result<Run> {
     let cfg_path = dir.join(checkpoint::CONFIG_FILE);
     let text = std::fs::read_to_string(&cfg_path)
         .with_context(|| format!("cannot read {}", cfg_path.display()))?;
-    let config: crate::train::RunConfig = serde_json::from_str(&text)
+    let header: RunHeader = serde_json::from_str(&text)
         .with_context(|| format!("{}: not a `nerf train` config", cfg_path.display()))?;
-    let checkpoint = checkpoint::load(&ck)?;
+    let checkpoint = nerf::load_model(&ck)?;
     Ok(Run {
         dir,
-        config,
+        data: header.data,
         checkpoint,
     })
 }

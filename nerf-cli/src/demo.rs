@@ -14,6 +14,7 @@ use serde::Serialize;
 
 use crate::data::{self, DataArgs, DataInfo};
 use crate::train::{self, LoopOptions, Preset, RunConfig};
+use crate::trainer::AnyTrainer;
 use crate::{progress, run_dir};
 
 /// Training steps of the demo when neither `--iters` nor `--minutes` is given.
@@ -84,7 +85,7 @@ pub fn run(args: &Args) -> Result<()> {
     };
     let built = scene::procedural_scene(&options)?;
     let config = NerfConfig::builtin_scene(args.seed);
-    let trainer = nerf::Trainer::new(config.clone(), &built.dataset.train)?;
+    let trainer = AnyTrainer::Spec(nerf::Trainer::new(config.clone(), &built.dataset.train)?);
     let val_len = built.dataset.val.as_ref().map_or(0, |v| v.len());
     let rc = RunConfig {
         command: "demo".into(),
@@ -102,8 +103,10 @@ pub fn run(args: &Args) -> Result<()> {
         minutes: args.minutes,
         eval_every: Some(args.eval_every),
         eval_views: val_len,
-        params: trainer.field().num_params(),
-        nerf: config,
+        eval_seconds: Vec::new(),
+        params: trainer.num_params(),
+        nerf: Some(config),
+        fast: None,
     };
     run_dir::create(&args.out)?;
     let outcome = train::train(
@@ -113,8 +116,7 @@ pub fn run(args: &Args) -> Result<()> {
         &LoopOptions::default(),
         &args.out,
     )?;
-    let field = outcome.trainer.field();
-    let render = &outcome.trainer.config().render;
+    let model = outcome.trainer.model()?;
 
     // Depth of the held-out views against the exact depth maps.
     let val = built
@@ -126,7 +128,7 @@ pub fn run(args: &Args) -> Result<()> {
     let mut psnr_sum = 0.0;
     let pixels = val.pixels_per_image();
     for i in 0..val.len() {
-        let v = data::eval_view(field, val, i, render)?;
+        let v = data::eval_view(&model, val, i)?;
         psnr_sum += v.psnr;
         let exact = &built.val_depth[i * pixels..(i + 1) * pixels];
         let depth = v.image.rays.normalized_depth();
@@ -154,7 +156,7 @@ pub fn run(args: &Args) -> Result<()> {
         depth_pixels: count,
         training_seconds: outcome.seconds,
         steps: outcome.trainer.step_count(),
-        params: field.num_params(),
+        params: model.num_params(),
     };
     artifacts::write_json_atomic(args.out.join("demo.json"), &summary)?;
 
@@ -165,13 +167,7 @@ pub fn run(args: &Args) -> Result<()> {
     let mut frames: Vec<RenderedImage> = Vec::with_capacity(poses.len());
     for pose in poses {
         let rays = data::pose_rays(val, pose)?;
-        frames.push(nerf::render_image_rays(
-            field,
-            k.width(),
-            k.height(),
-            &rays,
-            render,
-        )?);
+        frames.push(model.render_image_rays(k.width(), k.height(), &rays)?);
         bar.inc(1);
     }
     bar.finish_and_clear();

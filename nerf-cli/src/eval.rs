@@ -73,7 +73,7 @@ pub fn run(args: &Args) -> Result<()> {
         bail!("--views must be >= 1, got 0");
     }
     let run = data::load_run(&args.checkpoint_dir)?;
-    let split = load_split(&args.data, args.split, &run.config.data.options)?;
+    let split = load_split(&args.data, args.split, &run.data.options)?;
     let n = args.views.unwrap_or(split.len()).min(split.len());
     let (w, h) = (split.width() as usize, split.height() as usize);
     if w < metrics::SSIM_WINDOW || h < metrics::SSIM_WINDOW {
@@ -85,7 +85,7 @@ pub fn run(args: &Args) -> Result<()> {
             metrics::SSIM_WINDOW
         );
     }
-    let render = &run.checkpoint.config.render;
+    let model = &run.checkpoint.model;
     let bar = data::views_bar(n as u64, "views");
     progress::log(
         &bar,
@@ -101,9 +101,9 @@ pub fn run(args: &Args) -> Result<()> {
     let mut summary = Summary::new();
     for i in 0..n {
         let rays = nerf::view_rays(&split, i)?;
-        let image =
-            nerf::render_image_rays(&run.checkpoint.field, w as u32, h as u32, &rays, render)
-                .with_context(|| format!("rendering view {i}"))?;
+        let image = model
+            .render_image_rays(w as u32, h as u32, &rays)
+            .with_context(|| format!("rendering view {i}"))?;
         let m = ViewMetrics::evaluate(i, &image.rays.rgb, split.image(i), w, h, 3)?;
         bar.set_message(format!("view {i}: {:.2} dB", m.psnr));
         bar.inc(1);

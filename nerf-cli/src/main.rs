@@ -15,12 +15,14 @@ mod data;
 mod demo;
 mod eval;
 mod fit_image;
+mod nerf_sweep;
 mod progress;
 mod rays;
 mod render;
 mod run_dir;
 mod sweep;
 mod train;
+mod trainer;
 
 /// Neural fields on the CPU: 2D image fields and NeRF.
 #[derive(Parser)]
@@ -30,6 +32,8 @@ struct Cli {
     command: Command,
 }
 
+// One command a process: the size of the larger variant does not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand)]
 enum Command {
     /// Fit a 2D neural field to one image, or sweep model sizes with --sweep.
@@ -44,6 +48,12 @@ enum Command {
     Rays(rays::Args),
     /// Train on the built-in scene and render its orbit and depth GIFs (no download).
     Demo(demo::Args),
+    /// Train NeRF configurations for the same seconds and chart PSNR against training time.
+    ///
+    /// Each configuration (spec, fast, fast-small, fast-large) trains once for the largest of
+    /// the budgets, in a `nerf train` child of its own; the sweep writes sweep.csv, sweep.md
+    /// and psnr_seconds.{svg,png} with the Pareto front and the smallest model within 0.5 dB.
+    Sweep(nerf_sweep::Args),
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -54,6 +64,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Eval(args) => eval::run(&args),
         Command::Rays(args) => rays::run(&args),
         Command::Demo(args) => demo::run(&args),
+        Command::Sweep(args) => nerf_sweep::run(&args),
     }
 }
 

@@ -65,8 +65,8 @@ pub fn run(args: &Args) -> Result<()> {
         bail!("--fps must be in (0, 100], got {}", args.fps);
     }
     let run = data::load_run(&args.checkpoint_dir)?;
-    let data_path = args.data.clone().unwrap_or(run.config.data.path.clone());
-    let dataset = data::load(&data_path, &run.config.data.options).with_context(|| {
+    let data_path = args.data.clone().unwrap_or(run.data.path.clone());
+    let dataset = data::load(&data_path, &run.data.options).with_context(|| {
         if args.data.is_none() {
             format!(
                 "reading the training data named in {} (give --data if it has moved)",
@@ -111,18 +111,17 @@ fn render_video(
     out: &Path,
     args: &Args,
 ) -> Result<()> {
-    let field = &run.checkpoint.field;
-    let render = &run.checkpoint.config.render;
+    let model = &run.checkpoint.model;
     let (w, h) = (train.width(), train.height());
     let bar = data::views_bar(poses.len() as u64, "frames");
     progress::log(
         &bar,
         &format!(
-            "rendering {} frames of {w}x{h} from {source} (step {} of {}, {} samples a ray)",
+            "rendering {} frames of {w}x{h} from {source} (step {} of {}, {})",
             poses.len(),
             run.checkpoint.step,
             run.dir.display(),
-            render.samples
+            model.sampling_description()
         ),
     );
     let t0 = Instant::now();
@@ -130,7 +129,8 @@ fn render_video(
     let mut renders = Vec::new();
     for (i, pose) in poses.iter().enumerate() {
         let rays = data::pose_rays(train, pose)?;
-        let image = nerf::render_image_rays(field, w, h, &rays, render)
+        let image = model
+            .render_image_rays(w, h, &rays)
             .with_context(|| format!("rendering frame {i}"))?;
         let rgb = artifacts::rgb_f32_to_image(&image.rays.rgb, w as usize, h as usize)?;
         artifacts::save_png(out.join("frames").join(format!("rgb_{i:03}.png")), &rgb)?;

@@ -1,20 +1,27 @@
 //! `nerf train DATA`: train a radiance field and write its run directory: `config.json`,
 //! `metrics.csv`, the PSNR charts (against steps and against seconds, SVG and PNG), validation
-//! renders beside the ground truth, and `checkpoint.safetensors`; `--resume` continues a run.
+//! renders beside the ground truth, `checkpoint.safetensors` and, at the end, `summary.json`
+//! (parameters, seconds a step, peak memory, the last validation PSNR and render time);
+//! `--resume` continues a run. `--preset fast` trains the hash-grid model
+//! ([`nerf::fast`]) with sizes chosen for the scene.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use artifacts::{Chart, MetricsWriter, Series};
-use nerf::{checkpoint, DensityActivation, ModelConfig, NerfConfig, Trainer};
+use nerf::fast::{resume_fast, scene_box, FastConfig, FastTrainer};
+use nerf::{checkpoint, DensityActivation, Model, ModelConfig, NerfConfig, Trainer};
 use serde::{Deserialize, Serialize};
 
 use crate::data::{self, DataArgs, DataInfo};
+use crate::trainer::AnyTrainer;
 use crate::{progress, run_dir};
 
 /// Columns of `metrics.csv`.
 pub const METRICS_COLUMNS: [&str; 4] = ["step", "seconds", "train_psnr", "val_psnr"];
+/// The summary file of a finished run.
+pub const SUMMARY_FILE: &str = "summary.json";
 /// A metrics row every this many steps (and at every evaluation).
 const LOG_EVERY: u64 = 10;
 
@@ -70,7 +77,8 @@ pub fn warn_if_density_dead(trainer: &Trainer, train: &scene::Split) -> Result<(
 pub enum Preset {
     /// The course's model and settings (DESIGN.md).
     Spec,
-    /// Hash grid, tiny MLPs, occupancy grid (issue 5: not built yet).
+    /// Instant-NGP's model: hash grid, tiny MLPs, occupancy grid, early ray termination
+    /// (sizes chosen for the scene: see `nerf::fast::FastConfig::for_scene`).
     Fast,
 }
 
@@ -107,6 +115,15 @@ pub struct TrainArgs {
     /// Evaluate on the validation views every N steps (0: only at the end).
     #[arg(long, value_name = "N", default_value_t = 500)]
     pub eval_every: u64,
+    /// Also evaluate when the training time (evaluation excluded) first reaches each of these
+    /// seconds, comma-separated and increasing (the budgets of `nerf sweep`).
+    #[arg(
+        long,
+        value_name = "S1,S2,...",
+        value_delimiter = ',',
+        allow_negative_numbers = true
+    )]
+    pub eval_seconds: Vec<f64>,
     /// Do not evaluate at all.
     #[arg(long)]
     pub no_eval: bool,
@@ -149,6 +166,15 @@ pub struct TrainArgs {
     /// Model: the density activation, relu (the course's) or softplus [default: relu].
     #[arg(long, value_enum)]
     pub density: Option<DensityArg>,
+    /// Fast model: log2 of the hash-table entries per level [default: 17].
+    #[arg(long, value_name = "K")]
+    pub log2_table_size: Option<u32>,
+    /// Fast model: hash-grid levels [default: 16].
+    #[arg(long, value_name = "L")]
+    pub levels: Option<usize>,
+    /// Fast model: cells per axis of the finest level [default: chosen from the images].
+    #[arg(long, value_name = "N")]
+    pub finest: Option<u32>,
     /// How to read DATA.
     #[command(flatten)]
     pub data_args: DataArgs,
@@ -172,13 +198,75 @@ pub struct RunConfig {
     pub minutes: Option<f64>,
     /// Evaluation period (0: at the end; None: never).
     pub eval_every: Option<u64>,
+    /// Further evaluations at these training seconds.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub eval_seconds: Vec<f64>,
     /// Validation views evaluated.
     pub eval_views: usize,
     /// Parameters of the model.
     pub params: usize,
-    /// Model, rendering and training settings.
+    /// Model, rendering and training settings of the spec preset.
     #[serde(flatten)]
-    pub nerf: NerfConfig,
+    pub nerf: Option<NerfConfig>,
+    /// Settings of the fast preset.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fast: Option<FastConfig>,
+}
+
+impl RunConfig {
+    /// A one-line description of the model, for chart titles.
+    pub fn model_title(&self) -> String {
+        if let Some(f) = &self.fast {
+            return format!(
+                "hash grid {} x 2^{} x {}, finest {}, MLPs {} wide",
+                f.levels, f.log2_table_size, f.features_per_level, f.finest_resolution, f.hidden
+            );
+        }
+        match &self.nerf {
+            Some(n) => {
+                let m = &n.model;
+                format!(
+                    "PE {}/{}, {} x {}",
+                    m.pos_freqs,
+                    m.dir_freqs.map_or("-".into(), |l| l.to_string()),
+                    m.depth,
+                    m.width
+                )
+            }
+            None => String::new(),
+        }
+    }
+}
+
+/// `summary.json` of a finished run: what `nerf sweep` tabulates.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct Summary {
+    /// The preset.
+    pub preset: Preset,
+    /// The model in words.
+    pub label: String,
+    /// Parameters.
+    pub params: usize,
+    /// Steps taken.
+    pub steps: u64,
+    /// Training seconds (evaluation excluded).
+    pub seconds: f64,
+    /// `seconds / steps`.
+    pub seconds_per_step: f64,
+    /// Peak resident memory of the process (`VmHWM`), bytes; `None` where `/proc` is absent.
+    pub peak_rss_bytes: Option<u64>,
+    /// Mean validation PSNR of the last evaluation.
+    pub val_psnr: Option<f64>,
+    /// Mean seconds to render one validation view at the last evaluation.
+    pub render_seconds_per_frame: Option<f64>,
+}
+
+/// The process's peak resident memory (`VmHWM` of `/proc/self/status`), bytes.
+pub fn peak_rss_bytes() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
 }
 
 fn parse_opt(flag: &str, v: &Option<String>) -> Result<Option<Option<usize>>> {
@@ -195,7 +283,16 @@ fn parse_opt(flag: &str, v: &Option<String>) -> Result<Option<Option<usize>>> {
 /// The configuration that the flags describe (defaults from the preset).
 pub fn config_from_args(args: &TrainArgs) -> Result<NerfConfig> {
     if args.preset == Preset::Fast {
-        bail!("--preset fast is not built yet (it arrives with issue 5); use --preset spec");
+        bail!("the fast preset's settings come from fast_config_from_args");
+    }
+    for (given, flag) in [
+        (args.log2_table_size.is_some(), "--log2-table-size"),
+        (args.levels.is_some(), "--levels"),
+        (args.finest.is_some(), "--finest"),
+    ] {
+        if given {
+            bail!("{flag} applies to --preset fast only");
+        }
     }
     let mut c = NerfConfig::spec();
     let m: &mut ModelConfig = &mut c.model;
@@ -249,6 +346,74 @@ pub fn config_from_args(args: &TrainArgs) -> Result<NerfConfig> {
     Ok(c)
 }
 
+/// The fast preset's settings for a dataset (its box, bounds, background and image sizes:
+/// [`FastConfig::for_scene`]), with the flags applied.
+pub fn fast_config_from_args(args: &TrainArgs, data: &scene::Dataset) -> Result<FastConfig> {
+    for (given, flag) in [
+        (args.pos_freqs.is_some(), "--pos-freqs"),
+        (args.dir_freqs.is_some(), "--dir-freqs"),
+        (args.depth.is_some(), "--depth"),
+        (args.skip.is_some(), "--skip"),
+        (args.feature.is_some(), "--feature"),
+        (args.colour_width.is_some(), "--colour-width"),
+        (args.density.is_some(), "--density"),
+        (args.samples.is_some(), "--samples"),
+        (args.chunk_rays.is_some(), "--chunk-rays"),
+        (args.batch_rays.is_some(), "--batch-rays"),
+    ] {
+        if given {
+            bail!("{flag} applies to --preset spec only");
+        }
+    }
+    let (aabb, distance) = match data.aabb {
+        Some(b) => {
+            let c: Vec<f32> = (0..3).map(|a| 0.5 * (b.min[a] + b.max[a])).collect();
+            let d = data
+                .train
+                .poses()
+                .iter()
+                .map(|p| {
+                    let o = p.origin();
+                    ((0..3).map(|a| (o[a] - c[a]).powi(2)).sum::<f32>()).sqrt()
+                })
+                .fold(f32::INFINITY, f32::min);
+            ([b.min, b.max], d)
+        }
+        None => scene_box(&data.train).map_err(flag_error)?,
+    };
+    let mut c = FastConfig::for_scene(
+        aabb,
+        data.near,
+        data.far,
+        data.background.rgb(),
+        &data.train,
+        distance,
+    );
+    if let Some(v) = args.log2_table_size {
+        c.log2_table_size = v;
+    }
+    if let Some(v) = args.levels {
+        c.levels = v;
+    }
+    if let Some(v) = args.finest {
+        c.finest_resolution = v;
+    }
+    if c.finest_resolution < c.base_resolution || c.levels == 1 {
+        c.base_resolution = c.finest_resolution;
+    }
+    if let Some(v) = args.width {
+        c.hidden = v;
+    }
+    if let Some(v) = args.lr {
+        c.lr = v;
+    }
+    if let Some(s) = args.seed {
+        c.seed = s;
+    }
+    c.validate().map_err(flag_error)?;
+    Ok(c)
+}
+
 /// A configuration error in the words of the flags.
 fn flag_error(e: nerf::Error) -> anyhow::Error {
     match e {
@@ -278,6 +443,20 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| run_dir::default_for(&args.data, "train", ""));
+    let mut prev = f64::NEG_INFINITY;
+    for &s in &args.eval_seconds {
+        if !(s.is_finite() && s > prev && s > 0.0) {
+            bail!(
+                "--eval-seconds must be finite, > 0 and increasing, got {}",
+                args.eval_seconds
+                    .iter()
+                    .map(|v| v.to_string())
+                    .collect::<Vec<_>>()
+                    .join(",")
+            );
+        }
+        prev = s;
+    }
     let dataset = data::load(&args.data, &args.data_args)?;
     let (trainer, run_config) = if args.resume {
         let ck = checkpoint::checkpoint_path(&out);
@@ -288,24 +467,39 @@ pub fn run(args: &TrainArgs) -> Result<()> {
                 ck.display()
             );
         }
-        let trainer = checkpoint::resume(&out, &dataset.train)?;
         let cfg_path = out.join(checkpoint::CONFIG_FILE);
         let mut rc: RunConfig = serde_json::from_str(
             &std::fs::read_to_string(&cfg_path)
                 .with_context(|| format!("cannot read {}", cfg_path.display()))?,
         )
         .with_context(|| format!("{}: not a `nerf train` config", cfg_path.display()))?;
+        let trainer = match rc.preset {
+            Preset::Spec => AnyTrainer::Spec(checkpoint::resume(&out, &dataset.train)?),
+            Preset::Fast => AnyTrainer::Fast(resume_fast(&out, &dataset.train)?),
+        };
         rc.iters = args.iters.or(rc.iters);
         rc.minutes = args.minutes.or(if args.iters.is_some() {
             None
         } else {
             rc.minutes
         });
+        rc.eval_seconds = args.eval_seconds.clone();
         (trainer, rc)
     } else {
-        let mut nerf_config = config_from_args(args)?;
-        nerf_config.render = data::render_for(&dataset, nerf_config.render);
-        let trainer = Trainer::new(nerf_config.clone(), &dataset.train)?;
+        let (trainer, nerf_config, fast_config) = match args.preset {
+            Preset::Spec => {
+                let mut nerf_config = config_from_args(args)?;
+                nerf_config.render = data::render_for(&dataset, nerf_config.render);
+                let trainer = Trainer::new(nerf_config.clone(), &dataset.train)?;
+                warn_if_density_dead(&trainer, &dataset.train)?;
+                (AnyTrainer::Spec(trainer), Some(nerf_config), None)
+            }
+            Preset::Fast => {
+                let fast = fast_config_from_args(args, &dataset)?;
+                let trainer = FastTrainer::new(fast.clone(), &dataset.train)?;
+                (AnyTrainer::Fast(trainer), None, Some(fast))
+            }
+        };
         let val_len = dataset.val.as_ref().map_or(0, |v| v.len());
         let rc = RunConfig {
             command: "train".into(),
@@ -326,12 +520,13 @@ pub fn run(args: &TrainArgs) -> Result<()> {
             } else {
                 Some(args.eval_every)
             },
+            eval_seconds: args.eval_seconds.clone(),
             eval_views: args.eval_views.unwrap_or(val_len).min(val_len),
-            params: trainer.field().num_params(),
+            params: trainer.num_params(),
             nerf: nerf_config,
+            fast: fast_config,
         };
         run_dir::create(&out)?;
-        warn_if_density_dead(&trainer, &dataset.train)?;
         (trainer, rc)
     };
     let options = LoopOptions {
@@ -354,7 +549,7 @@ pub struct LoopOptions {
 /// What a training loop ended with.
 pub struct Outcome {
     /// The trained state.
-    pub trainer: Trainer,
+    pub trainer: AnyTrainer,
     /// Training seconds (evaluation excluded).
     pub seconds: f64,
 }
@@ -362,7 +557,7 @@ pub struct Outcome {
 /// The training loop of a run directory, fresh or resumed: metrics rows, evaluations,
 /// validation renders, checkpoints and charts.
 pub fn train(
-    mut trainer: Trainer,
+    mut trainer: AnyTrainer,
     data: &scene::Dataset,
     rc: &RunConfig,
     args: &LoopOptions,
@@ -403,20 +598,28 @@ pub fn train(
         None => progress::steps(0),
     };
     bar.set_position(start_step);
-    let fields = trainer.field().num_params();
+    let fields = trainer.num_params();
     progress::log(
         &bar,
         &format!(
-            "training {} parameters on {} views of {}x{} ({} rays a step, {} samples a ray)",
+            "training {} parameters on {} views of {}x{} ({})",
             crate::fit_image::grouped(fields),
             data.train.len(),
             data.train.width(),
             data.train.height(),
-            rc.nerf.train.batch_rays,
-            rc.nerf.render.samples
+            trainer.batch_description()
         ),
     );
     let mut step = start_step;
+    // The --eval-seconds marks not yet reached (a resumed run has passed some), last first.
+    let mut marks: Vec<f64> = rc
+        .eval_seconds
+        .iter()
+        .copied()
+        .filter(|&s| s > seconds)
+        .collect();
+    marks.reverse();
+    let mut last_render: Option<f64> = None;
     loop {
         let done = match (budget_steps, budget_seconds) {
             (Some(n), _) => step >= n,
@@ -440,24 +643,35 @@ pub fn train(
             (None, Some(s)) => seconds >= s,
             _ => true,
         };
-        let eval_now = eval_every.is_some_and(|e| (e > 0 && step.is_multiple_of(e)) || last);
-        let val_psnr = if eval_now {
-            let v = val.expect("eval only with val views");
-            Some(evaluate(&trainer, v, rc, step, out, &bar)?)
-        } else {
-            None
+        let mut at_mark = false;
+        while marks.last().is_some_and(|&m| seconds >= m) {
+            marks.pop();
+            at_mark = true;
+        }
+        let eval_now = eval_every.is_some_and(|e| (e > 0 && step.is_multiple_of(e)) || last)
+            || (at_mark && eval_every.is_some());
+        let ck_now = eval_now
+            || last
+            || (args.checkpoint_every > 0 && step.is_multiple_of(args.checkpoint_every));
+        // The model as it renders (a fast run's render grid is built here, once a step).
+        let model = if ck_now { Some(trainer.model()?) } else { None };
+        let val_psnr = match (&model, eval_now) {
+            (Some(m), true) => {
+                let v = val.expect("eval only with val views");
+                let (psnr, render) = evaluate(m, v, rc, step, out, &bar)?;
+                last_render = Some(render);
+                Some(psnr)
+            }
+            _ => None,
         };
         if step.is_multiple_of(LOG_EVERY) || eval_now || last {
             let row = [Some(step as f64), Some(seconds), Some(stats.psnr), val_psnr];
             metrics.write_row_opt(&row)?;
             curves.push(row);
         }
-        let ck_now = eval_now
-            || last
-            || (args.checkpoint_every > 0 && step.is_multiple_of(args.checkpoint_every));
-        if ck_now {
+        if let Some(model) = &model {
             metrics.sync()?;
-            checkpoint::save_with_config_json(out, &trainer, rc)?;
+            trainer.save(out, model, rc)?;
             curves.chart(out, rc)?;
         }
     }
@@ -470,11 +684,22 @@ pub fn train(
         );
         return Ok(Outcome { trainer, seconds });
     }
-    let val_line = curves
-        .series(0, 3)
-        .last()
-        .map(|(_, p)| format!(", validation PSNR {p:.2} dB"))
+    let last_val = curves.series(0, 3).last().map(|&(_, p)| p);
+    let val_line = last_val
+        .map(|p| format!(", validation PSNR {p:.2} dB"))
         .unwrap_or_default();
+    let summary = Summary {
+        preset: rc.preset,
+        label: rc.model_title(),
+        params: trainer.num_params(),
+        steps: step,
+        seconds,
+        seconds_per_step: if step > 0 { seconds / step as f64 } else { 0.0 },
+        peak_rss_bytes: peak_rss_bytes(),
+        val_psnr: last_val,
+        render_seconds_per_frame: last_render,
+    };
+    artifacts::write_json_atomic(out.join(SUMMARY_FILE), &summary)?;
     println!(
         "trained {} steps ({} to {step}) in {seconds:.1} s of training ({:.3} s/step){val_line}",
         step - start_step,
@@ -487,29 +712,33 @@ pub fn train(
         ""
     };
     println!(
-        "wrote {}: config.json metrics.csv psnr_steps.{{svg,png}} psnr_seconds.{{svg,png}}{val_dir} checkpoint.safetensors",
+        "wrote {}: config.json metrics.csv psnr_steps.{{svg,png}} psnr_seconds.{{svg,png}}{val_dir} checkpoint.safetensors summary.json",
         out.display()
     );
     Ok(Outcome { trainer, seconds })
 }
 
-/// Renders the first `rc.eval_views` validation views, writes `val/step_NNNNNN.png` (ground
-/// truth, render and depth of the first views) and returns the mean PSNR over the views.
+/// Renders the first `rc.eval_views` validation views with `model`, writes
+/// `val/step_NNNNNN.png` (ground truth, render and depth of the first views) and returns the
+/// mean PSNR over the views and the mean seconds to render one.
 fn evaluate(
-    trainer: &Trainer,
+    model: &Model,
     val: &scene::Split,
     rc: &RunConfig,
     step: u64,
     out: &Path,
     bar: &indicatif::ProgressBar,
-) -> Result<f64> {
+) -> Result<(f64, f64)> {
     let n = rc.eval_views.min(val.len());
     let t0 = Instant::now();
     let mut sum = 0.0;
+    let mut render_seconds = 0.0;
     let mut strips = Vec::new();
     for i in 0..n {
         bar.set_message(format!("evaluating view {}/{n}", i + 1));
-        let v = data::eval_view(trainer.field(), val, i, &trainer.config().render)?;
+        let t1 = Instant::now();
+        let v = data::eval_view(model, val, i)?;
+        render_seconds += t1.elapsed().as_secs_f64();
         sum += v.psnr;
         if i < 3 {
             strips.push(data::comparison(val.image(i), &v, &format!("step {step}"))?);
@@ -527,7 +756,7 @@ fn evaluate(
             t0.elapsed().as_secs_f64()
         ),
     );
-    Ok(mean)
+    Ok((mean, render_seconds / n as f64))
 }
 
 /// Images of the same width one above the other.
@@ -582,18 +811,14 @@ impl Curves {
     }
 
     fn chart(&self, out: &Path, rc: &RunConfig) -> Result<()> {
-        let m = &rc.nerf.model;
         let title = format!(
-            "{}: PE {}/{}, {} x {}, {} parameters",
+            "{}: {}, {} parameters",
             rc.data
                 .path
                 .file_name()
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default(),
-            m.pos_freqs,
-            m.dir_freqs.map_or("-".into(), |l| l.to_string()),
-            m.depth,
-            m.width,
+            rc.model_title(),
             crate::fit_image::grouped(rc.params)
         );
         for (x, x_label, stem) in [

@@ -55,13 +55,16 @@
 pub mod checkpoint;
 mod config;
 mod error;
+pub mod fast;
 mod field;
+mod model;
 mod render;
 mod train;
 
 pub use config::{DensityActivation, ModelConfig, NerfConfig, RenderConfig, TrainConfig};
 pub use error::{Error, Result};
 pub use field::{FieldGrads, RadianceField, Workspace};
+pub use model::{load_model, LoadedModel, Model};
 pub use render::{
     render_image, render_image_rays, render_rays, render_rays_with_progress, RenderedImage,
     RenderedRays,

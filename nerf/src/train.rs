@@ -53,6 +53,16 @@ impl TrainRays {
     pub fn is_empty(&self) -> bool {
         self.colours.is_empty()
     }
+
+    /// Origin, unit direction and colour of ray `i` (`< len()`), each `[3]`.
+    pub(crate) fn ray(&self, i: usize) -> (&[f32], &[f32], &[f32]) {
+        let view = i / self.pixels;
+        (
+            &self.origins[3 * view..3 * view + 3],
+            &self.directions[3 * i..3 * i + 3],
+            &self.colours[3 * i..3 * i + 3],
+        )
+    }
 }
 
 /// The rays of every pixel of view `view` of a split, in image order.

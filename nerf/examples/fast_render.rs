@@ -1,0 +1,64 @@
+//! Times rendering with a fast checkpoint: every validation view of DATA at the checkpoint's
+//! resolution, seconds per frame and PSNR, with the checkpoint's render grid and with one
+//! rebuilt from the field now (`render_occupancy`).
+//!
+//! `cargo run --release -p nerf --example fast_render -- RUN_DIR DATA` (the environment
+//! variables `MARGIN` and `DILATION` override the config's `render_grid_margin` and
+//! `render_grid_dilation` for the rebuilt grid, to compare choices).
+
+use std::time::Instant;
+
+use nerf::fast::{load_fast, render_occupancy, render_rays_fast};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    let (run, data) = match (args.get(1), args.get(2)) {
+        (Some(r), Some(d)) => (r, d),
+        _ => return Err("usage: fast_render RUN_DIR DATA".into()),
+    };
+    let l = load_fast(run)?;
+    let data = scene::load(data, &scene::LoadOptions::default())?;
+    let val = data.val.as_ref().ok_or("no validation views")?;
+    let t0 = Instant::now();
+    let mut config = l.config.clone();
+    if let Some(m) = std::env::var("MARGIN").ok().and_then(|v| v.parse().ok()) {
+        config.render_grid_margin = m;
+    }
+    if let Some(d) = std::env::var("DILATION").ok().and_then(|v| v.parse().ok()) {
+        config.render_grid_dilation = d;
+    }
+    let rebuilt = render_occupancy(&l.field, &config, Some(&l.grid), 1)?;
+    let build = t0.elapsed().as_secs_f64();
+    println!(
+        "training grid {:.1}% occupied; saved render grid {:.1}%; rebuilt {:.1}% in {build:.2} s",
+        100.0 * l.grid.occupied_fraction(),
+        100.0 * l.render_grid.occupied_fraction(),
+        100.0 * rebuilt.occupied_fraction()
+    );
+    for (name, grid) in [
+        ("training grid", &l.grid),
+        ("saved render grid", &l.render_grid),
+        ("rebuilt render grid", &rebuilt),
+    ] {
+        let (mut secs, mut psnr, mut best) = (0.0, 0.0, f64::INFINITY);
+        for v in 0..val.len() {
+            let rays = val.image_rays(v)?;
+            let t = Instant::now();
+            let r = render_rays_fast(&l.field, grid, &l.config, &rays, &mut |_, _| {})?;
+            let s = t.elapsed().as_secs_f64();
+            secs += s;
+            best = best.min(s);
+            psnr += metrics::psnr(&r.rgb, val.image(v))?;
+        }
+        let n = val.len() as f64;
+        println!(
+            "{name:<20} {:.3} s/frame (best {best:.3}) over {} views of {}x{}, PSNR {:.2} dB",
+            secs / n,
+            val.len(),
+            val.width(),
+            val.height(),
+            psnr / n
+        );
+    }
+    Ok(())
+}

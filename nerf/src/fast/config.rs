@@ -1,0 +1,395 @@
+//! The fast preset's settings and how they are chosen for a scene.
+
+use encoding::HashGridConfig;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// Everything that defines a fast (hash-grid) model and its training.
+///
+/// The model is Instant-NGP's: a multiresolution hash grid of `levels` levels with
+/// `features_per_level` features each, a density network `[levels * F, hidden, 16]` whose first
+/// output is the log-density (`sigma = exp(min(x, 15))`) and whose 16 outputs, with the 16
+/// spherical-harmonics coefficients of the view direction (degree 4), feed a colour network
+/// `[32, hidden, ..., 3]` (`colour_layers` hidden layers, sigmoid output).
+///
+/// Training marches rays through an occupancy grid over `aabb` at a fixed `step_size`, keeps
+/// the samples before each ray's transmittance falls below `early_stop` (a density-only pass
+/// decides that, as nerfacc does), and sizes each batch to about `target_samples` samples.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FastConfig {
+    /// Hash-grid levels `L`.
+    pub levels: usize,
+    /// `log2` of the entries per hashed level `T`.
+    pub log2_table_size: u32,
+    /// Features per entry `F` (1, 2, 4 or 8).
+    pub features_per_level: usize,
+    /// Cells per axis of the coarsest level.
+    pub base_resolution: u32,
+    /// Cells per axis of the finest level.
+    pub finest_resolution: u32,
+    /// Width of the hidden layers of both networks.
+    pub hidden: usize,
+    /// Hidden layers of the colour network (the density network has one).
+    pub colour_layers: usize,
+    /// The scene box `[min, max]` (world units): the hash grid and the occupancy grid cover it.
+    pub aabb: [[f32; 3]; 2],
+    /// Near bound of every ray.
+    pub near: f32,
+    /// Far bound of every ray.
+    pub far: f32,
+    /// The colour behind the last sample, RGB in `[0, 1]`.
+    pub background: [f32; 3],
+    /// Distance between samples along a ray (world units).
+    pub step_size: f32,
+    /// At most this many samples a ray.
+    pub max_samples_per_ray: usize,
+    /// Early ray termination: samples after the transmittance falls below this are skipped.
+    pub early_stop: f32,
+    /// Cells per axis of the occupancy grid.
+    pub grid_resolution: usize,
+    /// A cell is occupied when its optical thickness over one step, `sigma * step_size`,
+    /// exceeds this (instant-ngp: 0.01).
+    pub grid_alpha_threshold: f32,
+    /// Decay of the occupancy grid's densities at each update (0.95).
+    pub grid_decay: f32,
+    /// Steps between occupancy-grid updates (16).
+    pub grid_every: u64,
+    /// Until this step every cell is queried at each update; afterwards a quarter of the cells
+    /// at random plus a quarter of the occupied ones (nerfacc's schedule).
+    pub grid_warmup: u64,
+    /// Jittered density queries per cell at each update (the maximum is kept).
+    pub grid_queries: usize,
+    /// The render grid ([`render_occupancy`](crate::fast::render_occupancy)) keeps cells above
+    /// this fraction of the training grid's threshold (1: the same threshold).
+    pub render_grid_margin: f32,
+    /// ... and every cell within this many cells of one (1).
+    pub render_grid_dilation: usize,
+    /// Samples a batch aims at; the number of rays adapts to it.
+    pub target_samples: usize,
+    /// Rays of the first batch.
+    pub initial_rays: usize,
+    /// At most this many rays a batch.
+    pub max_rays: usize,
+    /// Adam's learning rate (both the tables and the networks).
+    pub lr: f32,
+    /// The learning rate falls by 10x every this many steps (exponentially).
+    pub lr_decay_steps: u64,
+    /// Weight decay of the networks (not the tables).
+    pub weight_decay: f32,
+    /// Seed of the initialisation and of every random draw.
+    pub seed: u64,
+}
+
+impl FastConfig {
+    /// The defaults for a scene box and ray bounds: see [`FastConfig::for_scene`] for how the
+    /// sizes follow from the images.
+    pub fn new(aabb: [[f32; 3]; 2], near: f32, far: f32, background: [f32; 3]) -> Self {
+        let diag = diagonal(&aabb);
+        FastConfig {
+            levels: 16,
+            log2_table_size: 17,
+            features_per_level: 2,
+            base_resolution: 16,
+            finest_resolution: 512,
+            hidden: 64,
+            colour_layers: 2,
+            aabb,
+            near,
+            far,
+            background,
+            step_size: diag / 512.0,
+            max_samples_per_ray: 1024,
+            early_stop: 1e-4,
+            grid_resolution: 128,
+            grid_alpha_threshold: 0.01,
+            grid_decay: 0.95,
+            grid_every: 16,
+            grid_warmup: 64,
+            grid_queries: 1,
+            render_grid_margin: 1.0,
+            render_grid_dilation: 0,
+            target_samples: 1 << 16,
+            initial_rays: 2048,
+            max_rays: 16384,
+            lr: 1e-2,
+            lr_decay_steps: 20_000,
+            weight_decay: 1e-6,
+            seed: 0,
+        }
+    }
+
+    /// Sizes chosen for a scene whose training images are those of `split` (focal length
+    /// `f` pixels, `width x height`), seen from cameras about `distance` from the box centre:
+    ///
+    /// - the finest hash level resolves half a pixel's footprint at that distance,
+    ///   `distance / focal / 2`, across the box (rounded up to a power of two, 64..2048): more
+    ///   levels than the images can show only add collisions and time;
+    /// - the step along rays is the pixel footprint, kept between the box diagonal over 1024
+    ///   and over 512 (so a ray crossing the box has 512 to 1024 candidate samples);
+    /// - the occupancy grid has 128 cells per axis (64 for images under 128 pixels).
+    pub fn for_scene(
+        aabb: [[f32; 3]; 2],
+        near: f32,
+        far: f32,
+        background: [f32; 3],
+        split: &scene::Split,
+        distance: f32,
+    ) -> Self {
+        let k = split.intrinsics();
+        let (focal, width, height) = (k.fx().min(k.fy()), k.width(), k.height());
+        let mut c = FastConfig::new(aabb, near, far, background);
+        let extent = (0..3)
+            .map(|a| aabb[1][a] - aabb[0][a])
+            .fold(0.0f32, f32::max);
+        let footprint = (distance / focal.max(1e-6)).max(1e-6);
+        let cells = (2.0 * extent / footprint).clamp(64.0, 2048.0);
+        c.finest_resolution = (cells as u32).next_power_of_two().min(2048);
+        let diag = diagonal(&aabb);
+        c.step_size = (diag / 1024.0).max(footprint.min(diag / 512.0));
+        if width.min(height) < 128 {
+            c.grid_resolution = 64;
+        }
+        c
+    }
+
+    /// The hash grid's settings.
+    pub fn hash_grid(&self) -> HashGridConfig {
+        HashGridConfig {
+            levels: self.levels,
+            log2_table_size: self.log2_table_size,
+            features_per_level: self.features_per_level,
+            base_resolution: self.base_resolution,
+            finest_resolution: self.finest_resolution,
+            seed: self.seed,
+        }
+    }
+
+    /// The learning rate at step `t` (0-based): `lr * 0.1^(t / lr_decay_steps)`.
+    pub fn lr_at(&self, t: u64) -> f32 {
+        (self.lr as f64 * 0.1f64.powf(t as f64 / self.lr_decay_steps as f64)) as f32
+    }
+
+    /// Checks every field's domain (the hash grid's through [`HashGridConfig::validate`]).
+    pub fn validate(&self) -> Result<()> {
+        self.hash_grid().validate()?;
+        let bad = |field: &'static str, want: &'static str, got: f64| {
+            Err(Error::config(field, want, got as f32))
+        };
+        if self.hidden == 0 {
+            return bad("hidden", ">= 1", 0.0);
+        }
+        for a in 0..3 {
+            let (lo, hi) = (self.aabb[0][a], self.aabb[1][a]);
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                return bad(
+                    "aabb",
+                    "finite with min < max on every axis",
+                    (hi - lo) as f64,
+                );
+            }
+        }
+        if !(self.near.is_finite() && self.near >= 0.0) {
+            return bad("near", "finite and >= 0", self.near as f64);
+        }
+        if !(self.far.is_finite() && self.far > self.near) {
+            return bad("far", "finite and > near", self.far as f64);
+        }
+        if !self.background.iter().all(|c| (0.0..=1.0).contains(c)) {
+            return bad("background", "in [0, 1]", self.background[0] as f64);
+        }
+        if !(self.step_size.is_finite() && self.step_size > 0.0) {
+            return bad("step_size", "finite and > 0", self.step_size as f64);
+        }
+        if self.max_samples_per_ray == 0 {
+            return bad("max_samples_per_ray", ">= 1", 0.0);
+        }
+        if !(0.0..1.0).contains(&self.early_stop) {
+            return bad("early_stop", "in [0, 1)", self.early_stop as f64);
+        }
+        if !(1..=512).contains(&self.grid_resolution) {
+            return bad("grid_resolution", "in 1..=512", self.grid_resolution as f64);
+        }
+        if !(self.grid_alpha_threshold.is_finite() && self.grid_alpha_threshold >= 0.0) {
+            return bad(
+                "grid_alpha_threshold",
+                "finite and >= 0",
+                self.grid_alpha_threshold as f64,
+            );
+        }
+        if !(0.0..=1.0).contains(&self.grid_decay) {
+            return bad("grid_decay", "in [0, 1]", self.grid_decay as f64);
+        }
+        if self.grid_every == 0 {
+            return bad("grid_every", ">= 1", 0.0);
+        }
+        if self.grid_queries == 0 {
+            return bad("grid_queries", ">= 1", 0.0);
+        }
+        if !(self.render_grid_margin > 0.0 && self.render_grid_margin <= 1.0) {
+            return bad(
+                "render_grid_margin",
+                "in (0, 1]",
+                self.render_grid_margin as f64,
+            );
+        }
+        if self.render_grid_dilation > 4 {
+            return bad(
+                "render_grid_dilation",
+                "in 0..=4",
+                self.render_grid_dilation as f64,
+            );
+        }
+        if self.target_samples == 0 {
+            return bad("target_samples", ">= 1", 0.0);
+        }
+        if self.initial_rays == 0 || self.initial_rays > self.max_rays {
+            return bad(
+                "initial_rays",
+                ">= 1 and <= max_rays",
+                self.initial_rays as f64,
+            );
+        }
+        if !(self.lr.is_finite() && self.lr > 0.0) {
+            return bad("lr", "finite and > 0", self.lr as f64);
+        }
+        if self.lr_decay_steps == 0 {
+            return bad("lr_decay_steps", ">= 1", 0.0);
+        }
+        if !(self.weight_decay.is_finite() && self.weight_decay >= 0.0) {
+            return bad("weight_decay", "finite and >= 0", self.weight_decay as f64);
+        }
+        Ok(())
+    }
+}
+
+fn diagonal(aabb: &[[f32; 3]; 2]) -> f32 {
+    (0..3)
+        .map(|a| (aabb[1][a] - aabb[0][a]).powi(2))
+        .sum::<f32>()
+        .sqrt()
+}
+
+/// The box a scene's cameras all look into, for datasets that state none: centred on the point
+/// nearest to every camera's optical axis (least squares), with half side `1.1 d sin(theta)`,
+/// `d` the smallest camera distance to that point and `theta` the half field of view of the
+/// images' narrower axis. A point outside it is out of some camera's view when the cameras
+/// surround the scene; for lego (cameras at radius 4, 40 degrees of view) it is
+/// `[-1.5, 1.5]^3`, instant-ngp's box for the scene.
+///
+/// Also returns `d`. Errors when the optical axes are (nearly) parallel, so that no point is
+/// nearest to all of them.
+pub fn scene_box(split: &scene::Split) -> Result<([[f32; 3]; 2], f32)> {
+    // sum (I - a a^T) c = sum (I - a a^T) o
+    let mut m = [[0.0f64; 3]; 3];
+    let mut b = [0.0f64; 3];
+    for pose in split.poses() {
+        let o = pose.origin();
+        let a = pose.forward();
+        for i in 0..3 {
+            for j in 0..3 {
+                let p = if i == j { 1.0 } else { 0.0 } - a[i] as f64 * a[j] as f64;
+                m[i][j] += p;
+                b[i] += p * o[j] as f64;
+            }
+        }
+    }
+    let c = solve3(m, b).ok_or_else(|| {
+        Error::config(
+            "aabb",
+            "given explicitly when the cameras' optical axes are (nearly) parallel",
+            "no point nearest to every axis",
+        )
+    })?;
+    let d = split
+        .poses()
+        .iter()
+        .map(|p| {
+            let o = p.origin();
+            ((0..3).map(|i| (o[i] as f64 - c[i]).powi(2)).sum::<f64>()).sqrt()
+        })
+        .fold(f64::INFINITY, f64::min);
+    let k = split.intrinsics();
+    let half_px = (k.width().min(k.height()) as f64) / 2.0;
+    let f = if k.width() <= k.height() {
+        k.fx()
+    } else {
+        k.fy()
+    } as f64;
+    let theta = (half_px / f).atan();
+    let h = 1.1 * d * theta.sin();
+    let lo = [(c[0] - h) as f32, (c[1] - h) as f32, (c[2] - h) as f32];
+    let hi = [(c[0] + h) as f32, (c[1] + h) as f32, (c[2] + h) as f32];
+    Ok(([lo, hi], d as f32))
+}
+
+/// Solves the 3x3 system by Cramer's rule; `None` when it is (nearly) singular.
+fn solve3(m: [[f64; 3]; 3], b: [f64; 3]) -> Option<[f64; 3]> {
+    let det = |m: &[[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let d = det(&m);
+    let scale = m.iter().flatten().map(|v| v.abs()).fold(0.0, f64::max);
+    if d.is_nan() || d.abs() <= 1e-9 * scale.powi(3) {
+        return None;
+    }
+    let mut x = [0.0; 3];
+    for (col, xc) in x.iter_mut().enumerate() {
+        let mut mc = m;
+        for r in 0..3 {
+            mc[r][col] = b[r];
+        }
+        *xc = det(&mc) / d;
+    }
+    Some(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn solve3_solves_a_known_system() {
+        // [[2,0,0],[0,3,0],[1,0,1]] x = [2, 6, 4] -> x = [1, 2, 3]
+        let x = solve3(
+            [[2.0, 0.0, 0.0], [0.0, 3.0, 0.0], [1.0, 0.0, 1.0]],
+            [2.0, 6.0, 4.0],
+        )
+        .unwrap();
+        assert!(
+            (x[0] - 1.0).abs() < 1e-12 && (x[1] - 2.0).abs() < 1e-12 && (x[2] - 3.0).abs() < 1e-12
+        );
+        assert!(solve3(
+            [[1.0, 1.0, 0.0], [1.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            [1.0; 3]
+        )
+        .is_none());
+    }
+
+    #[test]
+    fn lr_falls_tenfold_per_decay_period() {
+        let c = FastConfig::new([[-1.0; 3], [1.0; 3]], 0.1, 5.0, [0.0; 3]);
+        assert_eq!(c.lr_at(0), c.lr);
+        assert!((c.lr_at(c.lr_decay_steps) - 0.1 * c.lr).abs() < 1e-9);
+        c.validate().unwrap();
+    }
+
+    #[test]
+    fn bad_settings_are_refused() {
+        let base = FastConfig::new([[-1.0; 3], [1.0; 3]], 0.1, 5.0, [0.0; 3]);
+        let mut c = base.clone();
+        c.aabb = [[1.0; 3], [-1.0; 3]];
+        assert!(c.validate().is_err());
+        let mut c = base.clone();
+        c.far = 0.0;
+        assert!(c.validate().is_err());
+        let mut c = base.clone();
+        c.levels = 0;
+        assert!(c.validate().is_err());
+        let mut c = base;
+        c.step_size = f32::NAN;
+        assert!(c.validate().is_err());
+    }
+}

@@ -1,0 +1,25 @@
+//! The fast preset: Instant-NGP's model (a multiresolution hash grid, a 64-wide density
+//! network and a colour network on spherical harmonics of the view direction) trained with an
+//! occupancy grid, ray marching that skips empty cells, and early ray termination.
+//!
+//! - [`FastConfig`]: every size and rate, [`FastConfig::for_scene`] to choose them from the
+//!   images, [`scene_box`] for the box of a scene that states none.
+//! - [`FastField`]: forward, hand-written backward, inference.
+//! - [`FastTrainer`]: one step = occupancy update (every 16 steps), march, density-only pass,
+//!   forward/backward on the samples before early termination, Adam.
+//! - [`render_rays_fast`]: rendering through the occupancy grid.
+
+mod checkpoint;
+mod config;
+mod field;
+mod render;
+mod train;
+
+pub use checkpoint::{load_fast, resume_fast, save_fast, LoadedFast, FAST_FORMAT};
+pub use config::{scene_box, FastConfig};
+pub use field::{density_activation, FastCache, FastField, FastGrads, GEO, MAX_LOG_DENSITY, SH};
+pub use render::render_rays_fast;
+pub use train::{
+    adam_configs, background, density_threshold, keep_used, march_config, new_occupancy_grid,
+    render_occupancy, FastStepStats, FastTrainer, Kept,
+};

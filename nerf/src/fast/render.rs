@@ -1,0 +1,177 @@
+//! Rendering with the fast field: march through the occupancy grid (step midpoints), densities
+//! of every marched sample, then colours only for the samples before each ray's early
+//! termination.
+
+use camera::Rays;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use sampling::{march, OccupancyGrid, PackedSamples};
+use volume::{composite_packed_into, packed_samples_used, PackedInput};
+
+use crate::error::Result;
+use crate::fast::config::FastConfig;
+use crate::fast::field::{FastField, GEO};
+use crate::fast::train::{background, keep_used, march_config};
+use crate::render::RenderedRays;
+
+/// The first wave of [`densities_in_waves`] evaluates this many samples a ray; each next
+/// wave twice as many.
+const FIRST_WAVE: usize = 8;
+
+/// The leading samples of each ray whose densities were evaluated, with their points,
+/// densities and density-network outputs.
+struct Prefix {
+    samples: PackedSamples,
+    points: Vec<f32>,
+    sigma: Vec<f32>,
+    h: Vec<f32>,
+}
+
+/// Densities along the marched rays `s` in waves, as far as each ray needs them: wave `k`
+/// evaluates the next `8 * 2^k` samples of every ray still alive, and a ray stops being alive
+/// when its samples run out or its transmittance `exp(-sum sigma delta)` falls below
+/// `early_stop / 2` (so the prefix always reaches past the sample where compositing stops,
+/// at `early_stop`). Behind a surface nothing is evaluated, where a single pass over all
+/// marched samples evaluates everything up to the far side of the box. Each point's density
+/// is the same bits as in a single pass (the field's inference is per point).
+fn densities_in_waves(
+    field: &FastField,
+    s: &PackedSamples,
+    o: &[f32],
+    d: &[f32],
+    early_stop: f32,
+) -> Result<Prefix> {
+    let rays = s.n_rays();
+    let ends: Vec<usize> = s.ray_offsets[1..].iter().map(|&v| v as usize).collect();
+    let mut pos: Vec<usize> = s.ray_offsets[..rays].iter().map(|&v| v as usize).collect();
+    let mut log_t = vec![0.0f64; rays];
+    let stop = if early_stop > 0.0 {
+        (0.5 * early_stop as f64).ln()
+    } else {
+        f64::NEG_INFINITY
+    };
+    // Each wave's points, densities and outputs are appended; slot[j] is where sample j's are.
+    let mut slot = vec![u32::MAX; s.total()];
+    let (mut e_pts, mut e_sigma, mut e_h) = (Vec::new(), Vec::new(), Vec::new());
+    let mut alive: Vec<usize> = (0..rays).filter(|&r| pos[r] < ends[r]).collect();
+    let mut wave = FIRST_WAVE;
+    let mut idx: Vec<usize> = Vec::new();
+    while !alive.is_empty() {
+        idx.clear();
+        for &r in &alive {
+            idx.extend(pos[r]..(pos[r] + wave).min(ends[r]));
+        }
+        let first = e_sigma.len();
+        for &j in &idx {
+            let (r, t) = (3 * s.ray_indices[j] as usize, s.t[j]);
+            e_pts.extend_from_slice(&[
+                o[r] + t * d[r],
+                o[r + 1] + t * d[r + 1],
+                o[r + 2] + t * d[r + 2],
+            ]);
+        }
+        let (sig, h) = field.density_and_features(&e_pts[3 * first..])?;
+        for (k, &j) in idx.iter().enumerate() {
+            slot[j] = (first + k) as u32;
+            log_t[s.ray_indices[j] as usize] -= sig[k] as f64 * s.deltas[j] as f64;
+        }
+        e_sigma.extend_from_slice(&sig);
+        e_h.extend_from_slice(&h);
+        for &r in &alive {
+            pos[r] = (pos[r] + wave).min(ends[r]);
+        }
+        alive.retain(|&r| pos[r] < ends[r] && log_t[r] > stop);
+        wave *= 2;
+    }
+    let m = e_sigma.len();
+    let mut offsets = Vec::with_capacity(rays + 1);
+    offsets.push(0u32);
+    let (mut t, mut deltas) = (Vec::with_capacity(m), Vec::with_capacity(m));
+    let (mut points, mut sigma, mut h) = (
+        Vec::with_capacity(3 * m),
+        Vec::with_capacity(m),
+        Vec::with_capacity(GEO * m),
+    );
+    for r in 0..rays {
+        let a = s.ray_offsets[r] as usize;
+        t.extend_from_slice(&s.t[a..pos[r]]);
+        deltas.extend_from_slice(&s.deltas[a..pos[r]]);
+        for &k in &slot[a..pos[r]] {
+            let k = k as usize;
+            sigma.push(e_sigma[k]);
+            h.extend_from_slice(&e_h[k * GEO..(k + 1) * GEO]);
+            points.extend_from_slice(&e_pts[3 * k..3 * k + 3]);
+        }
+        offsets.push(t.len() as u32);
+    }
+    Ok(Prefix {
+        samples: PackedSamples::new(offsets, t, deltas)?,
+        points,
+        sigma,
+        h,
+    })
+}
+
+/// Rays per rendering block (bounds the memory of one block's samples).
+const BLOCK_RAYS: usize = 1 << 12;
+
+/// Renders `rays` (unit directions) with the fast field and its occupancy grid: colour,
+/// expected depth and opacity. `progress(done, total)` is called after each block of rays.
+pub fn render_rays_fast(
+    field: &FastField,
+    grid: &OccupancyGrid,
+    config: &FastConfig,
+    rays: &Rays,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<RenderedRays> {
+    let (origins, dirs) = (&rays.origins, &rays.directions);
+    let n = rays.len();
+    let mut out = RenderedRays {
+        rgb: vec![0.0; 3 * n],
+        depth: vec![0.0; n],
+        opacity: vec![0.0; n],
+    };
+    let mc = march_config(config, false);
+    // No jitter: the generator is never drawn from.
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let mut r0 = 0;
+    while r0 < n {
+        let r1 = (r0 + BLOCK_RAYS).min(n);
+        let (o, d) = (&origins[3 * r0..3 * r1], &dirs[3 * r0..3 * r1]);
+        let marched = march(o, d, grid, &mc, &mut rng)?;
+        let prefix = densities_in_waves(field, &marched, o, d, config.early_stop)?;
+        let zeros = vec![0.0f32; 3 * prefix.samples.total()];
+        let used = packed_samples_used(
+            &PackedInput::new(
+                &prefix.samples.ray_offsets,
+                &prefix.sigma,
+                &zeros,
+                &prefix.samples.deltas,
+            )
+            .with_early_stop(config.early_stop),
+        )?;
+        let kept = keep_used(&prefix.samples, &prefix.points, &used);
+        let mut sigma = Vec::with_capacity(kept.source.len());
+        let mut h = Vec::with_capacity(kept.source.len() * GEO);
+        for &s in &kept.source {
+            let s = s as usize;
+            sigma.push(prefix.sigma[s]);
+            h.extend_from_slice(&prefix.h[s * GEO..(s + 1) * GEO]);
+        }
+        let ray_sh = field.direction_encoding(d)?;
+        let rgbs = field.colour(&h, &ray_sh, &kept.ray_of)?;
+        let input = PackedInput::new(&kept.offsets, &sigma, &rgbs, &kept.deltas)
+            .with_t(&kept.t)
+            .with_background(background(config));
+        composite_packed_into(
+            &input,
+            &mut out.rgb[3 * r0..3 * r1],
+            Some(&mut out.depth[r0..r1]),
+            &mut out.opacity[r0..r1],
+            None,
+        )?;
+        progress(r1, n);
+        r0 = r1;
+    }
+    Ok(out)
+}

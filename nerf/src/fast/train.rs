@@ -1,0 +1,484 @@
+//! Training the fast field: occupancy-grid marching, a density-only pass that finds where
+//! each ray's transmittance runs out, then forward and backward on the samples that remain.
+
+use mlp::{Adam, AdamConfig};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use sampling::{march, points_packed, Aabb, MarchConfig, OccupancyGrid, PackedSamples};
+use volume::{
+    composite_packed_backward_into, composite_packed_into, packed_samples_used, Background,
+    CompositeGrads, PackedInput,
+};
+
+use crate::error::{Error, Result};
+use crate::fast::config::FastConfig;
+use crate::fast::field::{FastCache, FastField, FastGrads};
+use crate::train::TrainRays;
+
+/// What one step of the fast trainer measured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FastStepStats {
+    /// The step just taken (1-based).
+    pub step: u64,
+    /// Mean squared error of the batch (over rays and channels).
+    pub loss: f64,
+    /// `-10 log10(loss)`.
+    pub psnr: f64,
+    /// Rays in the batch.
+    pub rays: usize,
+    /// Samples marched (in occupied cells).
+    pub marched: usize,
+    /// Samples trained on (before each ray's early termination).
+    pub samples: usize,
+    /// Fraction of the occupancy grid's cells that are occupied.
+    pub occupied: f32,
+}
+
+/// A fast training run: the field, its optimisers, the occupancy grid and the step count.
+#[derive(Debug, Clone)]
+pub struct FastTrainer {
+    config: FastConfig,
+    field: FastField,
+    adams: [Adam; 3],
+    grads: FastGrads,
+    grid: OccupancyGrid,
+    rays: TrainRays,
+    step: u64,
+    batch_rays: usize,
+    cache: FastCache,
+}
+
+/// The occupancy grid a config describes, empty (a fresh run fills it from the model's
+/// densities before its first step).
+pub fn new_occupancy_grid(config: &FastConfig) -> Result<OccupancyGrid> {
+    let aabb = Aabb::new(config.aabb[0], config.aabb[1])?;
+    Ok(OccupancyGrid::new(
+        aabb,
+        config.grid_resolution,
+        density_threshold(config),
+    )?)
+}
+
+/// The occupancy threshold as a density: `alpha_threshold / step_size`.
+pub fn density_threshold(config: &FastConfig) -> f32 {
+    config.grid_alpha_threshold / config.step_size
+}
+
+/// The march settings of a config, with or without jitter.
+pub fn march_config(config: &FastConfig, jitter: bool) -> MarchConfig {
+    MarchConfig {
+        near: config.near,
+        far: config.far,
+        step: config.step_size,
+        max_samples_per_ray: config.max_samples_per_ray,
+        jitter,
+    }
+}
+
+/// Adam's settings for the tables, the density network and the colour network
+/// (Instant-NGP's: betas 0.9 and 0.99, eps 1e-15; weight decay on the networks only).
+pub fn adam_configs(config: &FastConfig) -> [AdamConfig; 3] {
+    let table = AdamConfig {
+        lr: config.lr,
+        beta1: 0.9,
+        beta2: 0.99,
+        eps: 1e-15,
+        weight_decay: 0.0,
+    };
+    let net = AdamConfig {
+        weight_decay: config.weight_decay,
+        ..table
+    };
+    [table, net, net]
+}
+
+/// The background of a config as `volume` takes it.
+pub fn background(config: &FastConfig) -> Background<'static> {
+    if config.background == [0.0; 3] {
+        Background::None
+    } else {
+        Background::Constant(config.background)
+    }
+}
+
+/// Samples kept after the density pass: the first `used[r]` of each ray, with their points.
+#[derive(Debug, Clone, Default)]
+pub struct Kept {
+    /// CSR offsets of the kept samples, `[rays + 1]`.
+    pub offsets: Vec<u32>,
+    /// Their `t`, `[m]`.
+    pub t: Vec<f32>,
+    /// Their deltas, `[m]`.
+    pub deltas: Vec<f32>,
+    /// Their rays, `[m]`.
+    pub ray_of: Vec<u32>,
+    /// Their points, `[m, 3]`.
+    pub points: Vec<f32>,
+    /// Their index in the marched samples, `[m]`.
+    pub source: Vec<u32>,
+}
+
+/// Keeps the first `used[r]` samples of the first `used.len()` rays of `s` (whose points are
+/// `points`).
+pub fn keep_used(s: &PackedSamples, points: &[f32], used: &[u32]) -> Kept {
+    let rays = used.len().min(s.n_rays());
+    let total: usize = used.iter().map(|&u| u as usize).sum();
+    let mut k = Kept {
+        offsets: Vec::with_capacity(rays + 1),
+        t: Vec::with_capacity(total),
+        deltas: Vec::with_capacity(total),
+        ray_of: Vec::with_capacity(total),
+        points: Vec::with_capacity(3 * total),
+        source: Vec::with_capacity(total),
+    };
+    k.offsets.push(0);
+    for r in 0..rays {
+        let a = s.ray_offsets[r] as usize;
+        let e = a + used[r] as usize;
+        k.t.extend_from_slice(&s.t[a..e]);
+        k.deltas.extend_from_slice(&s.deltas[a..e]);
+        k.ray_of.extend(std::iter::repeat_n(r as u32, e - a));
+        k.points.extend_from_slice(&points[3 * a..3 * e]);
+        k.source.extend(a as u32..e as u32);
+        k.offsets.push(k.t.len() as u32);
+    }
+    k
+}
+
+/// The density [`render_occupancy`] gives the cells the training grid keeps (above any
+/// threshold, finite, and small enough that the mean over `512^3` cells stays finite).
+const KEPT: f32 = 1e30;
+
+/// A batch trains at most this many times `target_samples` samples.
+const MAX_BATCH_FACTOR: usize = 4;
+
+/// Cells per block of [`render_occupancy`]'s queries (bounds its memory: 8 points a cell).
+const RENDER_GRID_BLOCK: usize = 1 << 15;
+
+/// The occupancy grid to render a trained field with: the cells of the `training` grid (if
+/// given), plus every cell whose density, queried afresh at one jittered point in each of its
+/// 2 x 2 x 2 sub-cells (the largest of the 8 kept), exceeds `render_grid_margin` times the
+/// training threshold (or the mean density, whichever is lower, as in training); the occupied
+/// set is then dilated by `render_grid_dilation` cells ([`OccupancyGrid::dilate`]).
+///
+/// Why not the training grid alone: it is updated from a quarter of the cells every
+/// `grid_every` steps with one point each, so it lags the field. On the built-in scene after
+/// 240 steps, marching densely through every cell, 18,670 samples above the threshold lay in
+/// cells it had culled (the largest sample weight among them 0.13). Why not a lower margin:
+/// a cell the training grid culls is never trained, and the field drifts there to a faint fog
+/// below the threshold; a render grid that kept it (margin 0.25 was tried) shows that fog as
+/// a brown haze over lego's black background and costs PSNR and time.
+pub fn render_occupancy(
+    field: &FastField,
+    config: &FastConfig,
+    training: Option<&OccupancyGrid>,
+    seed: u64,
+) -> Result<OccupancyGrid> {
+    let mut grid = new_occupancy_grid(config)?;
+    let n = grid.n_cells();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut maxima = vec![0.0f32; n];
+    for start in (0..n).step_by(RENDER_GRID_BLOCK) {
+        let cells: Vec<u32> = (start as u32..(start + RENDER_GRID_BLOCK).min(n) as u32).collect();
+        let pos = grid.stratified_positions(&cells, 2, &mut rng)?;
+        let sigma = field.density(&pos)?;
+        for (c, s) in cells.iter().zip(sigma.chunks(8)) {
+            maxima[*c as usize] = s.iter().copied().fold(0.0, f32::max);
+        }
+    }
+    if let Some(t) = training {
+        if t.n_cells() != n {
+            return Err(Error::config(
+                "training grid",
+                "of the config's resolution",
+                t.resolution(),
+            ));
+        }
+        for c in t.occupied_cells() {
+            maxima[c as usize] = KEPT;
+        }
+    }
+    let all = grid.all_cells();
+    grid.update(&maxima, &all, 0.0)?;
+    grid.refresh_occupancy(config.render_grid_margin * density_threshold(config))?;
+    grid.dilate(config.render_grid_dilation);
+    Ok(grid)
+}
+
+impl FastTrainer {
+    /// A fresh run on the training split.
+    pub fn new(config: FastConfig, train: &scene::Split) -> Result<Self> {
+        let field = FastField::new(&config)?;
+        let grid = new_occupancy_grid(&config)?;
+        Self::from_parts(config, field, None, grid, 0, train)
+    }
+
+    /// A run from its parts (a checkpoint's): `adams` `None` starts fresh optimisers.
+    pub fn from_parts(
+        config: FastConfig,
+        field: FastField,
+        adams: Option<[Adam; 3]>,
+        grid: OccupancyGrid,
+        step: u64,
+        train: &scene::Split,
+    ) -> Result<Self> {
+        config.validate()?;
+        let rays = TrainRays::from_split(train)?;
+        if rays.is_empty() {
+            return Err(Error::config("training views", "at least one pixel", 0));
+        }
+        let grads = field.zero_grads();
+        let adams = match adams {
+            Some(a) => a,
+            None => {
+                let p = field.params();
+                let c = adam_configs(&config);
+                // The tables' moments on huge pages, like the tables (fewer TLB misses).
+                let (m, v) = (
+                    encoding::huge_page_buffer(p[0].len()),
+                    encoding::huge_page_buffer(p[0].len()),
+                );
+                [
+                    Adam::from_state(c[0], m, v, 0)?,
+                    Adam::new(c[1], p[1].len())?,
+                    Adam::new(c[2], p[2].len())?,
+                ]
+            }
+        };
+        Ok(FastTrainer {
+            batch_rays: config.initial_rays,
+            config,
+            field,
+            adams,
+            grads,
+            grid,
+            rays,
+            step,
+            cache: FastCache::default(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &FastConfig {
+        &self.config
+    }
+
+    /// The field.
+    pub fn field(&self) -> &FastField {
+        &self.field
+    }
+
+    /// The occupancy grid.
+    pub fn occupancy(&self) -> &OccupancyGrid {
+        &self.grid
+    }
+
+    /// The optimisers of the tables, the density network and the colour network.
+    pub fn adams(&self) -> &[Adam; 3] {
+        &self.adams
+    }
+
+    /// Steps taken.
+    pub fn step_count(&self) -> u64 {
+        self.step
+    }
+
+    /// Rays the next batch will have.
+    pub fn batch_rays(&self) -> usize {
+        self.batch_rays
+    }
+
+    /// Sets the rays of the next batch (a checkpoint's), in `1..=max_rays`.
+    pub fn set_batch_rays(&mut self, rays: usize) -> Result<()> {
+        if !(1..=self.config.max_rays).contains(&rays) {
+            return Err(Error::config("batch_rays", "in 1..=max_rays", rays));
+        }
+        self.batch_rays = rays;
+        Ok(())
+    }
+
+    /// The grid to render the field with now ([`render_occupancy`] with the config's margin
+    /// and dilation; its jitter drawn from the seed and step).
+    pub fn render_grid(&self) -> Result<OccupancyGrid> {
+        render_occupancy(
+            &self.field,
+            &self.config,
+            Some(&self.grid),
+            self.config.seed ^ self.step.wrapping_mul(0x9E37_79B9_7F4A_7C15),
+        )
+    }
+
+    fn rng_for(&self, step: u64, stream: u64) -> ChaCha8Rng {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.config.seed);
+        rng.set_stream(2 * step + stream);
+        rng
+    }
+
+    /// Updates the occupancy grid from the field's densities (nerfacc's schedule: every cell
+    /// while warming up, afterwards a quarter of the cells at random and a quarter of the
+    /// occupied ones; `grid_queries` jittered points per cell, the largest density kept).
+    pub fn update_occupancy(&mut self) -> Result<()> {
+        let mut rng = self.rng_for(self.step, 1);
+        let n = self.grid.n_cells();
+        let mut cells = if self.step < self.config.grid_warmup || self.step == 0 {
+            self.grid.all_cells()
+        } else {
+            let mut c = self.grid.random_cells(n / 4, &mut rng);
+            let occ = self.grid.occupied_cells();
+            if !occ.is_empty() {
+                c.extend((0..n / 4).map(|_| occ[rng.gen_range(0..occ.len())]));
+            }
+            c
+        };
+        if self.config.grid_queries > 1 {
+            let one = cells.clone();
+            for _ in 1..self.config.grid_queries {
+                cells.extend_from_slice(&one);
+            }
+        }
+        let pos = self.grid.jittered_positions(&cells, &mut rng)?;
+        let sigma = self.field.density(&pos)?;
+        self.grid.update(&sigma, &cells, self.config.grid_decay)?;
+        self.grid
+            .refresh_occupancy(density_threshold(&self.config))?;
+        Ok(())
+    }
+
+    /// One training step: (every `grid_every` steps, an occupancy update first) draw
+    /// `batch_rays` rays uniformly over all training pixels, march them through the
+    /// occupancy grid with jitter, find each ray's early-termination point from the densities
+    /// alone, then forward, composite, backpropagate the batch MSE and take one Adam step on
+    /// the tables and both networks. The next batch's ray count is scaled so that its samples
+    /// approach `target_samples`.
+    ///
+    /// Errors: [`Error::NonFinite`] if the loss or a gradient is not finite (the parameters are
+    /// left as they were).
+    pub fn step(&mut self) -> Result<FastStepStats> {
+        if self.step.is_multiple_of(self.config.grid_every) {
+            self.update_occupancy()?;
+        }
+        let mut rng = self.rng_for(self.step, 0);
+        let b = self.batch_rays;
+        let total = self.rays.len();
+        let mut origins = vec![0.0f32; 3 * b];
+        let mut dirs = vec![0.0f32; 3 * b];
+        let mut target = vec![0.0f32; 3 * b];
+        for r in 0..b {
+            let i = rng.gen_range(0..total);
+            let (o, d, c) = self.rays.ray(i);
+            origins[3 * r..3 * r + 3].copy_from_slice(o);
+            dirs[3 * r..3 * r + 3].copy_from_slice(d);
+            target[3 * r..3 * r + 3].copy_from_slice(c);
+        }
+        let marched = march(
+            &origins,
+            &dirs,
+            &self.grid,
+            &march_config(&self.config, true),
+            &mut rng,
+        )?;
+        let points = points_packed(&origins, &dirs, &marched.ray_indices, &marched.t)?;
+        // Density-only pass: where does each ray's transmittance run out?
+        let sigma_all = self.field.density(&points)?;
+        let zeros = vec![0.0f32; 3 * marched.total()];
+        let used = packed_samples_used(
+            &PackedInput::new(&marched.ray_offsets, &sigma_all, &zeros, &marched.deltas)
+                .with_early_stop(self.config.early_stop),
+        )?;
+        // A batch never trains more than MAX_BATCH_FACTOR x target_samples samples: the rays
+        // past that are dropped (early in training, before the grid has culled anything and
+        // before densities stop rays, 2,048 rays can hold a million samples).
+        let cap = MAX_BATCH_FACTOR * self.config.target_samples;
+        let mut b = b;
+        let mut acc = 0usize;
+        for (r, &u) in used.iter().enumerate() {
+            if r > 0 && acc + u as usize > cap {
+                b = r;
+                break;
+            }
+            acc += u as usize;
+        }
+        let kept = keep_used(&marched, &points, &used[..b]);
+        drop(points);
+        let m = kept.t.len();
+        let (dirs, target) = (&dirs[..3 * b], &target[..3 * b]);
+
+        let ray_sh = self.field.direction_encoding(dirs)?;
+        self.grads.zero();
+        self.field
+            .forward_train(&kept.points, &ray_sh, &kept.ray_of, &mut self.cache)?;
+        let bg = background(&self.config);
+        let input = PackedInput::new(
+            &kept.offsets,
+            self.cache.sigma(),
+            self.cache.rgb(),
+            &kept.deltas,
+        )
+        .with_background(bg);
+        let mut rgb = vec![0.0f32; 3 * b];
+        let mut opacity = vec![0.0f32; b];
+        composite_packed_into(&input, &mut rgb, None, &mut opacity, None)?;
+        let norm = 1.0 / (3 * b) as f64;
+        let mut sse = 0.0f64;
+        let d_rgb: Vec<f32> = rgb
+            .iter()
+            .zip(target)
+            .map(|(&p, &y)| {
+                let e = p as f64 - y as f64;
+                sse += e * e;
+                (2.0 * e * norm) as f32
+            })
+            .collect();
+        let mut d_sigma = vec![0.0f32; m];
+        let mut d_rgbs = vec![0.0f32; 3 * m];
+        composite_packed_backward_into(
+            &input,
+            &CompositeGrads::rgb(&d_rgb),
+            &mut d_sigma,
+            &mut d_rgbs,
+        )?;
+        self.field
+            .backward(&d_sigma, &d_rgbs, &mut self.cache, &mut self.grads)?;
+        let loss = sse * norm;
+        if !loss.is_finite() {
+            return Err(Error::NonFinite {
+                what: "loss",
+                step: self.step + 1,
+            });
+        }
+        if !self.grads.all_finite() {
+            return Err(Error::NonFinite {
+                what: "gradient",
+                step: self.step + 1,
+            });
+        }
+        let lr = self.config.lr_at(self.step);
+        for ((adam, p), g) in self
+            .adams
+            .iter_mut()
+            .zip(self.field.params_mut())
+            .zip(self.grads.parts())
+        {
+            adam.config.lr = lr;
+            adam.step(p, g)?;
+        }
+        self.step += 1;
+        // nerfacc: rays *= target / samples, here bounded to [64, max_rays]
+        let scaled = (b as f64 * self.config.target_samples as f64 / m.max(1) as f64) as usize;
+        self.batch_rays = scaled.clamp(64.min(self.config.max_rays), self.config.max_rays);
+        Ok(FastStepStats {
+            step: self.step,
+            loss,
+            psnr: -10.0 * loss.log10(),
+            rays: b,
+            marched: marched.total(),
+            samples: m,
+            occupied: self.grid.occupied_fraction(),
+        })
+    }
+
+    /// Gives the parts back: config, field, optimisers, occupancy grid, step.
+    pub fn into_parts(self) -> (FastConfig, FastField, [Adam; 3], OccupancyGrid, u64) {
+        (self.config, self.field, self.adams, self.grid, self.step)
+    }
+}
