@@ -205,8 +205,8 @@ fn data_flags(args: &DataArgs) -> Vec<OsString> {
 }
 
 /// The arguments of the `nerf train` child that trains `model` (after the program name):
-/// `train DATA --preset P --minutes M --eval-seconds B1,... --out RUN --seed S [model flags]
-/// [data flags]`.
+/// `train DATA --preset P --minutes M --eval-seconds B1,... --eval-every 0 --out RUN --seed S
+/// [model flags] [data flags]` (evaluations at the budgets and at the end only).
 pub fn train_args(
     model: &Model,
     data: &Path,
@@ -222,6 +222,7 @@ pub fn train_args(
         ("--preset", model.preset.to_string()),
         ("--minutes", (largest / 60.0).to_string()),
         ("--eval-seconds", evals.join(",")),
+        ("--eval-every", "0".to_string()),
     ] {
         a.push(flag.into());
         a.push(value.into());
@@ -1075,7 +1076,7 @@ mod tests {
             .collect();
         assert_eq!(
             args.join(" "),
-            "train data/lego --preset fast --minutes 1.5 --eval-seconds 30,60,90 \
+            "train data/lego --preset fast --minutes 1.5 --eval-seconds 30,60,90 --eval-every 0 \
              --out out/runs/fast-small --seed 7 --log2-table-size 15 --width 32 \
              --background black --downscale 2 --holdout-every 8"
         );

@@ -11,6 +11,9 @@
 //! - [`checkpoint`]: `checkpoint.safetensors` + `config.json`, atomically; resuming restores
 //!   the optimisers and the step, and each step's random draws depend on the seed and step
 //!   number only, so a resumed run is bit-identical to an uninterrupted one.
+//! - [`fast`]: the fast preset, Instant-NGP's model (hash grid, tiny networks, occupancy grid,
+//!   early termination) with its trainer, renderer and checkpoints; [`Model`] and
+//!   [`load_model`] render a checkpoint of either kind.
 //!
 //! # Speed, memory, accuracy (measured on the 2-core reference machine, 2026-12-13, quiet)
 //! - `cargo bench -p benches --bench nerf_step`: the spec step at 10,000 rays x 64 samples

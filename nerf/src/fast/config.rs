@@ -83,7 +83,25 @@ pub struct FastConfig {
 
 impl FastConfig {
     /// The defaults for a scene box and ray bounds: see [`FastConfig::for_scene`] for how the
-    /// sizes follow from the images.
+    /// sizes follow from the images. Why these values:
+    ///
+    /// - 16 levels, 2 features, base resolution 16, 64-wide networks, 2 hidden colour layers,
+    ///   Adam with lr 1e-2, betas (0.9, 0.99), eps 1e-15: Instant-NGP's, which the field's
+    ///   speed and accuracy are measured against.
+    /// - `T = 2^17` entries a level, not Instant-NGP's `2^19`: at 200x200 the finest level
+    ///   needs only 512 cells (see `for_scene`), the tables (16 MB) stay nearer the cache, and
+    ///   `nerf sweep` on lego measures `2^19` with 128-wide networks slower per step for
+    ///   little or no PSNR at equal seconds (the README's table).
+    /// - About 2^16 samples a step (nerfacc: 2^18 on a GPU): a step takes about 0.1 s on two
+    ///   cores, so the adaptive ray count (about 1,000 to 4,000 rays) changes every 0.1 s and
+    ///   a minute is about 600 steps.
+    /// - The occupancy grid: 128^3 cells, threshold 0.01 on `sigma * step`, decay 0.95, an
+    ///   update every 16 steps, every cell queried for the first 64 steps: nerfacc's lego
+    ///   settings, with a shorter all-cell warm-up (an all-cell query of 2^21 cells costs
+    ///   about 0.5 s here).
+    /// - Early termination below transmittance 1e-4 (nerfacc's).
+    /// - The learning rate falls 10x every 20,000 steps: a ten-minute run (about 5,000 steps)
+    ///   ends at about 0.56 of the start.
     pub fn new(aabb: [[f32; 3]; 2], near: f32, far: f32, background: [f32; 3]) -> Self {
         let diag = diagonal(&aabb);
         FastConfig {

@@ -17,7 +17,9 @@ mod train;
 
 pub use checkpoint::{load_fast, resume_fast, save_fast, LoadedFast, FAST_FORMAT};
 pub use config::{scene_box, FastConfig};
-pub use field::{density_activation, FastCache, FastField, FastGrads, GEO, MAX_LOG_DENSITY, SH};
+pub use field::{
+    density_activation, FastCache, FastField, FastGrads, GEO, INFERENCE_BLOCK, MAX_LOG_DENSITY, SH,
+};
 pub use render::render_rays_fast;
 pub use train::{
     adam_configs, background, density_threshold, keep_used, march_config, new_occupancy_grid,
