@@ -130,32 +130,10 @@ pub fn checkpoint_path(dir_or_file: &Path) -> PathBuf {
 /// checked against the configuration.
 pub fn load(dir_or_file: impl AsRef<Path>) -> Result<Loaded> {
     let path = checkpoint_path(dir_or_file.as_ref());
-    let bad = |reason: String| Error::Checkpoint {
-        path: path.clone(),
-        reason,
-    };
     // The header only, to know the architecture and so the tensors to expect.
-    let metadata = artifacts::load_checkpoint_metadata(&path)?;
-    match metadata.get("format") {
-        Some(f) if f == FORMAT => {}
-        Some(f) => return Err(bad(format!("format `{f}`, expected `{FORMAT}`"))),
-        None => return Err(bad(format!("no `format` metadata (expected `{FORMAT}`)"))),
-    }
-    let config_json = metadata
-        .get(CONFIG_KEY)
-        .ok_or_else(|| bad("no `config` metadata".into()))?;
-    let config: NerfConfig = serde_json::from_str(config_json)
-        .map_err(|e| bad(format!("its `config` metadata does not parse: {e}")))?;
-    config
-        .validate()
-        .map_err(|e| bad(format!("its configuration is invalid: {e}")))?;
-    let meta_u64 = |key: &str| -> Result<u64> {
-        metadata
-            .get(key)
-            .ok_or_else(|| bad(format!("no `{key}` metadata")))?
-            .parse::<u64>()
-            .map_err(|e| bad(format!("metadata `{key}` is not an integer: {e}")))
-    };
+    let header: Header<NerfConfig> = read_header(&path, FORMAT, |c: &NerfConfig| c.validate())?;
+    let config = header.config.clone();
+    let meta_u64 = |key: &str| header.u64(key);
     let step = meta_u64("step")?;
     let mut field = RadianceField::new(&config.model)?;
     let infos = field.tensors();
@@ -204,6 +182,66 @@ pub fn load(dir_or_file: impl AsRef<Path>) -> Result<Loaded> {
         field,
         adams,
         step,
+    })
+}
+
+/// A checkpoint's header read for loading: its metadata, whose `format` was checked, and the
+/// configuration parsed from its `config` entry and validated.
+pub(crate) struct Header<C> {
+    /// The checkpoint file.
+    pub path: PathBuf,
+    /// Every metadata entry.
+    pub metadata: std::collections::BTreeMap<String, String>,
+    /// The configuration.
+    pub config: C,
+}
+
+impl<C> Header<C> {
+    /// A [`Error::Checkpoint`] about this file.
+    pub fn bad(&self, reason: String) -> Error {
+        Error::Checkpoint {
+            path: self.path.clone(),
+            reason,
+        }
+    }
+
+    /// The metadata entry `key` as an integer.
+    pub fn u64(&self, key: &str) -> Result<u64> {
+        self.metadata
+            .get(key)
+            .ok_or_else(|| self.bad(format!("no `{key}` metadata")))?
+            .parse::<u64>()
+            .map_err(|e| self.bad(format!("metadata `{key}` is not an integer: {e}")))
+    }
+}
+
+/// Reads the header of the checkpoint at `path`: its `format` must be `format`, and its
+/// `config` must parse as a `C` that `validate` accepts.
+pub(crate) fn read_header<C: serde::de::DeserializeOwned>(
+    path: &Path,
+    format: &str,
+    validate: impl Fn(&C) -> Result<()>,
+) -> Result<Header<C>> {
+    let bad = |reason: String| Error::Checkpoint {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let metadata = artifacts::load_checkpoint_metadata(path)?;
+    match metadata.get("format") {
+        Some(f) if f == format => {}
+        Some(f) => return Err(bad(format!("format `{f}`, expected `{format}`"))),
+        None => return Err(bad(format!("no `format` metadata (expected `{format}`)"))),
+    }
+    let config_json = metadata
+        .get(CONFIG_KEY)
+        .ok_or_else(|| bad("no `config` metadata".into()))?;
+    let config: C = serde_json::from_str(config_json)
+        .map_err(|e| bad(format!("its `config` metadata does not parse: {e}")))?;
+    validate(&config).map_err(|e| bad(format!("its configuration is invalid: {e}")))?;
+    Ok(Header {
+        path: path.to_path_buf(),
+        metadata,
+        config,
     })
 }
 

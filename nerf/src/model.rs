@@ -11,7 +11,7 @@ use crate::config::RenderConfig;
 use crate::error::{Error, Result};
 use crate::fast::{load_fast, render_rays_fast, FastConfig, FastField, FAST_FORMAT};
 use crate::field::RadianceField;
-use crate::render::{render_rays_with_progress, RenderedImage, RenderedRays};
+use crate::render::{image_from_rays, render_rays_with_progress, RenderedImage, RenderedRays};
 
 /// A model that renders.
 #[derive(Debug, Clone)]
@@ -128,17 +128,6 @@ impl Model {
 
     /// Renders an image from its rays (`width * height` of them, in image order).
     pub fn render_image_rays(&self, width: u32, height: u32, rays: &Rays) -> Result<RenderedImage> {
-        if rays.len() != width as usize * height as usize {
-            return Err(Error::config(
-                "image rays",
-                "width * height rays",
-                format!("{} for {width}x{height}", rays.len()),
-            ));
-        }
-        Ok(RenderedImage {
-            width,
-            height,
-            rays: self.render_rays(rays, &mut |_, _| {})?,
-        })
+        image_from_rays(width, height, rays, |r| self.render_rays(r, &mut |_, _| {}))
     }
 }

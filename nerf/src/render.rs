@@ -118,6 +118,17 @@ pub fn render_image_rays(
     rays: &Rays,
     config: &RenderConfig,
 ) -> Result<RenderedImage> {
+    image_from_rays(width, height, rays, |r| render_rays(field, r, config))
+}
+
+/// An image of `width x height` from its rays (`width * height` of them, else an error) and
+/// a renderer of rays.
+pub(crate) fn image_from_rays(
+    width: u32,
+    height: u32,
+    rays: &Rays,
+    render: impl FnOnce(&Rays) -> Result<RenderedRays>,
+) -> Result<RenderedImage> {
     if rays.len() != width as usize * height as usize {
         return Err(Error::config(
             "image rays",
@@ -128,7 +139,7 @@ pub fn render_image_rays(
     Ok(RenderedImage {
         width,
         height,
-        rays: render_rays(field, rays, config)?,
+        rays: render(rays)?,
     })
 }
 

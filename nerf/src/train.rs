@@ -65,6 +65,21 @@ impl TrainRays {
     }
 }
 
+/// The checks before a step's optimiser update: [`Error::NonFinite`] if the `loss` is not
+/// finite or not every gradient is (`grads_finite`), naming `step` (1-based).
+pub(crate) fn check_step(loss: f64, grads_finite: bool, step: u64) -> Result<()> {
+    if !loss.is_finite() {
+        return Err(Error::NonFinite { what: "loss", step });
+    }
+    if !grads_finite {
+        return Err(Error::NonFinite {
+            what: "gradient",
+            step,
+        });
+    }
+    Ok(())
+}
+
 /// The rays of every pixel of view `view` of a split, in image order.
 pub fn view_rays(split: &scene::Split, view: usize) -> Result<camera::Rays> {
     Ok(split.image_rays(view)?)
@@ -262,18 +277,7 @@ impl Trainer {
             r0 = r1;
         }
         let loss = sse * norm;
-        if !loss.is_finite() {
-            return Err(Error::NonFinite {
-                what: "loss",
-                step: self.step + 1,
-            });
-        }
-        if !self.grads.all_finite() {
-            return Err(Error::NonFinite {
-                what: "gradient",
-                step: self.step + 1,
-            });
-        }
+        check_step(loss, self.grads.all_finite(), self.step + 1)?;
         let lr = tc.lr_at(self.step);
         let params = self.field.params_mut();
         for ((adam, p), g) in self.adams.iter_mut().zip(params).zip(self.grads.parts()) {

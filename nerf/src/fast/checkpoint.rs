@@ -9,7 +9,7 @@ use artifacts::{load_checkpoint, save_checkpoint, write_json_atomic, TensorRef, 
 use mlp::Adam;
 use sampling::OccupancyGrid;
 
-use crate::checkpoint::{checkpoint_path, CHECKPOINT_FILE, CONFIG_FILE};
+use crate::checkpoint::{checkpoint_path, read_header, Header, CHECKPOINT_FILE, CONFIG_FILE};
 use crate::error::{Error, Result};
 use crate::fast::config::FastConfig;
 use crate::fast::field::FastField;
@@ -126,35 +126,11 @@ pub fn save_fast(
 /// finiteness is checked against its configuration.
 pub fn load_fast(dir_or_file: impl AsRef<Path>) -> Result<LoadedFast> {
     let path = checkpoint_path(dir_or_file.as_ref());
-    let bad = |reason: String| Error::Checkpoint {
-        path: path.clone(),
-        reason,
-    };
-    let metadata = artifacts::load_checkpoint_metadata(&path)?;
-    match metadata.get("format") {
-        Some(f) if f == FAST_FORMAT => {}
-        Some(f) => return Err(bad(format!("format `{f}`, expected `{FAST_FORMAT}`"))),
-        None => {
-            return Err(bad(format!(
-                "no `format` metadata (expected `{FAST_FORMAT}`)"
-            )))
-        }
-    }
-    let config_json = metadata
-        .get(CONFIG_KEY)
-        .ok_or_else(|| bad("no `config` metadata".into()))?;
-    let config: FastConfig = serde_json::from_str(config_json)
-        .map_err(|e| bad(format!("its `config` metadata does not parse: {e}")))?;
-    config
-        .validate()
-        .map_err(|e| bad(format!("its configuration is invalid: {e}")))?;
-    let meta_u64 = |key: &str| -> Result<u64> {
-        metadata
-            .get(key)
-            .ok_or_else(|| bad(format!("no `{key}` metadata")))?
-            .parse::<u64>()
-            .map_err(|e| bad(format!("metadata `{key}` is not an integer: {e}")))
-    };
+    let header: Header<FastConfig> =
+        read_header(&path, FAST_FORMAT, |c: &FastConfig| c.validate())?;
+    let config = header.config.clone();
+    let bad = |reason: String| header.bad(reason);
+    let meta_u64 = |key: &str| header.u64(key);
     let step = meta_u64("step")?;
     let batch_rays = meta_u64("batch_rays")? as usize;
     if !(1..=config.max_rays).contains(&batch_rays) {

@@ -13,7 +13,7 @@ use volume::{
 use crate::error::{Error, Result};
 use crate::fast::config::FastConfig;
 use crate::fast::field::{FastCache, FastField, FastGrads};
-use crate::train::TrainRays;
+use crate::train::{check_step, TrainRays};
 
 /// What one step of the fast trainer measured.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -440,18 +440,7 @@ impl FastTrainer {
         self.field
             .backward(&d_sigma, &d_rgbs, &mut self.cache, &mut self.grads)?;
         let loss = sse * norm;
-        if !loss.is_finite() {
-            return Err(Error::NonFinite {
-                what: "loss",
-                step: self.step + 1,
-            });
-        }
-        if !self.grads.all_finite() {
-            return Err(Error::NonFinite {
-                what: "gradient",
-                step: self.step + 1,
-            });
-        }
+        check_step(loss, self.grads.all_finite(), self.step + 1)?;
         let lr = self.config.lr_at(self.step);
         for ((adam, p), g) in self
             .adams
