@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use artifacts::{Chart, MetricsWriter, Series};
-use nerf::fast::{resume_fast, scene_box, FastConfig, FastTrainer};
+use nerf::fast::{resume_fast, FastConfig, FastTrainer};
 use nerf::{checkpoint, DensityActivation, Model, ModelConfig, NerfConfig, Trainer};
 use serde::{Deserialize, Serialize};
 
@@ -365,30 +365,7 @@ pub fn fast_config_from_args(args: &TrainArgs, data: &scene::Dataset) -> Result<
             bail!("{flag} applies to --preset spec only");
         }
     }
-    let (aabb, distance) = match data.aabb {
-        Some(b) => {
-            let c: Vec<f32> = (0..3).map(|a| 0.5 * (b.min[a] + b.max[a])).collect();
-            let d = data
-                .train
-                .poses()
-                .iter()
-                .map(|p| {
-                    let o = p.origin();
-                    ((0..3).map(|a| (o[a] - c[a]).powi(2)).sum::<f32>()).sqrt()
-                })
-                .fold(f32::INFINITY, f32::min);
-            ([b.min, b.max], d)
-        }
-        None => scene_box(&data.train).map_err(flag_error)?,
-    };
-    let mut c = FastConfig::for_scene(
-        aabb,
-        data.near,
-        data.far,
-        data.background.rgb(),
-        &data.train,
-        distance,
-    );
+    let mut c = FastConfig::for_dataset(data).map_err(flag_error)?;
     if let Some(v) = args.log2_table_size {
         c.log2_table_size = v;
     }

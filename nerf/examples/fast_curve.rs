@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use nerf::fast::{render_rays_fast, scene_box, FastConfig, FastTrainer};
+use nerf::fast::{render_rays_fast, FastConfig, FastTrainer};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
@@ -13,18 +13,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let budget: f64 = args.get(2).map(|s| s.parse()).transpose()?.unwrap_or(60.0);
     let every: f64 = args.get(3).map(|s| s.parse()).transpose()?.unwrap_or(10.0);
     let data = scene::load(path, &scene::LoadOptions::default())?;
-    let (aabb, dist) = match data.aabb {
-        Some(b) => ([b.min, b.max], 0.0),
-        None => scene_box(&data.train)?,
-    };
-    let config = FastConfig::for_scene(
-        aabb,
-        data.near,
-        data.far,
-        data.background.rgb(),
-        &data.train,
-        dist,
-    );
+    let config = FastConfig::for_dataset(&data)?;
     println!("config {config:?}");
     let val = data.val.as_ref().ok_or("no validation views")?;
     let mut trainer = FastTrainer::new(config.clone(), &data.train)?;

@@ -145,9 +145,14 @@ pub(crate) fn image_from_rays(
 
 /// The compositing background of a configuration (none for black).
 pub(crate) fn background_of(config: &RenderConfig) -> Background<'static> {
-    if config.background == [0.0; 3] {
+    background_of_colour(config.background)
+}
+
+/// The compositing background of a colour (none for black).
+pub(crate) fn background_of_colour(colour: [f32; 3]) -> Background<'static> {
+    if colour == [0.0; 3] {
         Background::None
     } else {
-        Background::Constant(config.background)
+        Background::Constant(colour)
     }
 }

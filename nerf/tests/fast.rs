@@ -5,8 +5,8 @@
 
 use gradcheck::{assert_gradients, Config, Differentiable};
 use nerf::fast::{
-    march_config, new_occupancy_grid, render_rays_fast, scene_box, FastCache, FastConfig,
-    FastField, FastTrainer, GEO, SH,
+    march_config, new_occupancy_grid, render_rays_fast, FastCache, FastConfig, FastField,
+    FastTrainer, GEO, SH,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -169,8 +169,7 @@ fn psnr(a: &[f32], b: &[f32]) -> f64 {
 fn a_small_budget_learns_the_builtin_scene_and_the_render_grid_keeps_every_dense_cell() {
     let built = scene::procedural_scene(&scene::ProceduralOptions::default()).unwrap();
     let d = &built.dataset;
-    let (aabb, dist) = scene_box(&d.train).unwrap();
-    let mut config = FastConfig::for_scene(aabb, d.near, d.far, d.background.rgb(), &d.train, dist);
+    let mut config = FastConfig::for_dataset(d).unwrap();
     config.target_samples = 1 << 15;
     let mut trainer = FastTrainer::new(config, &d.train).unwrap();
     let steps = 240;

@@ -126,15 +126,8 @@ fn lego_learns_within_a_small_budget_with_the_fast_preset() {
     };
     let data = scene::load_npz(&path).unwrap();
     let val = data.val.as_ref().unwrap();
-    let (aabb, dist) = nerf::fast::scene_box(&data.train).unwrap();
-    let config = nerf::fast::FastConfig::for_scene(
-        aabb,
-        data.near,
-        data.far,
-        data.background.rgb(),
-        &data.train,
-        dist,
-    );
+    let config = nerf::fast::FastConfig::for_dataset(&data).unwrap();
+    let aabb = config.aabb;
     // The box every camera sees: lego's, about [-1.5, 1.5]^3.
     assert!((aabb[1][0] - 1.5).abs() < 0.05 && (aabb[0][2] + 1.5).abs() < 0.05);
     let mut t = nerf::fast::FastTrainer::new(config, &data.train).unwrap();

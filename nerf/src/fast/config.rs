@@ -171,6 +171,36 @@ impl FastConfig {
         c
     }
 
+    /// [`FastConfig::for_scene`] for a dataset: its own box when it states one (instant-ngp's
+    /// `aabb_scale`), else [`scene_box`]; its bounds and background; the distance from the box
+    /// centre to the nearest training camera.
+    pub fn for_dataset(data: &scene::Dataset) -> Result<Self> {
+        let (aabb, distance) = match data.aabb {
+            Some(b) => {
+                let c: Vec<f32> = (0..3).map(|a| 0.5 * (b.min[a] + b.max[a])).collect();
+                let d = data
+                    .train
+                    .poses()
+                    .iter()
+                    .map(|p| {
+                        let o = p.origin();
+                        ((0..3).map(|a| (o[a] - c[a]).powi(2)).sum::<f32>()).sqrt()
+                    })
+                    .fold(f32::INFINITY, f32::min);
+                ([b.min, b.max], d)
+            }
+            None => scene_box(&data.train)?,
+        };
+        Ok(FastConfig::for_scene(
+            aabb,
+            data.near,
+            data.far,
+            data.background.rgb(),
+            &data.train,
+            distance,
+        ))
+    }
+
     /// The hash grid's settings.
     pub fn hash_grid(&self) -> HashGridConfig {
         HashGridConfig {

@@ -94,11 +94,7 @@ pub fn adam_configs(config: &FastConfig) -> [AdamConfig; 3] {
 
 /// The background of a config as `volume` takes it.
 pub fn background(config: &FastConfig) -> Background<'static> {
-    if config.background == [0.0; 3] {
-        Background::None
-    } else {
-        Background::Constant(config.background)
-    }
+    crate::render::background_of_colour(config.background)
 }
 
 /// Samples kept after the density pass: the first `used[r]` of each ray, with their points.
@@ -320,7 +316,7 @@ impl FastTrainer {
     pub fn update_occupancy(&mut self) -> Result<()> {
         let mut rng = self.rng_for(self.step, 1);
         let n = self.grid.n_cells();
-        let mut cells = if self.step < self.config.grid_warmup || self.step == 0 {
+        let cells = if self.step < self.config.grid_warmup || self.step == 0 {
             self.grid.all_cells()
         } else {
             let mut c = self.grid.random_cells(n / 4, &mut rng);
@@ -330,15 +326,11 @@ impl FastTrainer {
             }
             c
         };
-        if self.config.grid_queries > 1 {
-            let one = cells.clone();
-            for _ in 1..self.config.grid_queries {
-                cells.extend_from_slice(&one);
-            }
-        }
-        let pos = self.grid.jittered_positions(&cells, &mut rng)?;
+        let k = self.config.grid_queries;
+        let pos = self.grid.jittered_positions_k(&cells, k, &mut rng)?;
         let sigma = self.field.density(&pos)?;
-        self.grid.update(&sigma, &cells, self.config.grid_decay)?;
+        self.grid
+            .update_k(&sigma, &cells, k, self.config.grid_decay)?;
         self.grid
             .refresh_occupancy(density_threshold(&self.config))?;
         Ok(())
