@@ -49,6 +49,14 @@ pub enum Error {
         /// The loss.
         loss: f64,
     },
+    /// Training produced a non-finite gradient (the loss was finite).
+    #[error("training diverged at step {step}: a gradient is not finite (batch loss {loss})")]
+    NonFiniteGradient {
+        /// The step (1-based).
+        step: u64,
+        /// The batch loss.
+        loss: f64,
+    },
     /// An error of the positional encoding.
     #[error("positional encoding: {0}")]
     Encoding(#[from] encoding::Error),

@@ -54,6 +54,7 @@ pub struct Trainer {
     grads: Vec<f32>,
     grad_out: Vec<f32>,
     step: u64,
+    nan_steps: Vec<u64>,
 }
 
 impl Trainer {
@@ -82,6 +83,7 @@ impl Trainer {
             grad_out: vec![0.0; 3 * b],
             cache: Cache::new(),
             step: 0,
+            nan_steps: Vec::new(),
             target,
             model,
             adam,
@@ -92,8 +94,9 @@ impl Trainer {
     /// One training step (see the type's docs); returns the step number and the batch loss
     /// and PSNR measured before the update.
     ///
-    /// Errors: [`Error::Diverged`] if the loss is not finite (the parameters are then left
-    /// as they were).
+    /// Errors: [`Error::Diverged`] if the loss is not finite, [`Error::NonFiniteGradient`] if a
+    /// gradient is not (the parameters and the optimiser are then left as they were; the next
+    /// step draws a new batch).
     pub fn step(&mut self) -> Result<StepStats, Error> {
         let n = self.sampler.batch();
         let batch = self.sampler.sample(&self.target)?;
@@ -102,7 +105,10 @@ impl Trainer {
             .forward(batch.coords, &mut self.encoded)?;
         let mlp = self.model.mlp();
         let pred = mlp.forward_train(&self.encoded, n, &mut self.cache)?;
-        let loss = mlp::mse_chunk(pred, batch.colors, 3 * n, &mut self.grad_out)?;
+        let mut loss = mlp::mse_chunk(pred, batch.colors, 3 * n, &mut self.grad_out)?;
+        if self.nan_steps.contains(&(self.step + 1)) {
+            loss = f64::NAN;
+        }
         if !loss.is_finite() {
             return Err(Error::Diverged {
                 step: self.step + 1,
@@ -111,6 +117,12 @@ impl Trainer {
         }
         self.grads.fill(0.0);
         mlp.backward(&mut self.cache, &self.grad_out, &mut self.grads, None)?;
+        if !self.grads.iter().all(|g| g.is_finite()) {
+            return Err(Error::NonFiniteGradient {
+                step: self.step + 1,
+                loss,
+            });
+        }
         self.adam
             .step(self.model.mlp_mut().params_mut(), &self.grads)?;
         self.step += 1;
@@ -121,7 +133,20 @@ impl Trainer {
         })
     }
 
-    /// Steps taken so far.
+    /// Test hook: the loss of these 1-based steps is taken as NaN (to exercise the guard of
+    /// `nerf fit-image`; its hidden `--inject-nan-steps`).
+    #[doc(hidden)]
+    pub fn inject_nan_loss_at(&mut self, steps: Vec<u64>) {
+        self.nan_steps = steps;
+    }
+
+    /// Passes over a step that failed (its parameters and optimiser are as they were): the
+    /// count goes on, so that a run's budget of steps includes the skipped ones.
+    pub fn skip_step(&mut self) {
+        self.step += 1;
+    }
+
+    /// Steps taken so far (skipped ones included).
     pub fn steps_done(&self) -> u64 {
         self.step
     }

@@ -14,7 +14,8 @@ use field2d::image::{self, imageops, RgbImage};
 use field2d::{rgb8_from_colors, FieldConfig, SweepGrid, Target, Trainer};
 use serde::Serialize;
 
-use crate::{progress, run_dir, sweep};
+use crate::{faults, interrupt, progress, run_dir, sweep};
+use mlp::{GuardAction, GuardPolicy, StepGuard};
 
 /// Training steps of a fit when `--iters` is not given.
 pub const DEFAULT_ITERS: u64 = 2_000;
@@ -72,6 +73,9 @@ pub struct FitImageArgs {
     /// for --iters steps each and chart PSNR against seconds and against parameters.
     #[arg(long)]
     pub sweep: bool,
+    /// Testing: take the loss of these steps as NaN (exercises the non-finite-step guard).
+    #[arg(long, hide = true, value_name = "S1,S2,...", value_delimiter = ',')]
+    pub inject_nan_steps: Vec<u64>,
 }
 
 /// A decoded image ready to fit, with what was done to make it 8-bit RGB.
@@ -167,7 +171,7 @@ pub fn run(args: &FitImageArgs) -> Result<()> {
     if args.sweep {
         sweep::run(input, &grid, &config, iters, &out)
     } else {
-        fit(input, config, iters, &out)
+        fit(input, config, iters, &out, &args.inject_nan_steps)
     }
 }
 
@@ -278,7 +282,13 @@ pub fn grouped(n: usize) -> String {
 
 /// The fit: training with metrics rows and snapshots, then the images, the chart and the
 /// checkpoint.
-fn fit(input: Input, config: FieldConfig, iters: u64, out: &Path) -> Result<()> {
+fn fit(
+    input: Input,
+    config: FieldConfig,
+    iters: u64,
+    out: &Path,
+    inject_nan_steps: &[u64],
+) -> Result<()> {
     let (w, h) = (input.target.width(), input.target.height());
     let name = input.name();
     let snapshots = snapshot_steps(iters);
@@ -296,23 +306,80 @@ fn fit(input: Input, config: FieldConfig, iters: u64, out: &Path) -> Result<()> 
     let mut metrics = MetricsWriter::create(out.join("metrics.csv"), &METRICS_COLUMNS)?;
 
     let mut trainer = Trainer::from_target(input.target, config)?;
+    if !inject_nan_steps.is_empty() {
+        trainer.inject_nan_loss_at(inject_nan_steps.to_vec());
+    }
+    interrupt::install();
+    let mut guard = StepGuard::new(GuardPolicy::default())?;
+    // The last good state: the parameters and optimiser at the last snapshot.
+    let mut good = (trainer.params().to_vec(), trainer.adam().clone());
     let bar = progress::steps(iters);
     let mut seconds = 0.0;
     let mut batch_curve = Vec::new();
     let mut full_curve = Vec::new();
     let mut frames = Vec::new();
     let mut last = None;
-    for _ in 0..iters {
+    let mut saturated = false;
+    let mut stopped = None;
+    while trainer.steps_done() < iters {
         let start = Instant::now();
-        let stats = trainer.step().map_err(|e| match e {
-            field2d::Error::Diverged { .. } => anyhow!("{e}; try a smaller --lr"),
-            other => other.into(),
-        })?;
+        let stepped = trainer.step();
         seconds += start.elapsed().as_secs_f64();
+        let stats = match stepped {
+            Ok(stats) => {
+                guard.succeeded();
+                stats
+            }
+            Err(
+                e @ (field2d::Error::Diverged { .. } | field2d::Error::NonFiniteGradient { .. }),
+            ) => {
+                let action = guard.failed();
+                trainer.skip_step();
+                bar.inc(1);
+                let lr = (config.lr as f64 * guard.lr_scale()) as f32;
+                trainer.adam_mut().config.lr = lr;
+                match action {
+                    GuardAction::Skip => progress::log(
+                        &bar,
+                        &format!("warning: {e}: step skipped, learning rate now {lr:e}"),
+                    ),
+                    GuardAction::Restore => {
+                        trainer
+                            .model_mut()
+                            .mlp_mut()
+                            .params_mut()
+                            .copy_from_slice(&good.0);
+                        let adam = trainer.adam_mut();
+                        adam.m.copy_from_slice(&good.1.m);
+                        adam.v.copy_from_slice(&good.1.v);
+                        adam.t = good.1.t;
+                        progress::log(
+                            &bar,
+                            &format!(
+                                "warning: {e}, {} steps in a row: restored the parameters of \
+                                 the last snapshot, learning rate now {lr:e}",
+                                guard.policy().restore_after
+                            ),
+                        );
+                    }
+                    GuardAction::GiveUp => {
+                        bar.finish_and_clear();
+                        bail!(
+                            "{e}, still after {} restores of the last good state; try a \
+                             smaller --lr",
+                            guard.restores()
+                        );
+                    }
+                }
+                continue;
+            }
+            Err(other) => return Err(other.into()),
+        };
         bar.inc(1);
         bar.set_message(format!("{:.2} dB", stats.psnr));
         let step = stats.step;
-        let is_snapshot = snapshots.binary_search(&step).is_ok();
+        let stop = interrupt::requested();
+        let is_snapshot = snapshots.binary_search(&step).is_ok() || stop;
         if step % LOG_EVERY != 0 && !is_snapshot {
             continue;
         }
@@ -323,9 +390,17 @@ fn fit(input: Input, config: FieldConfig, iters: u64, out: &Path) -> Result<()> 
                 &bar,
                 &format!("step {step}: full-image PSNR {psnr:.2} dB ({seconds:.1} s)"),
             );
+            if !saturated {
+                if let Some(msg) = faults::saturation_verdict(&recon, trainer.target().data(), step)
+                {
+                    progress::log(&bar, &format!("warning: {msg}"));
+                    saturated = true;
+                }
+            }
             frames.push(rgb8_from_colors(w, h, &recon)?);
             full_curve.push((step as f64, psnr));
             last = Some((recon, psnr));
+            good = (trainer.params().to_vec(), trainer.adam().clone());
             Some(psnr)
         } else {
             None
@@ -337,6 +412,10 @@ fn fit(input: Input, config: FieldConfig, iters: u64, out: &Path) -> Result<()> 
             full_psnr,
         ])?;
         batch_curve.push((step as f64, stats.psnr));
+        if stop {
+            stopped = Some(step);
+            break;
+        }
     }
     bar.finish_and_clear();
     metrics.sync()?;
@@ -347,7 +426,10 @@ fn fit(input: Input, config: FieldConfig, iters: u64, out: &Path) -> Result<()> 
         .iter()
         .map(|f| fit_width(f, STRIP_FRAME_MAX_WIDTH))
         .collect();
-    let captions: Vec<String> = snapshots.iter().map(|s| format!("step {s}")).collect();
+    let captions: Vec<String> = full_curve
+        .iter()
+        .map(|(s, _)| format!("step {s}"))
+        .collect();
     artifacts::save_png(
         out.join("progress.png"),
         &artifacts::hstack(&strip, &captions)?,
@@ -404,6 +486,20 @@ fn fit(input: Input, config: FieldConfig, iters: u64, out: &Path) -> Result<()> 
         "wrote {}: config.json metrics.csv final.png progress.png progress.gif psnr.svg psnr.png checkpoint.safetensors",
         out.display()
     );
+    if guard.skipped() > 0 {
+        println!(
+            "skipped {} steps whose loss or gradients were not finite ({} restores)",
+            guard.skipped(),
+            guard.restores()
+        );
+    }
+    if let Some(step) = stopped {
+        return Err(interrupt::Interrupted(format!(
+            "interrupted at step {step}: wrote the fit of step {step} to {}",
+            out.display()
+        ))
+        .into());
+    }
     Ok(())
 }
 

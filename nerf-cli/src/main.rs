@@ -6,7 +6,8 @@
 //!
 //! The binary stays thin: it parses and validates arguments, calls the libraries (`field2d`,
 //! `artifacts`), shows progress on stderr and writes files. Every user error (bad flag, bad
-//! input file, unwritable output) is one line `error: ...` on stderr and exit code 2.
+//! input file, unwritable output) is one line `error: ...` on stderr and exit code 2. A run
+//! stopped by Ctrl-C or SIGTERM writes its checkpoint and exits with code 130.
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -14,7 +15,9 @@ use std::process::ExitCode;
 mod data;
 mod demo;
 mod eval;
+mod faults;
 mod fit_image;
+mod interrupt;
 mod nerf_sweep;
 mod progress;
 mod rays;
@@ -128,6 +131,10 @@ fn main() -> ExitCode {
     };
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.downcast_ref::<interrupt::Interrupted>().is_some() => {
+            eprintln!("{}", one_line(&e.to_string()));
+            ExitCode::from(interrupt::EXIT_CODE)
+        }
         Err(e) => {
             eprintln!("error: {}", error_line(&e));
             ExitCode::from(2)

@@ -776,6 +776,7 @@ pub fn run(args: &Args) -> Result<()> {
     );
     let mut runs: Vec<RunResult> = Vec::new();
     let mut failed: Vec<&str> = Vec::new();
+    crate::interrupt::install();
     for (i, (model, command)) in models.iter().zip(&commands).enumerate() {
         let dir = runs_dir.join(model.name);
         let reused = if args.reuse_runs {
@@ -797,6 +798,17 @@ pub fn run(args: &Args) -> Result<()> {
             }
         };
         bar.inc(1);
+        if crate::interrupt::requested() {
+            // Ctrl-C reaches the child too: it wrote its checkpoint and stopped.
+            bar.finish_and_clear();
+            return Err(crate::interrupt::Interrupted(format!(
+                "interrupted while training {}: {} holds the runs so far; run the sweep again \
+                 with --reuse-runs to keep the finished ones",
+                model.name,
+                runs_dir.display()
+            ))
+            .into());
+        }
         match result {
             Ok((r, note)) => {
                 let psnr = r

@@ -16,7 +16,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::data::{self, DataArgs, DataInfo};
 use crate::trainer::AnyTrainer;
-use crate::{progress, run_dir};
+use crate::{faults, interrupt, progress, run_dir};
+use mlp::GuardAction;
 
 /// Columns of `metrics.csv`.
 pub const METRICS_COLUMNS: [&str; 4] = ["step", "seconds", "train_psnr", "val_psnr"];
@@ -24,6 +25,10 @@ pub const METRICS_COLUMNS: [&str; 4] = ["step", "seconds", "train_psnr", "val_ps
 pub const SUMMARY_FILE: &str = "summary.json";
 /// A metrics row every this many steps (and at every evaluation).
 const LOG_EVERY: u64 = 10;
+
+/// The first step at which a checkpoint also renders the collapse probe (before it, an empty
+/// scene is what a fresh field looks like).
+const COLLAPSE_PROBE_AFTER: u64 = 100;
 
 /// Below this fraction of live (non-zero) densities at initialisation, `train` warns.
 const DEAD_DENSITY_FRACTION: f64 = 0.05;
@@ -178,6 +183,9 @@ pub struct TrainArgs {
     /// How to read DATA.
     #[command(flatten)]
     pub data_args: DataArgs,
+    /// Testing: take the loss of these steps as NaN (exercises the non-finite-step guard).
+    #[arg(long, hide = true, value_name = "S1,S2,...", value_delimiter = ',')]
+    pub inject_nan_steps: Vec<u64>,
 }
 
 /// `config.json` of a training run: the configuration that rebuilds the model (`model`,
@@ -259,6 +267,15 @@ pub struct Summary {
     pub val_psnr: Option<f64>,
     /// Mean seconds to render one validation view at the last evaluation.
     pub render_seconds_per_frame: Option<f64>,
+    /// Steps skipped because their loss or gradients were not finite.
+    #[serde(default)]
+    pub skipped_steps: u64,
+    /// Restores of the last good state after failed steps in a row.
+    #[serde(default)]
+    pub restores: u32,
+    /// What the collapse probe said, if the densities collapsed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub collapse: Option<String>,
 }
 
 /// The process's peak resident memory (`VmHWM` of `/proc/self/status`), bytes.
@@ -509,18 +526,21 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     let options = LoopOptions {
         resume: args.resume,
         checkpoint_every: args.checkpoint_every,
+        inject_nan_steps: args.inject_nan_steps.clone(),
     };
     train(trainer, &dataset, &run_config, &options, &out)?;
     Ok(())
 }
 
 /// How the training loop runs besides its [`RunConfig`].
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct LoopOptions {
     /// Continue the metrics of an existing run directory.
     pub resume: bool,
     /// A checkpoint every this many steps (0: at evaluations and at the end).
     pub checkpoint_every: u64,
+    /// Testing: steps whose loss is taken as NaN.
+    pub inject_nan_steps: Vec<u64>,
 }
 
 /// What a training loop ended with.
@@ -560,6 +580,23 @@ pub fn train(
         )
     };
     artifacts::write_json_atomic(out.join(checkpoint::CONFIG_FILE), rc)?;
+    interrupt::install();
+    let stale = faults::remove_stale_temp_files(out);
+    if stale > 0 {
+        eprintln!(
+            "note: removed {stale} temporary file(s) of an interrupted write in {}",
+            out.display()
+        );
+    }
+    let mut guard = faults::guard_for(out, args.resume)?;
+    trainer.set_lr_scale(guard.lr_scale())?;
+    if !args.inject_nan_steps.is_empty() {
+        trainer.inject_nan_loss_at(args.inject_nan_steps.clone());
+    }
+    // The last good state: the parameters of the last checkpoint (or of the start).
+    let mut good = trainer.snapshot();
+    let probe = faults::CollapseProbe::new(&data.train, trainer.background(), 64)?;
+    let mut collapse: Option<String> = None;
     let val = data.val.as_ref().filter(|v| !v.is_empty());
     let eval_every = rc.eval_every.filter(|_| val.is_some() && rc.eval_views > 0);
     if rc.eval_every.is_some() && eval_every.is_none() {
@@ -607,14 +644,61 @@ pub fn train(
             break;
         }
         let t0 = Instant::now();
-        let stats = trainer.step().map_err(|e| match e {
-            nerf::Error::NonFinite { .. } => anyhow::anyhow!("{e}; try a smaller --lr"),
-            other => other.into(),
-        })?;
+        let stepped = trainer.step();
         seconds += t0.elapsed().as_secs_f64();
-        step = stats.step;
+        let stats = match stepped {
+            Ok(stats) => {
+                guard.succeeded();
+                Some(stats)
+            }
+            Err(nerf::Error::NonFinite { what, step: bad }) => {
+                let action = guard.failed();
+                trainer.skip_step();
+                trainer.set_lr_scale(guard.lr_scale())?;
+                let scale = guard.lr_scale();
+                match action {
+                    GuardAction::Skip => progress::log(
+                        &bar,
+                        &format!(
+                            "warning: step {bad}: the {what} is not finite: step skipped, \
+                             learning rate now x{scale}"
+                        ),
+                    ),
+                    GuardAction::Restore => {
+                        trainer.restore(&good)?;
+                        progress::log(
+                            &bar,
+                            &format!(
+                                "warning: step {bad}: the {what} is not finite, {} steps in a \
+                                 row: restored the parameters of step {} (the last good \
+                                 state), learning rate now x{scale}",
+                                guard.policy().restore_after,
+                                good.step()
+                            ),
+                        );
+                    }
+                    GuardAction::GiveUp => {
+                        bar.finish_and_clear();
+                        bail!(
+                            "step {bad}: the {what} is still not finite after {} restores of \
+                             the last good state; {} holds the checkpoint of step {}; try a \
+                             smaller --lr",
+                            guard.restores(),
+                            out.display(),
+                            good.step()
+                        );
+                    }
+                }
+                None
+            }
+            Err(other) => return Err(other.into()),
+        };
+        step = trainer.step_count();
         bar.set_position(step);
-        bar.set_message(format!("{:.2} dB", stats.psnr));
+        if let Some(stats) = &stats {
+            bar.set_message(format!("{:.2} dB", stats.psnr));
+        }
+        let stop = interrupt::requested();
         let last = match (budget_steps, budget_seconds) {
             (Some(n), _) => step >= n,
             (None, Some(s)) => seconds >= s,
@@ -627,9 +711,25 @@ pub fn train(
         }
         let eval_now = eval_every.is_some_and(|e| (e > 0 && step.is_multiple_of(e)) || last)
             || (at_mark && eval_every.is_some());
-        let ck_now = eval_now
+        let mut ck_now = eval_now
             || last
-            || (args.checkpoint_every > 0 && step.is_multiple_of(args.checkpoint_every));
+            || stop
+            || (stats.is_some()
+                && args.checkpoint_every > 0
+                && step.is_multiple_of(args.checkpoint_every));
+        if ck_now && !trainer.params_finite() {
+            // Finite gradients can still overflow a parameter: never let it reach the disk.
+            trainer.restore(&good)?;
+            progress::log(
+                &bar,
+                &format!(
+                    "warning: step {step}: a parameter is not finite: restored the parameters \
+                     of step {} (the last good state)",
+                    good.step()
+                ),
+            );
+            ck_now = false;
+        }
         // The model as it renders (a fast run's render grid is built here, once a step).
         let model = if ck_now { Some(trainer.model()?) } else { None };
         let val_psnr = match (&model, eval_now) {
@@ -641,15 +741,39 @@ pub fn train(
             }
             _ => None,
         };
-        if step.is_multiple_of(LOG_EVERY) || eval_now || last {
-            let row = [Some(step as f64), Some(seconds), Some(stats.psnr), val_psnr];
+        if step.is_multiple_of(LOG_EVERY) || eval_now || last || stop {
+            let row = [
+                Some(step as f64),
+                Some(seconds),
+                stats.as_ref().map(|s| s.psnr),
+                val_psnr,
+            ];
             metrics.write_row_opt(&row)?;
             curves.push(row);
         }
         if let Some(model) = &model {
             metrics.sync()?;
             trainer.save(out, model, rc)?;
+            faults::GuardState::of(&guard, step).save(out)?;
             curves.chart(out, rc)?;
+            good = trainer.snapshot();
+            if collapse.is_none() && step >= COLLAPSE_PROBE_AFTER {
+                collapse = probe.check(model, step)?;
+                if let Some(c) = &collapse {
+                    progress::log(&bar, &format!("warning: {c}"));
+                }
+            }
+        }
+        if stop {
+            bar.finish_and_clear();
+            return Err(interrupt::Interrupted(format!(
+                "interrupted at step {step}: wrote the checkpoint to {}; continue with \
+                 `nerf train {} --out {} --resume`",
+                out.display(),
+                rc.data.path.display(),
+                out.display()
+            ))
+            .into());
         }
     }
     bar.finish_and_clear();
@@ -675,6 +799,9 @@ pub fn train(
         peak_rss_bytes: peak_rss_bytes(),
         val_psnr: last_val,
         render_seconds_per_frame: last_render,
+        skipped_steps: guard.skipped(),
+        restores: guard.restores(),
+        collapse,
     };
     artifacts::write_json_atomic(out.join(SUMMARY_FILE), &summary)?;
     println!(

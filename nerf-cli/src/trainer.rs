@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use nerf::fast::{save_fast, FastTrainer};
-use nerf::{checkpoint, Model, Trainer};
+use nerf::{checkpoint, Model, Snapshot, Trainer};
 
 /// A training run of the spec or the fast preset (one a process: the size of the larger
 /// variant does not matter).
@@ -18,46 +18,75 @@ pub enum AnyTrainer {
 
 /// What a step reports to the loop.
 pub struct Stepped {
-    /// Steps taken so far.
-    pub step: u64,
     /// PSNR of the batch.
     pub psnr: f64,
+}
+
+/// `$body` with `$t` bound to the trainer of either preset (the two have the same methods).
+macro_rules! either {
+    ($self:expr, $t:ident => $body:expr) => {
+        match $self {
+            AnyTrainer::Spec($t) => $body,
+            AnyTrainer::Fast($t) => $body,
+        }
+    };
 }
 
 impl AnyTrainer {
     /// One training step.
     pub fn step(&mut self) -> nerf::Result<Stepped> {
-        Ok(match self {
-            AnyTrainer::Spec(t) => {
-                let s = t.step()?;
-                Stepped {
-                    step: s.step,
-                    psnr: s.psnr,
-                }
-            }
-            AnyTrainer::Fast(t) => {
-                let s = t.step()?;
-                Stepped {
-                    step: s.step,
-                    psnr: s.psnr,
-                }
-            }
-        })
+        let psnr = match self {
+            AnyTrainer::Spec(t) => t.step()?.psnr,
+            AnyTrainer::Fast(t) => t.step()?.psnr,
+        };
+        Ok(Stepped { psnr })
+    }
+
+    /// Passes over a step that failed (see `nerf::Trainer::skip_step`).
+    pub fn skip_step(&mut self) {
+        either!(self, t => t.skip_step())
+    }
+
+    /// Sets the factor on the learning rate, in (0, 1].
+    pub fn set_lr_scale(&mut self, scale: f64) -> nerf::Result<()> {
+        either!(self, t => t.set_lr_scale(scale))
+    }
+
+    /// Whether every parameter is finite.
+    pub fn params_finite(&self) -> bool {
+        either!(self, t => t.params_finite())
+    }
+
+    /// The parameters and optimiser state now.
+    pub fn snapshot(&self) -> Snapshot {
+        either!(self, t => t.snapshot())
+    }
+
+    /// Goes back to a snapshot's parameters and optimiser state (keeping the step count).
+    pub fn restore(&mut self, snapshot: &Snapshot) -> nerf::Result<()> {
+        either!(self, t => t.restore(snapshot))
+    }
+
+    /// Testing: the loss of these steps is taken as NaN.
+    pub fn inject_nan_loss_at(&mut self, steps: Vec<u64>) {
+        either!(self, t => t.inject_nan_loss_at(steps))
     }
 
     /// Steps taken.
     pub fn step_count(&self) -> u64 {
-        match self {
-            AnyTrainer::Spec(t) => t.step_count(),
-            AnyTrainer::Fast(t) => t.step_count(),
-        }
+        either!(self, t => t.step_count())
     }
 
     /// Parameters of the model.
     pub fn num_params(&self) -> usize {
+        either!(self, t => t.field().num_params())
+    }
+
+    /// The colour behind the scene.
+    pub fn background(&self) -> [f32; 3] {
         match self {
-            AnyTrainer::Spec(t) => t.field().num_params(),
-            AnyTrainer::Fast(t) => t.field().num_params(),
+            AnyTrainer::Spec(t) => t.config().render.background,
+            AnyTrainer::Fast(t) => t.config().background,
         }
     }
 

@@ -80,6 +80,95 @@ pub(crate) fn check_step(loss: f64, grads_finite: bool, step: u64) -> Result<()>
     Ok(())
 }
 
+/// The parameters and optimiser state of a run at one step, copied out, to go back to when
+/// its steps keep failing ([`Trainer::restore`], [`crate::fast::FastTrainer::restore`]; the
+/// policy is [`mlp::StepGuard`]'s).
+#[derive(Debug, Clone)]
+pub struct Snapshot {
+    step: u64,
+    params: Vec<Vec<f32>>,
+    adams: Vec<Adam>,
+    grid: Option<sampling::OccupancyGrid>,
+}
+
+impl Snapshot {
+    /// A copy of `params` and `adams` at `step` (and the occupancy grid of a fast run).
+    pub(crate) fn take(
+        step: u64,
+        params: &[&[f32]],
+        adams: &[Adam],
+        grid: Option<&sampling::OccupancyGrid>,
+    ) -> Self {
+        Snapshot {
+            step,
+            params: params.iter().map(|p| p.to_vec()).collect(),
+            adams: adams.to_vec(),
+            grid: grid.cloned(),
+        }
+    }
+
+    /// Copies the parameters and the optimisers' moments and step counts back (into the
+    /// existing buffers: the tables keep their huge pages); the learning rates are left as
+    /// the run has them now.
+    pub(crate) fn put_back(&self, params: &mut [&mut [f32]], adams: &mut [Adam]) -> Result<()> {
+        if params.len() != self.params.len() || adams.len() != self.adams.len() {
+            return Err(Error::config(
+                "snapshot",
+                "taken from this run",
+                params.len(),
+            ));
+        }
+        for (dst, src) in params.iter_mut().zip(&self.params) {
+            if dst.len() != src.len() {
+                return Err(Error::config("snapshot", "taken from this run", src.len()));
+            }
+        }
+        for (dst, src) in params.iter_mut().zip(&self.params) {
+            dst.copy_from_slice(src);
+        }
+        for (dst, src) in adams.iter_mut().zip(&self.adams) {
+            dst.m.copy_from_slice(&src.m);
+            dst.v.copy_from_slice(&src.v);
+            dst.t = src.t;
+        }
+        Ok(())
+    }
+
+    /// The step the snapshot was taken at.
+    pub fn step(&self) -> u64 {
+        self.step
+    }
+
+    /// The occupancy grid of a fast run's snapshot.
+    pub(crate) fn grid(&self) -> Option<&sampling::OccupancyGrid> {
+        self.grid.as_ref()
+    }
+}
+
+/// Whether every value of every buffer is finite.
+pub(crate) fn all_finite(params: &[&[f32]]) -> bool {
+    use rayon::prelude::*;
+    params.iter().all(|p| p.par_iter().all(|v| v.is_finite()))
+}
+
+/// The fault-injection hook of the trainers (for tests of the loops' guards): the loss of the
+/// listed 1-based steps is replaced by NaN before the pre-update check.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Faults {
+    pub(crate) steps: Vec<u64>,
+}
+
+impl Faults {
+    /// The loss a step reports: NaN at an injected step.
+    pub(crate) fn loss(&self, step: u64, loss: f64) -> f64 {
+        if self.steps.contains(&step) {
+            f64::NAN
+        } else {
+            loss
+        }
+    }
+}
+
 /// The rays of every pixel of view `view` of a split, in image order.
 pub fn view_rays(split: &scene::Split, view: usize) -> Result<camera::Rays> {
     Ok(split.image_rays(view)?)
@@ -106,6 +195,8 @@ pub struct Trainer {
     ws: Workspace,
     rays: TrainRays,
     step: u64,
+    lr_scale: f64,
+    faults: Faults,
     scratch: Scratch,
 }
 
@@ -163,6 +254,8 @@ impl Trainer {
             ws: Workspace::default(),
             rays: TrainRays::from_split(train)?,
             step,
+            lr_scale: 1.0,
+            faults: Faults::default(),
             scratch: Scratch::default(),
         })
     }
@@ -185,6 +278,51 @@ impl Trainer {
     /// Steps taken so far.
     pub fn step_count(&self) -> u64 {
         self.step
+    }
+
+    /// Passes over the next step without training (after it failed: the parameters are as
+    /// they were; the step after draws a new batch).
+    pub fn skip_step(&mut self) {
+        self.step += 1;
+    }
+
+    /// The factor on the configured learning rate (1 unless a guard lowered it).
+    pub fn lr_scale(&self) -> f64 {
+        self.lr_scale
+    }
+
+    /// Sets the factor on the configured learning rate, in (0, 1].
+    pub fn set_lr_scale(&mut self, scale: f64) -> Result<()> {
+        if !(scale > 0.0 && scale <= 1.0) {
+            return Err(Error::config("learning-rate scale", "in (0, 1]", scale));
+        }
+        self.lr_scale = scale;
+        Ok(())
+    }
+
+    /// Whether every parameter is finite (checked before a checkpoint is written).
+    pub fn params_finite(&self) -> bool {
+        let nets = self.field.networks();
+        all_finite(&nets.map(|(_, n)| n.params()))
+    }
+
+    /// The parameters and optimiser state now.
+    pub fn snapshot(&self) -> Snapshot {
+        let nets = self.field.networks();
+        Snapshot::take(self.step, &nets.map(|(_, n)| n.params()), &self.adams, None)
+    }
+
+    /// Goes back to the parameters and optimiser state of `snapshot`, keeping the step count
+    /// and the learning-rate scale.
+    pub fn restore(&mut self, snapshot: &Snapshot) -> Result<()> {
+        snapshot.put_back(&mut self.field.params_mut(), &mut self.adams)
+    }
+
+    /// Test hook: the loss of these 1-based steps is taken as NaN (to exercise the guards of
+    /// the training loops; the CLI's hidden `--inject-nan-steps`).
+    #[doc(hidden)]
+    pub fn inject_nan_loss_at(&mut self, steps: Vec<u64>) {
+        self.faults = Faults { steps };
     }
 
     /// Bytes of the chunk workspace (the forward caches and gradient buffers of one chunk).
@@ -276,9 +414,9 @@ impl Trainer {
                 .backward(&sc.d_sigma, &sc.d_rgbs, &mut self.ws, &mut self.grads)?;
             r0 = r1;
         }
-        let loss = sse * norm;
+        let loss = self.faults.loss(self.step + 1, sse * norm);
         check_step(loss, self.grads.all_finite(), self.step + 1)?;
-        let lr = tc.lr_at(self.step);
+        let lr = (tc.lr_at(self.step) as f64 * self.lr_scale) as f32;
         let params = self.field.params_mut();
         for ((adam, p), g) in self.adams.iter_mut().zip(params).zip(self.grads.parts()) {
             adam.config.lr = lr;

@@ -13,7 +13,7 @@ use volume::{
 use crate::error::{Error, Result};
 use crate::fast::config::FastConfig;
 use crate::fast::field::{FastCache, FastField, FastGrads};
-use crate::train::{check_step, TrainRays};
+use crate::train::{all_finite, check_step, Faults, Snapshot, TrainRays};
 
 /// What one step of the fast trainer measured.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -45,6 +45,8 @@ pub struct FastTrainer {
     rays: TrainRays,
     step: u64,
     batch_rays: usize,
+    lr_scale: f64,
+    faults: Faults,
     cache: FastCache,
 }
 
@@ -250,6 +252,8 @@ impl FastTrainer {
             grid,
             rays,
             step,
+            lr_scale: 1.0,
+            faults: Faults::default(),
             cache: FastCache::default(),
         })
     }
@@ -277,6 +281,58 @@ impl FastTrainer {
     /// Steps taken.
     pub fn step_count(&self) -> u64 {
         self.step
+    }
+
+    /// Passes over the next step without training (after it failed: the parameters are as
+    /// they were; the step after draws a new batch).
+    pub fn skip_step(&mut self) {
+        self.step += 1;
+    }
+
+    /// The factor on the configured learning rate (1 unless a guard lowered it).
+    pub fn lr_scale(&self) -> f64 {
+        self.lr_scale
+    }
+
+    /// Sets the factor on the configured learning rate, in (0, 1].
+    pub fn set_lr_scale(&mut self, scale: f64) -> Result<()> {
+        if !(scale > 0.0 && scale <= 1.0) {
+            return Err(Error::config("learning-rate scale", "in (0, 1]", scale));
+        }
+        self.lr_scale = scale;
+        Ok(())
+    }
+
+    /// Whether every parameter is finite (checked before a checkpoint is written).
+    pub fn params_finite(&self) -> bool {
+        all_finite(&self.field.params())
+    }
+
+    /// The parameters, optimiser state and occupancy grid now.
+    pub fn snapshot(&self) -> Snapshot {
+        Snapshot::take(
+            self.step,
+            &self.field.params(),
+            &self.adams,
+            Some(&self.grid),
+        )
+    }
+
+    /// Goes back to the parameters, optimiser state and occupancy grid of `snapshot`, keeping
+    /// the step count and the learning-rate scale.
+    pub fn restore(&mut self, snapshot: &Snapshot) -> Result<()> {
+        snapshot.put_back(&mut self.field.params_mut(), &mut self.adams)?;
+        if let Some(g) = snapshot.grid() {
+            self.grid = g.clone();
+        }
+        Ok(())
+    }
+
+    /// Test hook: the loss of these 1-based steps is taken as NaN (to exercise the guards of
+    /// the training loops; the CLI's hidden `--inject-nan-steps`).
+    #[doc(hidden)]
+    pub fn inject_nan_loss_at(&mut self, steps: Vec<u64>) {
+        self.faults = Faults { steps };
     }
 
     /// Rays the next batch will have.
@@ -431,9 +487,9 @@ impl FastTrainer {
         )?;
         self.field
             .backward(&d_sigma, &d_rgbs, &mut self.cache, &mut self.grads)?;
-        let loss = sse * norm;
+        let loss = self.faults.loss(self.step + 1, sse * norm);
         check_step(loss, self.grads.all_finite(), self.step + 1)?;
-        let lr = self.config.lr_at(self.step);
+        let lr = (self.config.lr_at(self.step) as f64 * self.lr_scale) as f32;
         for ((adam, p), g) in self
             .adams
             .iter_mut()
