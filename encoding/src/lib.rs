@@ -83,6 +83,6 @@ pub use error::Error;
 pub use hashgrid::{
     huge_page_buffer, HashGrid, HashGridConfig, MAX_LEVELS, MAX_LOG2_TABLE_SIZE, MAX_RESOLUTION,
 };
-pub use positional::{PositionalEncoding, MAX_FREQS};
+pub use positional::{ArgumentReduction, PositionalEncoding, MAX_FREQS};
 pub use sh::{SphericalHarmonics, MAX_SH_DEGREE};
 pub use traits::Encoding;

@@ -17,6 +17,39 @@ const ROWS_PER_TASK: usize = 1024;
 /// contiguous (vectorisable) loop into a small buffer, then placed into the output rows.
 const BLOCK_VALUES: usize = 192;
 
+/// How the arguments `2^k pi x` of the sin/cos terms are formed.
+///
+/// [`ArgumentReduction::Exact`] (the default, and what every model in the workspace uses)
+/// never forms the argument: it reduces `2^(k+1) x` exactly and evaluates on the reduced
+/// quarter period (see the [crate docs](crate#accuracy)), so every term is accurate to about
+/// 1e-7 whatever `k`. [`ArgumentReduction::NaiveF32`] is the textbook formula
+/// `((2^k * PI) * x).sin()` with the product rounded to `f32`; its error grows as
+/// `|2^k pi x| * 2^-24` (about 0.05 at `k = 19`, `x = 1`, and the terms are noise from
+/// `k ~ 23` on). It exists so that the accuracy study (`docs/stability.md`) can train the
+/// same model with either; do not use it otherwise.
+///
+/// ```
+/// use encoding::{ArgumentReduction, Encoding, PositionalEncoding};
+///
+/// let x = [0.3f32];
+/// let exact = PositionalEncoding::new(1, 20)?;
+/// let naive = exact.with_reduction(ArgumentReduction::NaiveF32);
+/// let (e, n) = (exact.encode(&x)?, naive.encode(&x)?);
+/// // sin(2^19 pi x) is the last-but-one term: index 1 + 2 * 19.
+/// let want = ((1u64 << 19) as f64 * std::f64::consts::PI * x[0] as f64).sin();
+/// assert!((e[39] as f64 - want).abs() < 1e-6);
+/// assert!((n[39] as f64 - want).abs() > 1e-3);
+/// # Ok::<(), encoding::Error>(())
+/// ```
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ArgumentReduction {
+    /// Exact argument reduction: about 1e-7 absolute error at every frequency.
+    #[default]
+    Exact,
+    /// `sin(fl(fl(2^k pi) x))` in `f32` (the naive formula), for studies of its error only.
+    NaiveF32,
+}
+
 /// Sinusoidal positional encoding of `d`-dimensional points with `L` frequencies.
 ///
 /// For an input row `x = (x_1, ..., x_d)` the output row is, in the course's (and NeRF's)
@@ -36,7 +69,8 @@ const BLOCK_VALUES: usize = 192;
 /// `o = d` with the raw input and 0 without. `L = 0` gives only the raw input.
 ///
 /// Arguments are reduced exactly (see the [crate docs](crate#accuracy)), so the terms are
-/// accurate to about 1e-7 at every frequency. The backward is
+/// accurate to about 1e-7 at every frequency ([`ArgumentReduction`] selects the naive `f32`
+/// formula instead, for studies). The backward is
 /// `dL/dx_j = g[x_j] + sum_k 2^k pi (g[sin_kj] cos(2^k pi x_j) - g[cos_kj] sin(2^k pi x_j))`,
 /// using the same reduction. Batches are split into fixed chunks of rows run in parallel with
 /// rayon; the result is bit-for-bit independent of the thread count and of how the caller
@@ -57,6 +91,7 @@ pub struct PositionalEncoding {
     dims: usize,
     num_freqs: usize,
     include_input: bool,
+    reduction: ArgumentReduction,
 }
 
 impl PositionalEncoding {
@@ -88,7 +123,35 @@ impl PositionalEncoding {
             dims,
             num_freqs,
             include_input,
+            reduction: ArgumentReduction::Exact,
         })
+    }
+
+    /// The same encoding with the sin/cos arguments formed as `reduction` says (the default
+    /// is [`ArgumentReduction::Exact`]; the naive `f32` formula is for accuracy studies).
+    pub fn with_reduction(mut self, reduction: ArgumentReduction) -> Self {
+        self.reduction = reduction;
+        self
+    }
+
+    /// How the sin/cos arguments are formed.
+    pub fn reduction(&self) -> ArgumentReduction {
+        self.reduction
+    }
+
+    /// `sin[i], cos[i] = sin, cos(2^k pi x[i])` by this encoding's argument reduction.
+    #[inline]
+    fn sincos(&self, x: &[f32], k: u32, sin: &mut [f32], cos: &mut [f32]) {
+        match self.reduction {
+            ArgumentReduction::Exact => sincos_pi_pow2(x, k, sin, cos),
+            ArgumentReduction::NaiveF32 => {
+                let w = std::f32::consts::PI * (1u32 << k) as f32; // exact: a power of two
+                for ((s, c), &x) in sin.iter_mut().zip(cos.iter_mut()).zip(x) {
+                    let arg = w * x;
+                    (*s, *c) = (arg.sin(), arg.cos());
+                }
+            }
+        }
     }
 
     /// Input dimension `d`.
@@ -134,7 +197,7 @@ impl PositionalEncoding {
                 }
             }
             for k in 0..self.num_freqs {
-                sincos_pi_pow2(xb, k as u32, &mut sin[..m], &mut cos[..m]);
+                self.sincos(xb, k as u32, &mut sin[..m], &mut cos[..m]);
                 let (so, co) = (o + 2 * k * d, o + (2 * k + 1) * d);
                 for ((sr, cr), or) in sin[..m]
                     .chunks_exact(d)
@@ -168,7 +231,7 @@ impl PositionalEncoding {
                 gxb.fill(0.0);
             }
             for k in 0..self.num_freqs {
-                sincos_pi_pow2(xb, k as u32, &mut sin[..m], &mut cos[..m]);
+                self.sincos(xb, k as u32, &mut sin[..m], &mut cos[..m]);
                 // d/dx sin(w x) = w cos(w x), d/dx cos(w x) = -w sin(w x), w = 2^k pi.
                 let w = std::f32::consts::PI * (1u32 << k) as f32;
                 let (so, co) = (o + 2 * k * d, o + (2 * k + 1) * d);

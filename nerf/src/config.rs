@@ -16,6 +16,29 @@ pub enum DensityActivation {
     Relu,
     /// `sigma = ln(1 + e^x)` (smooth, never exactly 0: no dead units at initialisation).
     Softplus,
+    /// `sigma = ln(1 + e^(x - 1))`, mip-NeRF's shifted softplus (serde name
+    /// `shifted_softplus`): smooth like [`DensityActivation::Softplus`], but a pre-activation
+    /// near 0 (as at initialisation) gives `sigma ~ 0.31` instead of 0.69, so a fresh field
+    /// starts less foggy. `docs/stability.md` compares the three.
+    ShiftedSoftplus,
+}
+
+/// `ln(1 + e^x)`, exactly `x` above 15 (where `ln(1 + e^-x) < 3.1e-7` is below half an ulp of
+/// `x`), never overflowing; `e^x` underflows harmlessly to 0 for very negative `x`.
+#[inline]
+fn softplus(x: f32) -> f32 {
+    if x > 15.0 {
+        x
+    } else {
+        x.exp().ln_1p()
+    }
+}
+
+/// `1 / (1 + e^-x)`, the derivative of [`softplus`]: in `[0, 1]` for every `x` (`e^-x = inf`
+/// gives exactly 0, never NaN).
+#[inline]
+fn logistic(x: f32) -> f32 {
+    1.0 / (1.0 + (-x).exp())
 }
 
 impl DensityActivation {
@@ -24,17 +47,13 @@ impl DensityActivation {
     pub fn apply(self, x: f32) -> f32 {
         match self {
             DensityActivation::Relu => x.max(0.0),
-            DensityActivation::Softplus => {
-                if x > 15.0 {
-                    x
-                } else {
-                    x.exp().ln_1p()
-                }
-            }
+            DensityActivation::Softplus => softplus(x),
+            DensityActivation::ShiftedSoftplus => softplus(x - 1.0),
         }
     }
 
-    /// `d sigma / d x` at the pre-activation `x` (ReLU: 1 for `x > 0`, else 0).
+    /// `d sigma / d x` at the pre-activation `x` (ReLU: 1 for `x > 0`, else 0; softplus:
+    /// `1 / (1 + e^-x)`; shifted softplus: `1 / (1 + e^-(x - 1))`).
     #[inline]
     pub fn derivative(self, x: f32) -> f32 {
         match self {
@@ -45,7 +64,8 @@ impl DensityActivation {
                     0.0
                 }
             }
-            DensityActivation::Softplus => 1.0 / (1.0 + (-x).exp()),
+            DensityActivation::Softplus => logistic(x),
+            DensityActivation::ShiftedSoftplus => logistic(x - 1.0),
         }
     }
 }

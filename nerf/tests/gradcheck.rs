@@ -134,6 +134,10 @@ fn gradients_of_rendered_colour_match_finite_differences_at_ordinary_inputs() {
             "relu density, no view dependence",
             tiny(DensityActivation::Relu, None),
         ),
+        (
+            "shifted softplus density, view-dependent",
+            tiny(DensityActivation::ShiftedSoftplus, Some(1)),
+        ),
     ] {
         let c = case(name, cfg, 1.0, 1.0);
         assert_gradients(&c, &Config::default().with_step(2e-3), 0.1);
@@ -158,5 +162,61 @@ fn gradients_match_at_extreme_inputs() {
             bias,
         );
         assert_gradients(&c, &Config::default().with_step(step), 0.2);
+    }
+}
+
+#[test]
+fn shifted_softplus_gradients_match_at_extreme_pre_activations() {
+    // Shifted softplus, sigma = ln(1 + e^(x - 1)), far from its bend: a head bias of +60
+    // (sigma ~ 59, linear regime, transmittance ~ 0 after the first sample), of -30
+    // (sigma ~ e^-31 ~ 3e-14: the density path is almost closed, the gradient flows through
+    // the colour and a tiny but exact dL/dsigma), and far points (|x| up to 100).
+    for (name, spread, bias, step) in [
+        (
+            "shifted softplus, large positive pre-activation",
+            1.0,
+            60.0,
+            1e-3,
+        ),
+        (
+            "shifted softplus, large negative pre-activation",
+            1.0,
+            -30.0,
+            1e-3,
+        ),
+        ("shifted softplus, far points", 100.0, 1.0, 1e-4),
+    ] {
+        let c = case(
+            name,
+            tiny(DensityActivation::ShiftedSoftplus, Some(1)),
+            spread,
+            bias,
+        );
+        assert_gradients(&c, &Config::default().with_step(step), 0.2);
+    }
+}
+
+#[test]
+fn shifted_softplus_derivative_matches_finite_differences_of_apply() {
+    // The activation alone, in f64 central differences of its f32 values, over ordinary and
+    // extreme pre-activations (softplus(x - 1) is exactly x - 1 above 16, e^(x - 1) far below).
+    let act = DensityActivation::ShiftedSoftplus;
+    for x in [
+        -80.0f32, -30.0, -5.0, -1.0, 0.0, 0.5, 1.0, 2.0, 5.0, 15.9, 16.1, 40.0, 1e4,
+    ] {
+        let h = 1e-2f32 * x.abs().max(1.0);
+        let fd = (act.apply(x + h) as f64 - act.apply(x - h) as f64) / (2.0 * h as f64);
+        let d = act.derivative(x) as f64;
+        let x1 = x as f64 - 1.0;
+        let exact = 1.0 / (1.0 + (-x1).exp());
+        assert!(
+            (d - exact).abs() <= 1e-6 * exact.max(1e-30) + 1e-37,
+            "x = {x}: {d} vs {exact}"
+        );
+        assert!(
+            (fd - d).abs() <= 2e-3 * d.max(1e-3),
+            "x = {x}: FD {fd} vs {d}"
+        );
+        assert!(act.apply(x).is_finite() && act.apply(x) >= 0.0);
     }
 }
