@@ -22,12 +22,19 @@ pub struct Target {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Conversion {
     source: ColorType,
+    palette: bool,
 }
 
 impl Conversion {
     /// The pixel format of the source image.
     pub fn source(&self) -> ColorType {
         self.source
+    }
+
+    /// Whether the file stored palette indices (a PNG of colour type 3), expanded to their
+    /// colours.
+    pub fn palette_expanded(&self) -> bool {
+        self.palette
     }
 
     /// Whether an alpha channel was dropped (the colour is kept as stored, not composited
@@ -62,9 +69,16 @@ impl fmt::Display for Conversion {
             (false, true) => "grayscale+alpha",
             (false, false) => "grayscale",
         };
-        let kind = if float { " float" } else { "" };
+        let kind = match (float, self.palette) {
+            (true, _) => " float",
+            (false, true) => " palette",
+            (false, false) => "",
+        };
         write!(f, "converted {bits}-bit{kind} {layout} to 8-bit RGB")?;
         let mut notes = Vec::new();
+        if self.palette {
+            notes.push("palette expanded");
+        }
         if self.gray_expanded() {
             notes.push("gray copied to R, G and B");
         }
@@ -118,10 +132,84 @@ impl Target {
             other => {
                 let conversion = Conversion {
                     source: other.color(),
+                    palette: false,
                 };
                 Ok((Target::from_rgb(&other.to_rgb8())?, Some(conversion)))
             }
         }
+    }
+
+    /// [`Target::from_dynamic`] of an image decoded from the file bytes `encoded`, which also
+    /// tells a palette PNG (colour type 3), whose colours the decoder has already expanded to
+    /// 8-bit RGB(A): its conversion says `palette expanded`.
+    ///
+    /// ```
+    /// use image::{DynamicImage, RgbImage};
+    /// let img = DynamicImage::ImageRgb8(RgbImage::new(2, 2));
+    /// // Not a palette PNG (here not a PNG at all): as from_dynamic.
+    /// let (_, conv) = field2d::Target::from_decoded(&img, b"...")?;
+    /// assert!(conv.is_none());
+    /// # Ok::<(), field2d::Error>(())
+    /// ```
+    ///
+    /// Errors: an image with no pixels.
+    pub fn from_decoded(
+        image: &DynamicImage,
+        encoded: &[u8],
+    ) -> Result<(Target, Option<Conversion>), Error> {
+        let (target, conversion) = Target::from_dynamic(image)?;
+        if !is_palette_png(encoded) {
+            return Ok((target, conversion));
+        }
+        let conversion = Conversion {
+            source: image.color(),
+            palette: true,
+        };
+        Ok((target, Some(conversion)))
+    }
+
+    /// The most pixels (`width * height`) [`Target::decode`] accepts: 2^25 (e.g. 8192 x 4096);
+    /// the target's colours then take at most 384 MiB.
+    pub const MAX_PIXELS: u64 = 1 << 25;
+
+    /// Decodes the bytes of a PNG or JPEG file (the format told by the content) into a target,
+    /// converting other pixel formats as [`Target::from_decoded`] does. The size is read from
+    /// the header first: more than [`Target::MAX_PIXELS`] pixels is refused before any pixel
+    /// is decoded or allocated (a 500-byte JPEG can claim 360 megapixels).
+    ///
+    /// ```
+    /// let mut png = Vec::new();
+    /// image::RgbImage::new(3, 2)
+    ///     .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+    ///     .unwrap();
+    /// let (t, conv) = field2d::Target::decode(&png).unwrap();
+    /// assert_eq!((t.width(), t.height(), conv), (3, 2, None));
+    /// assert!(field2d::Target::decode(b"not an image").is_err());
+    /// ```
+    ///
+    /// Errors: the `image` crate's (unknown format, truncated or corrupt data), a decoding
+    /// error naming the size for a header over the limit or with no pixels.
+    pub fn decode(bytes: &[u8]) -> image::ImageResult<(Target, Option<Conversion>)> {
+        use image::error::{DecodingError, ImageFormatHint};
+        use image::ImageDecoder;
+        let reader = image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format()?;
+        let hint = match reader.format() {
+            Some(f) => ImageFormatHint::Exact(f),
+            None => ImageFormatHint::Unknown,
+        };
+        let decoder = reader.into_decoder()?;
+        let (w, h) = decoder.dimensions();
+        let refuse =
+            |reason: String| image::ImageError::Decoding(DecodingError::new(hint.clone(), reason));
+        if w as u64 * h as u64 > Self::MAX_PIXELS {
+            return Err(refuse(format!(
+                "the header claims {w}x{h} pixels, more than the limit of {} pixels; refused before decoding",
+                Self::MAX_PIXELS
+            )));
+        }
+        let image = DynamicImage::from_decoder(decoder)?;
+        Target::from_decoded(&image, bytes)
+            .map_err(|e| refuse(format!("the header claims {w}x{h} pixels: {e}")))
     }
 
     /// A target from colours `data: [height, width, 3]`, each finite and in [0, 1].
@@ -249,10 +337,69 @@ pub(crate) fn sum_sq_diff(a: &[f32], b: &[f32]) -> f64 {
         .sum()
 }
 
+/// Whether `bytes` start as a PNG whose IHDR says colour type 3 (palette indices): the
+/// 8-byte signature, the IHDR chunk's length and name, width, height, bit depth, colour type.
+fn is_palette_png(bytes: &[u8]) -> bool {
+    bytes.len() >= 26
+        && bytes.starts_with(b"\x89PNG\r\n\x1a\n")
+        && &bytes[12..16] == b"IHDR"
+        && bytes[25] == 3
+}
+
 fn check_size(width: u32, height: u32) -> Result<(), Error> {
     if width == 0 || height == 0 {
         Err(Error::EmptyImage { width, height })
     } else {
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The first 26 bytes of a PNG: signature, IHDR length and name, 2x2, depth 8, `colour`.
+    fn png_head(colour: u8) -> Vec<u8> {
+        let mut b = b"\x89PNG\r\n\x1a\n\x00\x00\x00\x0dIHDR".to_vec();
+        b.extend_from_slice(&[0, 0, 0, 2, 0, 0, 0, 2, 8, colour]);
+        b
+    }
+
+    #[test]
+    fn decode_refuses_an_absurd_header_before_decoding() {
+        // A small grayscale JPEG whose frame header (SOF0) is patched to claim 31237 x 11523
+        // pixels (360 M), as the fuzzer's input that made the old path decode it and allocate
+        // 4.3 GB of colours.
+        let mut jpeg = Vec::new();
+        DynamicImage::ImageLuma8(image::GrayImage::new(8, 8))
+            .write_to(
+                &mut std::io::Cursor::new(&mut jpeg),
+                image::ImageFormat::Jpeg,
+            )
+            .unwrap();
+        let sof = jpeg.windows(2).position(|w| w == [0xff, 0xc0]).unwrap();
+        jpeg[sof + 5..sof + 9].copy_from_slice(&[0x2d, 0x03, 0x7a, 0x05]);
+        let err = Target::decode(&jpeg).unwrap_err().to_string();
+        assert!(
+            err.contains("the header claims 31237x11523 pixels, more than the limit"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn palette_pngs_are_noted_as_expanded() {
+        let img = DynamicImage::ImageRgb8(RgbImage::new(2, 2));
+        let (_, conv) = Target::from_decoded(&img, &png_head(3)).unwrap();
+        let conv = conv.unwrap();
+        assert!(conv.palette_expanded());
+        assert_eq!(
+            conv.to_string(),
+            "converted 8-bit palette RGB to 8-bit RGB (palette expanded)"
+        );
+        // Colour type 2 (truecolour RGB): taken as it is.
+        assert!(Target::from_decoded(&img, &png_head(2))
+            .unwrap()
+            .1
+            .is_none());
     }
 }

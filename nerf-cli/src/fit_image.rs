@@ -4,13 +4,12 @@
 //! Everything is validated before anything is written: the flags, then the image, then the
 //! run directory (created and checked for writability).
 
-use std::io::Cursor;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, bail, Context, Result};
 use artifacts::{Chart, MetricsWriter, Series, TensorRef, CONFIG_KEY};
-use field2d::image::{self, imageops, RgbImage};
+use field2d::image::{imageops, RgbImage};
 use field2d::{rgb8_from_colors, FieldConfig, SweepGrid, Target, Trainer};
 use serde::Serialize;
 
@@ -220,13 +219,10 @@ pub fn load_image(path: &Path) -> Result<Input> {
     if bytes.is_empty() {
         bail!("{} is empty (0 bytes), not an image", path.display());
     }
-    let decoded = image::ImageReader::new(Cursor::new(bytes))
-        .with_guessed_format()
-        .with_context(|| format!("cannot read {}", path.display()))?
-        .decode()
+    // The header's size is checked before anything is decoded (a 483-byte JPEG can claim
+    // 360 megapixels: the `image` fuzz target found one).
+    let (target, conversion) = Target::decode(&bytes)
         .with_context(|| format!("cannot decode {} as a PNG or JPEG image", path.display()))?;
-    let (target, conversion) =
-        Target::from_dynamic(&decoded).with_context(|| format!("cannot fit {}", path.display()))?;
     let input = Input {
         path: path.to_path_buf(),
         target,

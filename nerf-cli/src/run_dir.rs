@@ -19,6 +19,19 @@ pub fn create(dir: &Path) -> anyhow::Result<()> {
         .with_context(|| format!("cannot use {} as the run directory", dir.display()))
 }
 
+/// [`create`] `dir`, then run `f`; if `f` fails, the directories this call created are
+/// removed again (only if still empty), so that a run refused after its directory was checked
+/// (say, its model) leaves nothing behind either.
+pub fn create_then<T>(dir: &Path, f: impl FnOnce() -> anyhow::Result<T>) -> anyhow::Result<T> {
+    let created = missing_ancestors(dir);
+    create(dir)?;
+    f().inspect_err(|_| {
+        for d in &created {
+            let _ = std::fs::remove_dir(d);
+        }
+    })
+}
+
 /// `dir` and those of its ancestors that do not exist yet, deepest first.
 fn missing_ancestors(dir: &Path) -> Vec<PathBuf> {
     dir.ancestors()

@@ -133,6 +133,9 @@ pub fn load(dir_or_file: impl AsRef<Path>) -> Result<Loaded> {
     // The header only, to know the architecture and so the tensors to expect.
     let header: Header<NerfConfig> = read_header(&path, FORMAT, |c: &NerfConfig| c.validate())?;
     let config = header.config.clone();
+    // Before anything is allocated: a configuration the file cannot hold (a corrupt or
+    // edited `config`, e.g. width 4096 and depth 4096) is refused from its size.
+    header.check_capacity(spec_min_values(&config.model))?;
     let meta_u64 = |key: &str| header.u64(key);
     let step = meta_u64("step")?;
     let mut field = RadianceField::new(&config.model)?;
@@ -185,6 +188,10 @@ pub fn load(dir_or_file: impl AsRef<Path>) -> Result<Loaded> {
     })
 }
 
+/// A configuration read from a checkpoint that needs more than this many bytes of tensors is
+/// checked against the file's size before anything is allocated (64 MiB).
+pub const CAPACITY_SLACK_BYTES: u64 = 64 << 20;
+
 /// A checkpoint's header read for loading: its metadata, whose `format` was checked, and the
 /// configuration parsed from its `config` entry and validated.
 pub(crate) struct Header<C> {
@@ -194,6 +201,8 @@ pub(crate) struct Header<C> {
     pub metadata: std::collections::BTreeMap<String, String>,
     /// The configuration.
     pub config: C,
+    /// The file's length in bytes.
+    pub file_len: u64,
 }
 
 impl<C> Header<C> {
@@ -203,6 +212,21 @@ impl<C> Header<C> {
             path: self.path.clone(),
             reason,
         }
+    }
+
+    /// Refuses a configuration whose tensors (`values` f32 values at least: parameters and the
+    /// two Adam moments) need more than [`CAPACITY_SLACK_BYTES`] and cannot fit in the file,
+    /// before any of them is allocated. (A smaller mismatch is left to the tensor-by-tensor
+    /// check, whose message names the tensor and both shapes.)
+    pub fn check_capacity(&self, values: u128) -> Result<()> {
+        let bytes = values.saturating_mul(4);
+        if bytes > self.file_len as u128 && bytes > CAPACITY_SLACK_BYTES as u128 {
+            return Err(self.bad(format!(
+                "its configuration needs at least {values} values ({bytes} bytes), but the file has {} bytes (truncated or corrupt, or written with another configuration?)",
+                self.file_len
+            )));
+        }
+        Ok(())
     }
 
     /// The metadata entry `key` as an integer.
@@ -227,6 +251,9 @@ pub(crate) fn read_header<C: serde::de::DeserializeOwned>(
         reason,
     };
     let metadata = artifacts::load_checkpoint_metadata(path)?;
+    let file_len = std::fs::metadata(path)
+        .map_err(|e| bad(format!("cannot read: {e}")))?
+        .len();
     match metadata.get("format") {
         Some(f) if f == format => {}
         Some(f) => return Err(bad(format!("format `{f}`, expected `{format}`"))),
@@ -242,7 +269,20 @@ pub(crate) fn read_header<C: serde::de::DeserializeOwned>(
         path: path.to_path_buf(),
         metadata,
         config,
+        file_len,
     })
+}
+
+/// A lower bound of the f32 values a spec checkpoint of `m` holds: the weights of the trunk
+/// (`enc x width`, then `depth - 1` of `width x width`), the head (`width x (1 + feature)`)
+/// and the colour branch (`feature x colour_width + colour_width x 3`), times 3 (parameters
+/// and both Adam moments). Biases, skips and directions only add to it.
+pub(crate) fn spec_min_values(m: &crate::config::ModelConfig) -> u128 {
+    let (w, d) = (m.width as u128, m.depth as u128);
+    let enc = 3 + 6 * m.pos_freqs as u128;
+    let (f, c) = (m.feature as u128, m.colour_width as u128);
+    let weights = enc * w + d.saturating_sub(1) * w * w + w * (1 + f) + f * c + 3 * c;
+    3 * weights
 }
 
 /// Resumes training from a run directory on the given training split.

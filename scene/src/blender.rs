@@ -7,8 +7,9 @@ use rayon::prelude::*;
 use serde::Deserialize;
 
 use crate::dataset::{Background, Dataset, Split};
+use crate::decode::{conversion_notes, decode_image};
 use crate::error::{Error, Result};
-use crate::image_ops::{decode_rgba, rgb_on};
+use crate::image_ops::rgb_on;
 
 /// Ray bounds of the Blender synthetic scenes.
 pub const BLENDER_NEAR: f32 = 2.0;
@@ -56,10 +57,11 @@ struct Frame {
 /// Bounds are [`BLENDER_NEAR`], [`BLENDER_FAR`].
 pub fn load_blender(dir: impl AsRef<Path>, options: &BlenderOptions) -> Result<Dataset> {
     let dir = dir.as_ref();
-    let train = load_blender_split(dir, "train", options)?;
+    let mut notes = Vec::new();
+    let train = load_split_noting(dir, "train", options, &mut notes)?;
     let val_json = dir.join("transforms_val.json");
     let val = if val_json.exists() {
-        Some(load_blender_split(dir, "val", options)?)
+        Some(load_split_noting(dir, "val", options, &mut notes)?)
     } else {
         None
     };
@@ -72,6 +74,7 @@ pub fn load_blender(dir: impl AsRef<Path>, options: &BlenderOptions) -> Result<D
         far: BLENDER_FAR,
         background: options.background,
         aabb: None,
+        notes,
     })
 }
 
@@ -86,11 +89,20 @@ pub fn load_blender_split(
     split: &str,
     options: &BlenderOptions,
 ) -> Result<Split> {
+    load_split_noting(dir.as_ref(), split, options, &mut Vec::new())
+}
+
+/// [`load_blender_split`], adding to `notes` what was converted ([`Dataset::notes`]).
+fn load_split_noting(
+    dir: &Path,
+    split: &str,
+    options: &BlenderOptions,
+    notes: &mut Vec<String>,
+) -> Result<Split> {
     let factor = options.downscale;
     if factor == 0 {
         return Err(Error::InvalidDownscale(factor));
     }
-    let dir = dir.as_ref();
     let json = dir.join(format!("transforms_{split}.json"));
     let t = read_transforms(&json)?;
     let frames = &t.frames[..options.max_frames.unwrap_or(usize::MAX).min(t.frames.len())];
@@ -112,7 +124,13 @@ pub fn load_blender_split(
         .collect::<Result<Vec<_>>>()?;
     let (w, h) = (images[0].1, images[0].2);
     let mut pixels = Vec::with_capacity(images.len() * w as usize * h as usize * 3);
-    for (p, (img, iw, ih)) in paths.iter().zip(images) {
+    let conversions: Vec<_> = paths
+        .iter()
+        .cloned()
+        .zip(images.iter().map(|i| i.3.clone()))
+        .collect();
+    notes.extend(conversion_notes(&json, &conversions));
+    for (p, (img, iw, ih, _)) in paths.iter().zip(images) {
         if (iw, ih) != (w, h) {
             return Err(Error::ImageSize {
                 path: p.clone(),
@@ -195,9 +213,13 @@ fn resolve_image(dir: &Path, json: &Path, frame: usize, file_path: &str) -> Resu
         })
 }
 
-/// Decodes, composites and downscales one image: `([h / f, w / f, 3], w / f, h / f)`.
-fn load_image(path: &Path, bg: Background, factor: u32) -> Result<(Vec<f32>, u32, u32)> {
-    let img = decode_rgba(path)?;
+/// Decodes, composites and downscales one image: `([h / f, w / f, 3], w / f, h / f)` and
+/// what the conversion did if it was not 8-bit RGB.
+type Loaded = (Vec<f32>, u32, u32, Option<String>);
+fn load_image(path: &Path, bg: Background, factor: u32) -> Result<Loaded> {
+    let decoded = decode_image(path)?;
+    let conversion = decoded.conversion(bg);
+    let img = decoded.rgba;
     let (w, h) = img.dimensions();
     if w % factor != 0 || h % factor != 0 {
         return Err(Error::ImageSize {
@@ -207,5 +229,5 @@ fn load_image(path: &Path, bg: Background, factor: u32) -> Result<(Vec<f32>, u32
             reason: format!("not divisible by the downscale factor {factor}"),
         });
     }
-    Ok((rgb_on(&img, bg, factor), w / factor, h / factor))
+    Ok((rgb_on(&img, bg, factor), w / factor, h / factor, conversion))
 }

@@ -225,6 +225,11 @@ pub struct Dataset {
     /// [`Aabb::from_ngp_scale`]); `None` for the course npz and the Blender scenes, whose
     /// bounds are only `[near, far]`.
     pub aabb: Option<Aabb>,
+    /// One line per kind of pixel-format conversion done on load, naming the first file and
+    /// what was done (`.../r_0.png and 99 more frames of transforms_train.json: converted
+    /// 8-bit RGBA to RGB (alpha composited on black)`); empty when every image was 8-bit RGB.
+    /// A command line prints each as a `note:`.
+    pub notes: Vec<String>,
 }
 
 /// An axis-aligned box in world units: `min <= x <= max` per axis.

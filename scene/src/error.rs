@@ -131,6 +131,30 @@ pub enum Error {
         #[source]
         source: image::ImageError,
     },
+    /// An image file is empty or is neither a PNG nor a JPEG.
+    #[error("{}: not a PNG or JPEG image: {reason}", path.display())]
+    ImageFormat {
+        /// The image.
+        path: PathBuf,
+        /// What was found instead.
+        reason: String,
+    },
+    /// An image's header claims more pixels than [`crate::MAX_IMAGE_PIXELS`]; it is refused
+    /// before decoding.
+    #[error(
+        "{}: image header claims {width}x{height} pixels, more than the limit of {limit} pixels; refused before decoding",
+        path.display()
+    )]
+    ImageTooLarge {
+        /// The image.
+        path: PathBuf,
+        /// The width in the header.
+        width: u64,
+        /// The height in the header.
+        height: u64,
+        /// [`crate::MAX_IMAGE_PIXELS`].
+        limit: u64,
+    },
     /// An image's size differs from the split's or is not divisible by the downscale factor.
     #[error("{}: image is {width}x{height}, {reason}", path.display())]
     ImageSize {

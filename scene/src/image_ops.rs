@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use crate::dataset::Background;
-use crate::error::{Error, Result};
+use crate::error::Result;
 
 /// Composites straight-alpha RGBA on `bg`: `c = a rgb + (1 - a) bg`.
 /// `rgba: [n, 4]` in `[0, 1]` -> `[n, 3]`.
@@ -51,13 +51,10 @@ pub(crate) fn downscale_area(rgb: &[f32], w: usize, h: usize, factor: usize) -> 
 
 /// Decodes an image file as straight-alpha RGBA in `[0, 1]` (any of the `image` crate's
 /// formats and bit depths; RGB gets alpha 1).
+/// The size is checked from the header first ([`crate::decode_image`]).
+#[allow(dead_code)]
 pub(crate) fn decode_rgba(path: &Path) -> Result<image::Rgba32FImage> {
-    Ok(image::open(path)
-        .map_err(|source| Error::Image {
-            path: path.to_path_buf(),
-            source,
-        })?
-        .into_rgba32f())
+    Ok(crate::decode::decode_image(path)?.rgba)
 }
 
 /// Composites a decoded image on `bg` and downscales it by `factor` (its size divisible by

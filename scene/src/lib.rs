@@ -41,6 +41,7 @@
 
 mod blender;
 mod dataset;
+mod decode;
 mod error;
 mod image_ops;
 mod load;
@@ -52,6 +53,7 @@ mod procedural;
 
 pub use blender::{load_blender, load_blender_split, BlenderOptions, BLENDER_FAR, BLENDER_NEAR};
 pub use dataset::{Aabb, Background, Dataset, Split, NGP_SCALE};
+pub use decode::{decode_image, decode_image_bytes, DecodedImage, MAX_IMAGE_PIXELS};
 pub use error::{Error, Result};
 pub use load::{load, LoadOptions};
 pub use ngp::{holdout_split, load_ngp, DEFAULT_HOLDOUT_EVERY, NEAR_FLOOR_FRACTION};

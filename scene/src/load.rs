@@ -153,5 +153,6 @@ fn load_blender_folder(dir: &Path, options: &LoadOptions) -> Result<Dataset> {
         far: BLENDER_FAR,
         background: options.background,
         aabb: None,
+        notes: set.notes,
     })
 }

@@ -9,8 +9,9 @@ use rayon::prelude::*;
 use serde_json::{Map, Value};
 
 use crate::dataset::{Aabb, Dataset, Split};
+use crate::decode::{conversion_notes, decode_image, image_dimensions};
 use crate::error::{Error, Result};
-use crate::image_ops::{decode_rgba, rgb_on};
+use crate::image_ops::rgb_on;
 use crate::load::LoadOptions;
 
 /// Every `N`-th frame (0, N, 2N, ...) goes to validation when a dataset has no val split, as
@@ -92,6 +93,7 @@ pub fn load_ngp(path: impl AsRef<Path>, options: &LoadOptions) -> Result<Dataset
         far,
         background: options.background,
         aabb: Some(aabb),
+        notes: set.notes,
     })
 }
 
@@ -103,6 +105,8 @@ pub(crate) struct FrameSet {
     pub centers: Vec<[f32; 3]>,
     /// `aabb_scale` (default 1).
     pub aabb_scale: f32,
+    /// What was converted on load ([`Dataset::notes`]).
+    pub notes: Vec<String>,
 }
 
 /// Parses `json` (instant-ngp rules, which also read a Blender `transforms_*.json`), splits its
@@ -194,20 +198,19 @@ pub(crate) fn load_frames(json: &Path, options: &LoadOptions) -> Result<FrameSet
     let resolve = |i: usize| resolve_image(dir, json, paths[i].0, paths[i].1);
 
     // The full-resolution size: `w`, `h` of the file, else the first image's.
-    let (w, h) = match (params.w, params.h) {
-        (Some(w), Some(h)) => (w, h),
+    let (w, h, size_from) = match (params.w, params.h) {
+        (Some(w), Some(h)) => (w, h, None),
         (w, h) => {
             let first = resolve(train_idx[0])?;
-            let (iw, ih) = image::image_dimensions(&first).map_err(|source| Error::Image {
-                path: first.clone(),
-                source,
-            })?;
-            (w.unwrap_or(iw), h.unwrap_or(ih))
+            let (iw, ih) = image_dimensions(&first)?;
+            (w.unwrap_or(iw), h.unwrap_or(ih), Some(first))
         }
     };
+    let size_from = size_from.as_deref();
     let k = params.intrinsics(json, w, h, factor)?;
     let distortion = params.distortion;
 
+    let notes = std::sync::Mutex::new(Vec::new());
     let load_split = |idx: &[usize]| -> Result<Split> {
         let files = idx
             .iter()
@@ -215,8 +218,14 @@ pub(crate) fn load_frames(json: &Path, options: &LoadOptions) -> Result<FrameSet
             .collect::<Result<Vec<_>>>()?;
         let images = files
             .par_iter()
-            .map(|p| load_image(p, json, (w, h), options.background, factor))
+            .map(|p| load_image(p, json, size_from, (w, h), options.background, factor))
             .collect::<Result<Vec<_>>>()?;
+        let (images, conversions): (Vec<_>, Vec<_>) = images.into_iter().unzip();
+        let frames: Vec<_> = files.into_iter().zip(conversions).collect();
+        notes
+            .lock()
+            .expect("not poisoned")
+            .extend(conversion_notes(json, &frames));
         let split = Split::new(k, idx.iter().map(|&i| poses[i]).collect(), images.concat())?;
         split.with_distortion(distortion).map_err(|e| match e {
             Error::Camera(source) => Error::Distortion {
@@ -242,6 +251,7 @@ pub(crate) fn load_frames(json: &Path, options: &LoadOptions) -> Result<FrameSet
         val,
         centers,
         aabb_scale: params.aabb_scale,
+        notes: notes.into_inner().expect("not poisoned"),
     })
 }
 
@@ -574,25 +584,34 @@ fn resolve_image(dir: &Path, json: &Path, frame: usize, file_path: &str) -> Resu
 }
 
 /// Decodes one image, checks that it is `w x h`, composites it on `bg` and downscales it:
-/// `[h / f, w / f, 3]`.
+/// `[h / f, w / f, 3]`, with what the conversion did if it was not 8-bit RGB.
 fn load_image(
     path: &Path,
     json: &Path,
+    size_from: Option<&Path>,
     (w, h): (u32, u32),
     bg: crate::Background,
     factor: u32,
-) -> Result<Vec<f32>> {
-    let img = decode_rgba(path)?;
+) -> Result<(Vec<f32>, Option<String>)> {
+    let decoded = decode_image(path)?;
+    let conversion = decoded.conversion(bg);
+    let img = decoded.rgba;
     let (iw, ih) = img.dimensions();
     if (iw, ih) != (w, h) {
         return Err(Error::ImageSize {
             path: path.to_path_buf(),
             width: iw,
             height: ih,
-            reason: format!("but {} gives the size w x h = {w}x{h}", json.display()),
+            reason: match size_from {
+                Some(first) => format!(
+                    "but the first train frame {} is {w}x{h} (all frames must have one size)",
+                    first.display()
+                ),
+                None => format!("but {} gives the size w x h = {w}x{h}", json.display()),
+            },
         });
     }
-    Ok(rgb_on(&img, bg, factor))
+    Ok((rgb_on(&img, bg, factor), conversion))
 }
 
 #[cfg(test)]

@@ -8,6 +8,10 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 
+/// The largest `.npy` member of an npz read (inflated), in bytes: 4 GiB, e.g. 1,000 images of
+/// 1000 x 1000 RGB u8 would be 3 GB.
+pub(crate) const MAX_MEMBER_BYTES: u64 = 4 << 30;
+
 /// An array's element data.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) enum Data {
@@ -52,11 +56,34 @@ impl Npz {
             let Some(key) = name.strip_suffix(".npy").map(str::to_owned) else {
                 continue;
             };
-            let mut bytes = Vec::with_capacity(member.size() as usize);
-            member.read_to_end(&mut bytes).map_err(|e| Error::Archive {
-                path: path.to_path_buf(),
-                reason: format!("member `{key}`: {e}"),
-            })?;
+            // The declared size is not trusted for the allocation (a corrupt or hostile
+            // header may claim gigabytes): the buffer grows with the bytes actually inflated,
+            // up to MAX_MEMBER_BYTES.
+            if member.size() > MAX_MEMBER_BYTES {
+                return Err(Error::Archive {
+                    path: path.to_path_buf(),
+                    reason: format!(
+                        "member `{key}` declares {} bytes, more than the limit of {MAX_MEMBER_BYTES}",
+                        member.size()
+                    ),
+                });
+            }
+            let mut bytes = Vec::with_capacity((member.size() as usize).min(1 << 20));
+            (&mut member)
+                .take(MAX_MEMBER_BYTES + 1)
+                .read_to_end(&mut bytes)
+                .map_err(|e| Error::Archive {
+                    path: path.to_path_buf(),
+                    reason: format!("member `{key}`: {e}"),
+                })?;
+            if bytes.len() as u64 > MAX_MEMBER_BYTES {
+                return Err(Error::Archive {
+                    path: path.to_path_buf(),
+                    reason: format!(
+                        "member `{key}` inflates to more than the limit of {MAX_MEMBER_BYTES} bytes"
+                    ),
+                });
+            }
             entries.insert(key, bytes);
         }
         Ok(Self {
@@ -98,7 +125,7 @@ pub(crate) fn parse_npy(bytes: &[u8]) -> std::result::Result<Array, String> {
     }
     let major = bytes[6];
     let (header_len, start) = match major {
-        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
+        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10usize),
         2 | 3 => {
             if bytes.len() < 12 {
                 return Err("truncated header".into());
@@ -109,7 +136,7 @@ pub(crate) fn parse_npy(bytes: &[u8]) -> std::result::Result<Array, String> {
         v => return Err(format!("unsupported format version {v}")),
     };
     let header = bytes
-        .get(start..start + header_len)
+        .get(start..start.saturating_add(header_len))
         .ok_or("truncated header")?;
     let header = std::str::from_utf8(header).map_err(|_| "header is not text")?;
     let descr = dict_value(header, "descr")?;
@@ -118,7 +145,11 @@ pub(crate) fn parse_npy(bytes: &[u8]) -> std::result::Result<Array, String> {
         return Err("Fortran-order arrays are not supported".into());
     }
     let shape = parse_shape(&dict_value(header, "shape")?)?;
-    let count: usize = shape.iter().product();
+    // Checked: a header may claim a shape whose element count overflows.
+    let count = shape
+        .iter()
+        .try_fold(1usize, |acc, &d| acc.checked_mul(d))
+        .ok_or_else(|| format!("shape {shape:?} has more elements than memory can hold"))?;
     let body = &bytes[start + header_len..];
 
     let (little, kind) = match descr.as_bytes().first() {
@@ -139,9 +170,10 @@ pub(crate) fn parse_npy(bytes: &[u8]) -> std::result::Result<Array, String> {
             })
         }
     };
-    if body.len() < count * size {
+    // Checked before anything is allocated: the data must be in the file.
+    if count.checked_mul(size).is_none_or(|n| body.len() < n) {
         return Err(format!(
-            "truncated data: {} bytes for {count} elements of {size} bytes",
+            "truncated data: {} bytes for {count} elements of {size} bytes (shape {shape:?})",
             body.len()
         ));
     }

@@ -56,6 +56,7 @@ pub fn load_npz(path: impl AsRef<Path>) -> Result<Dataset> {
         far: COURSE_FAR,
         background: Background::Black,
         aabb: None,
+        notes: Vec::new(),
     })
 }
 

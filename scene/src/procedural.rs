@@ -730,6 +730,7 @@ pub fn procedural_scene(options: &ProceduralOptions) -> Result<ProceduralScene> 
         background: Background::Black,
         // Neutral, as the course npz; the true box is `scene.bounds()` (inside [-1, 1]^3).
         aabb: None,
+        notes: Vec::new(),
     };
     Ok(ProceduralScene {
         dataset,

@@ -633,3 +633,41 @@ fn load_dispatches_the_real_data() {
         assert!(diff < 1e-6, "{diff}");
     }
 }
+
+#[test]
+fn size_from_the_first_frame_names_both_files_and_a_text_first_frame_is_not_an_image() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // No `w`, `h`: the size comes from the first train frame's header.
+    let mut t = fixture(d, 3);
+    t.as_object_mut().unwrap().remove("w");
+    t.as_object_mut().unwrap().remove("h");
+    png(&d.join("images/f0.png"), 8, 3, 0, false);
+    let json = write(d, &t);
+    let err = load_ngp(&json, &no_holdout()).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            Error::ImageSize {
+                width: 4,
+                height: 3,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    let msg = err.to_string();
+    assert!(
+        msg.contains("f1.png: image is 4x3, but the first train frame"),
+        "{msg}"
+    );
+    assert!(msg.contains("f0.png is 8x3"), "{msg}");
+    // A text file as that first frame: refused by the header probe, not as a PNG error.
+    std::fs::write(d.join("images/f0.png"), "not a picture").unwrap();
+    let err = load_ngp(&json, &no_holdout()).unwrap_err();
+    assert!(matches!(err, Error::ImageFormat { .. }), "{err}");
+    assert!(
+        err.to_string().contains("f0.png: not a PNG or JPEG image"),
+        "{err}"
+    );
+}

@@ -231,3 +231,38 @@ fn truncated_array_data_is_an_npy_error() {
         "{err:?}"
     );
 }
+
+#[test]
+fn absurd_shape_is_refused_from_the_header_before_allocating() {
+    // A header claiming 10^6 x 10^6 x 3 bytes (3 TB) over 48 bytes of data.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("absurd.npz");
+    let members = with_member(
+        tiny_npz_members(1),
+        "images_train",
+        npy("|u1", &[1, 1_000_000, 1_000_000, 3], &[0; 48]),
+    );
+    write_npz(&path, &members);
+    let err = load_npz(&path).unwrap_err();
+    assert!(matches!(err, Error::Npy { .. }), "{err}");
+    assert!(
+        err.to_string()
+            .contains("truncated data: 48 bytes for 3000000000000 elements"),
+        "{err}"
+    );
+}
+
+#[test]
+fn shape_whose_element_count_overflows_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("overflow.npz");
+    let big = 1usize << 32;
+    let members = with_member(
+        tiny_npz_members(1),
+        "images_train",
+        npy("|u1", &[big, big, big, 3], &[0; 48]),
+    );
+    write_npz(&path, &members);
+    let err = load_npz(&path).unwrap_err().to_string();
+    assert!(err.contains("more elements than memory can hold"), "{err}");
+}

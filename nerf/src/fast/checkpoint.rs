@@ -129,6 +129,8 @@ pub fn load_fast(dir_or_file: impl AsRef<Path>) -> Result<LoadedFast> {
     let header: Header<FastConfig> =
         read_header(&path, FAST_FORMAT, |c: &FastConfig| c.validate())?;
     let config = header.config.clone();
+    // Before anything is allocated: a configuration the file cannot hold is refused.
+    header.check_capacity(fast_min_values(&config))?;
     let bad = |reason: String| header.bad(reason);
     let meta_u64 = |key: &str| header.u64(key);
     let step = meta_u64("step")?;
@@ -201,6 +203,24 @@ pub fn load_fast(dir_or_file: impl AsRef<Path>) -> Result<LoadedFast> {
         step,
         batch_rays,
     })
+}
+
+/// A lower bound of the f32 values a fast checkpoint of `c` holds: both occupancy grids
+/// (`grid_resolution^3` each) and, times 3 (parameters and both Adam moments), the weights of
+/// the density network (`levels F x hidden + hidden x 16`) and of the colour network's hidden
+/// layers after the first (`(colour_layers - 1) x hidden^2`) and of the tables (`levels F`
+/// times `min(2^log2_table_size, base_resolution^3)`).
+fn fast_min_values(c: &FastConfig) -> u128 {
+    let r = c.grid_resolution as u128;
+    let h = c.hidden as u128;
+    let inputs = c.levels as u128 * c.features_per_level as u128;
+    let weights = inputs * h + 16 * h + (c.colour_layers as u128).saturating_sub(1) * h * h;
+    // Each level's table: 2^log2_table_size entries, or fewer for a level that fits densely
+    // (at least base_resolution^3 cells).
+    let base = c.base_resolution as u128;
+    let entries = (1u128 << c.log2_table_size.min(64)).min(base * base * base);
+    let tables = inputs * entries;
+    2 * r * r * r + 3 * (weights + tables)
 }
 
 /// Resumes a fast run from its directory on the given training split.

@@ -1,0 +1,239 @@
+//! Frames in pixel formats other than 8-bit RGB are converted (the project's decision: valid
+//! pictures are not refused), with the right values and one note per kind; images whose header
+//! claims an absurd size, empty files and non-images are refused before decoding.
+
+use std::io::Cursor;
+use std::path::Path;
+
+use image::{DynamicImage as D, ImageBuffer as B, Luma, LumaA, Rgb, Rgba};
+use scene::{decode_image_bytes, load_blender, Background, BlenderOptions, Error};
+
+fn png_of(img: &D) -> Vec<u8> {
+    let mut bytes = Vec::new();
+    img.write_to(&mut Cursor::new(&mut bytes), image::ImageFormat::Png)
+        .unwrap();
+    bytes
+}
+
+fn crc32(data: &[u8]) -> u32 {
+    let mut c = 0xffff_ffffu32;
+    for &b in data {
+        c ^= b as u32;
+        for _ in 0..8 {
+            c = if c & 1 != 0 {
+                0xedb8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
+        }
+    }
+    !c
+}
+
+fn chunk(out: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
+    out.extend_from_slice(&(data.len() as u32).to_be_bytes());
+    let start = out.len();
+    out.extend_from_slice(kind);
+    out.extend_from_slice(data);
+    let crc = crc32(&out[start..]);
+    out.extend_from_slice(&crc.to_be_bytes());
+}
+
+fn zlib_stored(data: &[u8]) -> Vec<u8> {
+    let mut out = vec![0x78, 0x01, 1];
+    out.extend_from_slice(&(data.len() as u16).to_le_bytes());
+    out.extend_from_slice(&(!(data.len() as u16)).to_le_bytes());
+    out.extend_from_slice(data);
+    let (mut a, mut b) = (1u32, 0u32);
+    for &x in data {
+        a = (a + x as u32) % 65521;
+        b = (b + a) % 65521;
+    }
+    out.extend_from_slice(&((b << 16) | a).to_be_bytes());
+    out
+}
+
+/// A PNG with an IHDR of `w x h`, colour type `colour`, and pixel rows `raw` (filter bytes
+/// included), plus a `PLTE` chunk when `palette` is not empty.
+fn png_raw(w: u32, h: u32, colour: u8, palette: &[u8], raw: &[u8]) -> Vec<u8> {
+    let mut out = b"\x89PNG\r\n\x1a\n".to_vec();
+    let mut ihdr = Vec::new();
+    ihdr.extend_from_slice(&w.to_be_bytes());
+    ihdr.extend_from_slice(&h.to_be_bytes());
+    ihdr.extend_from_slice(&[8, colour, 0, 0, 0]);
+    chunk(&mut out, b"IHDR", &ihdr);
+    if !palette.is_empty() {
+        chunk(&mut out, b"PLTE", palette);
+    }
+    chunk(&mut out, b"IDAT", &zlib_stored(raw));
+    chunk(&mut out, b"IEND", &[]);
+    out
+}
+
+/// A 2x2 palette PNG: red, blue / blue, red.
+fn palette_png() -> Vec<u8> {
+    png_raw(2, 2, 3, &[255, 0, 0, 0, 0, 255], &[0, 0, 1, 0, 1, 0])
+}
+
+/// A Blender folder whose train split is the one 2x2 frame `bytes`.
+fn folder_with(dir: &Path, bytes: &[u8]) {
+    std::fs::write(dir.join("f.png"), bytes).unwrap();
+    std::fs::write(
+        dir.join("transforms_train.json"),
+        r#"{"camera_angle_x": 0.7, "frames": [{"file_path": "./f",
+            "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,4],[0,0,0,1]]}]}"#,
+    )
+    .unwrap();
+}
+
+fn load_on(bytes: &[u8], background: Background) -> scene::Dataset {
+    let dir = tempfile::tempdir().unwrap();
+    folder_with(dir.path(), bytes);
+    let opts = BlenderOptions {
+        background,
+        ..Default::default()
+    };
+    load_blender(dir.path(), &opts).unwrap()
+}
+
+fn assert_close(got: &[f32], want: &[f32]) {
+    assert_eq!(got.len(), want.len());
+    for (g, w) in got.iter().zip(want) {
+        assert!((g - w).abs() < 1e-6, "got {got:?}, want {want:?}");
+    }
+}
+
+#[test]
+fn sixteen_bit_samples_are_divided_by_65535() {
+    let img = D::ImageRgb16(B::from_fn(2, 2, |x, _| Rgb([9000 * x as u16, 65535, 0])));
+    let d = load_on(&png_of(&img), Background::Black);
+    // 9000 / 65535 = 0.137331...
+    let v = 9000.0 / 65535.0;
+    assert_close(
+        d.train.image(0),
+        &[0., 1., 0., v, 1., 0., 0., 1., 0., v, 1., 0.],
+    );
+    assert_eq!(d.notes.len(), 1);
+    assert!(
+        d.notes[0].ends_with("f.png: converted 16-bit RGB to RGB (samples / 65535)"),
+        "{:?}",
+        d.notes
+    );
+}
+
+#[test]
+fn palette_indices_are_expanded_to_their_colours() {
+    let d = load_on(&palette_png(), Background::Black);
+    let (r, b) = ([1., 0., 0.], [0., 0., 1.]);
+    assert_close(d.train.image(0), &[r, b, b, r].concat());
+    assert!(
+        d.notes[0].ends_with("converted 8-bit palette RGB to RGB (palette expanded)"),
+        "{:?}",
+        d.notes
+    );
+}
+
+#[test]
+fn gray_is_copied_to_the_three_channels() {
+    let img = D::ImageLuma8(B::from_fn(2, 2, |x, y| Luma([60 * (x + 2 * y) as u8])));
+    let d = load_on(&png_of(&img), Background::Black);
+    let g = |k: f32| [60.0 * k / 255.0; 3];
+    assert_close(d.train.image(0), &[g(0.), g(1.), g(2.), g(3.)].concat());
+    assert!(
+        d.notes[0].contains("gray copied to R, G and B"),
+        "{:?}",
+        d.notes
+    );
+}
+
+#[test]
+fn alpha_is_composited_on_the_chosen_background() {
+    // gray 60, alpha 128: on black 60/255 * 128/255; on white that + (1 - 128/255).
+    let img = D::ImageLumaA8(B::from_fn(2, 2, |_, _| LumaA([60, 128])));
+    let (c, a) = (60.0 / 255.0, 128.0 / 255.0);
+    let black = load_on(&png_of(&img), Background::Black);
+    assert_close(black.train.image(0), &[c * a; 12]);
+    let white = load_on(&png_of(&img), Background::White);
+    assert_close(white.train.image(0), &[c * a + 1.0 - a; 12]);
+    assert!(
+        white.notes[0].ends_with(
+            "converted 8-bit grayscale+alpha to RGB (gray copied to R, G and B, alpha composited on white)"
+        ),
+        "{:?}",
+        white.notes
+    );
+    // RGBA: (200, 0, 100) at alpha 51 = 0.2 on white: 0.2 * 200/255 + 0.8 = 0.95686...
+    let img = D::ImageRgba8(B::from_fn(2, 2, |_, _| Rgba([200, 0, 100, 51])));
+    let d = load_on(&png_of(&img), Background::White);
+    let a = 51.0 / 255.0;
+    let px = [
+        a * 200.0 / 255.0 + 1.0 - a,
+        1.0 - a,
+        a * 100.0 / 255.0 + 1.0 - a,
+    ];
+    assert_close(d.train.image(0), &[px; 4].concat());
+    assert!(
+        d.notes[0].contains("converted 8-bit RGBA to RGB"),
+        "{:?}",
+        d.notes
+    );
+}
+
+#[test]
+fn eight_bit_rgb_needs_no_note() {
+    let img = D::ImageRgb8(B::from_fn(2, 2, |x, _| Rgb([x as u8, 2, 3])));
+    assert!(load_on(&png_of(&img), Background::Black).notes.is_empty());
+}
+
+#[test]
+fn absurd_header_size_is_refused_before_decoding() {
+    // 10^6 x 10^6 RGB claimed over 4 bytes of pixel data.
+    let png = png_raw(1_000_000, 1_000_000, 2, &[], &[0, 1, 2, 3]);
+    let err = decode_image_bytes(&png, Path::new("huge.png")).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            Error::ImageTooLarge {
+                width: 1_000_000,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert_eq!(
+        err.to_string(),
+        "huge.png: image header claims 1000000x1000000 pixels, more than the limit of 33554432 pixels; refused before decoding"
+    );
+    // Just above the limit (2^25 + 1 pixels) is refused too; a small one decodes.
+    let png = png_raw(8193, 4096, 2, &[], &[0]);
+    assert!(matches!(
+        decode_image_bytes(&png, Path::new("x.png")),
+        Err(Error::ImageTooLarge { .. })
+    ));
+    assert!(decode_image_bytes(&palette_png(), Path::new("p.png")).is_ok());
+}
+
+#[test]
+fn empty_text_and_truncated_files_are_refused_by_name() {
+    let p = Path::new("frame.png");
+    let empty = decode_image_bytes(b"", p).unwrap_err().to_string();
+    assert_eq!(
+        empty,
+        "frame.png: not a PNG or JPEG image: the file is empty (0 bytes)"
+    );
+    let text = decode_image_bytes(b"hello, world", p)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        text.starts_with("frame.png: not a PNG or JPEG image: its first bytes"),
+        "{text}"
+    );
+    let png = palette_png();
+    let cut = decode_image_bytes(&png[..png.len() - 20], p).unwrap_err();
+    assert!(matches!(cut, Error::Image { .. }), "{cut}");
+    assert!(
+        cut.to_string()
+            .starts_with("frame.png: cannot decode image"),
+        "{cut}"
+    );
+}
