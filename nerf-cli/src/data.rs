@@ -15,6 +15,20 @@ pub enum BackgroundArg {
     Black,
     /// White (the usual Blender convention).
     White,
+    /// A random colour per training ray (fast preset; the validation views and renders are
+    /// on black): the images' alpha is recovered from their composites on black and white.
+    Random,
+}
+
+impl BackgroundArg {
+    /// The colour the loaded images are composited on (black for `random`, whose training
+    /// colours are drawn per ray from the images composited on black and their transparency).
+    pub fn composite_on(self) -> scene::Background {
+        match self {
+            BackgroundArg::Black | BackgroundArg::Random => scene::Background::Black,
+            BackgroundArg::White => scene::Background::White,
+        }
+    }
 }
 
 /// Flags that say how to read DATA.
@@ -80,15 +94,13 @@ pub fn builtin(path: &Path) -> Result<Option<scene::ProceduralScene>> {
 
 /// Loads DATA: a `.npz` in the course layout, a folder with `transforms_train.json`
 /// (Blender) or `transforms.json` (instant-ngp / nerfstudio), such a JSON file itself, or the
-/// built-in scene ([`BUILTIN`]).
+/// built-in scene ([`BUILTIN`]). What the loader converted (grayscale, 16-bit, palette or
+/// RGBA frames) is printed as `note:` lines on stderr ([`scene::Dataset::notes`]).
 pub fn load(path: &Path, args: &DataArgs) -> Result<scene::Dataset> {
     if let Some(b) = builtin(path)? {
         return Ok(b.dataset);
     }
-    let background = match args.background {
-        BackgroundArg::Black => scene::Background::Black,
-        BackgroundArg::White => scene::Background::White,
-    };
+    let background = args.background.composite_on();
     let options = scene::LoadOptions {
         background,
         downscale: args.downscale,
@@ -96,7 +108,53 @@ pub fn load(path: &Path, args: &DataArgs) -> Result<scene::Dataset> {
         holdout_every: args.holdout_every,
     };
     let data = scene::load(path, &options)?;
+    // Pixel formats other than 8-bit RGB were converted on load: say so, one line per kind.
+    for note in &data.notes {
+        eprintln!("note: {note}");
+    }
     Ok(data)
+}
+
+/// With `--background random`, the transparency `1 - alpha` of every training pixel of `data`
+/// (loaded on black by [`load`]): DATA loaded again on white, the difference of the two.
+/// `None` for the other backgrounds.
+///
+/// The built-in scene gives its coverage instead.
+///
+/// Errors: DATA without alpha (an npz), and the loader's.
+pub fn train_transparency(
+    path: &Path,
+    args: &DataArgs,
+    data: &scene::Dataset,
+) -> Result<Option<Vec<f32>>> {
+    if args.background != BackgroundArg::Random {
+        return Ok(None);
+    }
+    if let Some(b) = builtin(path)? {
+        return Ok(Some(b.train_coverage.iter().map(|a| 1.0 - a).collect()));
+    }
+    let rgba = path.is_dir() || path.extension().is_some_and(|e| e == "json");
+    if !rgba {
+        anyhow::bail!(
+            "--background random needs RGBA images (a Blender or instant-ngp folder); {} has \
+             no alpha",
+            path.display()
+        );
+    }
+    // The loader itself, not `load`: its conversion notes were printed with the first load.
+    let on_white = scene::load(
+        path,
+        &scene::LoadOptions {
+            background: scene::Background::White,
+            downscale: args.downscale,
+            max_frames: None,
+            holdout_every: args.holdout_every,
+        },
+    )?;
+    Ok(Some(nerf::split_transparency(
+        &data.train,
+        &on_white.train,
+    )?))
 }
 
 /// The render settings for a dataset: its bounds and background.

@@ -37,9 +37,10 @@ pub struct Args {
     /// Evaluate every N steps (0: only at the end).
     #[arg(long, value_name = "N", default_value_t = 200)]
     pub eval_every: u64,
-    /// Seed of the initialisation and of the ray draws.
-    #[arg(long, value_name = "S", default_value_t = 0)]
-    pub seed: u64,
+    /// Seed of the initialisation and of the ray draws [default: 0, or the next seed whose
+    /// density head is alive].
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
     /// Image size of the built-in scene (square), in pixels.
     #[arg(long, value_name = "N", default_value_t = 64)]
     pub size: u32,
@@ -84,8 +85,10 @@ pub fn run(args: &Args) -> Result<()> {
         ..options
     };
     let built = scene::procedural_scene(&options)?;
-    let config = NerfConfig::builtin_scene(args.seed);
-    let trainer = AnyTrainer::Spec(nerf::Trainer::new(config.clone(), &built.dataset.train)?);
+    let config = NerfConfig::builtin_scene(args.seed.unwrap_or(0));
+    let trainer = train::live_spec_trainer(config, &built.dataset.train, args.seed.is_some())?;
+    let config = trainer.config().clone();
+    let trainer = AnyTrainer::Spec(trainer);
     let val_len = built.dataset.val.as_ref().map_or(0, |v| v.len());
     let rc = RunConfig {
         command: "demo".into(),

@@ -13,7 +13,7 @@ use anyhow::{bail, Context, Result};
 use metrics::{Means, Summary, ViewMetrics};
 use serde::Serialize;
 
-use crate::data::{self, BackgroundArg};
+use crate::data;
 use crate::progress;
 
 /// The splits of `--split`.
@@ -85,6 +85,17 @@ pub fn run(args: &Args) -> Result<()> {
             metrics::SSIM_WINDOW
         );
     }
+    // The outputs must be writable before minutes of rendering.
+    let name = format!("eval_{}", args.split.name());
+    let json = run.dir.join(format!("{name}.json"));
+    let csv = run.dir.join(format!("{name}.csv"));
+    artifacts::ensure_dir(&run.dir)
+        .with_context(|| format!("cannot write into {}", run.dir.display()))?;
+    for p in [&json, &csv] {
+        if p.is_dir() {
+            bail!("cannot write {}: it is a directory", p.display());
+        }
+    }
     let model = &run.checkpoint.model;
     let bar = data::views_bar(n as u64, "views");
     progress::log(
@@ -135,9 +146,6 @@ pub fn run(args: &Args) -> Result<()> {
         views: &summary.views,
         means,
     };
-    let name = format!("eval_{}", args.split.name());
-    let json = run.dir.join(format!("{name}.json"));
-    let csv = run.dir.join(format!("{name}.csv"));
     artifacts::write_json_atomic(&json, &report)?;
     artifacts::write_atomic(&csv, csv_text(&summary.views, &means).as_bytes())?;
     println!("wrote {} and {}", json.display(), csv.display());
@@ -195,10 +203,7 @@ fn load_test_split(path: &Path, options: &data::DataArgs) -> Result<scene::Split
         );
     }
     let opts = scene::BlenderOptions {
-        background: match options.background {
-            BackgroundArg::Black => scene::Background::Black,
-            BackgroundArg::White => scene::Background::White,
-        },
+        background: options.background.composite_on(),
         downscale: options.downscale,
         max_frames: None,
     };

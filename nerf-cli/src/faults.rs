@@ -138,25 +138,46 @@ impl CollapseProbe {
         let mean = r.opacity.iter().map(|&a| a as f64).sum::<f64>() / n;
         let dead = r.opacity.iter().filter(|&&a| a < DEAD_OPACITY).count() as f64 / n;
         let opaque = r.opacity.iter().filter(|&&a| a > SATURATED_OPACITY).count() as f64 / n;
-        Ok(collapse_verdict(mean, dead, opaque, self.foreground, step))
+        let fix = match model {
+            nerf::Model::Spec { field, .. }
+                if field.config().density == nerf::DensityActivation::Relu =>
+            {
+                "--density softplus, another --seed, or a smaller --lr"
+            }
+            nerf::Model::Spec { .. } => "a smaller --lr or another --seed",
+            nerf::Model::Fast { .. } => {
+                "a smaller --lr (1e-2 to 3e-2 is the fast preset's safe range: \
+                 docs/stability.md) or another --seed"
+            }
+        };
+        Ok(collapse_verdict(
+            mean,
+            dead,
+            opaque,
+            self.foreground,
+            step,
+            fix,
+        ))
     }
 }
 
 /// The words for a probe's opacities (`mean`, the fractions of `dead` and `opaque` rays) given
-/// the `foreground` fraction of its pixels, or `None` if it has not collapsed.
+/// the `foreground` fraction of its pixels, with the likely `fix` of a dead collapse, or `None`
+/// if it has not collapsed.
 pub fn collapse_verdict(
     mean: f64,
     dead: f64,
     opaque: f64,
     foreground: f64,
     step: u64,
+    fix: &str,
 ) -> Option<String> {
     if dead >= 0.999 && foreground > 0.02 {
         return Some(format!(
             "the densities have collapsed at step {step}: every probe ray renders only the \
              background (mean opacity {mean:.4}) although {:.0}% of the training pixels show \
-             the object (the all-black or all-white NeRF): the density head is dead and gets \
-             no gradient; likely fix: --density softplus, another --seed, or a smaller --lr",
+             the object (the all-black or all-white NeRF): the densities are dead and get \
+             no gradient; likely fix: {fix}",
             100.0 * foreground
         ));
     }
@@ -204,17 +225,17 @@ mod tests {
 
     #[test]
     fn dead_and_saturated_probes_are_named_and_healthy_ones_are_not() {
-        let dead = collapse_verdict(0.001, 1.0, 0.0, 0.3, 200).unwrap();
+        let dead = collapse_verdict(0.001, 1.0, 0.0, 0.3, 200, "FIX").unwrap();
         assert!(dead.contains("collapsed at step 200"), "{dead}");
-        assert!(dead.contains("--density softplus"), "{dead}");
-        let fog = collapse_verdict(0.999, 0.0, 1.0, 0.3, 200).unwrap();
+        assert!(dead.ends_with("likely fix: FIX"), "{dead}");
+        let fog = collapse_verdict(0.999, 0.0, 1.0, 0.3, 200, "FIX").unwrap();
         assert!(fog.contains("saturated"), "{fog}");
         // A healthy lego-like probe: a third opaque, the rest empty.
-        assert_eq!(collapse_verdict(0.33, 0.66, 0.3, 0.3, 200), None);
+        assert_eq!(collapse_verdict(0.33, 0.66, 0.3, 0.3, 200, ""), None);
         // An empty probe is right when the data is all background.
-        assert_eq!(collapse_verdict(0.0, 1.0, 0.0, 0.0, 200), None);
+        assert_eq!(collapse_verdict(0.0, 1.0, 0.0, 0.0, 200, ""), None);
         // An opaque probe is right when every pixel is foreground (a real capture).
-        assert_eq!(collapse_verdict(1.0, 0.0, 1.0, 1.0, 200), None);
+        assert_eq!(collapse_verdict(1.0, 0.0, 1.0, 1.0, 200, ""), None);
     }
 
     #[test]

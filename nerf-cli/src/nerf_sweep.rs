@@ -193,6 +193,7 @@ fn data_flags(args: &DataArgs) -> Vec<OsString> {
     let background = match args.background {
         BackgroundArg::Black => "black",
         BackgroundArg::White => "white",
+        BackgroundArg::Random => "random",
     };
     [
         ("--background", background.to_string()),

@@ -40,21 +40,24 @@ pub enum DensityArg {
     Relu,
     /// `ln(1 + e^x)`.
     Softplus,
+    /// `ln(1 + e^(x - 1))` (mip-NeRF's: less fog at initialisation than softplus).
+    ShiftedSoftplus,
 }
 
-/// Warns when the initial field has zero density at nearly every sample (all but
-/// [`DEAD_DENSITY_FRACTION`]) of a probe of training rays:
-/// a ReLU density head whose pre-activation is negative everywhere gets no gradient, and the
-/// run stays at the colour of the background until the features drift (seed 0 of the spec
-/// model on lego does this; see the closing note of issue 4).
-pub fn warn_if_density_dead(trainer: &Trainer, train: &scene::Split) -> Result<()> {
-    let all = nerf::view_rays(train, 0)?;
+/// Live (non-zero) initial densities on a probe of training rays (64 rays of each of up to 8
+/// views, 16 bin midpoints each): `(live, samples)`.
+pub fn initial_density_liveness(trainer: &Trainer, train: &scene::Split) -> Result<(usize, usize)> {
     let render = &trainer.config().render;
-    // Every (n / 512)-th ray of the first view, 16 bin midpoints each.
-    let step = (all.len() / 512).max(1);
-    let picked =
-        |v: &[f32]| -> Vec<f32> { v.chunks_exact(3).step_by(step).flatten().copied().collect() };
-    let (origins, directions) = (picked(&all.origins), picked(&all.directions));
+    let views = train.len().min(8);
+    let (mut origins, mut directions) = (Vec::new(), Vec::new());
+    for k in 0..views {
+        let all = nerf::view_rays(train, k * train.len() / views)?;
+        let step = (all.len() / 64).max(1);
+        for r in (0..all.len()).step_by(step).take(64) {
+            origins.extend_from_slice(&all.origins[3 * r..3 * r + 3]);
+            directions.extend_from_slice(&all.directions[3 * r..3 * r + 3]);
+        }
+    }
     let s = 16;
     let bins = sampling::midpoints(
         origins.len() / 3,
@@ -63,17 +66,59 @@ pub fn warn_if_density_dead(trainer: &Trainer, train: &scene::Split) -> Result<(
     )?;
     let pts = sampling::points(&origins, &directions, &bins.t, s)?;
     let sigma = trainer.field().density(&pts)?;
-    let alive = sigma.iter().filter(|&&v| v > 0.0).count() as f64 / sigma.len().max(1) as f64;
-    if alive < DEAD_DENSITY_FRACTION {
-        eprintln!(
-            "warning: the initial density is 0 at {:.1}% of {} probe samples (a dead ReLU \
-             density head): training may stay at the background colour for hundreds of \
-             steps; try another --seed or --density softplus",
-            100.0 * (1.0 - alive),
-            sigma.len()
-        );
+    Ok((sigma.iter().filter(|&&v| v > 0.0).count(), sigma.len()))
+}
+
+/// How many seeds a run without `--seed` tries past a dead start.
+const RESEED_TRIES: u64 = 8;
+
+/// A fresh spec trainer whose density head is alive.
+///
+/// A start with zero density at every probe sample (a dead ReLU head) can never learn: every
+/// compositing weight is 0, so neither the density nor the colour gets any gradient and the
+/// parameters never change (`docs/stability.md`, finding 3a: 6 of 20 seeds of the spec model;
+/// seed 0 on lego is one). Without `--seed` (`seed_given` false) the next seeds are tried,
+/// with a note; with it, such a start is an error. A start with under
+/// [`DEAD_DENSITY_FRACTION`] live densities trains (the few live samples pass a gradient) with
+/// a warning.
+pub fn live_spec_trainer(
+    mut config: NerfConfig,
+    train: &scene::Split,
+    seed_given: bool,
+) -> Result<Trainer> {
+    let first = config.train.seed;
+    loop {
+        let trainer = Trainer::new(config.clone(), train)?;
+        let (live, n) = initial_density_liveness(&trainer, train)?;
+        let seed = config.train.seed;
+        if live == 0 {
+            let dead = format!(
+                "the initial density of seed {seed} is 0 at every one of {n} probe samples (a \
+                 dead ReLU density head): the gradient is exactly 0, so the run could never \
+                 leave the background colour"
+            );
+            if seed_given || seed - first + 1 >= RESEED_TRIES {
+                bail!("{dead}; choose another --seed, or --density softplus");
+            }
+            eprintln!(
+                "note: {dead}; trying seed {} (--seed chooses one)",
+                seed + 1
+            );
+            config.train.seed = seed + 1;
+            config.model.seed = seed + 1;
+            continue;
+        }
+        let alive = live as f64 / n as f64;
+        if alive < DEAD_DENSITY_FRACTION {
+            eprintln!(
+                "warning: the initial density is 0 at {:.1}% of {n} probe samples (a nearly \
+                 dead ReLU density head): training may stay at the background colour for \
+                 hundreds of steps; try another --seed or --density softplus",
+                100.0 * (1.0 - alive)
+            );
+        }
+        return Ok(trainer);
     }
-    Ok(())
 }
 
 /// The presets of `--preset`.
@@ -96,9 +141,9 @@ pub struct TrainArgs {
     /// Run directory [default: runs/train-STEM].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Model and settings preset.
-    #[arg(long, value_enum, default_value = "spec")]
-    pub preset: Preset,
+    /// Model and settings preset [default: spec; with --resume, the run's].
+    #[arg(long, value_enum)]
+    pub preset: Option<Preset>,
     /// Training steps in total (a resumed run continues up to this count) [default: 1000].
     #[arg(long, value_name = "N", conflicts_with = "minutes")]
     pub iters: Option<u64>,
@@ -168,7 +213,8 @@ pub struct TrainArgs {
     /// Model: width of the colour branch's hidden layer [default: 128].
     #[arg(long, value_name = "W")]
     pub colour_width: Option<usize>,
-    /// Model: the density activation, relu (the course's) or softplus [default: relu].
+    /// Model: the density activation, relu (the course's), softplus or shifted-softplus
+    /// [default: relu].
     #[arg(long, value_enum)]
     pub density: Option<DensityArg>,
     /// Fast model: log2 of the hash-table entries per level [default: 17].
@@ -219,6 +265,23 @@ pub struct RunConfig {
     /// Settings of the fast preset.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fast: Option<FastConfig>,
+}
+
+impl TrainArgs {
+    /// The preset asked for (spec unless `--preset` says otherwise).
+    pub fn preset(&self) -> Preset {
+        self.preset.unwrap_or(Preset::Spec)
+    }
+}
+
+impl Preset {
+    /// The name `--preset` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Spec => "spec",
+            Preset::Fast => "fast",
+        }
+    }
 }
 
 impl RunConfig {
@@ -299,7 +362,7 @@ fn parse_opt(flag: &str, v: &Option<String>) -> Result<Option<Option<usize>>> {
 
 /// The configuration that the flags describe (defaults from the preset).
 pub fn config_from_args(args: &TrainArgs) -> Result<NerfConfig> {
-    if args.preset == Preset::Fast {
+    if args.preset() == Preset::Fast {
         bail!("the fast preset's settings come from fast_config_from_args");
     }
     for (given, flag) in [
@@ -341,6 +404,7 @@ pub fn config_from_args(args: &TrainArgs) -> Result<NerfConfig> {
         m.density = match d {
             DensityArg::Relu => DensityActivation::Relu,
             DensityArg::Softplus => DensityActivation::Softplus,
+            DensityArg::ShiftedSoftplus => DensityActivation::ShiftedSoftplus,
         };
     }
     if let Some(s) = args.seed {
@@ -467,9 +531,25 @@ pub fn run(args: &TrainArgs) -> Result<()> {
                 .with_context(|| format!("cannot read {}", cfg_path.display()))?,
         )
         .with_context(|| format!("{}: not a `nerf train` config", cfg_path.display()))?;
+        if let Some(p) = args.preset.filter(|&p| p != rc.preset) {
+            bail!(
+                "--resume --preset {}: {} holds a run of --preset {}; resume it without \
+                 --preset",
+                p.name(),
+                out.display(),
+                rc.preset.name()
+            );
+        }
         let trainer = match rc.preset {
             Preset::Spec => AnyTrainer::Spec(checkpoint::resume(&out, &dataset.train)?),
-            Preset::Fast => AnyTrainer::Fast(resume_fast(&out, &dataset.train)?),
+            Preset::Fast => {
+                let mut t = resume_fast(&out, &dataset.train)?;
+                let options = &rc.data.options;
+                if let Some(tr) = data::train_transparency(&args.data, options, &dataset)? {
+                    t.set_transparency(tr)?;
+                }
+                AnyTrainer::Fast(t)
+            }
         };
         rc.iters = args.iters.or(rc.iters);
         rc.minutes = args.minutes.or(if args.iters.is_some() {
@@ -480,20 +560,33 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         rc.eval_seconds = args.eval_seconds.clone();
         (trainer, rc)
     } else {
-        let (trainer, nerf_config, fast_config) = match args.preset {
-            Preset::Spec => {
-                let mut nerf_config = config_from_args(args)?;
-                nerf_config.render = data::render_for(&dataset, nerf_config.render);
-                let trainer = Trainer::new(nerf_config.clone(), &dataset.train)?;
-                warn_if_density_dead(&trainer, &dataset.train)?;
-                (AnyTrainer::Spec(trainer), Some(nerf_config), None)
-            }
-            Preset::Fast => {
-                let fast = fast_config_from_args(args, &dataset)?;
-                let trainer = FastTrainer::new(fast.clone(), &dataset.train)?;
-                (AnyTrainer::Fast(trainer), None, Some(fast))
-            }
-        };
+        // The run directory is checked before the model is built (whose checks may print),
+        // and removed again if the build fails.
+        let (trainer, nerf_config, fast_config) =
+            run_dir::create_then(&out, || match args.preset() {
+                Preset::Spec => {
+                    if args.data_args.background == data::BackgroundArg::Random {
+                        bail!("--background random trains with --preset fast only");
+                    }
+                    let mut nerf_config = config_from_args(args)?;
+                    nerf_config.render = data::render_for(&dataset, nerf_config.render);
+                    let trainer =
+                        live_spec_trainer(nerf_config, &dataset.train, args.seed.is_some())?;
+                    let nerf_config = trainer.config().clone();
+                    Ok((AnyTrainer::Spec(trainer), Some(nerf_config), None))
+                }
+                Preset::Fast => {
+                    let mut fast = fast_config_from_args(args, &dataset)?;
+                    let transparency =
+                        data::train_transparency(&args.data, &args.data_args, &dataset)?;
+                    fast.random_background = transparency.is_some();
+                    let mut trainer = FastTrainer::new(fast.clone(), &dataset.train)?;
+                    if let Some(t) = transparency {
+                        trainer.set_transparency(t)?;
+                    }
+                    Ok((AnyTrainer::Fast(trainer), None, Some(fast)))
+                }
+            })?;
         let val_len = dataset.val.as_ref().map_or(0, |v| v.len());
         let rc = RunConfig {
             command: "train".into(),
@@ -502,7 +595,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
                 path: args.data.clone(),
                 options: args.data_args.clone(),
             },
-            preset: args.preset,
+            preset: args.preset(),
             iters: if args.minutes.is_some() {
                 None
             } else {
@@ -520,7 +613,6 @@ pub fn run(args: &TrainArgs) -> Result<()> {
             nerf: nerf_config,
             fast: fast_config,
         };
-        run_dir::create(&out)?;
         (trainer, rc)
     };
     let options = LoopOptions {

@@ -117,6 +117,10 @@ fn flags_of_the_other_preset_are_refused_in_one_line() {
             vec!["--preset", "fast", "--log2-table-size", "40"],
             "error: ",
         ),
+        (
+            vec!["--background", "random"],
+            "error: --background random trains with --preset fast only",
+        ),
     ] {
         let mut all = vec!["train", "builtin:procedural", "--iters", "1", "--out", "x"];
         all.extend(args.iter());
@@ -130,4 +134,43 @@ fn flags_of_the_other_preset_are_refused_in_one_line() {
             "{all:?} left a run directory"
         );
     }
+}
+
+#[test]
+fn random_background_trains_records_itself_and_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let train = |iters: &str, resume: bool| {
+        let mut args = vec![
+            "train",
+            "builtin:procedural",
+            "--preset",
+            "fast",
+            "--background",
+            "random",
+            "--iters",
+            iters,
+            "--eval-every",
+            "0",
+            "--eval-views",
+            "1",
+            "--out",
+            "r",
+        ];
+        if resume {
+            args.push("--resume");
+        }
+        ok(nerf(d, &args))
+    };
+    train("20", false);
+    let config: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("r/config.json")).unwrap()).unwrap();
+    assert_eq!(config["fast"]["random_background"], true);
+    assert_eq!(config["data"]["options"]["background"], "random");
+    let o = train("25", true);
+    assert!(
+        stdout(&o).contains("trained 5 steps (20 to 25)"),
+        "{}",
+        stdout(&o)
+    );
 }

@@ -205,26 +205,61 @@ fn fit_image_skips_non_finite_steps_and_names_a_saturated_output() {
 }
 
 #[test]
-fn dead_and_saturated_densities_are_named_with_the_fix() {
+fn dead_starts_are_refused_and_collapses_are_named_with_the_fix() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    // Seed 1 of this small ReLU model starts dead (zero density at every probe sample) and
-    // stays dead: the all-black NeRF.
+    // Seed 1 of this small ReLU model starts with every probe density 0: nothing could ever
+    // change (the gradient is exactly 0), so the run is refused before it writes anything.
+    let o = run(d, &small_spec("dead", "100", &["--seed", "1"]));
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.starts_with(
+            "error: the initial density of seed 1 is 0 at every one of 8192 probe samples"
+        ),
+        "{err}"
+    );
+    assert!(err.contains("--density softplus"), "{err}");
+    assert!(!d.join("dead").exists());
+    // Without --seed, a dead seed 0 (as with 128-wide layers here) moves on to the next one,
+    // with a note, and config.json records the seed that trained.
+    let mut args = small_spec("reseed", "1", &[]);
+    let w = args.iter().position(|a| a == "--width").unwrap();
+    args[w + 1] = "128".into();
+    let o = run(d, &args);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.starts_with("note: the initial density of seed 0 is 0 at every one of 8192"),
+        "{err}"
+    );
+    assert!(err.contains("trying seed 1 (--seed chooses one)"), "{err}");
+    let config = json(d.join("reseed/config.json"));
+    assert_eq!(config["model"]["seed"], 1);
+    assert_eq!(config["train"]["seed"], 1);
+    // The same seed with softplus trains.
     let o = run(
         d,
-        &small_spec("dead", "100", &["--seed", "1", "--checkpoint-every", "100"]),
+        &small_spec("soft", "20", &["--seed", "1", "--density", "softplus"]),
     );
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    // The fast preset at lr 0.5 kills every density during training: the all-black NeRF.
+    let mut args = fast_train("black", "100");
+    args.extend(["--lr", "0.5", "--checkpoint-every", "100"].map(String::from));
+    let o = run(d, &args);
     let err = stderr(&o);
     assert!(o.status.success(), "{err}");
     assert!(
         err.contains("warning: the densities have collapsed at step 100: every probe ray renders only the background"),
         "{err}"
     );
-    assert!(err.contains("--density softplus"), "{err}");
-    let summary = json(d.join("dead/summary.json"));
+    assert!(err.contains("likely fix: a smaller --lr"), "{err}");
+    let summary = json(d.join("black/summary.json"));
     assert!(summary["collapse"].as_str().unwrap().contains("collapsed"));
 
-    // A learning rate of 0.5 fills the volume with fog: every ray opaque.
+    // A learning rate of 0.5 fills the spec model's volume with fog: every ray opaque.
     let o = run(
         d,
         &small_spec("fog", "100", &["--lr", "0.5", "--checkpoint-every", "100"]),

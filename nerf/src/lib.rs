@@ -27,10 +27,13 @@
 //! # A dead start
 //! With ReLU density, the head's pre-activation at initialisation is nearly constant over the
 //! scene (the trunk's output depends little on x at PyTorch's default initialisation), so for
-//! some seeds it is negative everywhere: every density is 0, no gradient reaches the density,
-//! and the render stays at the background colour until the colour path moves the features
-//! (seed 0 of the spec model on lego: still at 11.9 dB, the constant-colour level, after 100
-//! steps). `nerf train` warns about it; [`DensityActivation::Softplus`] cannot start dead.
+//! some seeds it is negative everywhere: every density is 0, every compositing weight is 0, so
+//! neither the density nor the colour gets any gradient and the parameters never change (6 of
+//! 20 seeds of the spec model on the built-in scene: `docs/stability.md`, finding 3a). `nerf
+//! train` never trains such a start (without `--seed` it moves on to the next seed) and warns
+//! about a nearly dead one;
+//! [`DensityActivation::Softplus`] and [`DensityActivation::ShiftedSoftplus`] cannot start
+//! dead.
 //!
 //! # Example: a few steps on a tiny field
 //! ```
@@ -72,4 +75,4 @@ pub use render::{
     render_image, render_image_rays, render_rays, render_rays_with_progress, RenderedImage,
     RenderedRays,
 };
-pub use train::{view_rays, Snapshot, StepStats, TrainRays, Trainer};
+pub use train::{split_transparency, view_rays, Snapshot, StepStats, TrainRays, Trainer};

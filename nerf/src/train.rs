@@ -23,6 +23,9 @@ pub struct TrainRays {
     colours: Vec<f32>,
     /// Pixels per view.
     pixels: usize,
+    /// The transparency `1 - alpha` of every pixel, `[views * pixels]`, when known (for
+    /// training on random backgrounds; the colours are then composited on black).
+    transparency: Option<Vec<f32>>,
 }
 
 impl TrainRays {
@@ -41,7 +44,30 @@ impl TrainRays {
             directions,
             colours: split.images().to_vec(),
             pixels,
+            transparency: None,
         })
+    }
+
+    /// Sets the transparency `1 - alpha` of every pixel, `[views * pixels]` in `[0, 1]` (see
+    /// [`split_transparency`]); the colours must be the ones composited on black.
+    pub fn set_transparency(&mut self, transparency: Vec<f32>) -> Result<()> {
+        if transparency.len() != self.len() {
+            return Err(Error::config(
+                "transparency",
+                "one value per training pixel",
+                transparency.len(),
+            ));
+        }
+        if let Some(v) = transparency.iter().find(|v| !(0.0..=1.0).contains(*v)) {
+            return Err(Error::config("transparency", "in [0, 1]", v));
+        }
+        self.transparency = Some(transparency);
+        Ok(())
+    }
+
+    /// The transparency of every pixel, if set.
+    pub fn transparency(&self) -> Option<&[f32]> {
+        self.transparency.as_deref()
     }
 
     /// Number of rays (pixels of all views).
@@ -63,6 +89,30 @@ impl TrainRays {
             &self.colours[3 * i..3 * i + 3],
         )
     }
+}
+
+/// The transparency `1 - alpha` of every pixel of a split, `[views * pixels]`, from the same
+/// images composited on black and on white: compositing `c = a rgb + (1 - a) bg` is linear in
+/// `bg` (and so is the area downscale), so `white - black = 1 - a` exactly, up to rounding
+/// (the mean of the three channels, clamped to `[0, 1]`).
+///
+/// Errors: splits of different sizes.
+pub fn split_transparency(black: &scene::Split, white: &scene::Split) -> Result<Vec<f32>> {
+    let (b, w) = (black.images(), white.images());
+    if b.len() != w.len() {
+        return Err(Error::config(
+            "split on white",
+            "the same views and size as on black",
+            w.len(),
+        ));
+    }
+    Ok(b.chunks_exact(3)
+        .zip(w.chunks_exact(3))
+        .map(|(b, w)| {
+            let t = ((w[0] - b[0]) + (w[1] - b[1]) + (w[2] - b[2])) / 3.0;
+            t.clamp(0.0, 1.0)
+        })
+        .collect())
 }
 
 /// The checks before a step's optimiser update: [`Error::NonFinite`] if the `loss` is not

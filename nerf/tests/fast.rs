@@ -260,3 +260,70 @@ fn a_small_budget_learns_the_builtin_scene_and_the_render_grid_keeps_every_dense
         "culled samples hold {fraction} of the dense weight"
     );
 }
+
+/// Training on random backgrounds: a trainer asked to do so without the pixels'
+/// transparency refuses to step, [`nerf::split_transparency`] recovers `1 - alpha` from the
+/// composites on black and white, and a model trained so renders the validation views right on
+/// a black and on a white background alike (it has learnt "nothing there", not a colour).
+#[test]
+fn random_background_training_renders_right_on_any_background() {
+    let built = scene::procedural_scene(&scene::ProceduralOptions::default()).unwrap();
+    let d = &built.dataset;
+    let mut config = FastConfig::for_dataset(d).unwrap();
+    config.target_samples = 1 << 15;
+    config.random_background = true;
+    let mut trainer = FastTrainer::new(config.clone(), &d.train).unwrap();
+    let err = trainer.step().unwrap_err().to_string();
+    assert!(err.contains("random_background"), "{err}");
+
+    // The transparency from the two composites equals 1 - coverage.
+    let train = &d.train;
+    let on_white: Vec<f32> = train
+        .images()
+        .chunks(3)
+        .zip(&built.train_coverage)
+        .flat_map(|(c, a)| c.iter().map(move |v| v + (1.0 - a)).collect::<Vec<_>>())
+        .collect();
+    let white = scene::Split::new(*train.intrinsics(), train.poses().to_vec(), on_white).unwrap();
+    let t = nerf::split_transparency(train, &white).unwrap();
+    for (t, a) in t.iter().zip(&built.train_coverage) {
+        assert!((t - (1.0 - a)).abs() < 1e-5, "{t} vs 1 - {a}");
+    }
+    trainer.set_transparency(t).unwrap();
+    for _ in 0..150 {
+        trainer.step().unwrap();
+    }
+    let val = d.val.as_ref().unwrap();
+    let grid = trainer.render_grid().unwrap();
+    let mut psnrs = Vec::new();
+    for bg in [[0.0f32; 3], [1.0; 3]] {
+        let mut c = trainer.config().clone();
+        c.background = bg;
+        let mut sum = 0.0;
+        for v in 0..3 {
+            let rays = val.image_rays(v).unwrap();
+            let r = render_rays_fast(trainer.field(), &grid, &c, &rays, &mut |_, _| {}).unwrap();
+            let n = val.pixels_per_image();
+            let cov = &built.val_coverage[v * n..(v + 1) * n];
+            let truth: Vec<f32> = val
+                .image(v)
+                .iter()
+                .enumerate()
+                .map(|(i, &x)| x + (1.0 - cov[i / 3]) * bg[i % 3])
+                .collect();
+            sum += psnr(&r.rgb, &truth);
+        }
+        psnrs.push(sum / 3.0);
+    }
+    let (black, white) = (psnrs[0], psnrs[1]);
+    // 150 steps: 24.6 and 23.7 dB; trained on black instead, 24.4 and 18.7 dB (the fog that
+    // black hides shows on white).
+    assert!(
+        black > 21.0 && white > 21.0,
+        "black {black:.2} dB, white {white:.2} dB"
+    );
+    assert!(
+        (black - white).abs() < 2.0,
+        "black {black:.2} dB, white {white:.2} dB"
+    );
+}

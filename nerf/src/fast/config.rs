@@ -79,6 +79,16 @@ pub struct FastConfig {
     pub weight_decay: f32,
     /// Seed of the initialisation and of every random draw.
     pub seed: u64,
+    /// Train on a random background: each training ray draws a colour uniformly in
+    /// `[0, 1]^3`, the target pixel is composited on it with the pixel's transparency
+    /// ([`FastTrainer::set_transparency`](crate::fast::FastTrainer::set_transparency)) and the
+    /// render on it too, so that a transparent pixel cannot be explained by any colour but
+    /// "nothing there" (no background colour learnt into the object, no fog of it; instant-ngp
+    /// and nerfstudio train so). Evaluation and rendering use `background`. Random
+    /// backgrounds need the pixels' alpha: [`crate::split_transparency`] recovers it from a
+    /// dataset loaded on black and on white (`nerf train --background random` does this).
+    #[serde(default)]
+    pub random_background: bool,
 }
 
 impl FastConfig {
@@ -134,6 +144,7 @@ impl FastConfig {
             lr_decay_steps: 20_000,
             weight_decay: 1e-6,
             seed: 0,
+            random_background: false,
         }
     }
 

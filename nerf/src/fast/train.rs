@@ -335,6 +335,12 @@ impl FastTrainer {
         self.faults = Faults { steps };
     }
 
+    /// Sets the transparency `1 - alpha` of every training pixel (needed by
+    /// [`FastConfig::random_background`]; see [`crate::split_transparency`]).
+    pub fn set_transparency(&mut self, transparency: Vec<f32>) -> Result<()> {
+        self.rays.set_transparency(transparency)
+    }
+
     /// Rays the next batch will have.
     pub fn batch_rays(&self) -> usize {
         self.batch_rays
@@ -411,12 +417,32 @@ impl FastTrainer {
         let mut origins = vec![0.0f32; 3 * b];
         let mut dirs = vec![0.0f32; 3 * b];
         let mut target = vec![0.0f32; 3 * b];
+        let transparency = match (self.config.random_background, self.rays.transparency()) {
+            (false, _) => None,
+            (true, Some(t)) => Some(t),
+            (true, None) => {
+                return Err(Error::config(
+                    "random_background",
+                    "the training pixels' transparency (FastTrainer::set_transparency)",
+                    "none",
+                ))
+            }
+        };
+        let mut ray_bg = vec![0.0f32; if transparency.is_some() { 3 * b } else { 0 }];
         for r in 0..b {
             let i = rng.gen_range(0..total);
             let (o, d, c) = self.rays.ray(i);
             origins[3 * r..3 * r + 3].copy_from_slice(o);
             dirs[3 * r..3 * r + 3].copy_from_slice(d);
             target[3 * r..3 * r + 3].copy_from_slice(c);
+            if let Some(t) = transparency {
+                // c = premultiplied + (1 - a) bg, with bg uniform in [0, 1]^3 for this ray.
+                for k in 0..3 {
+                    let bg: f32 = rng.gen();
+                    ray_bg[3 * r + k] = bg;
+                    target[3 * r + k] += t[i] * bg;
+                }
+            }
         }
         let marched = march(
             &origins,
@@ -455,7 +481,11 @@ impl FastTrainer {
         self.grads.zero();
         self.field
             .forward_train(&kept.points, &ray_sh, &kept.ray_of, &mut self.cache)?;
-        let bg = background(&self.config);
+        let bg = if transparency.is_some() {
+            Background::PerRay(&ray_bg[..3 * b])
+        } else {
+            background(&self.config)
+        };
         let input = PackedInput::new(
             &kept.offsets,
             self.cache.sigma(),
