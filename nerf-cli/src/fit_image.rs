@@ -416,6 +416,8 @@ fn fit(
     bar.finish_and_clear();
     metrics.sync()?;
     let (recon, final_psnr) = last.expect("the last step is a snapshot");
+    // Skipped steps included; fewer than `iters` after an interruption.
+    let steps = trainer.steps_done();
 
     artifacts::save_rgb_png(out.join("final.png"), &recon, w as usize, h as usize)?;
     let strip: Vec<RgbImage> = frames
@@ -473,9 +475,9 @@ fn fit(
     )?;
 
     println!(
-        "fitted {name} ({w}x{h}) with {} parameters: {iters} steps in {seconds:.1} s ({:.4} s/step)",
+        "fitted {name} ({w}x{h}) with {} parameters: {steps} steps in {seconds:.1} s ({:.4} s/step)",
         grouped(config.num_params()),
-        seconds / iters as f64
+        seconds / steps.max(1) as f64
     );
     println!("final full-image PSNR: {final_psnr:.2} dB");
     println!(

@@ -432,3 +432,54 @@ fn kill_9_in_the_middle_of_a_checkpoint_write_leaves_the_previous_one_intact() {
 fn checkpoint_step_quiet(run: &Path) -> u64 {
     nerf::load_model(run).map(|l| l.step).unwrap_or(0)
 }
+
+#[test]
+fn sigint_stops_fit_image_with_the_files_of_that_step() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let img = image::RgbImage::from_fn(32, 24, |x, y| {
+        image::Rgb([(x * 8) as u8, (y * 10) as u8, ((x + y) * 4) as u8])
+    });
+    img.save(d.join("g.png")).unwrap();
+    let args: Vec<String> = [
+        "fit-image",
+        "g.png",
+        "--iters",
+        "10000000",
+        "--batch",
+        "256",
+        "--width",
+        "32",
+        "--out",
+        "fit",
+    ]
+    .map(String::from)
+    .to_vec();
+    let child = spawn(d, &args);
+    // Rows at steps 1, 2, 5, 10, 20, ...
+    wait_for("fit rows", || metric_rows(&d.join("fit")) >= 5);
+    signal(&child, libc::SIGINT);
+    let o = child.wait_with_output().unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    let last = err.trim_end().lines().last().unwrap();
+    let step: u64 = last
+        .strip_prefix("interrupted at step ")
+        .and_then(|r| r.split(':').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{last}"));
+    assert!(step >= 20, "{last}");
+    assert!(
+        stdout(&o).contains(&format!("{step} steps in")),
+        "{}",
+        stdout(&o)
+    );
+    for f in [
+        "final.png",
+        "checkpoint.safetensors",
+        "progress.gif",
+        "psnr.svg",
+    ] {
+        assert!(d.join("fit").join(f).is_file(), "missing {f}");
+    }
+}
