@@ -8,6 +8,8 @@ use std::process::Output;
 use camera::Pose;
 
 mod common;
+#[path = "common/fixtures.rs"]
+mod fixtures;
 use common::{nerf, stderr, stdout};
 
 /// Asserts success, showing stderr otherwise.
@@ -342,67 +344,6 @@ fn render_writes_frames_and_gifs_with_one_depth_range_per_video() {
     assert!(!root.path().join("elsewhere/frames/depth_000.png").exists());
 }
 
-/// CRC-32 (IEEE, reflected 0xEDB88320), as zip stores it.
-fn crc32(bytes: &[u8]) -> u32 {
-    let mut crc = !0u32;
-    for &b in bytes {
-        crc ^= b as u32;
-        for _ in 0..8 {
-            crc = if crc & 1 != 0 {
-                (crc >> 1) ^ 0xEDB8_8320
-            } else {
-                crc >> 1
-            };
-        }
-    }
-    !crc
-}
-
-/// An uncompressed zip archive of `members` (the layout numpy's `np.savez` writes).
-fn zip_stored(members: &[(String, Vec<u8>)]) -> Vec<u8> {
-    let (mut out, mut central) = (Vec::new(), Vec::new());
-    let u16le = |v: &mut Vec<u8>, x: u16| v.extend_from_slice(&x.to_le_bytes());
-    let u32le = |v: &mut Vec<u8>, x: u32| v.extend_from_slice(&x.to_le_bytes());
-    for (name, data) in members {
-        let offset = out.len() as u32;
-        let (crc, len) = (crc32(data), data.len() as u32);
-        u32le(&mut out, 0x0403_4b50);
-        for x in [20, 0, 0, 0, 0x21] {
-            u16le(&mut out, x); // version, flags, stored, time, date (1980-01-01)
-        }
-        for x in [crc, len, len] {
-            u32le(&mut out, x);
-        }
-        u16le(&mut out, name.len() as u16);
-        u16le(&mut out, 0);
-        out.extend_from_slice(name.as_bytes());
-        out.extend_from_slice(data);
-        u32le(&mut central, 0x0201_4b50);
-        for x in [20, 20, 0, 0, 0, 0x21] {
-            u16le(&mut central, x);
-        }
-        for x in [crc, len, len] {
-            u32le(&mut central, x);
-        }
-        for x in [name.len() as u16, 0, 0, 0, 0] {
-            u16le(&mut central, x);
-        }
-        u32le(&mut central, 0);
-        u32le(&mut central, offset);
-        central.extend_from_slice(name.as_bytes());
-    }
-    let cd_offset = out.len() as u32;
-    out.extend_from_slice(&central);
-    u32le(&mut out, 0x0605_4b50);
-    for x in [0, 0, members.len() as u16, members.len() as u16] {
-        u16le(&mut out, x);
-    }
-    u32le(&mut out, central.len() as u32);
-    u32le(&mut out, cd_offset);
-    u16le(&mut out, 0);
-    out
-}
-
 /// A `.npy` (version 1.0) of little-endian f64 `values` of `shape`.
 fn npy_f8(shape: &[usize], values: &[f64]) -> Vec<u8> {
     let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
@@ -432,7 +373,7 @@ fn render_takes_cameras_from_an_npz() {
         .iter()
         .flat_map(|p| p.to_matrix().into_iter().flatten().map(f64::from))
         .collect();
-    let npz = zip_stored(&[("my_cams.npy".into(), npy_f8(&[2, 4, 4], &flat))]);
+    let npz = fixtures::zip_stored(&[("my_cams.npy".into(), npy_f8(&[2, 4, 4], &flat))]);
     std::fs::write(root.path().join("cams.npz"), npz).unwrap();
     ok(nerf(
         root.path(),
@@ -762,7 +703,7 @@ fn train_refuses_a_broken_course_npz_naming_it_and_writes_nothing() {
         ),
     ];
     for (name, poses, n, expect) in cases {
-        let npz = zip_stored(&[
+        let npz = fixtures::zip_stored(&[
             ("images_train.npy".into(), images.clone()),
             ("c2ws_train.npy".into(), npy_f8(&[n, 4, 4], &poses)),
             ("focal.npy".into(), focal.clone()),

@@ -201,21 +201,54 @@ pub(crate) fn all_finite(params: &[&[f32]]) -> bool {
     params.iter().all(|p| p.par_iter().all(|v| v.is_finite()))
 }
 
-/// The fault-injection hook of the trainers (for tests of the loops' guards): the loss of the
-/// listed 1-based steps is replaced by NaN before the pre-update check.
-#[derive(Debug, Clone, Default)]
-pub(crate) struct Faults {
-    pub(crate) steps: Vec<u64>,
+/// What a training loop's guard sets on a trainer, shared by both trainers: the factor on
+/// the configured learning rate, and the fault-injection hook for tests of the loops' guards
+/// (the loss of the listed 1-based steps is replaced by NaN before the pre-update check).
+#[derive(Debug, Clone)]
+pub(crate) struct StepControl {
+    lr_scale: f64,
+    nan_steps: Vec<u64>,
 }
 
-impl Faults {
+impl Default for StepControl {
+    fn default() -> Self {
+        StepControl {
+            lr_scale: 1.0,
+            nan_steps: Vec::new(),
+        }
+    }
+}
+
+impl StepControl {
     /// The loss a step reports: NaN at an injected step.
     pub(crate) fn loss(&self, step: u64, loss: f64) -> f64 {
-        if self.steps.contains(&step) {
+        if self.nan_steps.contains(&step) {
             f64::NAN
         } else {
             loss
         }
+    }
+
+    /// The learning rate to use for the configured `lr`.
+    pub(crate) fn lr(&self, lr: f32) -> f32 {
+        (lr as f64 * self.lr_scale) as f32
+    }
+
+    pub(crate) fn lr_scale(&self) -> f64 {
+        self.lr_scale
+    }
+
+    /// Sets the factor, in (0, 1].
+    pub(crate) fn set_lr_scale(&mut self, scale: f64) -> Result<()> {
+        if !(scale > 0.0 && scale <= 1.0) {
+            return Err(Error::config("learning-rate scale", "in (0, 1]", scale));
+        }
+        self.lr_scale = scale;
+        Ok(())
+    }
+
+    pub(crate) fn inject_nan_loss_at(&mut self, steps: Vec<u64>) {
+        self.nan_steps = steps;
     }
 }
 
@@ -245,8 +278,7 @@ pub struct Trainer {
     ws: Workspace,
     rays: TrainRays,
     step: u64,
-    lr_scale: f64,
-    faults: Faults,
+    control: StepControl,
     scratch: Scratch,
 }
 
@@ -304,8 +336,7 @@ impl Trainer {
             ws: Workspace::default(),
             rays: TrainRays::from_split(train)?,
             step,
-            lr_scale: 1.0,
-            faults: Faults::default(),
+            control: StepControl::default(),
             scratch: Scratch::default(),
         })
     }
@@ -338,16 +369,12 @@ impl Trainer {
 
     /// The factor on the configured learning rate (1 unless a guard lowered it).
     pub fn lr_scale(&self) -> f64 {
-        self.lr_scale
+        self.control.lr_scale()
     }
 
     /// Sets the factor on the configured learning rate, in (0, 1].
     pub fn set_lr_scale(&mut self, scale: f64) -> Result<()> {
-        if !(scale > 0.0 && scale <= 1.0) {
-            return Err(Error::config("learning-rate scale", "in (0, 1]", scale));
-        }
-        self.lr_scale = scale;
-        Ok(())
+        self.control.set_lr_scale(scale)
     }
 
     /// Whether every parameter is finite (checked before a checkpoint is written).
@@ -372,7 +399,7 @@ impl Trainer {
     /// the training loops; the CLI's hidden `--inject-nan-steps`).
     #[doc(hidden)]
     pub fn inject_nan_loss_at(&mut self, steps: Vec<u64>) {
-        self.faults = Faults { steps };
+        self.control.inject_nan_loss_at(steps);
     }
 
     /// Bytes of the chunk workspace (the forward caches and gradient buffers of one chunk).
@@ -464,9 +491,9 @@ impl Trainer {
                 .backward(&sc.d_sigma, &sc.d_rgbs, &mut self.ws, &mut self.grads)?;
             r0 = r1;
         }
-        let loss = self.faults.loss(self.step + 1, sse * norm);
+        let loss = self.control.loss(self.step + 1, sse * norm);
         check_step(loss, self.grads.all_finite(), self.step + 1)?;
-        let lr = (tc.lr_at(self.step) as f64 * self.lr_scale) as f32;
+        let lr = self.control.lr(tc.lr_at(self.step));
         let params = self.field.params_mut();
         for ((adam, p), g) in self.adams.iter_mut().zip(params).zip(self.grads.parts()) {
             adam.config.lr = lr;

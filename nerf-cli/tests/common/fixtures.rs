@@ -1,6 +1,6 @@
-//! Small input files crafted in code for the corpus test: `.npy` / `.npz` (a stored zip
-//! written by hand), PNGs of every pixel format (a palette PNG by hand), Blender and
-//! instant-ngp transforms files, and safetensors header surgery.
+//! Small input files crafted in code for the corpus test: `.npy` / `.npz` (a stored zip),
+//! PNGs of every pixel format (a palette PNG by hand), Blender and instant-ngp transforms
+//! files, and safetensors header surgery.
 #![allow(dead_code)]
 
 use std::io::Cursor;
@@ -58,7 +58,7 @@ pub fn npy_f32(shape: &[usize], v: &[f32]) -> Vec<u8> {
     )
 }
 
-/// CRC-32 (IEEE), as zip and PNG use.
+/// CRC-32 (IEEE), as PNG chunks use.
 pub fn crc32(data: &[u8]) -> u32 {
     let mut c = 0xffff_ffffu32;
     for &b in data {
@@ -74,52 +74,18 @@ pub fn crc32(data: &[u8]) -> u32 {
     !c
 }
 
-/// A zip archive of stored (uncompressed) members, as `np.savez` writes: `(name, bytes)`.
+/// A zip archive of stored (uncompressed) members, as `np.savez` writes: `(name, bytes)`
+/// (written by the `zip` crate that `scene` reads npz files with).
 pub fn zip_stored(members: &[(String, Vec<u8>)]) -> Vec<u8> {
-    let mut out = Vec::new();
-    let mut central = Vec::new();
+    use std::io::Write;
+    let mut zip = zip::ZipWriter::new(Cursor::new(Vec::new()));
+    let opts =
+        zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
     for (name, data) in members {
-        let offset = out.len() as u32;
-        let crc = crc32(data);
-        let len = data.len() as u32;
-        let local = |sig: u32, central: bool, buf: &mut Vec<u8>| {
-            buf.extend_from_slice(&sig.to_le_bytes());
-            if central {
-                buf.extend_from_slice(&20u16.to_le_bytes()); // made by
-            }
-            buf.extend_from_slice(&20u16.to_le_bytes()); // version needed
-            buf.extend_from_slice(&0u16.to_le_bytes()); // flags
-            buf.extend_from_slice(&0u16.to_le_bytes()); // method: stored
-            buf.extend_from_slice(&0u32.to_le_bytes()); // time, date
-            buf.extend_from_slice(&crc.to_le_bytes());
-            buf.extend_from_slice(&len.to_le_bytes());
-            buf.extend_from_slice(&len.to_le_bytes());
-            buf.extend_from_slice(&(name.len() as u16).to_le_bytes());
-            buf.extend_from_slice(&0u16.to_le_bytes()); // extra
-            if central {
-                buf.extend_from_slice(&0u16.to_le_bytes()); // comment
-                buf.extend_from_slice(&0u16.to_le_bytes()); // disk
-                buf.extend_from_slice(&0u16.to_le_bytes()); // internal attrs
-                buf.extend_from_slice(&0u32.to_le_bytes()); // external attrs
-                buf.extend_from_slice(&offset.to_le_bytes());
-            }
-            buf.extend_from_slice(name.as_bytes());
-        };
-        local(0x0403_4b50, false, &mut out);
-        out.extend_from_slice(data);
-        local(0x0201_4b50, true, &mut central);
+        zip.start_file(name.as_str(), opts).unwrap();
+        zip.write_all(data).unwrap();
     }
-    let cd_offset = out.len() as u32;
-    let cd_len = central.len() as u32;
-    out.extend_from_slice(&central);
-    out.extend_from_slice(&0x0605_4b50u32.to_le_bytes());
-    out.extend_from_slice(&[0; 4]); // disk numbers
-    out.extend_from_slice(&(members.len() as u16).to_le_bytes());
-    out.extend_from_slice(&(members.len() as u16).to_le_bytes());
-    out.extend_from_slice(&cd_len.to_le_bytes());
-    out.extend_from_slice(&cd_offset.to_le_bytes());
-    out.extend_from_slice(&0u16.to_le_bytes());
-    out
+    zip.finish().unwrap().into_inner()
 }
 
 /// Camera-to-world 4x4 (row-major) of a camera at `(0, 0, z)` with identity rotation.

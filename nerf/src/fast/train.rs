@@ -13,7 +13,7 @@ use volume::{
 use crate::error::{Error, Result};
 use crate::fast::config::FastConfig;
 use crate::fast::field::{FastCache, FastField, FastGrads};
-use crate::train::{all_finite, check_step, Faults, Snapshot, TrainRays};
+use crate::train::{all_finite, check_step, Snapshot, StepControl, TrainRays};
 
 /// What one step of the fast trainer measured.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -45,8 +45,7 @@ pub struct FastTrainer {
     rays: TrainRays,
     step: u64,
     batch_rays: usize,
-    lr_scale: f64,
-    faults: Faults,
+    control: StepControl,
     cache: FastCache,
 }
 
@@ -252,8 +251,7 @@ impl FastTrainer {
             grid,
             rays,
             step,
-            lr_scale: 1.0,
-            faults: Faults::default(),
+            control: StepControl::default(),
             cache: FastCache::default(),
         })
     }
@@ -291,16 +289,12 @@ impl FastTrainer {
 
     /// The factor on the configured learning rate (1 unless a guard lowered it).
     pub fn lr_scale(&self) -> f64 {
-        self.lr_scale
+        self.control.lr_scale()
     }
 
     /// Sets the factor on the configured learning rate, in (0, 1].
     pub fn set_lr_scale(&mut self, scale: f64) -> Result<()> {
-        if !(scale > 0.0 && scale <= 1.0) {
-            return Err(Error::config("learning-rate scale", "in (0, 1]", scale));
-        }
-        self.lr_scale = scale;
-        Ok(())
+        self.control.set_lr_scale(scale)
     }
 
     /// Whether every parameter is finite (checked before a checkpoint is written).
@@ -332,7 +326,7 @@ impl FastTrainer {
     /// the training loops; the CLI's hidden `--inject-nan-steps`).
     #[doc(hidden)]
     pub fn inject_nan_loss_at(&mut self, steps: Vec<u64>) {
-        self.faults = Faults { steps };
+        self.control.inject_nan_loss_at(steps);
     }
 
     /// Sets the transparency `1 - alpha` of every training pixel (needed by
@@ -517,9 +511,9 @@ impl FastTrainer {
         )?;
         self.field
             .backward(&d_sigma, &d_rgbs, &mut self.cache, &mut self.grads)?;
-        let loss = self.faults.loss(self.step + 1, sse * norm);
+        let loss = self.control.loss(self.step + 1, sse * norm);
         check_step(loss, self.grads.all_finite(), self.step + 1)?;
-        let lr = (self.config.lr_at(self.step) as f64 * self.lr_scale) as f32;
+        let lr = self.control.lr(self.config.lr_at(self.step));
         for ((adam, p), g) in self
             .adams
             .iter_mut()
