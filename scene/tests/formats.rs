@@ -15,19 +15,12 @@ fn png_of(img: &D) -> Vec<u8> {
     bytes
 }
 
-fn crc32(data: &[u8]) -> u32 {
-    let mut c = 0xffff_ffffu32;
-    for &b in data {
-        c ^= b as u32;
-        for _ in 0..8 {
-            c = if c & 1 != 0 {
-                0xedb8_8320 ^ (c >> 1)
-            } else {
-                c >> 1
-            };
-        }
-    }
-    !c
+/// A zlib stream of `data` (flate2, as the `png` decoder reads it).
+fn zlib(data: &[u8]) -> Vec<u8> {
+    use std::io::Write;
+    let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
+    z.write_all(data).unwrap();
+    z.finish().unwrap()
 }
 
 fn chunk(out: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
@@ -35,22 +28,8 @@ fn chunk(out: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
     let start = out.len();
     out.extend_from_slice(kind);
     out.extend_from_slice(data);
-    let crc = crc32(&out[start..]);
+    let crc = crc32fast::hash(&out[start..]);
     out.extend_from_slice(&crc.to_be_bytes());
-}
-
-fn zlib_stored(data: &[u8]) -> Vec<u8> {
-    let mut out = vec![0x78, 0x01, 1];
-    out.extend_from_slice(&(data.len() as u16).to_le_bytes());
-    out.extend_from_slice(&(!(data.len() as u16)).to_le_bytes());
-    out.extend_from_slice(data);
-    let (mut a, mut b) = (1u32, 0u32);
-    for &x in data {
-        a = (a + x as u32) % 65521;
-        b = (b + a) % 65521;
-    }
-    out.extend_from_slice(&((b << 16) | a).to_be_bytes());
-    out
 }
 
 /// A PNG with an IHDR of `w x h`, colour type `colour`, and pixel rows `raw` (filter bytes
@@ -65,7 +44,7 @@ fn png_raw(w: u32, h: u32, colour: u8, palette: &[u8], raw: &[u8]) -> Vec<u8> {
     if !palette.is_empty() {
         chunk(&mut out, b"PLTE", palette);
     }
-    chunk(&mut out, b"IDAT", &zlib_stored(raw));
+    chunk(&mut out, b"IDAT", &zlib(raw));
     chunk(&mut out, b"IEND", &[]);
     out
 }

@@ -58,22 +58,6 @@ pub fn npy_f32(shape: &[usize], v: &[f32]) -> Vec<u8> {
     )
 }
 
-/// CRC-32 (IEEE), as PNG chunks use.
-pub fn crc32(data: &[u8]) -> u32 {
-    let mut c = 0xffff_ffffu32;
-    for &b in data {
-        c ^= b as u32;
-        for _ in 0..8 {
-            c = if c & 1 != 0 {
-                0xedb8_8320 ^ (c >> 1)
-            } else {
-                c >> 1
-            };
-        }
-    }
-    !c
-}
-
 /// A zip archive of stored (uncompressed) members, as `np.savez` writes: `(name, bytes)`
 /// (written by the `zip` crate that `scene` reads npz files with).
 pub fn zip_stored(members: &[(String, Vec<u8>)]) -> Vec<u8> {
@@ -152,28 +136,21 @@ pub fn rgb_png(w: u32, h: u32) -> Vec<u8> {
     )))
 }
 
+/// A zlib stream of `data` (flate2).
+fn zlib(data: &[u8]) -> Vec<u8> {
+    use std::io::Write;
+    let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
+    z.write_all(data).unwrap();
+    z.finish().unwrap()
+}
+
 fn chunk(out: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
     out.extend_from_slice(&(data.len() as u32).to_be_bytes());
     let start = out.len();
     out.extend_from_slice(kind);
     out.extend_from_slice(data);
-    let crc = crc32(&out[start..]);
+    let crc = crc32fast::hash(&out[start..]);
     out.extend_from_slice(&crc.to_be_bytes());
-}
-
-/// A zlib stream of one stored deflate block (`data` under 64 KiB).
-fn zlib_stored(data: &[u8]) -> Vec<u8> {
-    let mut out = vec![0x78, 0x01, 1];
-    out.extend_from_slice(&(data.len() as u16).to_le_bytes());
-    out.extend_from_slice(&(!(data.len() as u16)).to_le_bytes());
-    out.extend_from_slice(data);
-    let (mut a, mut b) = (1u32, 0u32);
-    for &x in data {
-        a = (a + x as u32) % 65521;
-        b = (b + a) % 65521;
-    }
-    out.extend_from_slice(&((b << 16) | a).to_be_bytes());
-    out
 }
 
 /// A PNG of colour type 3 (palette) with the colours `palette` and 8-bit indices
@@ -193,7 +170,7 @@ pub fn palette_png(w: u32, h: u32, palette: &[[u8; 3]], index: impl Fn(u32, u32)
     ihdr.extend_from_slice(&[8, 3, 0, 0, 0]);
     chunk(&mut out, b"IHDR", &ihdr);
     chunk(&mut out, b"PLTE", &palette.concat());
-    chunk(&mut out, b"IDAT", &zlib_stored(&raw));
+    chunk(&mut out, b"IDAT", &zlib(&raw));
     chunk(&mut out, b"IEND", &[]);
     out
 }
@@ -207,7 +184,7 @@ pub fn absurd_png(w: u32, h: u32) -> Vec<u8> {
     ihdr.extend_from_slice(&h.to_be_bytes());
     ihdr.extend_from_slice(&[8, 2, 0, 0, 0]);
     chunk(&mut out, b"IHDR", &ihdr);
-    chunk(&mut out, b"IDAT", &zlib_stored(&[0, 1, 2, 3]));
+    chunk(&mut out, b"IDAT", &zlib(&[0, 1, 2, 3]));
     chunk(&mut out, b"IEND", &[]);
     out
 }
