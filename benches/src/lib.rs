@@ -47,6 +47,8 @@ enum Isa {
     Avx512,
     /// 256-bit `vfmadd` on ymm registers (8 f32 lanes).
     Avx2,
+    /// 128-bit `fmla` on NEON q registers (4 f32 lanes).
+    Neon,
     /// Whatever the compiler makes of `f32::mul_add` over arrays of 8 lanes.
     Portable,
 }
@@ -56,13 +58,24 @@ impl Isa {
         match self {
             Isa::Avx512 => 16,
             Isa::Avx2 | Isa::Portable => 8,
+            Isa::Neon => 4,
         }
     }
 
     fn chains(self) -> usize {
         match self {
             Isa::Avx2 => AVX2_CHAINS,
-            Isa::Avx512 | Isa::Portable => CHAINS,
+            Isa::Avx512 | Isa::Portable | Isa::Neon => CHAINS,
+        }
+    }
+
+    /// The probe of the same instruction width as a kernel path.
+    fn of_path(path: simd::Path) -> Isa {
+        match path {
+            simd::Path::Avx512 => Isa::Avx512,
+            simd::Path::Avx2 => Isa::Avx2,
+            simd::Path::Neon => Isa::Neon,
+            simd::Path::Scalar => Isa::Portable,
         }
     }
 }
@@ -136,6 +149,33 @@ unsafe fn fma_loop_avx2(iters: u64, a: f32, b: f32) -> f32 {
     out.iter().sum()
 }
 
+/// The same loop on NEON q registers.
+///
+/// # Safety
+/// The CPU must support NEON (every aarch64 CPU does).
+#[cfg(target_arch = "aarch64")]
+#[target_feature(enable = "neon")]
+unsafe fn fma_loop_neon(iters: u64, a: f32, b: f32) -> f32 {
+    use std::arch::aarch64::*;
+    let va = vdupq_n_f32(a);
+    let vb = vdupq_n_f32(b);
+    let mut acc = [vdupq_n_f32(0.0); CHAINS];
+    for (j, x) in acc.iter_mut().enumerate() {
+        *x = vdupq_n_f32(j as f32 * 1e-3);
+    }
+    for _ in 0..iters {
+        for x in acc.iter_mut() {
+            // fmla: vb + x * va, the same chain as the x86 loops.
+            *x = vfmaq_f32(vb, *x, va);
+        }
+    }
+    let mut s = vdupq_n_f32(0.0);
+    for x in acc {
+        s = vaddq_f32(s, x);
+    }
+    vaddvq_f32(s)
+}
+
 /// Portable version: arrays of 8 lanes that the compiler may vectorise.
 fn fma_loop_portable(iters: u64, a: f32, b: f32) -> f32 {
     let mut acc = [[0.0f32; 8]; CHAINS];
@@ -163,6 +203,9 @@ fn run_loop(isa: Isa, iters: u64) -> f32 {
         Isa::Avx512 => unsafe { fma_loop_avx512(iters, a, b) },
         #[cfg(target_arch = "x86_64")]
         Isa::Avx2 => unsafe { fma_loop_avx2(iters, a, b) },
+        // SAFETY: NEON is part of the aarch64 base ISA.
+        #[cfg(target_arch = "aarch64")]
+        Isa::Neon => unsafe { fma_loop_neon(iters, a, b) },
         _ => fma_loop_portable(iters, a, b),
     }
 }
@@ -233,6 +276,37 @@ pub fn fma_peak_gflops_avx2(threads: usize) -> f64 {
     probe(best_isa(false), threads)
 }
 
+/// The f32 FMA peak of `threads` threads in GFLOP/s on the instruction width of a kernel path:
+/// the figure a kernel running on `path` is divided by (a kernel forced onto the AVX2 path of
+/// an AVX-512 machine is compared with the 256-bit probe, not the 512-bit one).
+///
+/// `Path::Scalar` runs the portable loop. A path the CPU cannot run falls back to the portable
+/// loop too; check [`simd::Path::is_supported`] first.
+pub fn fma_peak_gflops_for(path: simd::Path, threads: usize) -> f64 {
+    let isa = if path.is_supported() {
+        Isa::of_path(path)
+    } else {
+        Isa::Portable
+    };
+    probe(isa, threads)
+}
+
+/// One line for a benchmark's header: the kernel path that runs (`simd::active()`, as
+/// `NERF_SIMD` may force it), what the CPU supports, and that path's FMA peak on `threads`
+/// threads, e.g. `kernels: avx2 (supported: scalar, avx2); avx2 FMA peak 2 threads: 198 GFLOP/s`.
+/// Returns the line and the peak.
+pub fn path_header(threads: usize) -> (String, f64) {
+    let path = simd::active();
+    let peak = fma_peak_gflops_for(path, threads);
+    (
+        format!(
+            "{}; {path} FMA peak {threads} thread(s): {peak:.0} GFLOP/s",
+            simd::describe()
+        ),
+        peak,
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -254,7 +328,11 @@ mod tests {
     fn every_loop_computes_its_chains() {
         // run_loop uses a = 0.999999, b = 1e-6; after 1000 rounds chain j holds about
         // j * 1e-3 * 0.999 + 1e-3, so the sum is about lanes * chains * (0.0075 + 0.001).
-        for isa in [best_isa(true), best_isa(false), Isa::Portable] {
+        let mut isas = vec![best_isa(true), best_isa(false), Isa::Portable];
+        if simd::Path::Neon.is_supported() {
+            isas.push(Isa::Neon);
+        }
+        for isa in isas {
             let got = run_loop(isa, 1000) as f64;
             let want = reference(isa.chains(), isa.lanes(), 1000, 0.999_999, 1e-6);
             assert!(
