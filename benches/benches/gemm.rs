@@ -1,14 +1,17 @@
 //! Benchmarks of the matrix-multiply backend (`mlp::gemm`) against the two crates it was chosen
 //! over, on the shapes of the NeRF trunk and of the fast preset's small MLPs.
 //!
-//! Candidates: `hand` (mlp's blocked AVX-512 kernel), `matrixmultiply` (0.3, threading) and
+//! Candidates: `hand` (mlp's own kernels on the path [`simd::active`] picks, or `NERF_SIMD`
+//! forces: AVX-512, AVX2 + FMA, NEON or scalar), `matrixmultiply` (0.3, threading) and
 //! `gemm` (0.18, rayon). All compute `C = A B` (beta = 0) with C row-major; `nt` multiplies by a
 //! transposed view of a row-major B (`dX = dY W^T`), `tn` by a transposed A (`dW = X^T dY`).
 //! Shapes `m x k x n`; the 1,024-row ones are the chunks the `mlp` layers actually multiply.
 //!
-//! Before criterion's own output the bench prints the FMA peak probe of the same run
-//! ([`benches::fma_peak_gflops`], on as many threads as rayon uses) and a table of GFLOP/s and
-//! ratio to that peak per shape and candidate (best of several interleaved rounds).
+//! Before criterion's own output the bench prints the path that runs and its FMA peak probe of
+//! the same run ([`benches::path_header`]: the probe of the same instruction width, on as many
+//! threads as rayon uses) and a table of GFLOP/s and ratio to that peak per shape and candidate
+//! (best of several interleaved rounds). `GEMM_TABLE_ONLY=1` prints the table and skips
+//! criterion's runs.
 
 // criterion_group! generates an undocumented public function.
 #![allow(missing_docs)]
@@ -113,6 +116,62 @@ const SHAPES: &[Shape] = &[
         ta: true,
         tb: false,
     },
+    Shape {
+        name: "sgemm_nn_1250x256x256",
+        m: 1250,
+        k: 256,
+        n: 256,
+        ta: false,
+        tb: false,
+    },
+    Shape {
+        name: "sgemm_nt_1250x256x256",
+        m: 1250,
+        k: 256,
+        n: 256,
+        ta: false,
+        tb: true,
+    },
+    Shape {
+        name: "sgemm_tn_256x1250x256",
+        m: 256,
+        k: 1250,
+        n: 256,
+        ta: true,
+        tb: false,
+    },
+    Shape {
+        name: "sgemm_nn_1024x32x64",
+        m: 1024,
+        k: 32,
+        n: 64,
+        ta: false,
+        tb: false,
+    },
+    Shape {
+        name: "sgemm_nn_1024x64x64",
+        m: 1024,
+        k: 64,
+        n: 64,
+        ta: false,
+        tb: false,
+    },
+    Shape {
+        name: "sgemm_nt_1024x64x32",
+        m: 1024,
+        k: 64,
+        n: 32,
+        ta: false,
+        tb: true,
+    },
+    Shape {
+        name: "sgemm_tn_64x1024x64",
+        m: 64,
+        k: 1024,
+        n: 64,
+        ta: true,
+        tb: false,
+    },
 ];
 
 const CANDIDATES: [&str; 3] = ["hand", "matrixmultiply", "gemm"];
@@ -214,9 +273,9 @@ fn run(which: &str, a: MatRef<'_>, b: MatRef<'_>, c: &mut [f32]) {
 /// rounds (so load from other processes hits all candidates alike) and its ratio to the peak.
 fn print_table() {
     let threads = rayon::current_num_threads();
-    let peak = benches::fma_peak_gflops(threads);
+    let (header, peak) = benches::path_header(threads);
     println!();
-    println!("FMA peak probe: {peak:.1} GFLOP/s f32 on {threads} threads (AVX-512 if present)");
+    println!("{header} (`hand` runs this path; ratios are to this probe)");
     println!(
         "{:<26} {:>16} {:>16} {:>16}",
         "shape (m x k x n)", CANDIDATES[0], CANDIDATES[1], CANDIDATES[2]
@@ -250,7 +309,7 @@ fn print_table() {
             cell(best[2])
         );
     }
-    let after = benches::fma_peak_gflops(threads);
+    let after = benches::fma_peak_gflops_for(simd::active(), threads);
     println!("FMA peak probe again after the table: {after:.1} GFLOP/s");
     println!("(cells: GFLOP/s (ratio to the probe before the table); best of interleaved rounds)");
     println!();
@@ -258,6 +317,9 @@ fn print_table() {
 
 fn bench_gemm(cr: &mut Criterion) {
     print_table();
+    if std::env::var_os("GEMM_TABLE_ONLY").is_some() {
+        return;
+    }
     for s in SHAPES {
         let x = s.inputs(7);
         let (a, b) = s.views(&x);

@@ -285,3 +285,20 @@ unsafe fn loop_14x32(kc: usize, ap: *const f32, bp: *const f32, acc: &mut [[__m5
         [c26, c27],
     ];
 }
+
+/// [`kernel`] behind the common tile interface of the blocked driver (packed A and B panels,
+/// row-major C).
+///
+/// # Safety
+/// As [`kernel`]: AVX-512F and FMA available; `t.a` / `t.b` packed panels of `kc` groups of
+/// `MR` / `16 NV` values; the tile within C.
+#[target_feature(enable = "avx512f,fma")]
+pub(super) unsafe fn kern<const MR: usize, const NV: usize>(t: &super::Tile<'_>) {
+    debug_assert!(t.packed_a && t.b_full && t.c_cs == 1 && t.b_ps == 16 * NV);
+    // SAFETY: the caller's guarantees, as `kernel` needs them.
+    unsafe {
+        kernel::<MR, NV>(
+            t.kc, t.a, t.b, t.c, t.c_rs, t.alpha, t.beta, t.rows, t.cols, t.epi,
+        )
+    }
+}

@@ -134,19 +134,24 @@
 //! memory traffic (the cached x and activations are written once and read once, 1.2-1.6 KB
 //! per row), the activation-derivative / bias-sum pass and the copies of x and dL/dy.
 
-// Off x86-64 only the portable path is compiled in; some shared helpers go unused there.
-#![cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
-
+#[cfg(target_arch = "x86_64")]
+mod kernel_avx2;
 #[cfg(target_arch = "x86_64")]
 mod kernel_avx512;
+#[cfg(target_arch = "aarch64")]
+mod kernel_neon;
+mod kernel_scalar;
 mod pack;
 #[cfg(target_arch = "x86_64")]
 mod small;
+mod tiles;
 
 use std::cell::RefCell;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::thread::LocalKey;
+
+pub use simd::Path;
 
 /// A read-only matrix view: `rows x cols`, element `(i, j)` at `data[i * row_stride + j * col_stride]`.
 ///
@@ -248,14 +253,177 @@ impl Epilogue<'_> {
     }
 }
 
-/// `C = alpha * A B + beta * C`, with A: [m, k], B: [k, n], C: [m, n] row-major in `c`.
+/// One tile of C for a micro-kernel ([`Kern`]): `C[r, j] = epi(alpha * sum_p A[r, p] B[p, j]
+/// + beta * C[r, j])` for `r < rows`, `j < cols`, every sum taken over `p = 0 .. kc` in order
+/// from zero with fused multiply-adds, then written back by [`finish`]'s arithmetic.
+///
+/// - A: element `(r, p)` at `a + r * a_rs + p * a_ps`. `packed_a`: a packed micro-panel
+///   (`a_rs = 1`, `a_ps = MR`, zero-padded to MR rows); otherwise rows `>= rows` are never read.
+/// - B: element `(p, j)` at `b + p * b_ps + j`; read NR wide when `b_full` (packed panels,
+///   padded dense copies), else only the `cols` columns that exist.
+/// - C: element `(r, j)` at `c + r * c_rs + j * c_cs` (`c_cs = 1`: row-major, vector stores);
+///   `beta == 0` does not read it.
+/// - `epi.bias` (when used) holds the tile's `cols` bias values.
+#[derive(Clone, Copy)]
+struct Tile<'e> {
+    kc: usize,
+    a: *const f32,
+    a_rs: usize,
+    a_ps: usize,
+    packed_a: bool,
+    b: *const f32,
+    b_ps: usize,
+    b_full: bool,
+    c: *mut f32,
+    c_rs: usize,
+    c_cs: usize,
+    rows: usize,
+    cols: usize,
+    alpha: f32,
+    beta: f32,
+    epi: Epilogue<'e>,
+}
+
+/// A micro-kernel of one family: computes one [`Tile`].
+///
+/// # Safety (of calling one)
+/// The family's instructions must be available and the tile's pointers valid as [`Tile`]
+/// documents, `rows` and `cols` within the kernel's `MR x NR`.
+type Kern = unsafe fn(&Tile<'_>);
+
+/// The write-back of one element, shared by every path's scalar code (and what the vector
+/// write-backs compute lane by lane): `y = alpha * x` (`x` itself when `alpha == 1`), then
+/// `fma(beta, old, y)` unless `beta == 0` (then C is not read: NaN there does not propagate),
+/// `+ bias`, and ReLU as `y > 0 ? y : 0` (NaN and -0 give +0, as `max_ps(y, 0)` does).
+#[inline(always)]
+fn finish(
+    x: f32,
+    old: impl FnOnce() -> f32,
+    alpha: f32,
+    beta: f32,
+    bias: Option<f32>,
+    relu: bool,
+) -> f32 {
+    let mut y = if alpha == 1.0 { x } else { alpha * x };
+    if beta != 0.0 {
+        y = beta.mul_add(old(), y);
+    }
+    if let Some(b) = bias {
+        y += b;
+    }
+    if relu {
+        y = if y > 0.0 { y } else { 0.0 };
+    }
+    y
+}
+
+/// The blocked tiling of one family for a C of a given width: which micro-kernel, with which
+/// `MR x NR` tile (see [`with_tiling`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Tiling {
+    /// AVX-512, `n > 16`: 14 x 32 (28 zmm accumulators).
+    #[cfg(target_arch = "x86_64")]
+    Avx512Wide,
+    /// AVX-512, `n <= 16`: 28 x 16.
+    #[cfg(target_arch = "x86_64")]
+    Avx512Narrow,
+    /// AVX2, `n > 8`: 6 x 16 (12 ymm accumulators).
+    #[cfg(target_arch = "x86_64")]
+    Avx2Wide,
+    /// AVX2, `n <= 8`: 12 x 8.
+    #[cfg(target_arch = "x86_64")]
+    Avx2Narrow,
+    /// NEON: 8 x 8 (16 q accumulators).
+    #[cfg(target_arch = "aarch64")]
+    Neon,
+    /// Portable: 4 x 16.
+    Scalar,
+}
+
+impl Tiling {
+    /// The tiling of `path` for a C (or the side held in vectors) `n` wide.
+    fn of(path: Path, n: usize) -> Tiling {
+        match path {
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx512 if n <= 16 => Tiling::Avx512Narrow,
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx512 => Tiling::Avx512Wide,
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx2 if n <= 8 => Tiling::Avx2Narrow,
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx2 => Tiling::Avx2Wide,
+            #[cfg(target_arch = "aarch64")]
+            Path::Neon => Tiling::Neon,
+            // Paths not compiled for this architecture are refused before (`check_path`).
+            _ => Tiling::Scalar,
+        }
+    }
+
+    /// The width NR of its B panels.
+    fn nr(self) -> usize {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            Tiling::Avx512Wide => 32,
+            #[cfg(target_arch = "x86_64")]
+            Tiling::Avx512Narrow => 16,
+            #[cfg(target_arch = "x86_64")]
+            Tiling::Avx2Wide => 16,
+            #[cfg(target_arch = "x86_64")]
+            Tiling::Avx2Narrow => 8,
+            #[cfg(target_arch = "aarch64")]
+            Tiling::Neon => 8,
+            Tiling::Scalar => 16,
+        }
+    }
+}
+
+/// `with_tiling!(tiling, f(args))` calls `f::<MR, NR>(kernel, args)` with the tile sizes and
+/// the micro-kernel of `tiling`.
+macro_rules! with_tiling {
+    ($t:expr, $($f:ident)::+ ( $($arg:expr),* $(,)? )) => {
+        match $t {
+            #[cfg(target_arch = "x86_64")]
+            Tiling::Avx512Wide => $($f)::+::<14, 32>(kernel_avx512::kern::<14, 2>, $($arg),*),
+            #[cfg(target_arch = "x86_64")]
+            Tiling::Avx512Narrow => $($f)::+::<28, 16>(kernel_avx512::kern::<28, 1>, $($arg),*),
+            #[cfg(target_arch = "x86_64")]
+            Tiling::Avx2Wide => $($f)::+::<6, 16>(kernel_avx2::kernel::<6, 2>, $($arg),*),
+            #[cfg(target_arch = "x86_64")]
+            Tiling::Avx2Narrow => $($f)::+::<12, 8>(kernel_avx2::kernel::<12, 1>, $($arg),*),
+            #[cfg(target_arch = "aarch64")]
+            Tiling::Neon => $($f)::+::<8, 8>(kernel_neon::kernel::<8, 2>, $($arg),*),
+            Tiling::Scalar => $($f)::+::<4, 16>(kernel_scalar::kernel::<4, 16>, $($arg),*),
+        }
+    };
+}
+
+/// Panics unless this CPU can run `path` (a kernel of another instruction set must never run).
+fn check_path(path: Path) {
+    assert!(
+        path.is_supported(),
+        "sgemm: the {path} kernels cannot run on this CPU (supported: {:?})",
+        simd::supported()
+    );
+}
+
+/// `C = alpha * A B + beta * C`, with A: [m, k], B: [k, n], C: [m, n] row-major in `c`, on the
+/// kernel path [`simd::active`].
 ///
 /// With `beta == 0` the previous contents of `c` are ignored (NaN in `c` does not propagate).
 pub fn sgemm(alpha: f32, a: MatRef<'_>, b: MatRef<'_>, beta: f32, c: &mut [f32]) {
     sgemm_with(alpha, a, b, beta, c, Epilogue::default());
 }
 
-/// `C = epilogue(alpha * A B + beta * C)`, with A: [m, k], B: [k, n], C: [m, n] row-major.
+/// [`sgemm`] on a given kernel path (bit-identical on every path).
+///
+/// # Panics
+/// When this CPU cannot run `path` ([`Path::is_supported`]), besides [`sgemm`]'s panics.
+pub fn sgemm_on(path: Path, alpha: f32, a: MatRef<'_>, b: MatRef<'_>, beta: f32, c: &mut [f32]) {
+    sgemm_with_on(path, alpha, a, b, beta, c, Epilogue::default());
+}
+
+/// `C = epilogue(alpha * A B + beta * C)`, with A: [m, k], B: [k, n], C: [m, n] row-major, on
+/// the kernel path [`simd::active`].
 ///
 /// The fused form of a linear layer: `sgemm_with(1.0, x, w, 0.0, y, Epilogue { bias:
 /// Some(b), relu: true })` computes `y = relu(x W + b)` in one pass over `y`.
@@ -267,7 +435,23 @@ pub fn sgemm_with(
     c: &mut [f32],
     epi: Epilogue<'_>,
 ) {
-    sgemm_with_impl(alpha, a, b, beta, c, epi, true);
+    gemm(simd::active(), alpha, a, b, beta, c, epi, true);
+}
+
+/// [`sgemm_with`] on a given kernel path (bit-identical on every path).
+///
+/// # Panics
+/// When this CPU cannot run `path`, besides [`sgemm_with`]'s panics.
+pub fn sgemm_with_on(
+    path: Path,
+    alpha: f32,
+    a: MatRef<'_>,
+    b: MatRef<'_>,
+    beta: f32,
+    c: &mut [f32],
+    epi: Epilogue<'_>,
+) {
+    gemm(path, alpha, a, b, beta, c, epi, true);
 }
 
 /// [`sgemm_with`] on the calling thread only: it never touches rayon, so it can run inside
@@ -281,11 +465,37 @@ pub fn sgemm_with_serial(
     c: &mut [f32],
     epi: Epilogue<'_>,
 ) {
-    sgemm_with_impl(alpha, a, b, beta, c, epi, false);
+    gemm(simd::active(), alpha, a, b, beta, c, epi, false);
 }
 
-/// [`sgemm_with`], in parallel over rayon's threads only if `allow_parallel`.
-fn sgemm_with_impl(
+/// [`sgemm_with_serial`] on a given kernel path.
+///
+/// # Panics
+/// When this CPU cannot run `path`, besides [`sgemm_with`]'s panics.
+pub fn sgemm_with_serial_on(
+    path: Path,
+    alpha: f32,
+    a: MatRef<'_>,
+    b: MatRef<'_>,
+    beta: f32,
+    c: &mut [f32],
+    epi: Epilogue<'_>,
+) {
+    gemm(path, alpha, a, b, beta, c, epi, false);
+}
+
+/// Whether a product of `m x n` with a long inner dimension (`k >= 2 KCHUNK`) is split along
+/// k: fewer than 8 row blocks of the AVX-512 tiling (`m <= 8 * 8 * 14`, or `8 * 8 * 28` when
+/// `n <= 16`). One rule for every path, so that every path sums in the same order.
+fn splits_k(m: usize, n: usize) -> bool {
+    let mr = if n <= 16 { 28 } else { 14 };
+    m.div_ceil(8 * mr) < 8
+}
+
+/// The product on `path`, in parallel over rayon's threads only if `allow_parallel`.
+#[allow(clippy::too_many_arguments)]
+fn gemm(
+    path: Path,
     alpha: f32,
     a: MatRef<'_>,
     b: MatRef<'_>,
@@ -294,6 +504,7 @@ fn sgemm_with_impl(
     epi: Epilogue<'_>,
     allow_parallel: bool,
 ) {
+    check_path(path);
     assert_eq!(a.cols, b.rows, "sgemm: inner dimensions differ");
     let (m, k, n) = (a.rows, a.cols, b.cols);
     assert!(c.len() >= m * n, "sgemm: output too short");
@@ -312,67 +523,44 @@ fn sgemm_with_impl(
         scale_rows(c, n, beta, 0.0, None, epi);
         return;
     }
-    #[cfg(target_arch = "x86_64")]
+    let parallel = allow_parallel && rayon::current_num_threads() > 1 && m * n * k >= PAR_MIN;
+    if !parallel && k < 2 * KCHUNK && epi.is_none() && small_allowed() && tiles::tn_applies(&a, &b)
     {
-        if has_avx512() {
-            let parallel =
-                allow_parallel && rayon::current_num_threads() > 1 && m * n * k >= PAR_MIN;
-            if !parallel
-                && k < 2 * KCHUNK
-                && epi.is_none()
-                && small_allowed()
-                && small::tn_applies(&a, &b)
-            {
-                // SAFETY: AVX-512F/FMA detected; the views lie within their slices (checked)
-                // and C holds m x n values.
-                unsafe {
-                    small::tn(
-                        m,
-                        k,
-                        n,
-                        alpha,
-                        a.data.as_ptr(),
-                        a.col_stride,
-                        b.data.as_ptr(),
-                        b.row_stride,
-                        beta,
-                        c.as_mut_ptr(),
-                    )
-                };
-                return;
-            }
-            if small_allowed() && small::nn_applies(&a, n) {
-                let np = 16 * small::nv_for(n);
-                with_buffer(&PACK_B, k * np, |pb| {
-                    small::pack_dense(&b, pb);
-                    small_nn(alpha, &a, pb, n, beta, c, epi, parallel);
-                });
-                return;
-            }
-            if n <= 16 {
-                driver::<28, 1>(alpha, &a, &b, beta, c, epi, allow_parallel);
-            } else {
-                driver::<14, 2>(alpha, &a, &b, beta, c, epi, allow_parallel);
-            }
-            return;
-        }
+        // SAFETY: `path` runs on this CPU (checked); the views lie within their slices
+        // (checked) and C holds m x n values.
+        unsafe {
+            small_tn(
+                path,
+                m,
+                k,
+                n,
+                alpha,
+                a.data.as_ptr(),
+                a.col_stride,
+                b.data.as_ptr(),
+                b.row_stride,
+                beta,
+                c.as_mut_ptr(),
+            )
+        };
+        return;
     }
-    fallback(alpha, &a, &b, beta, c, epi);
-}
-
-/// Whether the AVX-512 kernels can run (AVX-512F and FMA, detected at run time).
-fn has_avx512() -> bool {
-    #[cfg(test)]
-    if tests::FORCE_PORTABLE.with(|f| f.get()) {
-        return false;
+    if small_allowed() && tiles::nn_applies(&a, n) {
+        let ldb = dense_width(path, n);
+        with_buffer(&PACK_B, k * ldb, |pb| {
+            tiles::pack_dense(&b, ldb, pb);
+            small_nn(path, alpha, &a, pb, ldb, n, beta, c, epi, parallel);
+        });
+        return;
     }
-    #[cfg(target_arch = "x86_64")]
-    {
-        is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("fma")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
+    let tiling = Tiling::of(path, n);
+    if k >= 2 * KCHUNK && splits_k(m, n) {
+        with_tiling!(
+            tiling,
+            split_k(path, alpha, &a, &b, None, beta, c, epi, allow_parallel)
+        );
+    } else {
+        with_tiling!(tiling, driver(path, alpha, &a, &b, beta, c, epi, parallel));
     }
 }
 
@@ -386,9 +574,20 @@ fn small_allowed() -> bool {
     true
 }
 
+/// The row length of the dense B copy of the tiny-width `nn` on `path` for `n` columns: a
+/// multiple of the family's vector tile (16 lanes per AVX-512 vector; NR otherwise).
+fn dense_width(path: Path, n: usize) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if path == Path::Avx512 {
+        return 16 * small::nv_for(n);
+    }
+    n.next_multiple_of(Tiling::of(path, n).nr())
+}
+
 /// A right-hand side B: [k, n] packed once for many products (a layer's weights, multiplied
 /// by every row chunk of a step), so [`sgemm_packed`] skips the packing that [`sgemm`] does on
-/// every call.
+/// every call. Packed for one kernel path ([`PackedB::path`]: [`simd::active`] unless
+/// [`PackedB::new_for`] names another), which the products with it run on.
 ///
 /// ```
 /// use mlp::gemm::{sgemm, sgemm_packed, Epilogue, MatRef, PackedB};
@@ -402,49 +601,73 @@ fn small_allowed() -> bool {
 /// assert_eq!(y1, vec![-4.0, -4.0, 5.0, 8.0]);
 /// assert_eq!(y1, y2);
 /// ```
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct PackedB {
+    path: Path,
     data: Vec<f32>,
     k: usize,
     n: usize,
-    /// Vectors of 16 per column panel (1 or 2), or 0 for a plain row-major copy (no AVX-512).
-    nv: usize,
-    /// For small B (`k <= 256`, `n <= 64`, AVX-512): a dense `[k, 16 ceil(n / 16)]`
-    /// zero-padded copy from a 64-byte boundary, for the tiny-width kernel; else empty.
+    /// Width of the column panels (the tiling's NR).
+    nr: usize,
+    /// For small B (`k <= 256`, `n <= 64`): a dense `[k, ldd]` zero-padded copy from a
+    /// 64-byte boundary, for the tiny-width kernel; else empty.
     dense: Vec<f32>,
+    /// Row length of `dense`.
+    ldd: usize,
+}
+
+impl Default for PackedB {
+    /// An empty B (0 x 0) for the active path, to [`PackedB::repack`] later.
+    fn default() -> Self {
+        PackedB::empty(simd::active())
+    }
 }
 
 impl PackedB {
-    /// Packs `b` (any strides).
+    fn empty(path: Path) -> Self {
+        PackedB {
+            path,
+            data: Vec::new(),
+            k: 0,
+            n: 0,
+            nr: 0,
+            dense: Vec::new(),
+            ldd: 0,
+        }
+    }
+
+    /// Packs `b` (any strides) for [`simd::active`].
     pub fn new(b: MatRef<'_>) -> Self {
-        let mut p = PackedB::default();
+        PackedB::new_for(simd::active(), b)
+    }
+
+    /// Packs `b` (any strides) for the kernels of `path`.
+    ///
+    /// # Panics
+    /// When this CPU cannot run `path`.
+    pub fn new_for(path: Path, b: MatRef<'_>) -> Self {
+        check_path(path);
+        let mut p = PackedB::empty(path);
         p.repack(b);
         p
     }
 
-    /// Packs `b` again into the same allocation (for weights that changed after a step).
+    /// Packs `b` again into the same allocation, for the same path (for weights that changed
+    /// after a step).
     pub fn repack(&mut self, b: MatRef<'_>) {
         assert!(b.in_bounds(), "PackedB: view outside its slice");
         let (k, n) = (b.rows, b.cols);
         self.k = k;
         self.n = n;
-        if has_avx512() {
-            self.nv = if n <= 16 { 1 } else { 2 };
-            let nr = 16 * self.nv;
-            let len = n.div_ceil(nr) * nr * k;
-            pack_b_all(&b, nr, aligned(&mut self.data, len));
-            #[cfg(target_arch = "x86_64")]
-            if k <= small::SMALL_K && n <= small::SMALL_N && n > 0 {
-                let np = 16 * small::nv_for(n);
-                small::pack_dense(&b, aligned(&mut self.dense, k * np));
-            } else {
-                self.dense.clear();
-            }
+        self.nr = Tiling::of(self.path, n).nr();
+        let len = n.div_ceil(self.nr) * self.nr * k;
+        pack_b_all(&b, self.nr, aligned(&mut self.data, len));
+        if k <= tiles::SMALL_K && n <= tiles::SMALL_N && n > 0 {
+            self.ldd = dense_width(self.path, n);
+            tiles::pack_dense(&b, self.ldd, aligned(&mut self.dense, k * self.ldd));
         } else {
-            self.nv = 0;
-            self.data.clear();
-            self.data
-                .extend((0..k).flat_map(|p| (0..n).map(move |j| b.at(p, j))));
+            self.dense.clear();
+            self.ldd = 0;
         }
     }
 
@@ -457,10 +680,16 @@ impl PackedB {
     pub fn cols(&self) -> usize {
         self.n
     }
+
+    /// The kernel path it was packed for (the products with it run there).
+    pub fn path(&self) -> Path {
+        self.path
+    }
 }
 
 /// `C = epi(alpha * A B + beta * C)` with B packed by [`PackedB::new`]; A: [m, k], C: [m, n]
-/// row-major. Same results as [`sgemm_with`] on the unpacked B.
+/// row-major. Runs on the path B was packed for; same results as [`sgemm_with`] on the
+/// unpacked B (on any path).
 pub fn sgemm_packed(
     alpha: f32,
     a: MatRef<'_>,
@@ -496,6 +725,8 @@ fn sgemm_packed_impl(
     epi: Epilogue<'_>,
     allow_parallel: bool,
 ) {
+    let path = b.path;
+    check_path(path);
     assert_eq!(a.cols, b.k, "sgemm_packed: inner dimensions differ");
     let (m, k, n) = (a.rows, a.cols, b.n);
     assert!(c.len() >= m * n, "sgemm_packed: output too short");
@@ -511,43 +742,38 @@ fn sgemm_packed_impl(
         scale_rows(c, n, beta, 0.0, None, epi);
         return;
     }
-    if b.nv == 0 {
-        fallback(alpha, &a, &MatRef::row_major(&b.data, k, n), beta, c, epi);
+    let parallel = allow_parallel && rayon::current_num_threads() > 1 && m * n * k >= PAR_MIN;
+    if !b.dense.is_empty() && small_allowed() && tiles::nn_applies(&a, n) {
+        let off = b.dense.as_ptr().align_offset(64).min(16);
+        let pb = &b.dense[off..off + k * b.ldd];
+        small_nn(path, alpha, &a, pb, b.ldd, n, beta, c, epi, parallel);
         return;
     }
-    #[cfg(target_arch = "x86_64")]
-    {
-        let parallel = allow_parallel && rayon::current_num_threads() > 1 && m * n * k >= PAR_MIN;
-        if !b.dense.is_empty() && small_allowed() && small::nn_applies(&a, n) {
-            let np = 16 * small::nv_for(n);
-            let off = b.dense.as_ptr().align_offset(64).min(16);
-            small_nn(
-                alpha,
-                &a,
-                &b.dense[off..off + k * np],
-                n,
-                beta,
-                c,
-                epi,
-                parallel,
-            );
-            return;
-        }
-        let len = n.div_ceil(16 * b.nv) * 16 * b.nv * k;
-        let off = b.data.as_ptr().align_offset(64).min(16);
-        // The kernels only read through this pointer.
-        let pb = (OutPtr(b.data[off..off + len].as_ptr().cast_mut()), len);
-        let none = (0, |_: usize| {});
-        if b.nv == 1 {
-            driver_packed::<28, 1>(alpha, &a, pb, n, beta, c, epi, parallel, none);
-        } else {
-            driver_packed::<14, 2>(alpha, &a, pb, n, beta, c, epi, parallel, none);
-        }
+    let len = n.div_ceil(b.nr) * b.nr * k;
+    let off = b.data.as_ptr().align_offset(64).min(16);
+    // The kernels only read through this pointer.
+    let pb = (OutPtr(b.data[off..off + len].as_ptr().cast_mut()), len);
+    let none = (0, |_: usize| {});
+    let tiling = Tiling::of(path, n);
+    debug_assert_eq!(tiling.nr(), b.nr);
+    if k >= 2 * KCHUNK && splits_k(m, n) {
+        // The same split along k as the unpacked product, on the packed K blocks.
+        let bref = MatRef::row_major(&[], 0, n);
+        let bp = Some(&b.data[off..off + len]);
+        with_tiling!(
+            tiling,
+            split_k(path, alpha, &a, &bref, bp, beta, c, epi, allow_parallel)
+        );
+        return;
     }
+    with_tiling!(
+        tiling,
+        driver_packed(path, alpha, &a, pb, n, beta, c, epi, parallel, none)
+    );
 }
 
 /// `dW += X^T dY` (the weight gradient of a linear layer), X: [rows, d_in], dY: [rows, d_out],
-/// dW: [d_in, d_out] row-major.
+/// dW: [d_in, d_out] row-major, on [`simd::active`].
 ///
 /// Long inner dimensions (`rows >= 16,384`) are split into fixed chunks of rows (about
 /// rows / 16, at most 8,192) that run in parallel and are added in chunk order, so the result
@@ -556,47 +782,18 @@ pub fn sgemm_tn_accumulate(x: MatRef<'_>, dy: MatRef<'_>, dw: &mut [f32]) {
     sgemm(1.0, x.t(), dy, 1.0, dw);
 }
 
+/// [`sgemm_tn_accumulate`] on a given kernel path.
+///
+/// # Panics
+/// When this CPU cannot run `path`, besides [`sgemm`]'s panics.
+pub fn sgemm_tn_accumulate_on(path: Path, x: MatRef<'_>, dy: MatRef<'_>, dw: &mut [f32]) {
+    sgemm_on(path, 1.0, x.t(), dy, 1.0, dw);
+}
+
 /// [`sgemm_tn_accumulate`] on the calling thread only (never touches rayon; split-K, if the
 /// rows are that many, runs its chunks in order): bit-identical to it.
 pub fn sgemm_tn_accumulate_serial(x: MatRef<'_>, dy: MatRef<'_>, dw: &mut [f32]) {
     sgemm_with_serial(1.0, x.t(), dy, 1.0, dw, Epilogue::default());
-}
-
-/// Portable path: `matrixmultiply` (which selects AVX2/FMA kernels itself), then the epilogue.
-fn fallback(
-    alpha: f32,
-    a: &MatRef<'_>,
-    b: &MatRef<'_>,
-    beta: f32,
-    c: &mut [f32],
-    epi: Epilogue<'_>,
-) {
-    let (m, k, n) = (a.rows, a.cols, b.cols);
-    if beta == 0.0 {
-        c.fill(0.0);
-    }
-    // SAFETY: both views were checked to lie within their slices and `c` holds m * n values.
-    unsafe {
-        matrixmultiply::sgemm(
-            m,
-            k,
-            n,
-            alpha,
-            a.data.as_ptr(),
-            a.row_stride as isize,
-            a.col_stride as isize,
-            b.data.as_ptr(),
-            b.row_stride as isize,
-            b.col_stride as isize,
-            beta,
-            c.as_mut_ptr(),
-            n as isize,
-            1,
-        );
-    }
-    if !epi.is_none() {
-        scale_rows(c, n, 1.0, 0.0, None, epi);
-    }
 }
 
 /// `C = epi(beta * C + alpha * S)` where S is `sum` (or 0): the elementwise passes.
@@ -823,40 +1020,52 @@ fn pack_b_all(b: &MatRef<'_>, nr: usize, pb: &mut [f32]) {
     (0..tasks).for_each(task);
 }
 
-/// The blocked AVX-512 product: pack B (in a thread-local buffer), then the tiles of C.
-#[cfg(target_arch = "x86_64")]
-fn driver<const MR: usize, const NV: usize>(
+/// The blocked product on `kern` (`MR x NR` tiles): pack B (in a thread-local buffer), then the
+/// tiles of C.
+#[allow(clippy::too_many_arguments)]
+fn driver<const MR: usize, const NR: usize>(
+    kern: Kern,
+    path: Path,
     alpha: f32,
     a: &MatRef<'_>,
     b: &MatRef<'_>,
     beta: f32,
     c: &mut [f32],
     epi: Epilogue<'_>,
-    allow_parallel: bool,
+    parallel: bool,
 ) {
-    let (m, k, n) = (a.rows, a.cols, b.cols);
-    if k >= 2 * KCHUNK && m.div_ceil(8 * MR) < 8 {
-        split_k::<MR, NV>(alpha, a, b, beta, c, epi, allow_parallel);
-        return;
-    }
-    let nr = 16 * NV;
-    let parallel = allow_parallel && rayon::current_num_threads() > 1 && m * n * k >= PAR_MIN;
-    with_buffer(&PACK_B, n.div_ceil(nr) * nr * k, |pb| {
+    let (k, n) = (a.cols, b.cols);
+    with_buffer(&PACK_B, n.div_ceil(NR) * NR * k, |pb| {
         let (len, pbp) = (pb.len(), OutPtr(pb.as_mut_ptr()));
-        let pack = pack_b_tasks(b, nr, pbp, len);
-        driver_packed::<MR, NV>(alpha, a, (pbp, len), n, beta, c, epi, parallel, pack);
+        let pack = pack_b_tasks(b, NR, pbp, len);
+        driver_packed::<MR, NR>(
+            kern,
+            path,
+            alpha,
+            a,
+            (pbp, len),
+            n,
+            beta,
+            c,
+            epi,
+            parallel,
+            pack,
+        );
     });
 }
 
 /// `C = epi(alpha A B + beta C)` with B packed into `pb` (pointer and length, `k x n` as
-/// [`pack_b_tasks`]) by the `pack` tasks first (none when B is packed already).
+/// [`pack_b_tasks`] with panels of NR) by the `pack` tasks first (none when B is packed
+/// already).
 ///
 /// C is cut into tasks of (row block) x (group of column panels): row blocks of at most
 /// `A_BLOCK / kc` rows, and enough tasks for `TASKS_PER_THREAD` per thread. How C is cut does not
 /// change any value (each element is summed over k in the same order), so results do not depend
 /// on the thread count.
-#[cfg(target_arch = "x86_64")]
-fn driver_packed<const MR: usize, const NV: usize>(
+#[allow(clippy::too_many_arguments)]
+fn driver_packed<const MR: usize, const NR: usize>(
+    kern: Kern,
+    path: Path,
     alpha: f32,
     a: &MatRef<'_>,
     pb: (OutPtr, usize),
@@ -868,9 +1077,8 @@ fn driver_packed<const MR: usize, const NV: usize>(
     pack: (usize, impl Fn(usize) + Sync),
 ) {
     let (m, k) = (a.rows, a.cols);
-    let nr = 16 * NV;
-    let n_panels = n.div_ceil(nr);
-    let n_pad = n_panels * nr;
+    let n_panels = n.div_ceil(NR);
+    let n_pad = n_panels * NR;
     let kc_max = KC.min(k);
     let want = if parallel {
         TASKS_PER_THREAD * rayon::current_num_threads()
@@ -887,6 +1095,7 @@ fn driver_packed<const MR: usize, const NV: usize>(
     let tasks = m_blocks * n_groups;
     let out = OutPtr(c.as_mut_ptr());
     let (a_base, c_base) = (a.data.as_ptr() as usize, c.as_ptr() as usize);
+    let gather = is_avx512(path);
     let task = |t: usize| {
         let (ib, jg) = (t / n_groups, t % n_groups);
         let i0 = ib * mc;
@@ -908,11 +1117,13 @@ fn driver_packed<const MR: usize, const NV: usize>(
             for k0 in (0..k).step_by(KC) {
                 let kc = KC.min(k - k0);
                 let last = k0 + kc == k;
-                pack::pack_a::<MR>(a, i0, rows, k0, kc, abuf);
+                pack::pack_a::<MR>(a, i0, rows, k0, kc, abuf, gather);
                 // SAFETY: rows i0.. i0 + rows and the task's column panels lie within C
-                // (m x n); no other task writes them; AVX-512F/FMA were detected by the caller.
+                // (m x n); no other task writes them; `kern` runs on this CPU (checked by the
+                // caller).
                 unsafe {
-                    macro_kernel::<MR, NV>(
+                    macro_kernel::<MR, NR>(
+                        kern,
                         rows,
                         n,
                         kc,
@@ -932,15 +1143,22 @@ fn driver_packed<const MR: usize, const NV: usize>(
     run_phased(pack.0, pack.1, tasks, task, parallel);
 }
 
-/// `C = epi(alpha A B + beta C)` by the tiny-width kernel ([`small::nn`]): A row-major
-/// ([`small::nn_applies`]), `pb` the dense copy of B from a 64-byte boundary. In parallel over
-/// blocks of rows when `parallel` (each row's result does not depend on the blocks).
-#[cfg(target_arch = "x86_64")]
+/// Whether `path` is the AVX-512 family (whose packing may use gathers).
+fn is_avx512(path: Path) -> bool {
+    path == Path::Avx512
+}
+
+/// `C = epi(alpha A B + beta C)` by the tiny-width kernels of `path` (AVX-512: `small::nn`;
+/// others: [`tiles::nn`]): A row-major ([`tiles::nn_applies`]), `pb` the dense copy of B
+/// (`[k, ldb]`, from a 64-byte boundary). In parallel over blocks of rows when `parallel` (each
+/// row's result does not depend on the blocks).
 #[allow(clippy::too_many_arguments)]
 fn small_nn(
+    path: Path,
     alpha: f32,
     a: &MatRef<'_>,
     pb: &[f32],
+    ldb: usize,
     n: usize,
     beta: f32,
     c: &mut [f32],
@@ -948,8 +1166,7 @@ fn small_nn(
     parallel: bool,
 ) {
     let (m, k) = (a.rows, a.cols);
-    let nv = small::nv_for(n);
-    debug_assert!(pb.len() >= k * 16 * nv && pb.as_ptr().align_offset(64) == 0);
+    debug_assert!(pb.len() >= k * ldb && pb.as_ptr().align_offset(64) == 0);
     let tasks = if parallel {
         TASKS_PER_THREAD * rayon::current_num_threads()
     } else {
@@ -959,54 +1176,111 @@ fn small_nn(
     let per = m.div_ceil(tasks).next_multiple_of(24);
     let tasks = m.div_ceil(per);
     let out = OutPtr(c.as_mut_ptr());
+    let tiling = Tiling::of(path, n);
     run_tasks(tasks, parallel, |t| {
         let (i0, rows) = (t * per, per.min(m - t * per));
         let (ap, cp) = (a.data[i0 * a.row_stride..].as_ptr(), out.get());
-        // SAFETY: AVX-512F/FMA detected by the caller; rows i0 .. i0 + rows of A lie within its
-        // slice (the view was checked) and of C (m x n), which no other task writes.
+        let (lda, pbp) = (a.row_stride, pb.as_ptr());
+        // SAFETY: `path` runs on this CPU (checked by the caller); rows i0 .. i0 + rows of A
+        // lie within its slice (the view was checked) and of C (m x n), which no other task
+        // writes; the dense B holds k rows of ldb values.
         unsafe {
             let cp = cp.add(i0 * n);
-            let (lda, pbp) = (a.row_stride, pb.as_ptr());
-            match nv {
-                1 => small::nn::<1>(rows, k, n, alpha, ap, lda, pbp, beta, cp, n, epi),
-                2 => small::nn::<2>(rows, k, n, alpha, ap, lda, pbp, beta, cp, n, epi),
-                3 => small::nn::<3>(rows, k, n, alpha, ap, lda, pbp, beta, cp, n, epi),
-                _ => small::nn::<4>(rows, k, n, alpha, ap, lda, pbp, beta, cp, n, epi),
+            #[cfg(target_arch = "x86_64")]
+            if is_avx512(path) {
+                match small::nv_for(n) {
+                    1 => small::nn::<1>(rows, k, n, alpha, ap, lda, pbp, beta, cp, n, epi),
+                    2 => small::nn::<2>(rows, k, n, alpha, ap, lda, pbp, beta, cp, n, epi),
+                    3 => small::nn::<3>(rows, k, n, alpha, ap, lda, pbp, beta, cp, n, epi),
+                    _ => small::nn::<4>(rows, k, n, alpha, ap, lda, pbp, beta, cp, n, epi),
+                }
+                return;
             }
+            with_tiling!(
+                tiling,
+                tiles::nn(rows, k, n, alpha, ap, lda, pbp, ldb, beta, cp, n, epi)
+            );
         }
     });
 }
 
+/// `C = alpha H^T G + beta C` by the tiny-width kernels of `path` (AVX-512: `small::tn`;
+/// others: [`tiles::tn`]).
+///
+/// # Safety
+/// `path` must run on this CPU; H: [k, m] at `h` (row stride `ldh`), G: [k, n] at `g` (row
+/// stride `ldg`) and C: [m, n] at `c` must be valid; `m, n <= 64`.
+#[allow(clippy::too_many_arguments)]
+unsafe fn small_tn(
+    path: Path,
+    m: usize,
+    k: usize,
+    n: usize,
+    alpha: f32,
+    h: *const f32,
+    ldh: usize,
+    g: *const f32,
+    ldg: usize,
+    beta: f32,
+    c: *mut f32,
+) {
+    // SAFETY: the caller's guarantees.
+    unsafe {
+        #[cfg(target_arch = "x86_64")]
+        if is_avx512(path) {
+            small::tn(m, k, n, alpha, h, ldh, g, ldg, beta, c);
+            return;
+        }
+        let wide = if tiles::tn_transposed(m, n) { m } else { n };
+        with_tiling!(
+            Tiling::of(path, wide),
+            tiles::tn(m, k, n, alpha, h, ldh, g, ldg, beta, c)
+        );
+    }
+}
+
 /// Long inner dimension, small C (the weight gradient `X^T dY`): fixed chunks of `k_chunk(k)`
 /// along k run in parallel into partial products, which are then added in chunk order.
-#[cfg(target_arch = "x86_64")]
-fn split_k<const MR: usize, const NV: usize>(
+/// `packed`: all of B already packed (panels of NR, K blocks of `KC`, as [`pack_b_tasks`]);
+/// then `b` only gives n.
+#[allow(clippy::too_many_arguments)]
+fn split_k<const MR: usize, const NR: usize>(
+    kern: Kern,
+    path: Path,
     alpha: f32,
     a: &MatRef<'_>,
     b: &MatRef<'_>,
+    packed: Option<&[f32]>,
     beta: f32,
     c: &mut [f32],
     epi: Epilogue<'_>,
     parallel: bool,
 ) {
     let (m, k, n) = (a.rows, a.cols, b.cols);
-    let nr = 16 * NV;
-    let n_panels = n.div_ceil(nr);
+    let n_panels = n.div_ceil(NR);
+    let n_pad = n_panels * NR;
     let mc = 8 * MR;
     let kchunk = k_chunk(k);
     let chunks = k.div_ceil(kchunk);
     let (a_base, b_base) = (a.data.as_ptr() as usize, b.data.as_ptr() as usize);
     let mut partials = vec![0.0f32; chunks * m * n];
     let out = OutPtr(partials.as_mut_ptr());
+    let gather = is_avx512(path);
     run_tasks(chunks, parallel, |ch| {
         // SAFETY: chunk `ch` owns partials[ch * m * n ..][.. m * n].
         let part = unsafe { std::slice::from_raw_parts_mut(out.get().add(ch * m * n), m * n) };
         let kend = k.min((ch + 1) * kchunk);
-        with_buffer(&PACK_A, mc * KC + n_panels * nr * KC, |buf| {
+        with_buffer(&PACK_A, mc * KC + n_panels * NR * KC, |buf| {
             let (abuf, bbuf) = buf.split_at_mut(mc * KC);
             for k0 in (ch * kchunk..kend).step_by(KC) {
                 let kc = KC.min(kend - k0);
-                pack::pack_b(b, k0, kc, nr, 0..n_panels, bbuf);
+                let bblk: &[f32] = match packed {
+                    Some(pb) => &pb[k0 * n_pad..],
+                    None => {
+                        pack::pack_b(b, k0, kc, NR, 0..n_panels, bbuf);
+                        bbuf
+                    }
+                };
                 // While this K block computes, pull the next one's rows of A^T and B.
                 let k1 = k0 + kc;
                 let kc1 = KC.min(kend.saturating_sub(k1));
@@ -1014,7 +1288,7 @@ fn split_k<const MR: usize, const NV: usize>(
                 for (ib, i0) in (0..m).step_by(mc).enumerate() {
                     let rows = mc.min(m - i0);
                     let mut pf = Prefetch::default();
-                    if kc1 > 0 && a.row_stride == 1 && b.col_stride == 1 {
+                    if kc1 > 0 && a.row_stride == 1 && b.col_stride == 1 && packed.is_none() {
                         // Row p of A^T's storage (a.col_stride apart) and of B, for p in the
                         // next block; this M block prefetches its share `ib / nb`.
                         let (sa, sb) = (a.col_stride, b.row_stride);
@@ -1022,15 +1296,16 @@ fn split_k<const MR: usize, const NV: usize>(
                         pf.ranges[0] = (a_base + 4 * p0 * sa, 4 * (p1 - p0) * sa);
                         pf.ranges[1] = (b_base + 4 * p0 * sb, 4 * (p1 - p0) * sb);
                     }
-                    pack::pack_a::<MR>(a, i0, rows, k0, kc, abuf);
-                    // SAFETY: `part[i0 * n..]` holds `rows x n` values; features detected.
+                    pack::pack_a::<MR>(a, i0, rows, k0, kc, abuf, gather);
+                    // SAFETY: `part[i0 * n..]` holds `rows x n` values; `kern` runs here.
                     unsafe {
-                        macro_kernel::<MR, NV>(
+                        macro_kernel::<MR, NR>(
+                            kern,
                             rows,
                             n,
                             kc,
                             abuf,
-                            bbuf,
+                            bblk,
                             0..n_panels,
                             part[i0 * n..].as_mut_ptr(),
                             1.0,
@@ -1073,31 +1348,35 @@ struct Prefetch {
 }
 
 impl Prefetch {
-    /// Prefetches part `t` of `parts` of every range.
-    #[cfg(target_arch = "x86_64")]
+    /// Prefetches part `t` of `parts` of every range (x86-64; elsewhere a no-op).
     #[inline(always)]
     fn part(&self, t: usize, parts: usize) {
-        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T1};
-        for &(start, len) in &self.ranges {
-            let lines = len.div_ceil(64);
-            let (l0, l1) = (lines * t / parts, lines * (t + 1) / parts);
-            for l in l0..l1 {
-                // SAFETY: a prefetch is a hint that does not access memory architecturally;
-                // any address is allowed.
-                unsafe { _mm_prefetch::<_MM_HINT_T1>((start + 64 * l) as *const i8) };
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T1};
+            for &(start, len) in &self.ranges {
+                let lines = len.div_ceil(64);
+                let (l0, l1) = (lines * t / parts, lines * (t + 1) / parts);
+                for l in l0..l1 {
+                    // SAFETY: a prefetch is a hint that does not access memory
+                    // architecturally; any address is allowed.
+                    unsafe { _mm_prefetch::<_MM_HINT_T1>((start + 64 * l) as *const i8) };
+                }
             }
         }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = (t, parts, self.ranges);
     }
 }
 
 /// One M block x one K block: the column panels `panels`, each over all row panels.
 ///
 /// # Safety
-/// AVX-512F and FMA must be available; `c` must be valid for `rows x n` values, rows `n` apart;
+/// `kern` must run on this CPU; `c` must be valid for `rows x n` values, rows `n` apart;
 /// `pa` holds the packed A block and `pb` the packed K block of B (all panels).
-#[cfg(target_arch = "x86_64")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn macro_kernel<const MR: usize, const NV: usize>(
+unsafe fn macro_kernel<const MR: usize, const NR: usize>(
+    kern: Kern,
     rows: usize,
     n: usize,
     kc: usize,
@@ -1110,15 +1389,14 @@ unsafe fn macro_kernel<const MR: usize, const NV: usize>(
     epi: Epilogue<'_>,
     pf: Prefetch,
 ) {
-    let nr = 16 * NV;
     let panels_m = rows.div_ceil(MR);
     let parts = panels.len() * panels_m;
-    debug_assert!(pa.len() >= panels_m * MR * kc && pb.len() >= panels.end * nr * kc);
+    debug_assert!(pa.len() >= panels_m * MR * kc && pb.len() >= panels.end * NR * kc);
     let jp0 = panels.start;
     for jp in panels {
-        let j0 = jp * nr;
-        let cols = nr.min(n - j0);
-        let bpan = pb[jp * nr * kc..].as_ptr();
+        let j0 = jp * NR;
+        let cols = NR.min(n - j0);
+        let bpan = pb[jp * NR * kc..].as_ptr();
         let e = if epi.bias.is_some() {
             epi.offset(j0)
         } else {
@@ -1127,21 +1405,27 @@ unsafe fn macro_kernel<const MR: usize, const NV: usize>(
         for ip in 0..panels_m {
             let i0 = ip * MR;
             pf.part((jp - jp0) * panels_m + ip, parts);
-            // SAFETY: the panels lie within `pa` / `pb` (checked above); the tile lies within C.
-            unsafe {
-                kernel_avx512::kernel::<MR, NV>(
-                    kc,
-                    pa[ip * MR * kc..].as_ptr(),
-                    bpan,
-                    c.add(i0 * n + j0),
-                    n,
-                    alpha,
-                    beta,
-                    MR.min(rows - i0),
-                    cols,
-                    e,
-                )
+            let t = Tile {
+                kc,
+                a: pa[ip * MR * kc..].as_ptr(),
+                a_rs: 1,
+                a_ps: MR,
+                packed_a: true,
+                b: bpan,
+                b_ps: NR,
+                b_full: true,
+                // The tile's corner lies within C (i0 < rows, j0 < n).
+                c: c.wrapping_add(i0 * n + j0),
+                c_rs: n,
+                c_cs: 1,
+                rows: MR.min(rows - i0),
+                cols,
+                alpha,
+                beta,
+                epi: e,
             };
+            // SAFETY: the panels lie within `pa` / `pb` (checked above); the tile lies within C.
+            unsafe { kern(&t) };
         }
     }
 }
@@ -1151,8 +1435,6 @@ mod tests {
     use super::*;
 
     thread_local! {
-        /// Makes [`has_avx512`] answer false on this thread (tests of the portable path).
-        pub(super) static FORCE_PORTABLE: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
         /// Makes [`small_allowed`] answer false on this thread (the blocked path only).
         pub(super) static FORCE_BLOCKED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
     }
@@ -1192,24 +1474,41 @@ mod tests {
                 // tn: C [k, n] = A^T B' with A^T: [k, m] of a row-major [m, k], B': [m, n].
                 let b2d = values(m * n, 54);
                 let b2 = MatRef::row_major(&b2d, m, n);
-                let run = |blocked: bool| {
+                let run = |path: Path, blocked: bool| {
                     FORCE_BLOCKED.with(|f| f.set(blocked));
                     let c0 = values(m * n, 55);
                     let (mut c1, mut c2) = (c0.clone(), c0);
-                    sgemm_with_serial(alpha, a, b, beta, &mut c1, epi);
-                    let packed = PackedB::new(bt);
+                    sgemm_with_serial_on(path, alpha, a, b, beta, &mut c1, epi);
+                    let packed = PackedB::new_for(path, bt);
                     sgemm_packed_serial(alpha, a, &packed, beta, &mut c2, epi);
                     let mut c4 = values(k * n, 56);
-                    sgemm_with_serial(alpha, a.t(), b2, beta, &mut c4, Epilogue::default());
+                    sgemm_with_serial_on(
+                        path,
+                        alpha,
+                        a.t(),
+                        b2,
+                        beta,
+                        &mut c4,
+                        Epilogue::default(),
+                    );
                     FORCE_BLOCKED.with(|f| f.set(false));
                     [c1, c2, c4]
                 };
-                let (fast, blocked) = (run(false), run(true));
-                for (f, b) in fast.iter().zip(&blocked) {
-                    assert!(
-                        f.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()),
-                        "m={m} k={k} n={n} alpha={alpha} beta={beta} epi={epi_kind}"
-                    );
+                let blocked = run(Path::Scalar, true);
+                let mut fast = blocked.clone();
+                for path in simd::supported() {
+                    fast = run(path, false);
+                    for (f, b) in fast.iter().zip(&blocked) {
+                        assert!(
+                            f.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()),
+                            "{path}: m={m} k={k} n={n} alpha={alpha} beta={beta} epi={epi_kind}"
+                        );
+                    }
+                    let other = run(path, true);
+                    assert!(other
+                        .iter()
+                        .zip(&blocked)
+                        .all(|(f, b)| f.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())));
                 }
                 // And the product itself (not a shared mistake).
                 let want = naive(alpha, &a, &b, beta, &values(m * n, 55), epi);
@@ -1220,27 +1519,6 @@ mod tests {
                     );
                 }
             }
-        }
-    }
-
-    #[test]
-    fn portable_path_matches_naive_through_the_public_functions() {
-        FORCE_PORTABLE.with(|f| f.set(true));
-        check(65, 63, 33, false, true, 0.5, 0.0, 2);
-        check(17, 300, 5, true, false, 1.0, 1.0, 1);
-        let (m, k, n) = (20, 40, 24);
-        let ad = values(m * k, 41);
-        let bd = values(k * n, 42);
-        let a = MatRef::row_major(&ad, m, k);
-        let b = MatRef::row_major(&bd, n, k).t();
-        let packed = PackedB::new(b);
-        let (mut c1, mut c2) = (vec![0.0; m * n], vec![0.0; m * n]);
-        sgemm_packed(1.0, a, &packed, 0.0, &mut c1, Epilogue::default());
-        sgemm(1.0, a, b, 0.0, &mut c2);
-        FORCE_PORTABLE.with(|f| f.set(false));
-        assert_eq!(packed.nv, 0, "the portable PackedB keeps a row-major copy");
-        for (x, y) in c1.iter().zip(&c2) {
-            assert!((x - y).abs() <= 1e-5 * (1.0 + y.abs()), "{x} vs {y}");
         }
     }
 
@@ -1476,29 +1754,6 @@ mod tests {
                     "{g} vs {w}"
                 );
             }
-        }
-    }
-
-    #[test]
-    fn portable_fallback_matches_naive() {
-        let (m, k, n) = (37, 65, 19);
-        let ad = values(m * k, 21);
-        let bd = values(n * k, 22);
-        let bias = values(n, 23);
-        let a = MatRef::row_major(&ad, m, k);
-        let b = MatRef::row_major(&bd, n, k).t();
-        let epi = Epilogue {
-            bias: Some(&bias),
-            relu: true,
-        };
-        let mut c = values(m * n, 24);
-        let want = naive(1.5, &a, &b, -0.5, &c, epi);
-        fallback(1.5, &a, &b, -0.5, &mut c, epi);
-        for (g, w) in c.iter().zip(&want) {
-            assert!(
-                (*g as f64 - w).abs() <= 1e-4 * (1.0 + w.abs()),
-                "{g} vs {w}"
-            );
         }
     }
 

@@ -8,6 +8,7 @@
 use super::MatRef;
 
 /// Packs `A[i0 .. i0 + mc, k0 .. k0 + kc]` into `dst` (at least `ceil(mc / MR) * MR * kc`).
+/// `gather`: whether the AVX-512 family runs (its gathers may then read row-major panels).
 pub(super) fn pack_a<const MR: usize>(
     a: &MatRef<'_>,
     i0: usize,
@@ -15,6 +16,7 @@ pub(super) fn pack_a<const MR: usize>(
     k0: usize,
     kc: usize,
     dst: &mut [f32],
+    gather: bool,
 ) {
     let panels = mc.div_ceil(MR);
     for (ip, panel) in dst.chunks_exact_mut(MR * kc).take(panels).enumerate() {
@@ -27,7 +29,7 @@ pub(super) fn pack_a<const MR: usize>(
                 g[..rows].copy_from_slice(&a.data[s..s + rows]);
                 g[rows..].fill(0.0);
             }
-        } else if a.col_stride == 1 && rows == MR && gather_ok::<MR>(a) {
+        } else if gather && a.col_stride == 1 && rows == MR && gather_ok::<MR>(a) {
             // SAFETY: AVX-512F was detected (gather_ok); the panel's MR rows x kc columns lie
             // within `a.data` (the view is in bounds) and `panel` holds kc groups of MR.
             #[cfg(target_arch = "x86_64")]

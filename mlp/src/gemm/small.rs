@@ -1,5 +1,5 @@
-//! Products with tiny widths (every output width and the `nn` inner dimension at most
-//! [`SMALL_N`] / [`SMALL_K`]): the layers of the fast preset's MLPs (16-64 wide).
+//! The AVX-512 products with tiny widths (every output width and the `nn` inner dimension at
+//! most `tiles::SMALL_N` / `tiles::SMALL_K`): the layers of the fast preset's MLPs (16-64 wide).
 //!
 //! The blocked path packs A into row panels before every product, which at `k <= 64` costs
 //! about as much as the arithmetic (a gather or a short copy per column of a panel), and pads
@@ -20,46 +20,15 @@
 //!   the blocked kernel does (`C = fma(beta, C, acc)`, `beta = 1` after the first): bit-identical
 //!   to it without split-K.
 
-use super::{Epilogue, MatRef};
+use super::Epilogue;
 use std::arch::x86_64::*;
 
-/// The widest C (columns) handled here.
-pub(super) const SMALL_N: usize = 64;
-/// The longest inner dimension of [`nn`] (one K block of the blocked path, so the sums match).
-pub(super) const SMALL_K: usize = 256;
 /// Rows per block of [`tn`]'s sum (the blocked path's K block).
 const TN_BLOCK: usize = 256;
-
-/// Whether `C = A B` with these views takes [`nn`]: A row-major (unit column stride), k and n
-/// small.
-pub(super) fn nn_applies(a: &MatRef<'_>, n: usize) -> bool {
-    a.col_stride == 1 && a.cols <= SMALL_K && n <= SMALL_N && n > 0
-}
-
-/// Whether `C = A B` takes [`tn`]: A is the transpose of a row-major matrix, B row-major, C at
-/// most `SMALL_N` wide and `SMALL_N` tall.
-pub(super) fn tn_applies(a: &MatRef<'_>, b: &MatRef<'_>) -> bool {
-    a.row_stride == 1
-        && b.col_stride == 1
-        && a.rows <= SMALL_N
-        && b.cols <= SMALL_N
-        && a.rows > 0
-        && b.cols > 0
-}
 
 /// Vectors of 16 per row of the dense B copy for `n` columns.
 pub(super) fn nv_for(n: usize) -> usize {
     n.div_ceil(16)
-}
-
-/// Copies B: [k, n] (any strides) into `dst` as `[k, 16 nv]` row-major, zero-padded.
-pub(super) fn pack_dense(b: &MatRef<'_>, dst: &mut [f32]) {
-    let np = 16 * nv_for(b.cols);
-    for (p, row) in dst.chunks_exact_mut(np).take(b.rows).enumerate() {
-        for (j, v) in row.iter_mut().enumerate() {
-            *v = if j < b.cols { b.at(p, j) } else { 0.0 };
-        }
-    }
 }
 
 /// Masks of the `nv` vectors covering `cols` columns.
