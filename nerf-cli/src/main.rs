@@ -129,6 +129,11 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    // A forced kernel path the CPU lacks is refused before any work (one line, exit 2).
+    if let Err(e) = simd::from_env() {
+        eprintln!("error: {}", one_line(&e.to_string()));
+        return ExitCode::from(2);
+    }
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) if e.downcast_ref::<interrupt::Interrupted>().is_some() => {

@@ -339,6 +339,10 @@ pub struct Summary {
     /// What the collapse probe said, if the densities collapsed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub collapse: Option<String>,
+    /// The kernel path that ran (`avx512`, `avx2`, `neon`, `scalar`: `simd::active()`), so a
+    /// speed figure says which instruction set it came from.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kernels: Option<String>,
 }
 
 /// The process's peak resident memory (`VmHWM` of `/proc/self/status`), bytes.
@@ -894,13 +898,15 @@ pub fn train(
         skipped_steps: guard.skipped(),
         restores: guard.restores(),
         collapse,
+        kernels: Some(simd::active().to_string()),
     };
     artifacts::write_json_atomic(out.join(SUMMARY_FILE), &summary)?;
     println!(
-        "trained {} steps ({} to {step}) in {seconds:.1} s of training ({:.3} s/step){val_line}",
+        "trained {} steps ({} to {step}) in {seconds:.1} s of training ({:.3} s/step, {} kernels){val_line}",
         step - start_step,
         start_step,
-        if step > 0 { seconds / step as f64 } else { 0.0 }
+        if step > 0 { seconds / step as f64 } else { 0.0 },
+        simd::active()
     );
     let val_dir = if out.join("val").is_dir() {
         " val/"

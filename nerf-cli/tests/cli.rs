@@ -323,3 +323,42 @@ fn bad_input_is_one_line_exit_2_and_leaves_nothing_behind() {
         assert_eq!(listing(p), before, "{args:?} left files behind");
     }
 }
+
+/// `NERF_SIMD` naming no path, or a path this CPU cannot run, is one line and exit 2 before
+/// any work (no run directory); a supported path runs.
+#[test]
+fn forced_kernel_path_is_checked_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    picture(16, 12).save(dir.path().join("p.png")).unwrap();
+    let run = |simd: &str, out: &str| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_nerf"))
+            .current_dir(dir.path())
+            .env("NERF_SIMD", simd)
+            .args(["fit-image", "p.png", "--out", out])
+            .args(["--iters", "3", "--batch", "64", "--width", "16", "--freqs", "2"])
+            .output()
+            .unwrap()
+    };
+    let mut bad = vec!["sse9".to_string()];
+    bad.extend(simd::unsupported().iter().map(|p| p.to_string()));
+    for name in &bad {
+        let o = run(name, "bad");
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "NERF_SIMD={name}: {err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.starts_with(&format!("error: NERF_SIMD={name}")), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(!dir.path().join("bad").exists(), "NERF_SIMD={name} wrote a run");
+    }
+    for p in simd::supported() {
+        let out = format!("ok-{p}");
+        let o = run(p.name(), &out);
+        assert!(o.status.success(), "NERF_SIMD={p}: {}", stderr(&o));
+        assert!(dir.path().join(&out).join("metrics.csv").is_file());
+    }
+    println!(
+        "kernel paths run: {:?}; not testable on this CPU: {:?}",
+        simd::supported(),
+        simd::unsupported()
+    );
+}
