@@ -2,7 +2,9 @@
 //! the spec 2D field and a 64-wide MLP, and forward + backward (with the input gradient) of
 //! the fast preset's two tiny nets (density 32 -> 64 -> 16, colour 32 -> 64 -> 64 -> 3 with a
 //! sigmoid) over 131,072 rows, with their GFLOP/s and the ratio to the FMA peak measured in the
-//! same run. `MLP_TUNE_CHUNKS=1` compares rows-per-chunk settings instead.
+//! same run on the instruction width of the kernel path that runs ([`benches::path_header`]:
+//! `simd::active()`, which `NERF_SIMD` forces). `MLP_TUNE_CHUNKS=1` compares rows-per-chunk
+//! settings instead; `MLP_QUICK=1` skips criterion and times each case best-of-N only.
 
 #![allow(missing_docs)] // criterion's macros generate undocumented functions
 
@@ -119,34 +121,65 @@ fn gemm_only_seconds(net: &Mlp, n: usize) -> f64 {
     best
 }
 
-fn bench_step(c: &mut Criterion, name: &str, config: MlpConfig, n: usize, peak: f64) {
-    let mut step = Step::new(config, n);
-    let flops = step.flops();
-    step.run(); // size the cache and fault its pages in
+/// Seconds of each timed run of `run`, sorted: criterion's samples (`secs` of measurement), or
+/// with `MLP_QUICK` set, best-of-N runs of about 2 s in all without criterion.
+fn measure(c: &mut Criterion, name: &str, flops: u64, secs: u64, run: &mut dyn FnMut()) -> Vec<f64> {
     let times = RefCell::new(Vec::new());
-    let mut group = c.benchmark_group("mlp");
-    group
-        .sample_size(10)
-        .warm_up_time(Duration::from_secs(1))
-        .measurement_time(Duration::from_secs(5))
-        .throughput(Throughput::Elements(flops));
-    group.bench_function(name, |b| {
-        b.iter_custom(|iters| {
-            let mut total = Duration::ZERO;
-            for _ in 0..iters {
-                let t = Instant::now();
-                step.run();
-                let dt = t.elapsed();
-                times.borrow_mut().push(dt.as_secs_f64());
-                total += dt;
-            }
-            total
-        })
-    });
-    group.finish();
-    let gemm_s = gemm_only_seconds(&step.net, n);
+    if std::env::var_os("MLP_QUICK").is_some() {
+        let t0 = Instant::now();
+        while t0.elapsed() < Duration::from_secs(2) || times.borrow().len() < 5 {
+            let t = Instant::now();
+            run();
+            times.borrow_mut().push(t.elapsed().as_secs_f64());
+        }
+    } else {
+        let mut group = c.benchmark_group("mlp");
+        group
+            .sample_size(10)
+            .warm_up_time(Duration::from_secs(1))
+            .measurement_time(Duration::from_secs(secs))
+            .throughput(Throughput::Elements(flops));
+        group.bench_function(name, |b| {
+            b.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                for _ in 0..iters {
+                    let t = Instant::now();
+                    run();
+                    let dt = t.elapsed();
+                    times.borrow_mut().push(dt.as_secs_f64());
+                    total += dt;
+                }
+                total
+            })
+        });
+        group.finish();
+    }
     let mut t = times.into_inner();
     t.sort_by(f64::total_cmp);
+    t
+}
+
+fn bench_step(c: &mut Criterion, name: &str, config: MlpConfig, n: usize, peak: f64) {
+    bench_step_chunked(c, name, config, n, peak, None);
+}
+
+/// [`bench_step`] with the rows cut into chunks of at most `row_chunk` (the default otherwise).
+fn bench_step_chunked(
+    c: &mut Criterion,
+    name: &str,
+    config: MlpConfig,
+    n: usize,
+    peak: f64,
+    row_chunk: Option<usize>,
+) {
+    let mut step = Step::new(config, n);
+    if let Some(rc) = row_chunk {
+        step.net = step.net.clone().with_row_chunk(rc).unwrap();
+    }
+    let flops = step.flops();
+    step.run(); // size the cache and fault its pages in
+    let t = measure(c, name, flops, 5, &mut || step.run());
+    let gemm_s = gemm_only_seconds(&step.net, n);
     let (best, median) = (t[0], t[t.len() / 2]);
     let gflops = |s: f64| flops as f64 / s / 1e9;
     println!(
@@ -203,8 +236,8 @@ fn tune_row_chunk() {
             );
         }
     }
-    let peak = benches::fma_peak_gflops(rayon::current_num_threads());
-    println!("FMA peak probe after the runs: {peak:.1} GFLOP/s");
+    let peak = benches::fma_peak_gflops_for(simd::active(), rayon::current_num_threads());
+    println!("FMA peak probe ({}) after the runs: {peak:.1} GFLOP/s", simd::active());
 }
 
 /// Forward + backward of one of the fast preset's nets over `n` rows, the input gradient
@@ -224,29 +257,7 @@ fn bench_fast_net(c: &mut Criterion, name: &str, config: MlpConfig, n: usize, pe
             .unwrap();
     };
     run();
-    let times = RefCell::new(Vec::new());
-    let mut group = c.benchmark_group("mlp");
-    group
-        .sample_size(10)
-        .warm_up_time(Duration::from_secs(1))
-        .measurement_time(Duration::from_secs(3))
-        .throughput(Throughput::Elements(flops));
-    group.bench_function(name, |b| {
-        b.iter_custom(|iters| {
-            let mut total = Duration::ZERO;
-            for _ in 0..iters {
-                let t = Instant::now();
-                run();
-                let dt = t.elapsed();
-                times.borrow_mut().push(dt.as_secs_f64());
-                total += dt;
-            }
-            total
-        })
-    });
-    group.finish();
-    let mut t = times.into_inner();
-    t.sort_by(f64::total_cmp);
+    let t = measure(c, name, flops, 3, &mut run);
     let (best, median) = (t[0], t[t.len() / 2]);
     let gflops = |s: f64| flops as f64 / s / 1e9;
     println!(
@@ -268,8 +279,8 @@ fn benches(c: &mut Criterion) {
         return;
     }
     let threads = rayon::current_num_threads();
-    let peak = benches::fma_peak_gflops(threads);
-    println!("FMA peak probe: {peak:.1} GFLOP/s on {threads} threads (measured in this run)");
+    let (header, peak) = benches::path_header(threads);
+    println!("{header} (measured in this run; ratios below are to this probe)");
     // The spec NeRF trunk: 63 -> 8 x 256, the encoded position concatenated again (first,
     // `[x, h]`) as the input of the 5th layer ("after the 4th", skips = [4]).
     bench_step(
@@ -278,6 +289,14 @@ fn benches(c: &mut Criterion) {
         MlpConfig::spec_nerf_trunk(),
         65_536,
         peak,
+    );
+    bench_step_chunked(
+        c,
+        "trunk_train_step_65536_chunks_1024",
+        MlpConfig::spec_nerf_trunk(),
+        65_536,
+        peak,
+        Some(1024),
     );
     bench_step(
         c,
@@ -310,7 +329,7 @@ fn benches(c: &mut Criterion) {
         65_536,
         peak,
     );
-    let after = benches::fma_peak_gflops(threads);
+    let after = benches::fma_peak_gflops_for(simd::active(), threads);
     println!("FMA peak probe after the benches: {after:.1} GFLOP/s");
 }
 

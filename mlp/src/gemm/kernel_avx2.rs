@@ -7,7 +7,7 @@
 //! write-back is the one of [`super::Tile`]: `alpha`, `beta` (fused), bias, ReLU, with masked
 //! loads and stores at the right edge.
 
-use super::Tile;
+use super::{Tile, KC};
 use std::arch::x86_64::*;
 
 /// Lanes `j < cols - 8 v` set (the columns of vector `v` that lie inside the tile).
@@ -20,58 +20,267 @@ fn lane_mask(cols: usize, v: usize) -> __m256i {
     )
 }
 
-/// One tile: `C = epi(alpha A B + beta C)` as [`Tile`] describes it.
+/// One tile: `C = epi(alpha A B + beta C)` as [`Tile`] describes it (`kc <= KC`).
+///
+/// The inner loop is written in assembly ([`loop_6x16`], [`loop_12x8`]): the compiled
+/// intrinsics kept the accumulators on the stack. It needs every row of A at one stride and B
+/// readable NR wide, so an edge tile with fewer rows of unpacked A, or fewer columns of
+/// unpacked B, is first copied into a zero-padded panel on the stack (at most `KC x 16`).
 ///
 /// # Safety
 /// AVX2 and FMA must be available; the tile's pointers must be valid as [`Tile`] documents,
-/// `1 <= rows <= MR`, `1 <= cols <= 8 NV`.
+/// `1 <= rows <= MR`, `1 <= cols <= 8 NV`, `kc <= KC`; `(MR, NV)` is `(6, 2)` or `(12, 1)`.
 #[target_feature(enable = "avx2,fma")]
 pub(super) unsafe fn kernel<const MR: usize, const NV: usize>(t: &Tile<'_>) {
     let (kc, rows, cols) = (t.kc, t.rows, t.cols);
-    debug_assert!((1..=MR).contains(&rows) && (1..=8 * NV).contains(&cols));
+    debug_assert!((1..=MR).contains(&rows) && (1..=8 * NV).contains(&cols) && kc <= KC);
+    debug_assert!(MR * NV == 12);
     let masks: [__m256i; NV] = std::array::from_fn(|v| lane_mask(cols, v));
+    let a_whole = t.packed_a || rows == MR;
     let mut acc = [[_mm256_setzero_ps(); NV]; MR];
-    // SAFETY (whole block): the caller guarantees kc steps of A and B behind the pointers:
-    // packed A holds MR values per step (padding included); unpacked A is read only on rows
-    // < rows (later rows repeat the last one, computed but never stored); B is read 8 NV wide
-    // only when `b_full`, else through the column masks (masked lanes do not fault).
+    // SAFETY (whole block): the caller guarantees kc steps of A and B behind the pointers;
+    // the copies read only rows < rows of A and columns < cols of B.
     unsafe {
-        if t.packed_a && t.b_full {
-            let (mut pa, mut pb) = (t.a, t.b);
-            for _ in 0..kc {
-                let bv: [__m256; NV] = std::array::from_fn(|v| _mm256_loadu_ps(pb.add(8 * v)));
-                for (r, row) in acc.iter_mut().enumerate() {
-                    let av = _mm256_broadcast_ss(&*pa.add(r));
-                    for (x, b) in row.iter_mut().zip(&bv) {
-                        *x = _mm256_fmadd_ps(av, *b, *x);
-                    }
-                }
-                pa = pa.add(MR);
-                pb = pb.add(t.b_ps);
+        match (a_whole, t.b_full) {
+            (true, true) => run::<MR, NV>(kc, t.a, t.a_rs, t.a_ps, t.b, t.b_ps, &mut acc),
+            (true, false) => {
+                let mut bbuf = [0.0f32; KC * 16];
+                copy_b::<NV>(t, &mut bbuf);
+                run::<MR, NV>(kc, t.a, t.a_rs, t.a_ps, bbuf.as_ptr(), 8 * NV, &mut acc);
             }
-        } else {
-            let ap: [*const f32; MR] =
-                std::array::from_fn(|r| t.a.wrapping_add(r.min(rows - 1) * t.a_rs));
-            let (mut off, mut pb) = (0, t.b);
-            for _ in 0..kc {
-                let bv: [__m256; NV] = if t.b_full {
-                    std::array::from_fn(|v| _mm256_loadu_ps(pb.add(8 * v)))
-                } else {
-                    std::array::from_fn(|v| _mm256_maskload_ps(pb.wrapping_add(8 * v), masks[v]))
-                };
-                for (r, row) in acc.iter_mut().enumerate() {
-                    let av = _mm256_broadcast_ss(&*ap[r].add(off));
-                    for (x, b) in row.iter_mut().zip(&bv) {
-                        *x = _mm256_fmadd_ps(av, *b, *x);
+            (false, b_full) => {
+                let mut abuf = [0.0f32; KC * 12];
+                for p in 0..kc {
+                    for r in 0..rows {
+                        abuf[p * MR + r] = *t.a.add(r * t.a_rs + p * t.a_ps);
                     }
                 }
-                off += t.a_ps;
-                pb = pb.add(t.b_ps);
+                if b_full {
+                    run::<MR, NV>(kc, abuf.as_ptr(), 1, MR, t.b, t.b_ps, &mut acc);
+                } else {
+                    let mut bbuf = [0.0f32; KC * 16];
+                    copy_b::<NV>(t, &mut bbuf);
+                    run::<MR, NV>(kc, abuf.as_ptr(), 1, MR, bbuf.as_ptr(), 8 * NV, &mut acc);
+                }
             }
         }
     }
     // SAFETY: the tile lies within C (the caller's guarantee).
     unsafe { write_back::<MR, NV>(t, &acc, &masks) };
+}
+
+/// Copies the tile's `kc x cols` of B into `dst` as `kc` rows of `8 NV` (zero-padded).
+///
+/// # Safety
+/// B must be valid for the tile's `kc` rows of `cols` values.
+unsafe fn copy_b<const NV: usize>(t: &Tile<'_>, dst: &mut [f32]) {
+    let nr = 8 * NV;
+    for p in 0..t.kc {
+        for j in 0..t.cols {
+            // SAFETY: column j < cols of row p exists.
+            dst[p * nr + j] = unsafe { *t.b.add(p * t.b_ps + j) };
+        }
+    }
+}
+
+/// `acc[r][v] += sum_p A[r, p] B[p, 8 v ..]` over `kc` steps: row r of A at `a + r * a_rs`,
+/// step p at `+ p * a_ps`; B's row p at `b + p * b_ps`, 8 NV values.
+///
+/// # Safety
+/// AVX2 and FMA must be available; all MR rows of A and 8 NV columns of B valid for kc steps.
+#[target_feature(enable = "avx2,fma")]
+unsafe fn run<const MR: usize, const NV: usize>(
+    kc: usize,
+    a: *const f32,
+    a_rs: usize,
+    a_ps: usize,
+    b: *const f32,
+    b_ps: usize,
+    acc: &mut [[__m256; NV]; MR],
+) {
+    // SAFETY: [[__m256; NV]; MR] with MR * NV = 12 has the layout of [__m256; 12]; the loops
+    // read what the caller vouches for.
+    unsafe {
+        let flat = &mut *(acc as *mut [[__m256; NV]; MR]).cast::<[__m256; 12]>();
+        if NV == 2 {
+            loop_6x16(kc, a, 4 * a_rs, 4 * a_ps, b, 4 * b_ps, flat);
+        } else {
+            loop_12x8(kc, a, 4 * a_rs, 4 * a_ps, b, 4 * b_ps, flat);
+        }
+    }
+}
+
+/// The 6 x 16 inner loop: accumulators in ymm0-11 (row r in ymm 2r, 2r + 1), B in ymm12-13,
+/// the broadcasts in ymm14-15. Strides in bytes.
+///
+/// # Safety
+/// AVX2 and FMA must be available; rows `a + r * rs` (r < 6) valid for `kc` steps of `astep`
+/// bytes, B for `kc` rows of 16 values `bstep` bytes apart.
+#[target_feature(enable = "avx2,fma")]
+unsafe fn loop_6x16(
+    kc: usize,
+    a: *const f32,
+    rs: usize,
+    astep: usize,
+    b: *const f32,
+    bstep: usize,
+    acc: &mut [__m256; 12],
+) {
+    let [mut c0, mut c1, mut c2, mut c3, mut c4, mut c5, mut c6, mut c7, mut c8, mut c9, mut c10, mut c11] =
+        *acc;
+    let a3 = a.wrapping_byte_add(3 * rs);
+    // SAFETY: reads only what the caller vouches for; writes only the named registers.
+    unsafe {
+        std::arch::asm!(
+            "test {k}, {k}",
+            "jz 3f",
+            ".p2align 5",
+            "2:",
+            "vmovups ymm12, [{b}]",
+            "vmovups ymm13, [{b} + 32]",
+            "vbroadcastss ymm14, dword ptr [{a0}]",
+            "vfmadd231ps ymm0, ymm14, ymm12",
+            "vfmadd231ps ymm1, ymm14, ymm13",
+            "vbroadcastss ymm15, dword ptr [{a0} + {rs}]",
+            "vfmadd231ps ymm2, ymm15, ymm12",
+            "vfmadd231ps ymm3, ymm15, ymm13",
+            "vbroadcastss ymm14, dword ptr [{a0} + {rs} * 2]",
+            "vfmadd231ps ymm4, ymm14, ymm12",
+            "vfmadd231ps ymm5, ymm14, ymm13",
+            "vbroadcastss ymm15, dword ptr [{a3}]",
+            "vfmadd231ps ymm6, ymm15, ymm12",
+            "vfmadd231ps ymm7, ymm15, ymm13",
+            "vbroadcastss ymm14, dword ptr [{a3} + {rs}]",
+            "vfmadd231ps ymm8, ymm14, ymm12",
+            "vfmadd231ps ymm9, ymm14, ymm13",
+            "vbroadcastss ymm15, dword ptr [{a3} + {rs} * 2]",
+            "vfmadd231ps ymm10, ymm15, ymm12",
+            "vfmadd231ps ymm11, ymm15, ymm13",
+            "add {a0}, {astep}",
+            "add {a3}, {astep}",
+            "add {b}, {bstep}",
+            "dec {k}",
+            "jnz 2b",
+            "3:",
+            k = inout(reg) kc => _,
+            a0 = inout(reg) a => _,
+            a3 = inout(reg) a3 => _,
+            b = inout(reg) b => _,
+            rs = in(reg) rs,
+            astep = in(reg) astep,
+            bstep = in(reg) bstep,
+            inout("ymm0") c0,
+            inout("ymm1") c1,
+            inout("ymm2") c2,
+            inout("ymm3") c3,
+            inout("ymm4") c4,
+            inout("ymm5") c5,
+            inout("ymm6") c6,
+            inout("ymm7") c7,
+            inout("ymm8") c8,
+            inout("ymm9") c9,
+            inout("ymm10") c10,
+            inout("ymm11") c11,
+            out("ymm12") _,
+            out("ymm13") _,
+            out("ymm14") _,
+            out("ymm15") _,
+            options(nostack, readonly),
+        );
+    }
+    *acc = [c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11];
+}
+
+/// The 12 x 8 inner loop: accumulators in ymm0-11 (row r in ymm r), B in ymm12, the
+/// broadcasts in ymm13-15. Strides in bytes.
+///
+/// # Safety
+/// AVX2 and FMA must be available; rows `a + r * rs` (r < 12) valid for `kc` steps of `astep`
+/// bytes, B for `kc` rows of 8 values `bstep` bytes apart.
+#[target_feature(enable = "avx2,fma")]
+unsafe fn loop_12x8(
+    kc: usize,
+    a: *const f32,
+    rs: usize,
+    astep: usize,
+    b: *const f32,
+    bstep: usize,
+    acc: &mut [__m256; 12],
+) {
+    let [mut c0, mut c1, mut c2, mut c3, mut c4, mut c5, mut c6, mut c7, mut c8, mut c9, mut c10, mut c11] =
+        *acc;
+    let a3 = a.wrapping_byte_add(3 * rs);
+    let a6 = a.wrapping_byte_add(6 * rs);
+    let a9 = a.wrapping_byte_add(9 * rs);
+    // SAFETY: reads only what the caller vouches for; writes only the named registers.
+    unsafe {
+        std::arch::asm!(
+            "test {k}, {k}",
+            "jz 3f",
+            ".p2align 5",
+            "2:",
+            "vmovups ymm12, [{b}]",
+            "vbroadcastss ymm13, dword ptr [{a0}]",
+            "vfmadd231ps ymm0, ymm13, ymm12",
+            "vbroadcastss ymm14, dword ptr [{a0} + {rs}]",
+            "vfmadd231ps ymm1, ymm14, ymm12",
+            "vbroadcastss ymm15, dword ptr [{a0} + {rs} * 2]",
+            "vfmadd231ps ymm2, ymm15, ymm12",
+            "vbroadcastss ymm13, dword ptr [{a3}]",
+            "vfmadd231ps ymm3, ymm13, ymm12",
+            "vbroadcastss ymm14, dword ptr [{a3} + {rs}]",
+            "vfmadd231ps ymm4, ymm14, ymm12",
+            "vbroadcastss ymm15, dword ptr [{a3} + {rs} * 2]",
+            "vfmadd231ps ymm5, ymm15, ymm12",
+            "vbroadcastss ymm13, dword ptr [{a6}]",
+            "vfmadd231ps ymm6, ymm13, ymm12",
+            "vbroadcastss ymm14, dword ptr [{a6} + {rs}]",
+            "vfmadd231ps ymm7, ymm14, ymm12",
+            "vbroadcastss ymm15, dword ptr [{a6} + {rs} * 2]",
+            "vfmadd231ps ymm8, ymm15, ymm12",
+            "vbroadcastss ymm13, dword ptr [{a9}]",
+            "vfmadd231ps ymm9, ymm13, ymm12",
+            "vbroadcastss ymm14, dword ptr [{a9} + {rs}]",
+            "vfmadd231ps ymm10, ymm14, ymm12",
+            "vbroadcastss ymm15, dword ptr [{a9} + {rs} * 2]",
+            "vfmadd231ps ymm11, ymm15, ymm12",
+            "add {a0}, {astep}",
+            "add {a3}, {astep}",
+            "add {a6}, {astep}",
+            "add {a9}, {astep}",
+            "add {b}, {bstep}",
+            "dec {k}",
+            "jnz 2b",
+            "3:",
+            k = inout(reg) kc => _,
+            a0 = inout(reg) a => _,
+            a3 = inout(reg) a3 => _,
+            a6 = inout(reg) a6 => _,
+            a9 = inout(reg) a9 => _,
+            b = inout(reg) b => _,
+            rs = in(reg) rs,
+            astep = in(reg) astep,
+            bstep = in(reg) bstep,
+            inout("ymm0") c0,
+            inout("ymm1") c1,
+            inout("ymm2") c2,
+            inout("ymm3") c3,
+            inout("ymm4") c4,
+            inout("ymm5") c5,
+            inout("ymm6") c6,
+            inout("ymm7") c7,
+            inout("ymm8") c8,
+            inout("ymm9") c9,
+            inout("ymm10") c10,
+            inout("ymm11") c11,
+            out("ymm12") _,
+            out("ymm13") _,
+            out("ymm14") _,
+            out("ymm15") _,
+            options(nostack, readonly),
+        );
+    }
+    *acc = [c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11];
 }
 
 /// The write-back of [`kernel`]: row-major tiles with vector loads and stores, transposed ones

@@ -343,6 +343,8 @@ enum Tiling {
 impl Tiling {
     /// The tiling of `path` for a C (or the side held in vectors) `n` wide.
     fn of(path: Path, n: usize) -> Tiling {
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = n;
         match path {
             #[cfg(target_arch = "x86_64")]
             Path::Avx512 if n <= 16 => Tiling::Avx512Narrow,
