@@ -40,8 +40,8 @@ fn step_flops(t: &Trainer, n: usize) -> f64 {
 
 fn benches(c: &mut Criterion) {
     let threads = rayon::current_num_threads();
-    let peak = benches::fma_peak_gflops(threads);
-    println!("FMA peak probe: {peak:.1} GFLOP/s on {threads} threads (measured in this run)");
+    let (header, peak) = benches::path_header(threads);
+    println!("{header} (measured in this run)");
 
     let image = synthetic_image(960, 540, 1);
     let config = FieldConfig::spec();

@@ -58,7 +58,7 @@ fn child(rays: usize, chunk: usize) {
     times.sort_by(f64::total_cmp);
     let median = times[STEPS / 2];
     let peak = peak_rss_bytes().map_or(f64::NAN, |b| b as f64 / 1e9);
-    let probe = benches::fma_peak_gflops(rayon::current_num_threads());
+    let probe = benches::fma_peak_gflops_for(simd::active(), rayon::current_num_threads());
     let gflops = flops / median / 1e9;
     println!(
         "| {rays} x 64 | {chunk} | {median:.2} | {:.2} | {:.0} | {gflops:.0} ({:.2} of {probe:.0}) | {peak:.2} | {:.2} |",
@@ -87,7 +87,8 @@ fn main() {
     });
     let chunk: usize = std::env::var("NERF_STEP_CHUNK").map_or(1024, |c| c.parse().unwrap());
     println!("spec NeRF training step (PE 10/4, 8 x 256 + skip, colour 128), {STEPS} timed steps after one warm-up, {} threads", rayon::current_num_threads());
-    println!("| batch | chunk rays | median s/step | best s/step | samples/s | GFLOP/s (of probe) | peak RSS GB | chunk workspace GB |");
+    println!("{}", simd::describe());
+    println!("| batch | chunk rays | median s/step | best s/step | samples/s | GFLOP/s (of the path's FMA probe) | peak RSS GB | chunk workspace GB |");
     println!("| --- | --- | --- | --- | --- | --- | --- | --- |");
     let exe = std::env::current_exe().unwrap();
     for rays in sizes.split(',').map(|s| s.trim().parse::<usize>().unwrap()) {
