@@ -7,10 +7,20 @@
 //! - `random`: 2^18 points uniform in the box (the worst case for the caches).
 //!
 //! Configs: Instant-NGP's default (L16 F2 T2^19, base 16, finest 2048) and the fast CPU one
-//! (L16 F2 T2^17, base 16, finest 1024). Each hash-grid case runs the crate (`new`) and, for
-//! comparison in the same run, `old`: a copy of the previous implementation (level-outer over
-//! chunks of 2,048 rows for the forward; blocks of 8,192 rows with the levels in parallel for
-//! the backward), written here over the public accessors.
+//! (L16 F2 T2^17, base 16, finest 1024). Each hash-grid case runs the crate on every kernel
+//! path this CPU supports (`forward_on` / `backward_on` with `scalar`, `avx2`, `avx512`,
+//! `neon`; the plain trait methods run `simd::active()`, as `NERF_SIMD` may force it) and,
+//! for the fast rays case, `old`: a copy of the implementation before the block kernels
+//! (level-outer over chunks of 2,048 rows for the forward; blocks of 8,192 rows with the
+//! levels in parallel for the backward), written here over the public accessors.
+//!
+//! The run starts with the header line of `benches::path_header(2)` (the active path, what
+//! the CPU supports, that path's FMA peak) and a summary: per grid, input and path, the best
+//! of 10 runs (paths interleaved, so that load from other processes hits them alike) in
+//! million points per second, the ratio to the scalar path of the same run, and the table
+//! bytes the gathers read per second (16 levels x 8 corners x F x 4 bytes a point). The hash
+//! grid is bound by the latency of its random lookups, not by arithmetic: a share of the FMA
+//! peak would say nothing, so none is printed.
 //!
 //! `cargo bench -p benches --bench encoding_fast`. Throughput is in points per second.
 
@@ -18,7 +28,7 @@ use criterion::{black_box, criterion_main, BenchmarkGroup, Criterion, Throughput
 use encoding::{huge_page_buffer, Encoding, HashGrid, HashGridConfig, SphericalHarmonics};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 const ROWS: usize = 1 << 18;
 const RAYS: usize = 4096;
@@ -202,7 +212,7 @@ mod old {
     }
 }
 
-/// Forward and parameter backward of `grid` on `x`, new and old.
+/// Forward and parameter backward of `grid` on `x` on every supported path, and old.
 fn bench_grid(
     group: &mut BenchmarkGroup<'_, criterion::measurement::WallTime>,
     name: &str,
@@ -217,20 +227,27 @@ fn bench_grid(
     // As a trainer should allocate it (the tables themselves are in huge pages).
     let mut gp = huge_page_buffer(grid.num_params());
     group.throughput(Throughput::Elements(n as u64));
-    group.bench_function(format!("{name}_forward_new"), |b| {
-        b.iter(|| grid.forward(black_box(x), black_box(&mut out)).unwrap())
-    });
+    for path in simd::supported() {
+        group.bench_function(format!("{name}_forward_{path}"), |b| {
+            b.iter(|| {
+                grid.forward_on(path, black_box(x), black_box(&mut out))
+                    .unwrap()
+            })
+        });
+    }
     if with_old {
         group.bench_function(format!("{name}_forward_old"), |b| {
             b.iter(|| old::forward(grid, black_box(x), black_box(&mut out)))
         });
     }
-    group.bench_function(format!("{name}_backward_params_new"), |b| {
-        b.iter(|| {
-            grid.backward(black_box(x), black_box(&g), None, &mut gp)
-                .unwrap()
-        })
-    });
+    for path in simd::supported() {
+        group.bench_function(format!("{name}_backward_params_{path}"), |b| {
+            b.iter(|| {
+                grid.backward_on(path, black_box(x), black_box(&g), None, &mut gp)
+                    .unwrap()
+            })
+        });
+    }
     if with_old {
         group.bench_function(format!("{name}_backward_params_old"), |b| {
             b.iter(|| old::backward_params(grid, black_box(x), black_box(&g), &mut gp))
@@ -238,7 +255,55 @@ fn bench_grid(
     }
 }
 
+/// Prints, for each case, each supported path's best-of-`reps` forward and parameter
+/// backward (paths interleaved) and its ratio to the scalar path of the same run.
+fn summary(cases: &[(&str, &HashGrid, &[f32])], reps: usize) {
+    let paths = simd::supported();
+    println!(
+        "best of {reps} runs, paths interleaved; M points/s (x scalar of the same run), \
+         gathered table GB/s"
+    );
+    for (name, grid, x) in cases {
+        let n = x.len() / 3;
+        let od = grid.output_dim();
+        let mut out = vec![0.0f32; n * od];
+        let g = uniform(n * od, -1.0, 1.0, 8);
+        let mut gp = huge_page_buffer(grid.num_params());
+        let (mut fwd, mut bwd) = (
+            vec![f64::INFINITY; paths.len()],
+            vec![f64::INFINITY; paths.len()],
+        );
+        let time = |f: &mut dyn FnMut()| {
+            let t = Instant::now();
+            f();
+            t.elapsed().as_secs_f64()
+        };
+        for _ in 0..reps {
+            for (j, &p) in paths.iter().enumerate() {
+                fwd[j] = fwd[j].min(time(&mut || grid.forward_on(p, x, &mut out).unwrap()));
+                bwd[j] = bwd[j].min(time(&mut || {
+                    grid.backward_on(p, x, &g, None, &mut gp).unwrap()
+                }));
+            }
+        }
+        // Bytes the forward gathers: every level, 8 corners, F floats of 4 bytes a point.
+        let bytes = (grid.num_levels() * 8 * grid.config().features_per_level * 4) as f64;
+        for (j, p) in paths.iter().enumerate() {
+            println!(
+                "{name} {p:>6}: forward {:6.2} M/s ({:.2}x) {:5.2} GB/s; \
+                 backward params {:6.2} M/s ({:.2}x)",
+                n as f64 / fwd[j] / 1e6,
+                fwd[0] / fwd[j],
+                n as f64 * bytes / fwd[j] / 1e9,
+                n as f64 / bwd[j] / 1e6,
+                bwd[0] / bwd[j],
+            );
+        }
+    }
+}
+
 fn bench_fast(c: &mut Criterion) {
+    println!("{}", benches::path_header(2).0);
     let mut group = c.benchmark_group("encoding_fast");
     group
         .sample_size(10)
@@ -255,6 +320,15 @@ fn bench_fast(c: &mut Criterion) {
     let rays = ray_points(RAYS, SAMPLES, 5);
     let random = uniform(ROWS * 3, -1.5, 1.5, 7);
     let nr = RAYS * SAMPLES;
+    summary(
+        &[
+            ("L16 F2 T2^17 N1024 rays  ", &fast, &rays),
+            ("L16 F2 T2^19 N2048 rays  ", &default, &rays),
+            ("L16 F2 T2^17 N1024 random", &fast, &random),
+            ("L16 F2 T2^19 N2048 random", &default, &random),
+        ],
+        10,
+    );
     bench_grid(
         &mut group,
         &format!("hashgrid_L16_F2_T2^17_N1024_rays{nr}"),
@@ -267,21 +341,21 @@ fn bench_fast(c: &mut Criterion) {
         &format!("hashgrid_L16_F2_T2^19_N2048_rays{nr}"),
         &default,
         &rays,
-        true,
+        false,
     );
     bench_grid(
         &mut group,
         &format!("hashgrid_L16_F2_T2^17_N1024_random{ROWS}"),
         &fast,
         &random,
-        true,
+        false,
     );
     bench_grid(
         &mut group,
         &format!("hashgrid_L16_F2_T2^19_N2048_random{ROWS}"),
         &default,
         &random,
-        true,
+        false,
     );
 
     let od = default.output_dim();

@@ -84,4 +84,13 @@ pub enum Error {
         /// The box's upper bound on that axis.
         max: f32,
     },
+    /// A kernel path was asked for explicitly (`forward_on`, `backward_on`) that this CPU
+    /// cannot run.
+    #[error("the {path} kernels cannot run on this CPU (supported here: {here})")]
+    UnsupportedPath {
+        /// The path asked for.
+        path: simd::Path,
+        /// The paths this CPU supports, comma-separated.
+        here: String,
+    },
 }

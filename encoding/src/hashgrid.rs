@@ -7,23 +7,24 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
+use simd::Path;
+
 use crate::{validate, Encoding, Error};
 
 mod kernel;
 
-use kernel::{Coords, Corners, BLOCK};
+use kernel::{Coords, Corners, Isa, BLOCK};
 
-/// Whether the AVX-512 gather of [`kernel`] can run (checked at run time; cached by std).
-#[inline]
-fn avx512_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        is_x86_feature_detected!("avx512f")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
+/// The [`Isa`] of `path`, or the error that this CPU cannot run it.
+fn isa_of(path: Path) -> Result<Isa, Error> {
+    Isa::new(path).ok_or_else(|| Error::UnsupportedPath {
+        path,
+        here: simd::supported()
+            .iter()
+            .map(|p| p.name())
+            .collect::<Vec<_>>()
+            .join(", "),
+    })
 }
 
 /// The largest accepted number of levels.
@@ -376,42 +377,79 @@ impl HashGrid {
         (u, inside)
     }
 
+    /// [`Encoding::forward`] on the kernels of `path` (the trait's method runs
+    /// [`simd::active()`]). Every path gives the same bits; tests compare them in one
+    /// process.
+    ///
+    /// Errors: those of [`Encoding::forward`], and [`Error::UnsupportedPath`] when this CPU
+    /// cannot run `path`.
+    pub fn forward_on(&self, path: Path, x: &[f32], out: &mut [f32]) -> Result<(), Error> {
+        let isa = isa_of(path)?;
+        let od = self.output_dim();
+        validate::forward_args(x, 3, out, od)?;
+        validate::for_row_tasks(x, 3, out, od, ROWS_PER_TASK, |xc, oc| {
+            self.forward_rows(isa, xc, oc)
+        });
+        Ok(())
+    }
+
+    /// [`Encoding::backward`] on the kernels of `path` (the trait's method runs
+    /// [`simd::active()`]): the same bits on every path and for any thread count. `dL/dx`
+    /// is the portable loop on every path (the parameter scatter is the path's).
+    ///
+    /// Errors: those of [`Encoding::backward`], and [`Error::UnsupportedPath`] when this CPU
+    /// cannot run `path`.
+    pub fn backward_on(
+        &self,
+        path: Path,
+        x: &[f32],
+        grad_out: &[f32],
+        grad_x: Option<&mut [f32]>,
+        grad_params: &mut [f32],
+    ) -> Result<(), Error> {
+        let isa = isa_of(path)?;
+        let od = self.output_dim();
+        let np = self.params.len();
+        validate::backward_args(x, 3, grad_out, od, grad_x.as_deref(), grad_params, np)?;
+        self.backward_params(isa, x, grad_out, grad_params);
+        if let Some(gx) = grad_x {
+            validate::for_row_tasks_backward(
+                x,
+                3,
+                grad_out,
+                od,
+                gx,
+                ROWS_PER_TASK,
+                |xc, gc, gxc| self.grad_x_rows(xc, gc, gxc),
+            );
+        }
+        Ok(())
+    }
+
     /// Forward over whole rows: `x: [m, 3]`, `out: [m, L F]`; inputs already validated.
-    fn forward_rows(&self, x: &[f32], out: &mut [f32]) {
+    fn forward_rows(&self, isa: Isa, x: &[f32], out: &mut [f32]) {
         match self.config.features_per_level {
-            1 => self.forward_rows_f::<1>(x, out),
-            2 => self.forward_rows_f::<2>(x, out),
-            4 => self.forward_rows_f::<4>(x, out),
-            _ => self.forward_rows_f::<8>(x, out),
+            1 => self.forward_rows_f::<1>(isa, x, out),
+            2 => self.forward_rows_f::<2>(isa, x, out),
+            4 => self.forward_rows_f::<4>(isa, x, out),
+            _ => self.forward_rows_f::<8>(isa, x, out),
         }
     }
 
     /// Blocks of [`kernel::BLOCK`] rows, each normalised once, then level by level: the
-    /// block's corners ([`Corners::compute`]) and the gather into its output rows.
-    fn forward_rows_f<const F: usize>(&self, x: &[f32], out: &mut [f32]) {
+    /// block's corners ([`Corners::compute_on`]) and the gather into its output rows.
+    fn forward_rows_f<const F: usize>(&self, isa: Isa, x: &[f32], out: &mut [f32]) {
         let od = self.output_dim();
-        let avx512 = avx512_available();
         let mut coords = Coords::new();
         let mut k = Corners::new();
         for (xb, ob) in x.chunks(BLOCK * 3).zip(out.chunks_mut(BLOCK * od)) {
             let m = xb.len() / 3;
             coords.load(xb, &self.aabb[0], &self.inv_extent);
             for (l, lv) in self.levels.iter().enumerate() {
-                self.level_corners(l, &coords, &mut k);
+                k.compute_on(isa, lv, &coords);
                 let table = level_table::<F>(&self.params, lv);
-                kernel::gather::<F>(table, &k, m, ob, od, l * F, avx512);
+                kernel::gather::<F>(isa, table, &k, m, ob, od, l * F);
             }
-        }
-    }
-
-    /// Corners of level `l` for a block.
-    #[inline(always)]
-    fn level_corners(&self, l: usize, coords: &Coords, k: &mut Corners) {
-        let lv = &self.levels[l];
-        if lv.dense {
-            k.compute::<true>(lv, coords);
-        } else {
-            k.compute::<false>(lv, coords);
         }
     }
 
@@ -420,6 +458,7 @@ impl HashGrid {
     /// group's levels, each scattering the block's rows in order.
     fn backward_group<const F: usize>(
         &self,
+        isa: Isa,
         x: &[f32],
         g: &[f32],
         group: &mut [(usize, &mut [f32])],
@@ -438,8 +477,8 @@ impl HashGrid {
                 if !any {
                     continue;
                 }
-                self.level_corners(*l, &coords, &mut k);
-                kernel::scatter::<F>(s.as_chunks_mut::<F>().0, &k, m, gb, od, col);
+                k.compute_on(isa, &self.levels[*l], &coords);
+                kernel::scatter_on::<F>(isa, s.as_chunks_mut::<F>().0, &k, m, gb, od, col);
             }
         }
     }
@@ -447,7 +486,7 @@ impl HashGrid {
     /// `grad_params += dL/dtable`. Each level's gradient depends only on the rows in order,
     /// so the levels are split into groups (level `l` in group `l mod G`, `G` the thread
     /// count) run in parallel, and the result is the same for any `G`.
-    fn backward_params(&self, x: &[f32], g: &[f32], grad_params: &mut [f32]) {
+    fn backward_params(&self, isa: Isa, x: &[f32], g: &[f32], grad_params: &mut [f32]) {
         let f = self.config.features_per_level;
         let n = x.len() / 3;
         let groups = if n < BACKWARD_MIN_PARALLEL {
@@ -464,10 +503,10 @@ impl HashGrid {
             rest = r;
         }
         let run = |t: &mut Vec<(usize, &mut [f32])>| match f {
-            1 => self.backward_group::<1>(x, g, t),
-            2 => self.backward_group::<2>(x, g, t),
-            4 => self.backward_group::<4>(x, g, t),
-            _ => self.backward_group::<8>(x, g, t),
+            1 => self.backward_group::<1>(isa, x, g, t),
+            2 => self.backward_group::<2>(isa, x, g, t),
+            4 => self.backward_group::<4>(isa, x, g, t),
+            _ => self.backward_group::<8>(isa, x, g, t),
         };
         if groups == 1 {
             tasks.iter_mut().for_each(run);
@@ -655,12 +694,7 @@ impl Encoding for HashGrid {
     }
 
     fn forward(&self, x: &[f32], out: &mut [f32]) -> Result<(), Error> {
-        let od = self.output_dim();
-        validate::forward_args(x, 3, out, od)?;
-        validate::for_row_tasks(x, 3, out, od, ROWS_PER_TASK, |xc, oc| {
-            self.forward_rows(xc, oc)
-        });
-        Ok(())
+        self.forward_on(simd::active(), x, out)
     }
 
     fn backward(
@@ -670,22 +704,7 @@ impl Encoding for HashGrid {
         grad_x: Option<&mut [f32]>,
         grad_params: &mut [f32],
     ) -> Result<(), Error> {
-        let od = self.output_dim();
-        let np = self.params.len();
-        validate::backward_args(x, 3, grad_out, od, grad_x.as_deref(), grad_params, np)?;
-        self.backward_params(x, grad_out, grad_params);
-        if let Some(gx) = grad_x {
-            validate::for_row_tasks_backward(
-                x,
-                3,
-                grad_out,
-                od,
-                gx,
-                ROWS_PER_TASK,
-                |xc, gc, gxc| self.grad_x_rows(xc, gc, gxc),
-            );
-        }
-        Ok(())
+        self.backward_on(simd::active(), x, grad_out, grad_x, grad_params)
     }
 }
 

@@ -8,11 +8,38 @@
 //! (`w = (wx wy) wz`, `acc = ((0 + w_0 e_0) + w_1 e_1) + ...`, multiply then add, never
 //! fused), so both paths below give bit-identical results.
 //!
-//! The forward gather for `F = 2` has an AVX-512 path (`vpgatherdq` of 8 entries as `u64`s,
-//! selected at run time with `is_x86_feature_detected!("avx512f")`); the scalar loop is the
-//! fallback and gives identical bits.
+//! Each [`simd::Path`] has its family, chosen at run time through an [`Isa`] (a path this CPU
+//! was checked to run):
+//!
+//! | path | corners | forward gather (`F = 2`) | backward scatter (`F = 2`) |
+//! | --- | --- | --- | --- |
+//! | scalar | [`Corners::compute`] (the compiler vectorises it for the build's CPU) | [`gather_scalar`] | [`scatter`] |
+//! | AVX-512 | as scalar | `vpgatherdq` of 8 entries as `u64`s | as scalar |
+//! | AVX2 + FMA | 8 lanes of intrinsics | 64-bit loads into vectors, prefetched ahead | as scalar, prefetched ahead |
+//! | NEON | 4 lanes of intrinsics | 64-bit loads into vectors, prefetched ahead | as scalar, prefetched ahead |
+//!
+//! Other `F` use the scalar gather and scatter on every path (after that path's corners). All
+//! families give bit-identical results: same operations, same order, no fused multiply-add.
+
+use simd::Path;
 
 use super::{Level, PRIME_Y, PRIME_Z};
+
+#[cfg(target_arch = "x86_64")]
+mod avx2;
+#[cfg(target_arch = "aarch64")]
+mod neon;
+
+/// A kernel path this CPU was checked to run: the only way to reach the intrinsics below.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) struct Isa(Path);
+
+impl Isa {
+    /// `Some` when this CPU supports `path`.
+    pub(super) fn new(path: Path) -> Option<Isa> {
+        path.is_supported().then_some(Isa(path))
+    }
+}
 
 /// Points per block: the block's corner indices and weights (`2 * 8 * BLOCK * 4` bytes) and
 /// its output rows stay in L1.
@@ -52,6 +79,8 @@ impl Coords {
 pub(super) struct Corners {
     pub(super) idx: [[u32; BLOCK]; 8],
     pub(super) w: [[f32; BLOCK]; 8],
+    /// Every index is below this: the entries of the level last computed (0 before).
+    pub(super) bound: usize,
 }
 
 impl Corners {
@@ -59,6 +88,28 @@ impl Corners {
         Corners {
             idx: [[0; BLOCK]; 8],
             w: [[0.0; BLOCK]; 8],
+            bound: 0,
+        }
+    }
+
+    /// The corners of level `lv` for a block on path `isa` (the same values on every path).
+    #[inline]
+    pub(super) fn compute_on(&mut self, isa: Isa, lv: &Level, c: &Coords) {
+        match (isa.0, lv.dense) {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the Isa says this CPU has AVX2 and FMA.
+            (Path::Avx2, true) => unsafe { avx2::compute::<true>(self, lv, c) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above.
+            (Path::Avx2, false) => unsafe { avx2::compute::<false>(self, lv, c) },
+            #[cfg(target_arch = "aarch64")]
+            // SAFETY: the Isa says this CPU has NEON.
+            (Path::Neon, true) => unsafe { neon::compute::<true>(self, lv, c) },
+            #[cfg(target_arch = "aarch64")]
+            // SAFETY: as above.
+            (Path::Neon, false) => unsafe { neon::compute::<false>(self, lv, c) },
+            (_, true) => self.compute::<true>(lv, c),
+            (_, false) => self.compute::<false>(lv, c),
         }
     }
 
@@ -108,29 +159,61 @@ impl Corners {
                 }
             }
         }
+        self.bound = lv.entries;
     }
 }
 
-/// Forward of one level for the first `m` points of a block: `out[i od + col + k] =
-/// sum_c w[c][i] table[idx[c][i]][k]`, `out: [m, od]`, `table: [entries, F]`.
-#[inline(always)]
+/// Forward of one level for the first `m` points of a block on path `isa`:
+/// `out[i od + col + k] = sum_c w[c][i] table[idx[c][i]][k]`, `out: [m, od]`,
+/// `table: [entries, F]`, `k` the corners of this level.
+///
+/// # Panics
+/// If `k` was computed for a level with more entries than `table` has, or `out` is short.
+#[inline]
 pub(super) fn gather<const F: usize>(
+    isa: Isa,
     table: &[[f32; F]],
     k: &Corners,
     m: usize,
     out: &mut [f32],
     od: usize,
     col: usize,
-    avx512: bool,
 ) {
-    #[cfg(target_arch = "x86_64")]
-    if F == 2 && avx512 {
-        // SAFETY: AVX-512F was detected; indices are < table.len() (see `gather2_avx512`).
-        unsafe { gather2_avx512(table.as_ptr().cast(), k, m, out, od, col) };
-        return;
+    // The vector paths read without bounds checks: these make every read a table row.
+    assert!(k.bound <= table.len() && m <= BLOCK && out.len() >= m * od && col + F <= od);
+    match isa.0 {
+        #[cfg(target_arch = "x86_64")]
+        Path::Avx512 if F == 2 => {
+            // SAFETY: the Isa says AVX-512F is there; every index is < k.bound <=
+            // table.len() (Corners::compute), which is what gather2_avx512 reads.
+            unsafe { gather2_avx512(table.as_ptr().cast(), k, m, out, od, col) }
+        }
+        #[cfg(target_arch = "x86_64")]
+        Path::Avx2 if F == 2 => {
+            // SAFETY: the Isa says AVX2 and FMA are there; bounds checked above.
+            unsafe { avx2::gather2(as_pairs(table), k, m, out, od, col) }
+        }
+        #[cfg(target_arch = "aarch64")]
+        Path::Neon if F == 2 => {
+            // SAFETY: the Isa says NEON is there; bounds checked above.
+            unsafe { neon::gather2(as_pairs(table), k, m, out, od, col) }
+        }
+        _ => gather_scalar::<F>(table, k, m, out, od, col),
     }
-    let _ = avx512;
-    gather_scalar::<F>(table, k, m, out, od, col);
+}
+
+/// A table of `F = 2` rows as `[[f32; 2]]` (the caller has checked `F == 2`).
+#[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
+#[inline(always)]
+fn as_pairs<const F: usize>(t: &[[f32; F]]) -> &[[f32; 2]] {
+    t.as_flattened().as_chunks::<2>().0
+}
+
+/// [`as_pairs`] for a gradient table.
+#[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
+#[inline(always)]
+fn as_pairs_mut<const F: usize>(t: &mut [[f32; F]]) -> &mut [[f32; 2]] {
+    t.as_flattened_mut().as_chunks_mut::<2>().0
 }
 
 /// The portable forward gather (see [`gather`]).
@@ -204,6 +287,37 @@ unsafe fn gather2_avx512(
     }
 }
 
+/// Backward of one level for the first `m` points of a block on path `isa` (every path the
+/// same adds in the same order, see [`scatter`]).
+///
+/// # Panics
+/// If `k` was computed for a level with more entries than `grad` has, or `g` is short.
+#[inline]
+pub(super) fn scatter_on<const F: usize>(
+    isa: Isa,
+    grad: &mut [[f32; F]],
+    k: &Corners,
+    m: usize,
+    g: &[f32],
+    od: usize,
+    col: usize,
+) {
+    assert!(k.bound <= grad.len() && m <= BLOCK && g.len() >= m * od && col + F <= od);
+    match isa.0 {
+        #[cfg(target_arch = "x86_64")]
+        Path::Avx2 if F == 2 => {
+            // SAFETY: the Isa says AVX2 and FMA are there; bounds checked above.
+            unsafe { avx2::scatter2(as_pairs_mut(grad), k, m, g, od, col) }
+        }
+        #[cfg(target_arch = "aarch64")]
+        Path::Neon if F == 2 => {
+            // SAFETY: the Isa says NEON is there; bounds checked above.
+            unsafe { neon::scatter2(as_pairs_mut(grad), k, m, g, od, col) }
+        }
+        _ => scatter::<F>(grad, k, m, g, od, col),
+    }
+}
+
 /// Backward of one level for the first `m` points of a block: `grad[idx[c][i]][k] +=
 /// w[c][i] g[i od + col + k]`, points in order, corners in order; a point whose `F` output
 /// gradients are all zero is skipped. `g: [m, od]`, `grad: [entries, F]`.
@@ -236,12 +350,13 @@ mod tests {
     use super::*;
     use crate::{Encoding, HashGrid, HashGridConfig};
 
-    /// The AVX-512 gather and the scalar one give the same bits, on a dense and a hashed
-    /// level, for a full and a partial block.
+    /// Every supported path's corners, gather and scatter give the same bits as the scalar
+    /// ones, on a dense and a hashed level, for a full and a partial block (points on cell
+    /// boundaries and on the box faces included).
     #[test]
-    fn avx512_and_scalar_gathers_agree_bit_for_bit() {
-        if !super::super::avx512_available() {
-            return;
+    fn every_path_agrees_with_scalar_bit_for_bit() {
+        for p in simd::unsupported() {
+            println!("kernel paths: {p} not testable on this CPU");
         }
         let cfg = HashGridConfig {
             levels: 2,
@@ -256,31 +371,99 @@ mod tests {
             *p = ((i * 7919 + 13) % 2001) as f32 / 1000.0 - 1.0;
         }
         assert!(g.levels[0].dense && !g.levels[1].dense);
+        // Multiples of 1/5 and 1/60 lie on cell boundaries of both levels; 0 and 1 are faces.
         let x: Vec<f32> = (0..3 * BLOCK)
-            .map(|i| ((i * 37 + 11) % 101) as f32 / 100.0)
+            .map(|i| match i % 5 {
+                0 => ((i * 37 + 11) % 61) as f32 / 60.0,
+                1 => ((i * 13) % 6) as f32 / 5.0,
+                _ => ((i * 37 + 11) % 101) as f32 / 100.0,
+            })
             .collect();
         let od = g.output_dim();
-        for m in [BLOCK, 13] {
-            let mut coords = Coords::new();
-            coords.load(&x[..3 * m], &g.aabb[0], &g.inv_extent);
-            let mut k = Corners::new();
-            for (l, lv) in g.levels.iter().enumerate() {
-                if lv.dense {
-                    k.compute::<true>(lv, &coords);
-                } else {
-                    k.compute::<false>(lv, &coords);
-                }
-                let table = super::super::level_table::<2>(&g.params, lv);
-                let (mut a, mut b) = (vec![0.0f32; m * od], vec![1.0f32; m * od]);
-                gather::<2>(table, &k, m, &mut a, od, 2 * l, true);
-                gather_scalar::<2>(table, &k, m, &mut b, od, 2 * l);
-                for i in 0..m {
-                    for j in 0..2 {
-                        let o = i * od + 2 * l + j;
-                        assert_eq!(a[o].to_bits(), b[o].to_bits(), "m {m} level {l} row {i}");
+        let scalar = Isa::new(Path::Scalar).unwrap();
+        for path in simd::supported() {
+            let isa = Isa::new(path).unwrap();
+            for m in [BLOCK, 13] {
+                let mut coords = Coords::new();
+                coords.load(&x[..3 * m], &g.aabb[0], &g.inv_extent);
+                let (mut k, mut ks) = (Corners::new(), Corners::new());
+                for (l, lv) in g.levels.iter().enumerate() {
+                    k.compute_on(isa, lv, &coords);
+                    ks.compute_on(scalar, lv, &coords);
+                    assert_eq!(k.idx, ks.idx, "{path} level {l} indices");
+                    assert_eq!(k.bound, lv.entries);
+                    for c in 0..8 {
+                        for i in 0..BLOCK {
+                            assert_eq!(k.w[c][i].to_bits(), ks.w[c][i].to_bits(), "{path}");
+                        }
                     }
+                    let table = super::super::level_table::<2>(&g.params, lv);
+                    let (mut a, mut b) = (vec![0.0f32; m * od], vec![1.0f32; m * od]);
+                    gather::<2>(isa, table, &k, m, &mut a, od, 2 * l);
+                    gather_scalar::<2>(table, &ks, m, &mut b, od, 2 * l);
+                    for i in 0..m {
+                        for j in 0..2 {
+                            let o = i * od + 2 * l + j;
+                            assert_eq!(
+                                a[o].to_bits(),
+                                b[o].to_bits(),
+                                "{path} m {m} level {l} row {i}"
+                            );
+                        }
+                    }
+                    // Scatter into tables that already hold values (adds, not stores), with
+                    // some zero output gradients (skipped rows).
+                    let go: Vec<f32> = (0..m * od)
+                        .map(|i| {
+                            if i % 7 == 3 {
+                                0.0
+                            } else {
+                                (i % 13) as f32 * 0.37 - 2.0
+                            }
+                        })
+                        .collect();
+                    let mut ga = table.to_vec();
+                    let mut gb = table.to_vec();
+                    scatter_on::<2>(isa, &mut ga, &k, m, &go, od, 2 * l);
+                    scatter::<2>(&mut gb, &ks, m, &go, od, 2 * l);
+                    let bits = |v: &[[f32; 2]]| {
+                        v.iter().flatten().map(|f| f.to_bits()).collect::<Vec<_>>()
+                    };
+                    assert_eq!(bits(&ga), bits(&gb), "{path} m {m} level {l} scatter");
+                    assert_ne!(bits(&ga), bits(table), "the scatter added nothing");
                 }
             }
         }
+    }
+
+    /// A gather with corners of a bigger level than the table is refused, not read out of
+    /// bounds.
+    #[test]
+    #[should_panic]
+    fn corners_of_a_bigger_level_are_refused() {
+        let cfg = HashGridConfig {
+            levels: 2,
+            log2_table_size: 10,
+            features_per_level: 2,
+            base_resolution: 5,
+            finest_resolution: 60,
+            seed: 4,
+        };
+        let g = HashGrid::new(cfg, [[0.0; 3], [1.0; 3]]).unwrap();
+        let mut coords = Coords::new();
+        coords.load(&[1.0; 3], &g.aabb[0], &g.inv_extent);
+        let mut k = Corners::new();
+        k.compute_on(Isa::new(simd::best()).unwrap(), &g.levels[1], &coords);
+        let small = super::super::level_table::<2>(&g.params, &g.levels[0]);
+        let mut out = vec![0.0; g.output_dim()];
+        gather::<2>(
+            Isa::new(simd::best()).unwrap(),
+            small,
+            &k,
+            1,
+            &mut out,
+            4,
+            0,
+        );
     }
 }

@@ -1,0 +1,111 @@
+//! The hash grid's forward and parameter backward on every kernel path this CPU supports,
+//! timed in the same run (paths interleaved, best of `REPS`), with the ratio to the scalar
+//! path. A quick check that builds only this crate; the criterion benches in `benches`
+//! (`encoding_fast`) are the reference figures.
+//!
+//! `cargo run --release -p encoding --example hashgrid_paths [-- points reps]`
+//!
+//! Sizes are the fast preset's: 16 levels, F = 2, T = 2^17, base 16, finest 512 and 1024,
+//! points along random rays through the box in ray order (as a training step orders them).
+
+use encoding::{huge_page_buffer, Encoding, HashGrid, HashGridConfig};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::time::Instant;
+
+const BOX: [[f32; 3]; 2] = [[-1.5; 3], [1.5; 3]];
+
+/// `n` points: random lines through the box, 32 evenly spaced samples each, in ray order.
+fn ray_points(n: usize, seed: u64) -> Vec<f32> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut pts = Vec::with_capacity(n * 3);
+    while pts.len() < n * 3 {
+        let o: [f32; 3] = std::array::from_fn(|a| rng.gen_range(BOX[0][a]..BOX[1][a]));
+        let d: [f32; 3] = loop {
+            let v: [f32; 3] = std::array::from_fn(|_| rng.gen_range(-1.0f32..1.0));
+            let r2 = v.iter().map(|c| c * c).sum::<f32>();
+            if r2 > 1e-4 && r2 <= 1.0 {
+                break v.map(|c| c / r2.sqrt());
+            }
+        };
+        let (mut t0, mut t1) = (f32::NEG_INFINITY, f32::INFINITY);
+        for a in 0..3 {
+            if d[a].abs() > 1e-9 {
+                let (ta, tb) = ((BOX[0][a] - o[a]) / d[a], (BOX[1][a] - o[a]) / d[a]);
+                t0 = t0.max(ta.min(tb));
+                t1 = t1.min(ta.max(tb));
+            }
+        }
+        for s in 0..32 {
+            let t = t0 + (t1 - t0) * (s as f32 + 0.5) / 32.0;
+            for a in 0..3 {
+                pts.push((o[a] + t * d[a]).clamp(BOX[0][a], BOX[1][a]));
+            }
+        }
+    }
+    pts.truncate(n * 3);
+    pts
+}
+
+fn best_of(reps: usize, mut f: impl FnMut()) -> f64 {
+    (0..reps)
+        .map(|_| {
+            let t = Instant::now();
+            f();
+            t.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn main() {
+    let args: Vec<usize> = std::env::args()
+        .skip(1)
+        .map(|a| a.parse().expect("points and reps are integers"))
+        .collect();
+    let n = args.first().copied().unwrap_or(1 << 17);
+    let reps = args.get(1).copied().unwrap_or(15);
+    let paths = simd::supported();
+    println!(
+        "{}; {} rayon threads; {n} points, best of {reps}",
+        simd::describe(),
+        rayon::current_num_threads()
+    );
+    for finest in [512u32, 1024] {
+        let cfg = HashGridConfig {
+            levels: 16,
+            log2_table_size: 17,
+            features_per_level: 2,
+            base_resolution: 16,
+            finest_resolution: finest,
+            seed: 0,
+        };
+        let grid = HashGrid::new(cfg, BOX).unwrap();
+        let x = ray_points(n, 5);
+        let od = grid.output_dim();
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let g: Vec<f32> = (0..n * od).map(|_| rng.gen_range(-1.0..1.0)).collect();
+        let mut out = vec![0.0f32; n * od];
+        let mut gp = huge_page_buffer(grid.num_params());
+        let mut fwd = vec![f64::INFINITY; paths.len()];
+        let mut bwd = vec![f64::INFINITY; paths.len()];
+        // Interleave the paths so that load from other processes hits them alike.
+        for _ in 0..reps {
+            for (j, &p) in paths.iter().enumerate() {
+                fwd[j] = fwd[j].min(best_of(1, || grid.forward_on(p, &x, &mut out).unwrap()));
+                bwd[j] = bwd[j].min(best_of(1, || {
+                    grid.backward_on(p, &x, &g, None, &mut gp).unwrap()
+                }));
+            }
+        }
+        for (j, p) in paths.iter().enumerate() {
+            println!(
+                "L16 F2 T2^17 N{finest:<5} {p:>7}: forward {:6.2} M points/s ({:.2}x scalar), \
+                 backward (params) {:6.2} M points/s ({:.2}x scalar)",
+                n as f64 / fwd[j] / 1e6,
+                fwd[0] / fwd[j],
+                n as f64 / bwd[j] / 1e6,
+                bwd[0] / bwd[j],
+            );
+        }
+    }
+}

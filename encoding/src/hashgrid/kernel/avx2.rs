@@ -1,0 +1,219 @@
+//! The AVX2 + FMA family of the hash-grid block kernels (x86-64): 8 points a vector.
+//!
+//! Every function here computes the same `f32` operations in the same order as the portable
+//! loops of [`super`] (products `(w_x w_y) w_z`, then `acc = acc + w e` per corner, multiply
+//! then add, never fused), so the results are bit-identical to the scalar path.
+//!
+//! Zen 3 has slow gathers (`vpgatherdq` is microcoded there) and the lookups of a hashed
+//! level miss L1 and L2 anyway, so the table entries are read with plain 64-bit loads
+//! combined into vectors, and the loads of the points [`PREFETCH_AHEAD`] ahead are
+//! prefetched: the lookups are latency bound, and the prefetches let many more misses
+//! overlap than the out-of-order window finds on its own. The backward scatter keeps its
+//! order (points in order, corners in order; it is a read-modify-write of table rows that
+//! may repeat) and gains from the same prefetches, issued as writes ahead of time.
+
+use std::arch::x86_64::*;
+
+use super::{Coords, Corners, BLOCK};
+use crate::hashgrid::{Level, PRIME_Y, PRIME_Z};
+
+/// How many points ahead of the one being interpolated its corners' table rows are
+/// prefetched. Measured on Zen 3 (fast-preset grids, one thread): 16 and 24 are best and
+/// within noise of each other, 4 to 12 leave misses exposed, 32 and more lose a little.
+pub(super) const PREFETCH_AHEAD: usize = 16;
+
+/// [`Corners::compute`] on 8 lanes at a time: the same cell, fraction, weights and indices.
+///
+/// # Safety
+/// AVX2 and FMA must be available.
+#[target_feature(enable = "avx2,fma")]
+pub(super) unsafe fn compute<const DENSE: bool>(k: &mut Corners, lv: &Level, c: &Coords) {
+    let scale = _mm256_set1_ps(lv.scale);
+    let rmax = _mm256_set1_epi32((lv.res - 1) as i32);
+    let one = _mm256_set1_ps(1.0);
+    let sy = _mm256_set1_epi32(lv.stride_y as i32);
+    let sz = _mm256_set1_epi32(lv.stride_z as i32);
+    let mask = _mm256_set1_epi32(lv.mask as i32);
+    let py = _mm256_set1_epi32(PRIME_Y as i32);
+    let pz = _mm256_set1_epi32(PRIME_Z as i32);
+    let ione = _mm256_set1_epi32(1);
+    let mut i = 0;
+    while i < BLOCK {
+        let mut cell = [_mm256_setzero_si256(); 3];
+        let mut f = [_mm256_setzero_ps(); 3];
+        for a in 0..3 {
+            // SAFETY: i + 8 <= BLOCK, so the 8 lanes are inside `c.u[a]`.
+            let u = unsafe { _mm256_loadu_ps(c.u[a].as_ptr().add(i)) };
+            let p = _mm256_mul_ps(u, scale);
+            // p is in [0, 2^20] (u in [0, 1]): the truncation is the floor, as the scalar
+            // `to_int_unchecked` (and a NaN-free input cannot give the 0x80000000 pattern).
+            let t = _mm256_cvttps_epi32(p);
+            let ci = _mm256_min_epu32(t, rmax);
+            cell[a] = ci;
+            f[a] = _mm256_sub_ps(p, _mm256_cvtepi32_ps(ci));
+        }
+        let (wx0, wx1) = (_mm256_sub_ps(one, f[0]), f[0]);
+        let (wy0, wy1) = (_mm256_sub_ps(one, f[1]), f[1]);
+        let (wz0, wz1) = (_mm256_sub_ps(one, f[2]), f[2]);
+        let wxy = [
+            _mm256_mul_ps(wx0, wy0),
+            _mm256_mul_ps(wx1, wy0),
+            _mm256_mul_ps(wx0, wy1),
+            _mm256_mul_ps(wx1, wy1),
+        ];
+        for j in 0..4 {
+            // SAFETY: i + 8 <= BLOCK, inside `k.w[j]` and `k.w[j + 4]`.
+            unsafe {
+                _mm256_storeu_ps(k.w[j].as_mut_ptr().add(i), _mm256_mul_ps(wxy[j], wz0));
+                _mm256_storeu_ps(k.w[j + 4].as_mut_ptr().add(i), _mm256_mul_ps(wxy[j], wz1));
+            }
+        }
+        let idx: [__m256i; 8] = if DENSE {
+            let base = _mm256_add_epi32(
+                _mm256_add_epi32(cell[0], _mm256_mullo_epi32(cell[1], sy)),
+                _mm256_mullo_epi32(cell[2], sz),
+            );
+            let b1 = _mm256_add_epi32(base, ione);
+            let by = _mm256_add_epi32(base, sy);
+            let by1 = _mm256_add_epi32(by, ione);
+            let bz = _mm256_add_epi32(base, sz);
+            let bz1 = _mm256_add_epi32(bz, ione);
+            let bzy = _mm256_add_epi32(bz, sy);
+            let bzy1 = _mm256_add_epi32(bzy, ione);
+            [base, b1, by, by1, bz, bz1, bzy, bzy1]
+        } else {
+            let hx = [cell[0], _mm256_add_epi32(cell[0], ione)];
+            let hy0 = _mm256_mullo_epi32(cell[1], py);
+            let hy = [hy0, _mm256_add_epi32(hy0, py)];
+            let hz0 = _mm256_mullo_epi32(cell[2], pz);
+            let hz = [hz0, _mm256_add_epi32(hz0, pz)];
+            std::array::from_fn(|j| {
+                _mm256_and_si256(
+                    _mm256_xor_si256(_mm256_xor_si256(hx[j & 1], hy[(j >> 1) & 1]), hz[j >> 2]),
+                    mask,
+                )
+            })
+        };
+        for (j, v) in idx.iter().enumerate() {
+            // SAFETY: i + 8 <= BLOCK, inside `k.idx[j]`.
+            unsafe { _mm256_storeu_si256(k.idx[j].as_mut_ptr().add(i).cast(), *v) };
+        }
+        i += 8;
+    }
+    k.bound = lv.entries;
+}
+
+/// Prefetches the table rows of point `i`'s 8 corners (`i < BLOCK`); `table` is the level's
+/// table for `k` (a prefetch never faults, and these addresses are table rows anyway).
+#[inline(always)]
+fn prefetch_point<const HINT: i32>(table: *const u64, k: &Corners, i: usize) {
+    for c in 0..8 {
+        // SAFETY: SSE is part of x86-64; a prefetch is a hint that never faults.
+        unsafe { _mm_prefetch::<HINT>(table.wrapping_add(k.idx[c][i] as usize).cast()) };
+    }
+}
+
+/// The forward gather for `F = 2` (see [`super::gather`]): 8 points at a time, each corner's
+/// 8 entries read as `u64`s into two vectors of 4 points x 2 features, the weights
+/// duplicated to `[w0, w0, w1, w1, ...]`, `acc = acc + w e` per corner (multiply then add).
+///
+/// # Safety
+/// AVX2 and FMA must be available; `table` must hold `k.bound` rows of 2 features and every
+/// index in `k` be `< k.bound` (true after [`Corners::compute`] or [`compute`] of the
+/// level); `out` must hold `m` rows of `od >= col + 2` values.
+#[target_feature(enable = "avx2,fma")]
+pub(super) unsafe fn gather2(
+    table: &[[f32; 2]],
+    k: &Corners,
+    m: usize,
+    out: &mut [f32],
+    od: usize,
+    col: usize,
+) {
+    debug_assert!(table.len() >= k.bound && out.len() >= m * od && col + 2 <= od);
+    let t = table.as_ptr().cast::<u64>();
+    let lo = _mm256_setr_epi32(0, 0, 1, 1, 2, 2, 3, 3);
+    let hi = _mm256_setr_epi32(4, 4, 5, 5, 6, 6, 7, 7);
+    for p in 0..PREFETCH_AHEAD.min(m) {
+        prefetch_point::<_MM_HINT_T0>(t, k, p);
+    }
+    let mut i = 0;
+    while i < m {
+        for p in i + PREFETCH_AHEAD..(i + 8 + PREFETCH_AHEAD).min(m) {
+            prefetch_point::<_MM_HINT_T0>(t, k, p);
+        }
+        let mut acc0 = _mm256_setzero_ps();
+        let mut acc1 = _mm256_setzero_ps();
+        for c in 0..8 {
+            let ix = &k.idx[c];
+            // SAFETY: i + 8 <= BLOCK (lanes past m hold the valid indices of cell 0), and
+            // every index is < k.bound <= table.len(), so each u64 read is one table row
+            // (8 bytes, read unaligned: the rows are only f32-aligned).
+            let (e0, e1, w8) = unsafe {
+                let r = |j: usize| t.add(ix[i + j] as usize).read_unaligned() as i64;
+                (
+                    _mm256_setr_epi64x(r(0), r(1), r(2), r(3)),
+                    _mm256_setr_epi64x(r(4), r(5), r(6), r(7)),
+                    _mm256_loadu_ps(k.w[c].as_ptr().add(i)),
+                )
+            };
+            let w0 = _mm256_permutevar8x32_ps(w8, lo);
+            let w1 = _mm256_permutevar8x32_ps(w8, hi);
+            acc0 = _mm256_add_ps(acc0, _mm256_mul_ps(w0, _mm256_castsi256_ps(e0)));
+            acc1 = _mm256_add_ps(acc1, _mm256_mul_ps(w1, _mm256_castsi256_ps(e1)));
+        }
+        let mut tmp = [0.0f32; 16];
+        // SAFETY: tmp holds 16 f32.
+        unsafe {
+            _mm256_storeu_ps(tmp.as_mut_ptr(), acc0);
+            _mm256_storeu_ps(tmp.as_mut_ptr().add(8), acc1);
+        }
+        let rows = (m - i).min(8);
+        for j in 0..rows {
+            let o = (i + j) * od + col;
+            out[o..o + 2].copy_from_slice(&tmp[2 * j..2 * j + 2]);
+        }
+        i += 8;
+    }
+}
+
+/// The parameter scatter for `F = 2` (see [`super::scatter`]): the same adds in the same
+/// order (points in order, corners in order, `row += w g` multiply then add, points whose
+/// two output gradients are zero skipped), with the rows of the point
+/// [`PREFETCH_AHEAD`] ahead prefetched for writing.
+///
+/// # Safety
+/// AVX2 and FMA must be available; every index in `k` must be `< k.bound <= grad.len()`; `g`
+/// must hold `m` rows of `od >= col + 2` values.
+#[target_feature(enable = "avx2,fma")]
+pub(super) unsafe fn scatter2(
+    grad: &mut [[f32; 2]],
+    k: &Corners,
+    m: usize,
+    g: &[f32],
+    od: usize,
+    col: usize,
+) {
+    debug_assert!(grad.len() >= k.bound && g.len() >= m * od && col + 2 <= od);
+    let t = grad.as_mut_ptr().cast::<u64>();
+    for p in 0..PREFETCH_AHEAD.min(m) {
+        prefetch_point::<_MM_HINT_ET0>(t.cast_const(), k, p);
+    }
+    for i in 0..m {
+        if i + PREFETCH_AHEAD < m {
+            prefetch_point::<_MM_HINT_ET0>(t.cast_const(), k, i + PREFETCH_AHEAD);
+        }
+        let (g0, g1) = (g[i * od + col], g[i * od + col + 1]);
+        if g0 == 0.0 && g1 == 0.0 {
+            continue;
+        }
+        for c in 0..8 {
+            let w = k.w[c][i];
+            // SAFETY: the index is < k.bound <= grad.len() (caller's contract); no other
+            // reference to the row is live.
+            let e = unsafe { &mut *t.add(k.idx[c][i] as usize).cast::<[f32; 2]>() };
+            e[0] += w * g0;
+            e[1] += w * g1;
+        }
+    }
+}
