@@ -36,49 +36,77 @@ pub(super) unsafe fn kernel<const MR: usize, const NV: usize>(t: &Tile<'_>) {
     debug_assert!((1..=MR).contains(&rows) && (1..=8 * NV).contains(&cols) && kc <= KC);
     debug_assert!(MR * NV == 12);
     let masks: [__m256i; NV] = std::array::from_fn(|v| lane_mask(cols, v));
-    let a_whole = t.packed_a || rows == MR;
     let mut acc = [[_mm256_setzero_ps(); NV]; MR];
-    // SAFETY (whole block): the caller guarantees kc steps of A and B behind the pointers;
-    // the copies read only rows < rows of A and columns < cols of B.
+    // SAFETY: the caller guarantees kc steps of A and B behind the pointers.
     unsafe {
-        match (a_whole, t.b_full) {
-            (true, true) => run::<MR, NV>(kc, t.a, t.a_rs, t.a_ps, t.b, t.b_ps, &mut acc),
-            (true, false) => {
-                let mut bbuf = [0.0f32; KC * 16];
-                copy_b::<NV>(t, &mut bbuf);
-                run::<MR, NV>(kc, t.a, t.a_rs, t.a_ps, bbuf.as_ptr(), 8 * NV, &mut acc);
-            }
-            (false, b_full) => {
-                let mut abuf = [0.0f32; KC * 12];
-                for p in 0..kc {
-                    for r in 0..rows {
-                        abuf[p * MR + r] = *t.a.add(r * t.a_rs + p * t.a_ps);
-                    }
-                }
-                if b_full {
-                    run::<MR, NV>(kc, abuf.as_ptr(), 1, MR, t.b, t.b_ps, &mut acc);
-                } else {
-                    let mut bbuf = [0.0f32; KC * 16];
-                    copy_b::<NV>(t, &mut bbuf);
-                    run::<MR, NV>(kc, abuf.as_ptr(), 1, MR, bbuf.as_ptr(), 8 * NV, &mut acc);
-                }
-            }
+        if (t.packed_a || rows == MR) && t.b_full {
+            run::<MR, NV>(kc, t.a, t.a_rs, t.a_ps, t.b, t.b_ps, &mut acc);
+        } else {
+            run_staged::<MR, NV>(t, &mut acc);
         }
     }
     // SAFETY: the tile lies within C (the caller's guarantee).
     unsafe { write_back::<MR, NV>(t, &acc, &masks) };
 }
 
-/// Copies the tile's `kc x cols` of B into `dst` as `kc` rows of `8 NV` (zero-padded).
+/// [`run`] on an edge tile: fewer rows of unpacked A than MR, or fewer columns of unpacked B
+/// than NR, copied first into zero-padded panels on the stack (kept out of [`kernel`], whose
+/// frame stays small).
 ///
 /// # Safety
-/// B must be valid for the tile's `kc` rows of `cols` values.
-unsafe fn copy_b<const NV: usize>(t: &Tile<'_>, dst: &mut [f32]) {
+/// AVX2 and FMA must be available; the tile valid as [`Tile`] documents, `kc <= KC`.
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+unsafe fn run_staged<const MR: usize, const NV: usize>(t: &Tile<'_>, acc: &mut [[__m256; NV]; MR]) {
+    let (kc, rows) = (t.kc, t.rows);
+    // Every value `run` reads is written first (the pads too), so the buffers need no zeroing.
+    let mut abuf = std::mem::MaybeUninit::<[f32; KC * 12]>::uninit();
+    let mut bbuf = std::mem::MaybeUninit::<[f32; KC * 16]>::uninit();
+    let (ab, bb) = (
+        abuf.as_mut_ptr().cast::<f32>(),
+        bbuf.as_mut_ptr().cast::<f32>(),
+    );
+    // SAFETY (whole block): the copies read only rows < rows of A and columns < cols of B,
+    // which the caller vouches for, and write within the buffers (kc <= KC); `run` reads the
+    // kc x MR and kc x 8 NV values written.
+    unsafe {
+        let (a, a_rs, a_ps) = if t.packed_a || rows == MR {
+            (t.a, t.a_rs, t.a_ps)
+        } else {
+            for p in 0..kc {
+                for r in 0..MR {
+                    // Rows past the tile repeat its last row (computed, never stored).
+                    *ab.add(p * MR + r) = *t.a.add(r.min(rows - 1) * t.a_rs + p * t.a_ps);
+                }
+            }
+            (ab.cast_const(), 1, MR)
+        };
+        let (b, b_ps) = if t.b_full {
+            (t.b, t.b_ps)
+        } else {
+            copy_b::<NV>(t, bb);
+            (bb.cast_const(), 8 * NV)
+        };
+        run::<MR, NV>(kc, a, a_rs, a_ps, b, b_ps, acc);
+    }
+}
+
+/// Copies the tile's `kc x cols` of B to `dst` as `kc` rows of `8 NV` (zero-padded).
+///
+/// # Safety
+/// B must be valid for the tile's `kc` rows of `cols` values, `dst` for `kc * 8 NV` writes.
+unsafe fn copy_b<const NV: usize>(t: &Tile<'_>, dst: *mut f32) {
     let nr = 8 * NV;
     for p in 0..t.kc {
-        for j in 0..t.cols {
-            // SAFETY: column j < cols of row p exists.
-            dst[p * nr + j] = unsafe { *t.b.add(p * t.b_ps + j) };
+        for j in 0..nr {
+            // SAFETY: column j < cols of row p exists; the write lies within `dst`.
+            unsafe {
+                *dst.add(p * nr + j) = if j < t.cols {
+                    *t.b.add(p * t.b_ps + j)
+                } else {
+                    0.0
+                }
+            };
         }
     }
 }

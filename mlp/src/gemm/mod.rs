@@ -526,7 +526,12 @@ fn gemm(
         return;
     }
     let parallel = allow_parallel && rayon::current_num_threads() > 1 && m * n * k >= PAR_MIN;
-    if !parallel && k < 2 * KCHUNK && epi.is_none() && small_allowed() && tiles::tn_applies(&a, &b)
+    if !parallel
+        && k < 2 * KCHUNK
+        && epi.is_none()
+        && small_allowed()
+        && tiles::tn_applies(&a, &b)
+        && (is_avx512(path) || n <= 16 || tiles::tn_transposed(m, n))
     {
         // SAFETY: `path` runs on this CPU (checked); the views lie within their slices
         // (checked) and C holds m x n values.
@@ -1098,6 +1103,9 @@ fn driver_packed<const MR: usize, const NR: usize>(
     let out = OutPtr(c.as_mut_ptr());
     let (a_base, c_base) = (a.data.as_ptr() as usize, c.as_ptr() as usize);
     let gather = is_avx512(path);
+    // The AVX2, NEON and scalar kernels read a row-major A where it lies (its rows are
+    // sequential streams; packing them cost about 5 % of the product); the AVX-512 family packs.
+    let direct = !gather && a.col_stride == 1;
     let task = |t: usize| {
         let (ib, jg) = (t / n_groups, t % n_groups);
         let i0 = ib * mc;
@@ -1115,21 +1123,30 @@ fn driver_packed<const MR: usize, const NR: usize>(
         // SAFETY: the packing tasks (if any) have finished (run_phased) and nothing writes
         // `pb` while the products read it.
         let pb = unsafe { std::slice::from_raw_parts(pb.0.get(), pb.1) };
-        with_buffer(&PACK_A, mc * kc_max, |abuf| {
+        with_buffer(&PACK_A, if direct { 0 } else { mc * kc_max }, |abuf| {
             for k0 in (0..k).step_by(KC) {
                 let kc = KC.min(k - k0);
                 let last = k0 + kc == k;
-                pack::pack_a::<MR>(a, i0, rows, k0, kc, abuf, gather);
+                let pa = if direct {
+                    APanels::Rows {
+                        ptr: a.data[i0 * a.row_stride + k0..].as_ptr(),
+                        lda: a.row_stride,
+                    }
+                } else {
+                    pack::pack_a::<MR>(a, i0, rows, k0, kc, abuf, gather);
+                    APanels::Packed(abuf)
+                };
                 // SAFETY: rows i0.. i0 + rows and the task's column panels lie within C
-                // (m x n); no other task writes them; `kern` runs on this CPU (checked by the
-                // caller).
+                // (m x n); no other task writes them; rows i0 .. i0 + rows, columns k0 .. k0 +
+                // kc of A lie within its slice (the view was checked); `kern` runs on this CPU
+                // (checked by the caller).
                 unsafe {
                     macro_kernel::<MR, NR>(
                         kern,
                         rows,
                         n,
                         kc,
-                        abuf,
+                        pa,
                         &pb[k0 * n_pad..],
                         panels.clone(),
                         out.get().add(i0 * n),
@@ -1306,7 +1323,7 @@ fn split_k<const MR: usize, const NR: usize>(
                             rows,
                             n,
                             kc,
-                            abuf,
+                            APanels::Packed(abuf),
                             bblk,
                             0..n_panels,
                             part[i0 * n..].as_mut_ptr(),
@@ -1371,18 +1388,27 @@ impl Prefetch {
     }
 }
 
+/// The A operand of [`macro_kernel`]: a packed block (row panels of MR, `kc` groups each), or
+/// the rows of a row-major A where they lie (`lda` apart, the block's first column at `ptr`).
+#[derive(Clone, Copy)]
+enum APanels<'a> {
+    Packed(&'a [f32]),
+    Rows { ptr: *const f32, lda: usize },
+}
+
 /// One M block x one K block: the column panels `panels`, each over all row panels.
 ///
 /// # Safety
 /// `kern` must run on this CPU; `c` must be valid for `rows x n` values, rows `n` apart;
-/// `pa` holds the packed A block and `pb` the packed K block of B (all panels).
+/// `pa` holds the packed A block (or points at `rows x kc` values of A) and `pb` the packed K
+/// block of B (all panels).
 #[allow(clippy::too_many_arguments)]
 unsafe fn macro_kernel<const MR: usize, const NR: usize>(
     kern: Kern,
     rows: usize,
     n: usize,
     kc: usize,
-    pa: &[f32],
+    pa: APanels<'_>,
     pb: &[f32],
     panels: std::ops::Range<usize>,
     c: *mut f32,
@@ -1393,7 +1419,10 @@ unsafe fn macro_kernel<const MR: usize, const NR: usize>(
 ) {
     let panels_m = rows.div_ceil(MR);
     let parts = panels.len() * panels_m;
-    debug_assert!(pa.len() >= panels_m * MR * kc && pb.len() >= panels.end * NR * kc);
+    debug_assert!(pb.len() >= panels.end * NR * kc);
+    if let APanels::Packed(p) = pa {
+        debug_assert!(p.len() >= panels_m * MR * kc);
+    }
     let jp0 = panels.start;
     for jp in panels {
         let j0 = jp * NR;
@@ -1407,12 +1436,16 @@ unsafe fn macro_kernel<const MR: usize, const NR: usize>(
         for ip in 0..panels_m {
             let i0 = ip * MR;
             pf.part((jp - jp0) * panels_m + ip, parts);
+            let (a, a_rs, a_ps, packed_a) = match pa {
+                APanels::Packed(p) => (p[ip * MR * kc..].as_ptr(), 1, MR, true),
+                APanels::Rows { ptr, lda } => (ptr.wrapping_add(i0 * lda), lda, 1, false),
+            };
             let t = Tile {
                 kc,
-                a: pa[ip * MR * kc..].as_ptr(),
-                a_rs: 1,
-                a_ps: MR,
-                packed_a: true,
+                a,
+                a_rs,
+                a_ps,
+                packed_a,
                 b: bpan,
                 b_ps: NR,
                 b_full: true,

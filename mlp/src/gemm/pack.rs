@@ -24,10 +24,16 @@ pub(super) fn pack_a<const MR: usize>(
         let rows = MR.min(i0 + mc - r0);
         if a.row_stride == 1 {
             // Column p of the panel is contiguous (A is a transposed row-major matrix).
+            // (Copies of a constant MR values compile to a few moves, not a memmove call.)
             for (p, g) in panel.chunks_exact_mut(MR).enumerate() {
                 let s = r0 + (k0 + p) * a.col_stride;
-                g[..rows].copy_from_slice(&a.data[s..s + rows]);
-                g[rows..].fill(0.0);
+                if rows == MR {
+                    let src: &[f32; MR] = a.data[s..s + MR].try_into().expect("MR values");
+                    g.copy_from_slice(src);
+                } else {
+                    g[..rows].copy_from_slice(&a.data[s..s + rows]);
+                    g[rows..].fill(0.0);
+                }
             }
         } else if gather && a.col_stride == 1 && rows == MR && gather_ok::<MR>(a) {
             // SAFETY: AVX-512F was detected (gather_ok); the panel's MR rows x kc columns lie
@@ -75,6 +81,23 @@ pub(super) fn pack_b(
     panels: std::ops::Range<usize>,
     dst: &mut [f32],
 ) {
+    match nr {
+        8 => pack_b_nr::<8>(b, k0, kc, panels, dst),
+        16 => pack_b_nr::<16>(b, k0, kc, panels, dst),
+        32 => pack_b_nr::<32>(b, k0, kc, panels, dst),
+        _ => unreachable!("no tiling has panels of {nr}"),
+    }
+}
+
+/// [`pack_b`] for panels of `NR` columns (whole rows copied as constant-size moves).
+fn pack_b_nr<const NR: usize>(
+    b: &MatRef<'_>,
+    k0: usize,
+    kc: usize,
+    panels: std::ops::Range<usize>,
+    dst: &mut [f32],
+) {
+    let nr = NR;
     let n = b.cols;
     for (jp, panel) in panels.zip(dst.chunks_exact_mut(nr * kc)) {
         let c0 = jp * nr;
@@ -82,8 +105,13 @@ pub(super) fn pack_b(
         if b.col_stride == 1 {
             for (p, g) in panel.chunks_exact_mut(nr).enumerate() {
                 let s = (k0 + p) * b.row_stride + c0;
-                g[..cols].copy_from_slice(&b.data[s..s + cols]);
-                g[cols..].fill(0.0);
+                if cols == NR {
+                    let src: &[f32; NR] = b.data[s..s + NR].try_into().expect("NR values");
+                    g.copy_from_slice(src);
+                } else {
+                    g[..cols].copy_from_slice(&b.data[s..s + cols]);
+                    g[cols..].fill(0.0);
+                }
             }
         } else {
             // Column j of the panel, read along its (strided) storage.
