@@ -335,7 +335,9 @@ fn forced_kernel_path_is_checked_before_any_work() {
             .current_dir(dir.path())
             .env("NERF_SIMD", simd)
             .args(["fit-image", "p.png", "--out", out])
-            .args(["--iters", "3", "--batch", "64", "--width", "16", "--freqs", "2"])
+            .args([
+                "--iters", "3", "--batch", "64", "--width", "16", "--freqs", "2",
+            ])
             .output()
             .unwrap()
     };
@@ -346,9 +348,15 @@ fn forced_kernel_path_is_checked_before_any_work() {
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "NERF_SIMD={name}: {err}");
         assert_eq!(err.lines().count(), 1, "{err}");
-        assert!(err.starts_with(&format!("error: NERF_SIMD={name}")), "{err}");
+        assert!(
+            err.starts_with(&format!("error: NERF_SIMD={name}")),
+            "{err}"
+        );
         assert!(!err.contains("panicked"), "{err}");
-        assert!(!dir.path().join("bad").exists(), "NERF_SIMD={name} wrote a run");
+        assert!(
+            !dir.path().join("bad").exists(),
+            "NERF_SIMD={name} wrote a run"
+        );
     }
     for p in simd::supported() {
         let out = format!("ok-{p}");

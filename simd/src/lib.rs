@@ -172,7 +172,10 @@ pub fn supported() -> Vec<Path> {
 
 /// The paths this CPU cannot run (tests print these as "not testable on this CPU").
 pub fn unsupported() -> Vec<Path> {
-    Path::ALL.into_iter().filter(|p| !p.is_supported()).collect()
+    Path::ALL
+        .into_iter()
+        .filter(|p| !p.is_supported())
+        .collect()
 }
 
 /// Checks a path name (as `NERF_SIMD` would hold it) against this CPU.

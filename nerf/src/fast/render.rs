@@ -11,6 +11,7 @@ use volume::{composite_packed_into, packed_samples_used, PackedInput};
 use crate::error::Result;
 use crate::fast::config::FastConfig;
 use crate::fast::field::{FastField, GEO};
+use crate::fast::stages::StageTimes;
 use crate::fast::train::{background, keep_used, march_config};
 use crate::render::RenderedRays;
 
@@ -40,7 +41,9 @@ fn densities_in_waves(
     o: &[f32],
     d: &[f32],
     early_stop: f32,
+    stages: &mut StageTimes,
 ) -> Result<Prefix> {
+    let mut t0 = std::time::Instant::now();
     let rays = s.n_rays();
     let ends: Vec<usize> = s.ray_offsets[1..].iter().map(|&v| v as usize).collect();
     let mut pos: Vec<usize> = s.ray_offsets[..rays].iter().map(|&v| v as usize).collect();
@@ -70,7 +73,9 @@ fn densities_in_waves(
                 o[r + 2] + t * d[r + 2],
             ]);
         }
+        stages.lap("waves: points and bookkeeping", &mut t0);
         let (sig, h) = field.density_and_features(&e_pts[3 * first..])?;
+        stages.lap("waves: density network + hash grid", &mut t0);
         for (k, &j) in idx.iter().enumerate() {
             slot[j] = (first + k) as u32;
             log_t[s.ray_indices[j] as usize] -= sig[k] as f64 * s.deltas[j] as f64;
@@ -104,6 +109,7 @@ fn densities_in_waves(
         }
         offsets.push(t.len() as u32);
     }
+    stages.lap("waves: points and bookkeeping", &mut t0);
     Ok(Prefix {
         samples: PackedSamples::new(offsets, t, deltas)?,
         points,
@@ -124,6 +130,19 @@ pub fn render_rays_fast(
     rays: &Rays,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<RenderedRays> {
+    render_rays_fast_timed(field, grid, config, rays, progress, &mut StageTimes::new())
+}
+
+/// [`render_rays_fast`], adding each stage's wall time to `stages` (one call counted).
+pub fn render_rays_fast_timed(
+    field: &FastField,
+    grid: &OccupancyGrid,
+    config: &FastConfig,
+    rays: &Rays,
+    progress: &mut dyn FnMut(usize, usize),
+    stages: &mut StageTimes,
+) -> Result<RenderedRays> {
+    let mut t = std::time::Instant::now();
     let (origins, dirs) = (&rays.origins, &rays.directions);
     let n = rays.len();
     let mut out = RenderedRays {
@@ -139,7 +158,9 @@ pub fn render_rays_fast(
         let r1 = (r0 + BLOCK_RAYS).min(n);
         let (o, d) = (&origins[3 * r0..3 * r1], &dirs[3 * r0..3 * r1]);
         let marched = march(o, d, grid, &mc, &mut rng)?;
-        let prefix = densities_in_waves(field, &marched, o, d, config.early_stop)?;
+        stages.lap("march", &mut t);
+        let prefix = densities_in_waves(field, &marched, o, d, config.early_stop, stages)?;
+        t = std::time::Instant::now();
         let zeros = vec![0.0f32; 3 * prefix.samples.total()];
         let used = packed_samples_used(
             &PackedInput::new(
@@ -158,8 +179,10 @@ pub fn render_rays_fast(
             sigma.push(prefix.sigma[s]);
             h.extend_from_slice(&prefix.h[s * GEO..(s + 1) * GEO]);
         }
+        stages.lap("early stop + keep used", &mut t);
         let ray_sh = field.direction_encoding(d)?;
         let rgbs = field.colour(&h, &ray_sh, &kept.ray_of)?;
+        stages.lap("directions + colour network", &mut t);
         let input = PackedInput::new(&kept.offsets, &sigma, &rgbs, &kept.deltas)
             .with_t(&kept.t)
             .with_background(background(config));
@@ -170,8 +193,10 @@ pub fn render_rays_fast(
             &mut out.opacity[r0..r1],
             None,
         )?;
+        stages.lap("compositing", &mut t);
         progress(r1, n);
         r0 = r1;
     }
+    stages.count_call();
     Ok(out)
 }

@@ -13,6 +13,7 @@ use volume::{
 use crate::error::{Error, Result};
 use crate::fast::config::FastConfig;
 use crate::fast::field::{FastCache, FastField, FastGrads};
+use crate::fast::stages::StageTimes;
 use crate::train::{all_finite, check_step, Snapshot, StepControl, TrainRays};
 
 /// What one step of the fast trainer measured.
@@ -47,6 +48,7 @@ pub struct FastTrainer {
     batch_rays: usize,
     control: StepControl,
     cache: FastCache,
+    stages: StageTimes,
 }
 
 /// The occupancy grid a config describes, empty (a fresh run fills it from the model's
@@ -253,6 +255,7 @@ impl FastTrainer {
             step,
             control: StepControl::default(),
             cache: FastCache::default(),
+            stages: StageTimes::new(),
         })
     }
 
@@ -401,10 +404,20 @@ impl FastTrainer {
     ///
     /// Errors: [`Error::NonFinite`] if the loss or a gradient is not finite (the parameters are
     /// left as they were).
+    /// Wall time per stage of the steps taken so far by this trainer (not saved in
+    /// checkpoints): the per-stage profile of the fast preset on this CPU and kernel path.
+    pub fn stage_times(&self) -> &StageTimes {
+        &self.stages
+    }
+
+    /// One training step; see the module docs. Each stage's wall time is added to
+    /// [`FastTrainer::stage_times`].
     pub fn step(&mut self) -> Result<FastStepStats> {
+        let mut t = std::time::Instant::now();
         if self.step.is_multiple_of(self.config.grid_every) {
             self.update_occupancy()?;
         }
+        self.stages.lap("occupancy update", &mut t);
         let mut rng = self.rng_for(self.step, 0);
         let b = self.batch_rays;
         let total = self.rays.len();
@@ -438,6 +451,7 @@ impl FastTrainer {
                 }
             }
         }
+        self.stages.lap("batch of rays", &mut t);
         let marched = march(
             &origins,
             &dirs,
@@ -446,8 +460,10 @@ impl FastTrainer {
             &mut rng,
         )?;
         let points = points_packed(&origins, &dirs, &marched.ray_indices, &marched.t)?;
+        self.stages.lap("march + points", &mut t);
         // Density-only pass: where does each ray's transmittance run out?
         let sigma_all = self.field.density(&points)?;
+        self.stages.lap("density-only pass", &mut t);
         let zeros = vec![0.0f32; 3 * marched.total()];
         let used = packed_samples_used(
             &PackedInput::new(&marched.ray_offsets, &sigma_all, &zeros, &marched.deltas)
@@ -471,10 +487,13 @@ impl FastTrainer {
         let m = kept.t.len();
         let (dirs, target) = (&dirs[..3 * b], &target[..3 * b]);
 
+        self.stages.lap("early stop + keep used", &mut t);
         let ray_sh = self.field.direction_encoding(dirs)?;
         self.grads.zero();
+        self.stages.lap("directions + zero grads", &mut t);
         self.field
             .forward_train(&kept.points, &ray_sh, &kept.ray_of, &mut self.cache)?;
+        self.stages.lap("field forward", &mut t);
         let bg = if transparency.is_some() {
             Background::PerRay(&ray_bg[..3 * b])
         } else {
@@ -509,10 +528,13 @@ impl FastTrainer {
             &mut d_sigma,
             &mut d_rgbs,
         )?;
+        self.stages.lap("compositing + backward", &mut t);
         self.field
             .backward(&d_sigma, &d_rgbs, &mut self.cache, &mut self.grads)?;
+        self.stages.lap("field backward", &mut t);
         let loss = self.control.loss(self.step + 1, sse * norm);
         check_step(loss, self.grads.all_finite(), self.step + 1)?;
+        self.stages.lap("finite check", &mut t);
         let lr = self.control.lr(self.config.lr_at(self.step));
         for ((adam, p), g) in self
             .adams
@@ -523,6 +545,8 @@ impl FastTrainer {
             adam.config.lr = lr;
             adam.step(p, g)?;
         }
+        self.stages.lap("Adam", &mut t);
+        self.stages.count_call();
         self.step += 1;
         // nerfacc: rays *= target / samples, here bounded to [64, max_rays]
         let scaled = (b as f64 * self.config.target_samples as f64 / m.max(1) as f64) as usize;

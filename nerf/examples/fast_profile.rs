@@ -1,0 +1,69 @@
+//! The per-stage profile of the fast preset on this CPU and kernel path: trains a fresh model
+//! for a wall-clock budget, then renders every validation view through the render grid (as
+//! `nerf render` does), and prints the wall time of each stage of a training step and of a
+//! frame, with the validation PSNR.
+//!
+//! `cargo run --release -p nerf --example fast_profile -- DATA [SECONDS]` (default 60 s;
+//! `NERF_SIMD=avx2|scalar|...` forces a kernel path, as everywhere).
+
+use std::time::Instant;
+
+use nerf::fast::{render_occupancy, render_rays_fast_timed, FastConfig, FastTrainer, StageTimes};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    simd::from_env()?;
+    let args: Vec<String> = std::env::args().collect();
+    let path = args.get(1).ok_or("usage: fast_profile DATA [SECONDS]")?;
+    let budget: f64 = args.get(2).map(|s| s.parse()).transpose()?.unwrap_or(60.0);
+    let data = scene::load(path, &scene::LoadOptions::default())?;
+    let config = FastConfig::for_dataset(&data)?;
+    let val = data.val.as_ref().ok_or("no validation views")?;
+    println!(
+        "{}; {} rayon threads; {path}",
+        simd::describe(),
+        rayon::current_num_threads()
+    );
+    let mut trainer = FastTrainer::new(config.clone(), &data.train)?;
+    let (mut trained, mut samples) = (0.0f64, 0usize);
+    while trained < budget {
+        let t0 = Instant::now();
+        let s = trainer.step()?;
+        trained += t0.elapsed().as_secs_f64();
+        samples += s.samples;
+    }
+    let steps = trainer.step_count();
+    println!(
+        "\ntraining: {steps} steps in {trained:.1} s ({:.4} s/step, {:.0} samples/step)",
+        trained / steps as f64,
+        samples as f64 / steps as f64
+    );
+    print!("{}", trainer.stage_times().table());
+
+    let grid = render_occupancy(trainer.field(), &config, Some(trainer.occupancy()), 1)?;
+    let mut stages = StageTimes::new();
+    let (mut psnr, mut best) = (0.0, f64::INFINITY);
+    for v in 0..val.len() {
+        let rays = val.image_rays(v)?;
+        let t = Instant::now();
+        let r = render_rays_fast_timed(
+            trainer.field(),
+            &grid,
+            &config,
+            &rays,
+            &mut |_, _| {},
+            &mut stages,
+        )?;
+        best = best.min(t.elapsed().as_secs_f64());
+        psnr += metrics::psnr(&r.rgb, val.image(v))?;
+    }
+    println!(
+        "\nrender: {} views of {}x{}, {:.3} s/frame (best {best:.3}), validation PSNR {:.2} dB",
+        val.len(),
+        val.width(),
+        val.height(),
+        stages.total() / val.len() as f64,
+        psnr / val.len() as f64
+    );
+    print!("{}", stages.table());
+    Ok(())
+}
