@@ -3,7 +3,11 @@
 //! path. A quick check that builds only this crate; the criterion benches in `benches`
 //! (`encoding_fast`) are the reference figures.
 //!
-//! `cargo run --release -p encoding --example hashgrid_paths [-- points reps]`
+//! `cargo run --release -p encoding --example hashgrid_paths [-- points reps [cpu]]`
+//!
+//! With `cpu` (Linux), the calls are of 2,048 points each (so they run on the calling
+//! thread: one thread) and are timed by that thread's CPU time, which time taken by other
+//! processes does not inflate: the steadier comparison on a shared machine.
 //!
 //! Sizes are the fast preset's: 16 levels, F = 2, T = 2^17, base 16, finest 512 and 1024,
 //! points along random rays through the box in ray order (as a training step orders them).
@@ -47,29 +51,68 @@ fn ray_points(n: usize, seed: u64) -> Vec<f32> {
     pts
 }
 
-fn best_of(reps: usize, mut f: impl FnMut()) -> f64 {
-    (0..reps)
-        .map(|_| {
-            let t = Instant::now();
-            f();
-            t.elapsed().as_secs_f64()
-        })
-        .fold(f64::INFINITY, f64::min)
+/// This thread's CPU time in seconds (Linux `CLOCK_THREAD_CPUTIME_ID`).
+#[cfg(target_os = "linux")]
+fn thread_cpu_seconds() -> f64 {
+    #[repr(C)]
+    struct Timespec {
+        sec: i64,
+        nsec: i64,
+    }
+    extern "C" {
+        fn clock_gettime(clock: i32, t: *mut Timespec) -> i32;
+    }
+    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+    let mut t = Timespec { sec: 0, nsec: 0 };
+    // SAFETY: `t` is a valid, writable timespec (64-bit Linux layout); the call only
+    // writes it.
+    let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID) failed");
+    t.sec as f64 + t.nsec as f64 * 1e-9
+}
+
+#[cfg(not(target_os = "linux"))]
+fn thread_cpu_seconds() -> f64 {
+    panic!("the cpu mode needs Linux's CLOCK_THREAD_CPUTIME_ID");
+}
+
+/// Seconds `f` takes: wall-clock, or this thread's CPU time when `cpu`.
+fn seconds(cpu: bool, f: impl FnOnce()) -> f64 {
+    if cpu {
+        let t = thread_cpu_seconds();
+        f();
+        thread_cpu_seconds() - t
+    } else {
+        let t = Instant::now();
+        f();
+        t.elapsed().as_secs_f64()
+    }
 }
 
 fn main() {
-    let args: Vec<usize> = std::env::args()
-        .skip(1)
-        .map(|a| a.parse().expect("points and reps are integers"))
-        .collect();
-    let n = args.first().copied().unwrap_or(1 << 17);
-    let reps = args.get(1).copied().unwrap_or(15);
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let num = |i: usize, default: usize| {
+        args.get(i).map_or(default, |a| {
+            a.parse().expect("points and reps are integers")
+        })
+    };
+    let (n, reps) = (num(0, 1 << 17), num(1, 15));
+    let cpu = args.get(2).is_some_and(|a| a == "cpu");
+    // In cpu mode, calls of 2,048 points (one task of the crate: no rayon).
+    let call = if cpu { 2048 } else { n };
     let paths = simd::supported();
-    println!(
-        "{}; {} rayon threads; {n} points, best of {reps}",
-        simd::describe(),
-        rayon::current_num_threads()
-    );
+    if cpu {
+        println!(
+            "{}; 1 thread, CPU time; {n} points, best of {reps}",
+            simd::describe()
+        );
+    } else {
+        println!(
+            "{}; {} rayon threads, wall-clock; {n} points, best of {reps}",
+            simd::describe(),
+            rayon::current_num_threads()
+        );
+    }
     for finest in [512u32, 1024] {
         let cfg = HashGridConfig {
             levels: 16,
@@ -91,10 +134,18 @@ fn main() {
         // Interleave the paths so that load from other processes hits them alike.
         for _ in 0..reps {
             for (j, &p) in paths.iter().enumerate() {
-                fwd[j] = fwd[j].min(best_of(1, || grid.forward_on(p, &x, &mut out).unwrap()));
-                bwd[j] = bwd[j].min(best_of(1, || {
-                    grid.backward_on(p, &x, &g, None, &mut gp).unwrap()
-                }));
+                let t = seconds(cpu, || {
+                    for (xc, oc) in x.chunks(call * 3).zip(out.chunks_mut(call * od)) {
+                        grid.forward_on(p, xc, oc).unwrap();
+                    }
+                });
+                fwd[j] = fwd[j].min(t);
+                let t = seconds(cpu, || {
+                    for (xc, gc) in x.chunks(call * 3).zip(g.chunks(call * od)) {
+                        grid.backward_on(p, xc, gc, None, &mut gp).unwrap();
+                    }
+                });
+                bwd[j] = bwd[j].min(t);
             }
         }
         for (j, p) in paths.iter().enumerate() {

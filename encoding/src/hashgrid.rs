@@ -13,7 +13,7 @@ use crate::{validate, Encoding, Error};
 
 mod kernel;
 
-use kernel::{Coords, Corners, Isa, BLOCK};
+use kernel::{Ahead, Coords, Corners, Isa, BLOCK};
 
 /// The [`Isa`] of `path`, or the error that this CPU cannot run it.
 fn isa_of(path: Path) -> Result<Isa, Error> {
@@ -225,9 +225,7 @@ struct Level {
 /// The forward splits the rows into fixed tasks of 2,048 run in parallel; within a task,
 /// blocks of 64 rows are normalised once and then go level by level: one branch-free loop
 /// over the block computes the 8 corner indices (dense or hashed, u32) and weights of every
-/// point (the compiler vectorises it), then a gather sums them into the block's output rows
-/// (for `F = 2` an AVX-512 `vpgatherdq` of 8 entries as `u64`s, chosen at run time, with a
-/// scalar fallback that gives the same bits). The parameter backward runs one task per
+/// point, then a gather sums them into the block's output rows. The parameter backward runs one task per
 /// group of levels (level `l` in group `l mod threads`), each over all rows in blocks of 64,
 /// skipping a level of a block whose output gradients are all zero. Nothing is allocated
 /// per row or block. The tables are allocated by [`huge_page_buffer`] (2 MiB pages on
@@ -235,8 +233,60 @@ struct Level {
 /// 4 KiB pages most lookups also miss the TLB. Allocate `grad_params` (and the optimiser's
 /// moments) the same way for the same gain in the backward.
 ///
-/// Measured on 2026-12-13 (`cargo bench -p benches --bench encoding_fast`, 2 threads, the
-/// 2-core AVX-512 machine shared with other builds: absolute figures are low and noisy, the
+/// ## Kernel paths
+///
+/// The block kernels have one family per [`simd::Path`]; [`Encoding::forward`] and
+/// [`Encoding::backward`] run [`simd::active()`] (the best the CPU has, or `NERF_SIMD`), and
+/// [`HashGrid::forward_on`] / [`HashGrid::backward_on`] take the path explicitly. All give
+/// the same bits (the same `f32` operations in the same order, no fused multiply-add):
+///
+/// - scalar: portable loops (the corner loop is written for the compiler to vectorise for
+///   the build's CPU);
+/// - AVX-512 (`F = 2`): the gather is one `vpgatherdq` of 8 entries as `u64`s a corner;
+/// - AVX2 + FMA (`F = 2`): corners in 8-lane intrinsics; the gather reads each entry with
+///   a 64-bit load into vectors of 4 points x 2 features, and prefetches the rows of the
+///   points 16 ahead (into the next level's first points at the end of a level, whose
+///   corners are computed first); the backward scatter keeps its order and gets the same
+///   prefetches (for writing). On Zen 3 `vpgatherdq` measured slower than the 64-bit loads
+///   (it is microcoded there), and without the prefetches the AVX2 gather is hardly faster
+///   than scalar: the lookups of the hashed levels miss L2, and the time goes to waiting for
+///   them (a profile of the scalar forward puts over 90% of it on the gather's loads);
+/// - NEON (`F = 2`, aarch64): as AVX2 with 4 lanes (`prfm` prefetches); tested under QEMU,
+///   not timed on an ARM machine.
+///
+/// Other `F` run the path's corners and the scalar gather and scatter; `dL/dx` is the
+/// portable per-point loop on every path.
+///
+/// Measured on 2026-12-17 on the 2-core AMD EPYC Zen 3 machine (AVX2 + FMA, no AVX-512),
+/// AVX2 path against scalar, `cargo bench -p benches --bench encoding_fast`, whose summary
+/// times each path best of 10, paths interleaved, in the same run, on 2 threads. Other
+/// engineers' builds and benchmarks ran at the same time; the bench's FMA probe at the start
+/// of each run says how much of the machine was free: 205 GFLOP/s (about all of it; load
+/// about 3) in run A, 54 GFLOP/s (about a quarter) in run B. Million points per second,
+/// L16 F2 base 16, inputs as below, scalar / AVX2 (ratio):
+///
+/// | case | forward, run A | backward (params), run A | forward, run B | backward, run B |
+/// | --- | --- | --- | --- | --- |
+/// | T 2^17, finest 1024, rays | 6.66 / 7.96 (1.20x) | 8.25 / 9.19 (1.11x) | 1.20 / 2.39 (1.99x) | 1.21 / 2.39 (1.97x) |
+/// | T 2^19, finest 2048, rays | 2.75 / 4.64 (1.69x) | 2.78 / 4.78 (1.72x) | 0.85 / 1.46 (1.71x) | 1.08 / 2.14 (1.98x) |
+/// | T 2^17, finest 1024, random | 7.18 / 8.19 (1.14x) | 8.12 / 9.46 (1.17x) | 2.24 / 4.55 (2.03x) | 2.47 / 4.11 (1.66x) |
+/// | T 2^19, finest 2048, random | 2.72 / 4.34 (1.60x) | 2.66 / 4.62 (1.74x) | 2.31 / 3.00 (1.30x) | 2.71 / 4.67 (1.73x) |
+///
+/// The gain is the prefetching: it is largest where the lookups go furthest (the 49 MB
+/// tables of T 2^19, or any table when other processes crowd the shared L3) and smallest
+/// for the fast preset's 12 MB of T 2^17 tables on a quiet machine (1.1-1.2x). On one
+/// thread timed by CPU time (`cargo run --release -p encoding --example hashgrid_paths --
+/// 65536 20 cpu`: 2,048-point calls, so time taken by other processes does not count; five
+/// runs), the T 2^17 rays forward went from 2.0-3.0 M/s (scalar) to 3.6-4.2 M/s (AVX2),
+/// 1.3-1.8x, and the backward from 2.2-3.2 to 3.6-3.9 M/s, 1.2-1.6x. Under this much load
+/// figures move by tens of percent between runs; only the same-run ratios are worth
+/// comparing.
+///
+/// ## Earlier figures (Intel AVX-512 machine)
+///
+/// Measured on 2026-12-13 on the Intel Sapphire Rapids AVX-512 machine, before the kernel
+/// paths (so "new" is the AVX-512 gather; `cargo bench -p benches --bench encoding_fast`,
+/// 2 threads, the 2-core machine shared with other builds: absolute figures are low and noisy, the
 /// old/new ratios come from the same run), in million points per second, L16 F2 base 16;
 /// `rays` = 4,096 random rays x 32 samples in ray order, `random` = 2^18 uniform points;
 /// "old" is the previous code (level-outer over all rows of a task, per-point loops,
@@ -437,18 +487,31 @@ impl HashGrid {
     }
 
     /// Blocks of [`kernel::BLOCK`] rows, each normalised once, then level by level: the
-    /// block's corners ([`Corners::compute_on`]) and the gather into its output rows.
+    /// block's corners ([`Corners::compute_on`]) and the gather into its output rows. The
+    /// corners of level `l + 1` are computed before level `l` is gathered, so that the
+    /// vector paths prefetch its first rows while they finish level `l` ([`Ahead`]).
     fn forward_rows_f<const F: usize>(&self, isa: Isa, x: &[f32], out: &mut [f32]) {
         let od = self.output_dim();
+        let nl = self.levels.len();
         let mut coords = Coords::new();
-        let mut k = Corners::new();
+        let mut ks = [Corners::new(), Corners::new()];
         for (xb, ob) in x.chunks(BLOCK * 3).zip(out.chunks_mut(BLOCK * od)) {
             let m = xb.len() / 3;
             coords.load(xb, &self.aabb[0], &self.inv_extent);
+            ks[0].compute_on(isa, &self.levels[0], &coords);
             for (l, lv) in self.levels.iter().enumerate() {
-                k.compute_on(isa, lv, &coords);
+                let [k0, k1] = &mut ks;
+                let (cur, nxt) = if l % 2 == 0 { (k0, k1) } else { (k1, k0) };
+                let next = if l + 1 < nl {
+                    let lvn = &self.levels[l + 1];
+                    nxt.compute_on(isa, lvn, &coords);
+                    Some((self.params[lvn.offset..].as_ptr(), &*nxt))
+                } else {
+                    None
+                };
+                let ahead = Ahead { next, head: l > 0 };
                 let table = level_table::<F>(&self.params, lv);
-                kernel::gather::<F>(isa, table, &k, m, ob, od, l * F);
+                kernel::gather::<F>(isa, table, cur, m, ob, od, l * F, ahead);
             }
         }
     }
@@ -465,20 +528,43 @@ impl HashGrid {
     ) {
         let od = self.output_dim();
         let mut coords = Coords::new();
-        let mut k = Corners::new();
+        let mut ks = [Corners::new(), Corners::new()];
+        // The group's levels a block scatters into (those with a nonzero output gradient).
+        let mut active = [0usize; MAX_LEVELS];
         for (xb, gb) in x.chunks(BLOCK * 3).zip(g.chunks(BLOCK * od)) {
             let m = xb.len() / 3;
-            coords.load(xb, &self.aabb[0], &self.inv_extent);
-            for (l, s) in group.iter_mut() {
+            let mut na = 0;
+            for (j, (l, _)) in group.iter().enumerate() {
                 let col = *l * F;
                 let any = gb
                     .chunks_exact(od)
                     .any(|r| r[col..col + F].iter().any(|&v| v != 0.0));
-                if !any {
-                    continue;
+                if any {
+                    active[na] = j;
+                    na += 1;
                 }
-                k.compute_on(isa, &self.levels[*l], &coords);
-                kernel::scatter_on::<F>(isa, s.as_chunks_mut::<F>().0, &k, m, gb, od, col);
+            }
+            if na == 0 {
+                continue;
+            }
+            coords.load(xb, &self.aabb[0], &self.inv_extent);
+            ks[0].compute_on(isa, &self.levels[group[active[0]].0], &coords);
+            // As in the forward: the next active level's corners first, for its prefetch.
+            for a in 0..na {
+                let [k0, k1] = &mut ks;
+                let (cur, nxt) = if a % 2 == 0 { (k0, k1) } else { (k1, k0) };
+                let next = if a + 1 < na {
+                    let (ln, ref sn) = group[active[a + 1]];
+                    nxt.compute_on(isa, &self.levels[ln], &coords);
+                    Some((sn.as_ptr(), &*nxt))
+                } else {
+                    None
+                };
+                let ahead = Ahead { next, head: a > 0 };
+                let (l, s) = &mut group[active[a]];
+                let col = *l * F;
+                let grad = s.as_chunks_mut::<F>().0;
+                kernel::scatter_on::<F>(isa, grad, cur, m, gb, od, col, ahead);
             }
         }
     }

@@ -12,6 +12,9 @@
 //!
 //! [`HashGrid`]: Instant-NGP's multiresolution hash grid over a box (trainable, sparse backward).
 //! Allocate its gradient buffer with [`huge_page_buffer`] (2 MiB pages on Linux: faster lookups).
+//! Its kernels come in one family per [`simd::Path`] (scalar, AVX2 + FMA, AVX-512, NEON) with
+//! identical results: the trait methods run [`simd::active()`], and
+//! [`HashGrid::forward_on`] / [`HashGrid::backward_on`] name the path.
 //!
 //! [`SphericalHarmonics`]: real spherical harmonics of unit directions, 1 to 4 bands (1-16 outs).
 //!

@@ -30,6 +30,24 @@ mod avx2;
 #[cfg(target_arch = "aarch64")]
 mod neon;
 
+/// The level a block kernel goes on to next, for prefetching only: its table (or gradient
+/// table) `[entries, F]` as a pointer that is never read through, and its corners. `head`
+/// says whether the current level's first rows were prefetched by the previous call.
+#[derive(Clone, Copy)]
+pub(super) struct Ahead<'a> {
+    pub(super) next: Option<(*const f32, &'a Corners)>,
+    pub(super) head: bool,
+}
+
+impl Ahead<'_> {
+    /// Nothing to prefetch beyond the current level, whose head is not prefetched yet.
+    #[cfg(test)]
+    pub(super) const NONE: Ahead<'static> = Ahead {
+        next: None,
+        head: false,
+    };
+}
+
 /// A kernel path this CPU was checked to run: the only way to reach the intrinsics below.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(super) struct Isa(Path);
@@ -178,6 +196,7 @@ pub(super) fn gather<const F: usize>(
     out: &mut [f32],
     od: usize,
     col: usize,
+    ahead: Ahead<'_>,
 ) {
     // The vector paths read without bounds checks: these make every read a table row.
     assert!(k.bound <= table.len() && m <= BLOCK && out.len() >= m * od && col + F <= od);
@@ -186,19 +205,23 @@ pub(super) fn gather<const F: usize>(
         Path::Avx512 if F == 2 => {
             // SAFETY: the Isa says AVX-512F is there; every index is < k.bound <=
             // table.len() (Corners::compute), which is what gather2_avx512 reads.
-            unsafe { gather2_avx512(table.as_ptr().cast(), k, m, out, od, col) }
+            unsafe { gather2_avx512(table.as_ptr().cast(), k, m, out, od, col) };
+            let _ = ahead;
         }
         #[cfg(target_arch = "x86_64")]
         Path::Avx2 if F == 2 => {
             // SAFETY: the Isa says AVX2 and FMA are there; bounds checked above.
-            unsafe { avx2::gather2(as_pairs(table), k, m, out, od, col) }
+            unsafe { avx2::gather2(as_pairs(table), k, m, out, od, col, ahead) }
         }
         #[cfg(target_arch = "aarch64")]
         Path::Neon if F == 2 => {
             // SAFETY: the Isa says NEON is there; bounds checked above.
-            unsafe { neon::gather2(as_pairs(table), k, m, out, od, col) }
+            unsafe { neon::gather2(as_pairs(table), k, m, out, od, col, ahead) }
         }
-        _ => gather_scalar::<F>(table, k, m, out, od, col),
+        _ => {
+            let _ = ahead;
+            gather_scalar::<F>(table, k, m, out, od, col)
+        }
     }
 }
 
@@ -301,20 +324,24 @@ pub(super) fn scatter_on<const F: usize>(
     g: &[f32],
     od: usize,
     col: usize,
+    ahead: Ahead<'_>,
 ) {
     assert!(k.bound <= grad.len() && m <= BLOCK && g.len() >= m * od && col + F <= od);
     match isa.0 {
         #[cfg(target_arch = "x86_64")]
         Path::Avx2 if F == 2 => {
             // SAFETY: the Isa says AVX2 and FMA are there; bounds checked above.
-            unsafe { avx2::scatter2(as_pairs_mut(grad), k, m, g, od, col) }
+            unsafe { avx2::scatter2(as_pairs_mut(grad), k, m, g, od, col, ahead) }
         }
         #[cfg(target_arch = "aarch64")]
         Path::Neon if F == 2 => {
             // SAFETY: the Isa says NEON is there; bounds checked above.
-            unsafe { neon::scatter2(as_pairs_mut(grad), k, m, g, od, col) }
+            unsafe { neon::scatter2(as_pairs_mut(grad), k, m, g, od, col, ahead) }
         }
-        _ => scatter::<F>(grad, k, m, g, od, col),
+        _ => {
+            let _ = ahead;
+            scatter::<F>(grad, k, m, g, od, col)
+        }
     }
 }
 
@@ -399,7 +426,7 @@ mod tests {
                     }
                     let table = super::super::level_table::<2>(&g.params, lv);
                     let (mut a, mut b) = (vec![0.0f32; m * od], vec![1.0f32; m * od]);
-                    gather::<2>(isa, table, &k, m, &mut a, od, 2 * l);
+                    gather::<2>(isa, table, &k, m, &mut a, od, 2 * l, Ahead::NONE);
                     gather_scalar::<2>(table, &ks, m, &mut b, od, 2 * l);
                     for i in 0..m {
                         for j in 0..2 {
@@ -424,7 +451,7 @@ mod tests {
                         .collect();
                     let mut ga = table.to_vec();
                     let mut gb = table.to_vec();
-                    scatter_on::<2>(isa, &mut ga, &k, m, &go, od, 2 * l);
+                    scatter_on::<2>(isa, &mut ga, &k, m, &go, od, 2 * l, Ahead::NONE);
                     scatter::<2>(&mut gb, &ks, m, &go, od, 2 * l);
                     let bits = |v: &[[f32; 2]]| {
                         v.iter().flatten().map(|f| f.to_bits()).collect::<Vec<_>>()
@@ -439,7 +466,7 @@ mod tests {
     /// A gather with corners of a bigger level than the table is refused, not read out of
     /// bounds.
     #[test]
-    #[should_panic]
+    #[should_panic(expected = "k.bound <= table.len()")]
     fn corners_of_a_bigger_level_are_refused() {
         let cfg = HashGridConfig {
             levels: 2,
@@ -464,6 +491,7 @@ mod tests {
             &mut out,
             4,
             0,
+            Ahead::NONE,
         );
     }
 }

@@ -14,7 +14,7 @@
 
 use std::arch::x86_64::*;
 
-use super::{Coords, Corners, BLOCK};
+use super::{Ahead, Coords, Corners, BLOCK};
 use crate::hashgrid::{Level, PRIME_Y, PRIME_Z};
 
 /// How many points ahead of the one being interpolated its corners' table rows are
@@ -113,6 +113,19 @@ fn prefetch_point<const HINT: i32>(table: *const u64, k: &Corners, i: usize) {
     }
 }
 
+/// Prefetches point `p` of the stream "this level's `m` points, then the next level's"
+/// ([`Ahead`]): point `p` here when `p < m`, else point `p - m` of the next level, if any.
+#[inline(always)]
+fn prefetch_stream<const HINT: i32>(t: *const u64, k: &Corners, m: usize, a: &Ahead, p: usize) {
+    if p < m {
+        prefetch_point::<HINT>(t, k, p);
+    } else if let Some((nt, nk)) = a.next {
+        if p - m < m {
+            prefetch_point::<HINT>(nt.cast(), nk, p - m);
+        }
+    }
+}
+
 /// The forward gather for `F = 2` (see [`super::gather`]): 8 points at a time, each corner's
 /// 8 entries read as `u64`s into two vectors of 4 points x 2 features, the weights
 /// duplicated to `[w0, w0, w1, w1, ...]`, `acc = acc + w e` per corner (multiply then add).
@@ -129,18 +142,21 @@ pub(super) unsafe fn gather2(
     out: &mut [f32],
     od: usize,
     col: usize,
+    ahead: Ahead<'_>,
 ) {
     debug_assert!(table.len() >= k.bound && out.len() >= m * od && col + 2 <= od);
     let t = table.as_ptr().cast::<u64>();
     let lo = _mm256_setr_epi32(0, 0, 1, 1, 2, 2, 3, 3);
     let hi = _mm256_setr_epi32(4, 4, 5, 5, 6, 6, 7, 7);
-    for p in 0..PREFETCH_AHEAD.min(m) {
-        prefetch_point::<_MM_HINT_T0>(t, k, p);
+    if !ahead.head {
+        for p in 0..PREFETCH_AHEAD.min(m) {
+            prefetch_point::<_MM_HINT_T0>(t, k, p);
+        }
     }
     let mut i = 0;
     while i < m {
-        for p in i + PREFETCH_AHEAD..(i + 8 + PREFETCH_AHEAD).min(m) {
-            prefetch_point::<_MM_HINT_T0>(t, k, p);
+        for p in i + PREFETCH_AHEAD..i + 8 + PREFETCH_AHEAD {
+            prefetch_stream::<_MM_HINT_T0>(t, k, m, &ahead, p);
         }
         let mut acc0 = _mm256_setzero_ps();
         let mut acc1 = _mm256_setzero_ps();
@@ -193,16 +209,17 @@ pub(super) unsafe fn scatter2(
     g: &[f32],
     od: usize,
     col: usize,
+    ahead: Ahead<'_>,
 ) {
     debug_assert!(grad.len() >= k.bound && g.len() >= m * od && col + 2 <= od);
     let t = grad.as_mut_ptr().cast::<u64>();
-    for p in 0..PREFETCH_AHEAD.min(m) {
-        prefetch_point::<_MM_HINT_ET0>(t.cast_const(), k, p);
+    if !ahead.head {
+        for p in 0..PREFETCH_AHEAD.min(m) {
+            prefetch_point::<_MM_HINT_ET0>(t.cast_const(), k, p);
+        }
     }
     for i in 0..m {
-        if i + PREFETCH_AHEAD < m {
-            prefetch_point::<_MM_HINT_ET0>(t.cast_const(), k, i + PREFETCH_AHEAD);
-        }
+        prefetch_stream::<_MM_HINT_ET0>(t.cast_const(), k, m, &ahead, i + PREFETCH_AHEAD);
         let (g0, g1) = (g[i * od + col], g[i * od + col + 1]);
         if g0 == 0.0 && g1 == 0.0 {
             continue;

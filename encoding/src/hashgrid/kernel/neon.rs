@@ -9,7 +9,7 @@
 use std::arch::aarch64::*;
 use std::arch::asm;
 
-use super::{Coords, Corners, BLOCK};
+use super::{Ahead, Coords, Corners, BLOCK};
 use crate::hashgrid::{Level, PRIME_Y, PRIME_Z};
 
 /// How many points ahead the corners' table rows are prefetched (as on AVX2; not measured
@@ -119,6 +119,25 @@ fn prefetch_point<const WRITE: bool>(table: *const [f32; 2], k: &Corners, i: usi
     }
 }
 
+/// Prefetches point `p` of the stream "this level's `m` points, then the next level's"
+/// ([`Ahead`]): point `p` here when `p < m`, else point `p - m` of the next level, if any.
+#[inline(always)]
+fn prefetch_stream<const WRITE: bool>(
+    t: *const [f32; 2],
+    k: &Corners,
+    m: usize,
+    a: &Ahead,
+    p: usize,
+) {
+    if p < m {
+        prefetch_point::<WRITE>(t, k, p);
+    } else if let Some((nt, nk)) = a.next {
+        if p - m < m {
+            prefetch_point::<WRITE>(nt.cast(), nk, p - m);
+        }
+    }
+}
+
 /// The forward gather for `F = 2` (see [`super::gather`]): 8 points at a time as 4 vectors
 /// of 2 points x 2 features, each point's entry one 64-bit load, the weights duplicated to
 /// `[w0, w0, w1, w1]`, `acc = acc + w e` per corner (multiply then add).
@@ -134,16 +153,19 @@ pub(super) unsafe fn gather2(
     out: &mut [f32],
     od: usize,
     col: usize,
+    ahead: Ahead<'_>,
 ) {
     debug_assert!(table.len() >= k.bound && out.len() >= m * od && col + 2 <= od);
     let t = table.as_ptr();
-    for p in 0..PREFETCH_AHEAD.min(m) {
-        prefetch_point::<false>(t, k, p);
+    if !ahead.head {
+        for p in 0..PREFETCH_AHEAD.min(m) {
+            prefetch_point::<false>(t, k, p);
+        }
     }
     let mut i = 0;
     while i < m {
-        for p in i + PREFETCH_AHEAD..(i + 8 + PREFETCH_AHEAD).min(m) {
-            prefetch_point::<false>(t, k, p);
+        for p in i + PREFETCH_AHEAD..i + 8 + PREFETCH_AHEAD {
+            prefetch_stream::<false>(t, k, m, &ahead, p);
         }
         let mut acc = [vdupq_n_f32(0.0); 4];
         for c in 0..8 {
@@ -203,16 +225,17 @@ pub(super) unsafe fn scatter2(
     g: &[f32],
     od: usize,
     col: usize,
+    ahead: Ahead<'_>,
 ) {
     debug_assert!(grad.len() >= k.bound && g.len() >= m * od && col + 2 <= od);
     let t = grad.as_mut_ptr();
-    for p in 0..PREFETCH_AHEAD.min(m) {
-        prefetch_point::<true>(t.cast_const(), k, p);
+    if !ahead.head {
+        for p in 0..PREFETCH_AHEAD.min(m) {
+            prefetch_point::<true>(t.cast_const(), k, p);
+        }
     }
     for i in 0..m {
-        if i + PREFETCH_AHEAD < m {
-            prefetch_point::<true>(t.cast_const(), k, i + PREFETCH_AHEAD);
-        }
+        prefetch_stream::<true>(t.cast_const(), k, m, &ahead, i + PREFETCH_AHEAD);
         let (g0, g1) = (g[i * od + col], g[i * od + col + 1]);
         if g0 == 0.0 && g1 == 0.0 {
             continue;
