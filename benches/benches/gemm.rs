@@ -284,34 +284,48 @@ fn print_table() {
         let x = s.inputs(7);
         let (a, b) = s.views(&x);
         let mut c = x.c.clone();
-        // Enough rounds for about 0.5 s per candidate at 100 GFLOP/s.
-        let rounds = (50e9 / s.flops() as f64).clamp(3.0, 40.0) as usize;
+        // Enough rounds for about 0.5 s per candidate at 100 GFLOP/s, at most 12.
+        let rounds = (50e9 / s.flops() as f64).clamp(3.0, 12.0) as usize;
         let mut best = [f64::MAX; 3];
+        // Each round probes the peak again and each cell keeps its best ratio to the probe of
+        // its own round: the load from other processes on a shared machine changes from
+        // second to second.
+        let mut ratio = [0.0f64; 3];
+        let mut probes = (f64::MAX, 0.0f64);
         for w in CANDIDATES {
             run(w, a, b, &mut c); // warm-up
         }
         for _ in 0..rounds {
+            let pk = benches::fma_peak_gflops_for(simd::active(), threads);
+            probes = (probes.0.min(pk), probes.1.max(pk));
             for (i, w) in CANDIDATES.iter().enumerate() {
                 let t = Instant::now();
                 run(w, a, b, black_box(&mut c));
-                best[i] = best[i].min(t.elapsed().as_secs_f64());
+                let dt = t.elapsed().as_secs_f64();
+                best[i] = best[i].min(dt);
+                ratio[i] = ratio[i].max(s.flops() as f64 / dt / 1e9 / pk);
             }
         }
-        let cell = |t: f64| {
-            let g = s.flops() as f64 / t / 1e9;
-            format!("{g:7.1} ({:.2})", g / peak)
+        let cell = |i: usize| {
+            let g = s.flops() as f64 / best[i] / 1e9;
+            format!("{g:7.1} ({:.2})", ratio[i])
         };
         println!(
-            "{:<26} {:>16} {:>16} {:>16}",
+            "{:<26} {:>16} {:>16} {:>16}   probe {:.0}-{:.0}",
             s.name.trim_start_matches("sgemm_"),
-            cell(best[0]),
-            cell(best[1]),
-            cell(best[2])
+            cell(0),
+            cell(1),
+            cell(2),
+            probes.0,
+            probes.1
         );
     }
     let after = benches::fma_peak_gflops_for(simd::active(), threads);
     println!("FMA peak probe again after the table: {after:.1} GFLOP/s");
-    println!("(cells: GFLOP/s (ratio to the probe before the table); best of interleaved rounds)");
+    println!(
+        "(cells: best GFLOP/s of interleaved rounds (best ratio to the FMA probe of the same \
+         round); probe: its range over the shape's rounds)"
+    );
     println!();
 }
 

@@ -121,17 +121,56 @@ fn gemm_only_seconds(net: &Mlp, n: usize) -> f64 {
     best
 }
 
-/// Seconds of each timed run of `run`, sorted: criterion's samples (`secs` of measurement), or
-/// with `MLP_QUICK` set, best-of-N runs of about 2 s in all without criterion.
-fn measure(c: &mut Criterion, name: &str, flops: u64, secs: u64, run: &mut dyn FnMut()) -> Vec<f64> {
+/// CPU time of the whole process so far (all its threads, from `/proc/self/task/*/schedstat`,
+/// nanoseconds), or None where that is not available.
+fn cpu_seconds() -> Option<f64> {
+    let mut ns = 0u64;
+    for t in std::fs::read_dir("/proc/self/task").ok()? {
+        let stat = std::fs::read_to_string(t.ok()?.path().join("schedstat")).ok()?;
+        ns += stat.split_whitespace().next()?.parse::<u64>().ok()?;
+    }
+    Some(ns as f64 * 1e-9)
+}
+
+/// Seconds of each timed run of `run`, sorted, and the probe to compare the best with:
+/// criterion's samples (`secs` of measurement) and `peak`, or with `MLP_QUICK` set, best-of-N
+/// runs of about 3 s in all without criterion, with a probe of the same width before each run,
+/// and the highest of those probes (the load of a shared machine changes from second to
+/// second: the best run against the best probe is a conservative ratio).
+fn measure(
+    c: &mut Criterion,
+    name: &str,
+    flops: u64,
+    secs: u64,
+    peak: f64,
+    run: &mut dyn FnMut(),
+) -> (Vec<f64>, f64) {
     let times = RefCell::new(Vec::new());
+    let mut probe = 0.0f64;
     if std::env::var_os("MLP_QUICK").is_some() {
         let t0 = Instant::now();
-        while t0.elapsed() < Duration::from_secs(2) || times.borrow().len() < 5 {
+        let mut cpu_best = f64::INFINITY;
+        while t0.elapsed() < Duration::from_secs(3) || times.borrow().len() < 5 {
+            let pk = benches::fma_peak_gflops_for(simd::active(), rayon::current_num_threads());
+            let c0 = cpu_seconds();
             let t = Instant::now();
             run();
             times.borrow_mut().push(t.elapsed().as_secs_f64());
+            if let (Some(c0), Some(c1)) = (c0, cpu_seconds()) {
+                cpu_best = cpu_best.min(c1 - c0);
+            }
+            probe = probe.max(pk);
         }
+        // By CPU time (which other processes on the machine do not inflate; idle spinning of
+        // the pool counts against us): GFLOP per CPU-second against one core's probe.
+        let core = benches::fma_peak_gflops_for(simd::active(), 1);
+        println!(
+            "{name}: by CPU time, best {:.1} ms CPU = {:.1} GFLOP per CPU-second = {:.2} of the \
+             one-thread probe ({core:.1} GFLOP/s)",
+            cpu_best * 1e3,
+            flops as f64 / cpu_best / 1e9,
+            flops as f64 / cpu_best / 1e9 / core
+        );
     } else {
         let mut group = c.benchmark_group("mlp");
         group
@@ -156,7 +195,10 @@ fn measure(c: &mut Criterion, name: &str, flops: u64, secs: u64, run: &mut dyn F
     }
     let mut t = times.into_inner();
     t.sort_by(f64::total_cmp);
-    t
+    if probe == 0.0 {
+        probe = peak;
+    }
+    (t, probe)
 }
 
 fn bench_step(c: &mut Criterion, name: &str, config: MlpConfig, n: usize, peak: f64) {
@@ -178,13 +220,14 @@ fn bench_step_chunked(
     }
     let flops = step.flops();
     step.run(); // size the cache and fault its pages in
-    let t = measure(c, name, flops, 5, &mut || step.run());
+    let (t, probe) = measure(c, name, flops, 5, peak, &mut || step.run());
     let gemm_s = gemm_only_seconds(&step.net, n);
     let (best, median) = (t[0], t[t.len() / 2]);
     let gflops = |s: f64| flops as f64 / s / 1e9;
     println!(
         "{name}: {:.2} GFLOP per step ({} params, cache {} bytes/row = {:.0} MB); \
          best {:.1} ms = {:.1} GFLOP/s = {:.2} of peak; median {:.1} ms = {:.1} GFLOP/s = {:.2} of peak; \
+         best against the highest probe of its runs ({probe:.0}): {:.2}; \
          the GEMMs alone (same shapes, no elementwise work or cache traffic): {:.1} ms = {:.1} GFLOP/s",
         flops as f64 / 1e9,
         step.net.num_params(),
@@ -196,6 +239,7 @@ fn bench_step_chunked(
         median * 1e3,
         gflops(median),
         gflops(median) / peak,
+        gflops(best) / probe,
         gemm_s * 1e3,
         gflops(gemm_s),
     );
@@ -237,7 +281,10 @@ fn tune_row_chunk() {
         }
     }
     let peak = benches::fma_peak_gflops_for(simd::active(), rayon::current_num_threads());
-    println!("FMA peak probe ({}) after the runs: {peak:.1} GFLOP/s", simd::active());
+    println!(
+        "FMA peak probe ({}) after the runs: {peak:.1} GFLOP/s",
+        simd::active()
+    );
 }
 
 /// Forward + backward of one of the fast preset's nets over `n` rows, the input gradient
@@ -257,12 +304,13 @@ fn bench_fast_net(c: &mut Criterion, name: &str, config: MlpConfig, n: usize, pe
             .unwrap();
     };
     run();
-    let t = measure(c, name, flops, 3, &mut run);
+    let (t, probe) = measure(c, name, flops, 3, peak, &mut run);
     let (best, median) = (t[0], t[t.len() / 2]);
     let gflops = |s: f64| flops as f64 / s / 1e9;
     println!(
         "{name}: {:.2} GFLOP per forward + backward; best {:.2} ms = {:.1} GFLOP/s = {:.2} of peak; \
-         median {:.2} ms = {:.1} GFLOP/s = {:.2} of peak",
+         median {:.2} ms = {:.1} GFLOP/s = {:.2} of peak; best against the highest probe of its \
+         runs ({probe:.0}): {:.2}",
         flops as f64 / 1e9,
         best * 1e3,
         gflops(best),
@@ -270,6 +318,7 @@ fn bench_fast_net(c: &mut Criterion, name: &str, config: MlpConfig, n: usize, pe
         median * 1e3,
         gflops(median),
         gflops(median) / peak,
+        gflops(best) / probe,
     );
 }
 

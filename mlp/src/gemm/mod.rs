@@ -11,6 +11,10 @@
 //! - [`sgemm_with_serial`], [`sgemm_packed_serial`], [`sgemm_tn_accumulate_serial`]: the same
 //!   products on the calling thread only (they never touch rayon), bit-identical to the parallel
 //!   forms: for tasks that each multiply their own rows (the MLP's row chunks) in parallel.
+//! - [`sgemm_on`], [`sgemm_with_on`], [`sgemm_with_serial_on`], [`sgemm_tn_accumulate_on`],
+//!   [`PackedB::new_for`]: the same on a named kernel [`Path`] (tests compare the paths in one
+//!   process); the forms without `_on` run on [`simd::active`] (the best the CPU has, or what
+//!   `NERF_SIMD` forces). A path the CPU cannot run panics (it is never attempted).
 //!
 //! ```
 //! use mlp::gemm::{sgemm, MatRef};
@@ -24,11 +28,40 @@
 //! assert_eq!(c, [26.0, 30.0, 38.0, 44.0]);
 //! ```
 //!
+//! # Kernel paths
+//! One blocked driver (packing, tasks, split-K, prefetching) runs every family's micro-kernel
+//! through one tile interface; each family has its own tile and inner loop:
+//!
+//! | [`Path`] | micro-kernel (rows x columns of C) | inner loop | tiny widths (C <= 64 wide) |
+//! | --- | --- | --- | --- |
+//! | `Avx512` | 14 x 32 (28 zmm), 28 x 16 when `n <= 16` | assembly (14 x 32) | `small.rs`: whole width per tile |
+//! | `Avx2` | 6 x 16 (12 ymm), 12 x 8 when `n <= 8` | assembly (both) | `tiles.rs` on the same kernels |
+//! | `Neon` | 8 x 8 (16 q registers), `fmla` | intrinsics | `tiles.rs` |
+//! | `Scalar` | 4 x 16, `f32::mul_add` | plain Rust | `tiles.rs` |
+//!
+//! The AVX-512 family packs A into row panels; the others read a row-major A where it lies
+//! (its rows are sequential streams; an edge tile with fewer rows is staged into a padded
+//! panel on the stack) and pack only transposed views of A (the weight gradient `h^T g`).
+//!
+//! # Determinism, on every path
+//! Every element of C is summed over k in one order fixed by k alone: K blocks of 256, each
+//! summed from zero in the order of k with fused multiply-adds (one rounding per step: `vfmadd`,
+//! `fmla`, `f32::mul_add`), then written back as `y = alpha * acc` (or `acc` when alpha is 1),
+//! `y = fma(beta, C, y)` (the first block only; later blocks add with beta 1; `beta == 0` does
+//! not read C), `+ bias`, ReLU as `y > 0 ? y : 0` (NaN and -0 give +0, as `max_ps(y, 0)` and
+//! NEON's compare-and-select do). Long inner dimensions split into chunks fixed by k, and the
+//! rule for splitting is the same on every path, as is the chunks' summation order. Tile sizes,
+//! packing, reading A in place, the thread count and which kernel (blocked or tiny-width) ran
+//! change no bit: **all four paths give bit-identical results** (`tests/paths.rs` checks every
+//! path the CPU supports against the scalar path over edge tiles, odd sizes, K-block and
+//! split-K boundaries, NaN in C with `beta = 0`, bias and ReLU, transposed views, packed B, on
+//! one and two threads; on aarch64 the NEON path is checked under QEMU). No tolerance is
+//! needed anywhere. (The rare `k == 0` or `alpha == 0` products and the split-K sum of the
+//! chunks run one shared scalar loop on every path.)
+//!
 //! # How it works
-//! A BLIS-style blocked product with a hand-written AVX-512 micro-kernel, chosen at run time
-//! (`is_x86_feature_detected!("avx512f")` and `"fma"`); elsewhere the portable `matrixmultiply`
-//! crate (which picks its own AVX2/FMA or scalar kernels) computes the product and the epilogue
-//! runs as a second pass, so the crate is correct on any CPU.
+//! A BLIS-style blocked product (the description below is the AVX-512 family's; the others
+//! differ only in the tile sizes and in reading a row-major A in place):
 //!
 //! - B is packed into column panels of 32 (16 when `n <= 16`), K blocks of 256; A into row
 //!   panels of 14 (28 when `n <= 16`), zero-padded at the edges, by blocks of at most
@@ -52,8 +85,10 @@
 //!   of 256, split-K chunks fixed by k, added in order); how C is cut into tasks, and how many
 //!   threads run them, changes no bit of the result (tested).
 //! - Tiny widths (the fast preset's 16-64-wide layers): a product whose C is at most 64 wide
-//!   takes the kernels of `small.rs` instead, which read A unpacked and cover all of C's width
-//!   in one tile: `nn` (A row-major, `k <= 256`: the forward `x W` and the input gradients
+//!   takes the kernels of `small.rs` instead (AVX-512; the other families run `tiles.rs`, the
+//!   same loops over their own micro-kernels with unpacked operands, and the weight gradient
+//!   only when C is at most 16 wide or much taller than wide), which read A unpacked and cover
+//!   all of C's width in one tile: `nn` (A row-major, `k <= 256`: the forward `x W` and the input gradients
 //!   `g W^T`; B copied once into a dense zero-padded block, kept in [`PackedB`] for packed
 //!   weights) and `tn` (A the transpose of a row-major matrix, C at most 64 x 64, on one thread
 //!   and below split-K: the weight gradient `h^T g` of a row chunk, the wider of h and g held in
@@ -62,8 +97,9 @@
 //! - Buffers for packing are thread-local, 64-byte aligned and reused: no allocation per call
 //!   after the first (split-K allocates its partial products).
 //!
-//! # What was measured (choice of backend)
-//! Three candidates computed `C = A B` on the shapes of the NeRF trunk (65,536 rows of 256
+//! # What was measured (choice of backend; Intel Sapphire Rapids, AVX-512 path)
+//! These figures are from the Intel machine with AVX-512 (before the AVX2, NEON and scalar
+//! families existed, when other CPUs ran `matrixmultiply`). Three candidates computed `C = A B` on the shapes of the NeRF trunk (65,536 rows of 256
 //! and the 63-wide first layer; forward `nn`, input gradient `nt` = `dY W^T`, weight gradient
 //! `tn` = `X^T dY`), the 1,024-row chunks that [`crate::Mlp`] actually multiplies, and the
 //! 64-wide layers of the fast preset: this module (`hand`), `matrixmultiply` 0.3.11 (threading;
@@ -115,13 +151,14 @@
 //! for the weight gradient (split-K in fixed chunks: 1.5x matrixmultiply at 65,536 rows; 1.2x
 //! at 1,024 rows on two threads); it fuses bias and ReLU into the write-back ([`sgemm_with`]), reuses packed
 //! weights ([`PackedB`]), allocates nothing per call (split-K aside), and its results are
-//! bit-identical for any thread count. matrixmultiply stays as the portable fallback. On the
+//! bit-identical for any thread count. (matrixmultiply was the portable fallback then; the
+//! AVX2, NEON and scalar families replaced it.) On the
 //! fast preset's narrow layers (k <= 64, n <= 64) the comparison is mixed (ahead on one thread,
 //! behind matrixmultiply and `gemm` on two in the bench table; n = 16 is the weakest, where
 //! packing A costs as much as the arithmetic), hence the tiny-width kernels.
 //!
-//! # What was measured (tiny widths)
-//! The tiny-width kernels alone, one thread, timed by CPU time (2026-12-13, load average 5-6
+//! # What was measured (tiny widths; Intel Sapphire Rapids, AVX-512 path)
+//! The AVX-512 tiny-width kernels alone, one thread, timed by CPU time (2026-12-13, load average 5-6
 //! from other builds; one-thread probe 215 GFLOP/s), on row chunks of 2,048 (in L2), GFLOP/s
 //! (ratio to the probe): `nn` (forward, bias + ReLU) k x n = 32 x 64: 149 (0.69), 64 x 16: 138
 //! (0.64), 64 x 64: 166 (0.77), 16 x 64: 125 (0.58), 64 x 3: 26 (0.12: 3 of 16 lanes), 3 x 64: 45
