@@ -27,16 +27,44 @@ pub(crate) fn activation_in_place_serial(act: Activation, y: &mut [f32]) {
     }
 }
 
+/// Columns per strip of [`grad_rows`]: their f64 sums stay in registers over the block's rows.
+const STRIP: usize = 16;
+
+/// `g <- d(g, y)` and `partial[j] = sum over rows of g[., j]` (from zero, rows in order) for a
+/// block of rows. Column strips of [`STRIP`] run over all the block's rows with their sums in
+/// registers (rather than row by row through the `partial` array in memory): the same additions
+/// in the same order, so the same bits.
 #[inline(always)]
 fn grad_rows(g: &mut [f32], y: &[f32], partial: &mut [f64], d: impl Fn(f32, f32) -> f32) {
     let w = partial.len();
-    partial.fill(0.0);
-    for (grow, yrow) in g.chunks_exact_mut(w).zip(y.chunks_exact(w)) {
-        for ((gv, &yv), p) in grow.iter_mut().zip(yrow).zip(partial.iter_mut()) {
-            let v = d(*gv, yv);
-            *gv = v;
-            *p += v as f64;
+    let rows = g.len() / w;
+    let strips = w / STRIP;
+    for s in 0..strips {
+        let j0 = s * STRIP;
+        let mut acc = [0.0f64; STRIP];
+        for r in 0..rows {
+            let gr: &mut [f32; STRIP] = (&mut g[r * w + j0..r * w + j0 + STRIP])
+                .try_into()
+                .expect("STRIP values");
+            let yr: &[f32; STRIP] = y[r * w + j0..r * w + j0 + STRIP]
+                .try_into()
+                .expect("STRIP values");
+            for c in 0..STRIP {
+                let v = d(gr[c], yr[c]);
+                gr[c] = v;
+                acc[c] += v as f64;
+            }
         }
+        partial[j0..j0 + STRIP].copy_from_slice(&acc);
+    }
+    for j in strips * STRIP..w {
+        let mut acc = 0.0f64;
+        for r in 0..rows {
+            let v = d(g[r * w + j], y[r * w + j]);
+            g[r * w + j] = v;
+            acc += v as f64;
+        }
+        partial[j] = acc;
     }
 }
 
@@ -69,6 +97,75 @@ pub(crate) fn activation_grad_colsum_serial(
         grad_block(act, g, y, partial);
         for (c, &v) in colsum.iter_mut().zip(partial.iter()) {
             *c += v;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The plain row-by-row form of the backward pass (what [`grad_rows`] reorders).
+    fn reference(act: Activation, g: &mut [f32], y: &[f32], w: usize, colsum: &mut [f64]) {
+        for (gb, yb) in g.chunks_mut(SUB_ROWS * w).zip(y.chunks(SUB_ROWS * w)) {
+            let mut partial = vec![0.0f64; w];
+            for (grow, yrow) in gb.chunks_exact_mut(w).zip(yb.chunks_exact(w)) {
+                for j in 0..w {
+                    let v = match act {
+                        Activation::Relu => {
+                            if yrow[j] > 0.0 {
+                                grow[j]
+                            } else {
+                                0.0
+                            }
+                        }
+                        Activation::Sigmoid => grow[j] * (yrow[j] * (1.0 - yrow[j])),
+                        _ => grow[j],
+                    };
+                    grow[j] = v;
+                    partial[j] += v as f64;
+                }
+            }
+            for (c, p) in colsum.iter_mut().zip(&partial) {
+                *c += p;
+            }
+        }
+    }
+
+    #[test]
+    fn column_strips_give_the_bits_of_the_row_by_row_pass() {
+        for &(rows, w) in &[(300, 256), (129, 37), (5, 3), (260, 64), (128, 16), (1, 1)] {
+            for act in [Activation::Relu, Activation::Sigmoid, Activation::Identity] {
+                let mut s = 7u64 + (rows * w) as u64;
+                let mut next = || {
+                    s = s
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    ((s >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+                };
+                let g0: Vec<f32> = (0..rows * w).map(|_| next()).collect();
+                let y: Vec<f32> = (0..rows * w).map(|_| next().abs() - 0.3).collect();
+                let (mut g1, mut g2) = (g0.clone(), g0);
+                let (mut c1, mut c2) = (vec![0.5f64; w], vec![0.5f64; w]);
+                let mut partials = vec![0.0f64; w];
+                activation_grad_colsum_serial(act, &mut g1, &y, w, &mut partials, &mut c1);
+                reference(act, &mut g2, &y, w, &mut c2);
+                let bad = g1
+                    .iter()
+                    .zip(&g2)
+                    .position(|(a, b)| a.to_bits() != b.to_bits());
+                assert_eq!(
+                    bad,
+                    None,
+                    "{act:?} rows={rows} w={w}: {:?}",
+                    bad.map(|i| (g1[i], g2[i]))
+                );
+                assert!(c1.iter().zip(&c2).all(|(a, b)| a.to_bits() == b.to_bits()));
+                assert!(
+                    rows * w < 10 || c1.iter().any(|&c| c != 0.5),
+                    "{act:?}: no-op"
+                );
+            }
         }
     }
 }
