@@ -1079,6 +1079,10 @@ fn driver<const MR: usize, const NR: usize>(
     parallel: bool,
 ) {
     let (k, n) = (a.cols, b.cols);
+    if !parallel && !is_avx512(path) && k > KC {
+        driver_k_outer::<MR, NR>(kern, alpha, a, b, beta, c, epi);
+        return;
+    }
     with_buffer(&PACK_B, n.div_ceil(NR) * NR * k, |pb| {
         let (len, pbp) = (pb.len(), OutPtr(pb.as_mut_ptr()));
         let pack = pack_b_tasks(b, NR, pbp, len);
@@ -1095,6 +1099,68 @@ fn driver<const MR: usize, const NR: usize>(
             parallel,
             pack,
         );
+    });
+}
+
+/// The blocked product on the calling thread with the K blocks outermost (AVX2, NEON and
+/// scalar, `k > KC`: the weight gradient `h^T g` of a row chunk): each K block of B is packed
+/// once (`KC x n`, which stays in L2) and used by every row block before the next is packed,
+/// rather than all of B first (a row chunk's `g` is larger than L2) and read again per row
+/// block. Every element is summed in the same order as by [`driver_packed`]: the same bits.
+fn driver_k_outer<const MR: usize, const NR: usize>(
+    kern: Kern,
+    alpha: f32,
+    a: &MatRef<'_>,
+    b: &MatRef<'_>,
+    beta: f32,
+    c: &mut [f32],
+    epi: Epilogue<'_>,
+) {
+    let (m, k, n) = (a.rows, a.cols, b.cols);
+    let n_panels = n.div_ceil(NR);
+    let cap = (A_BLOCK / (MR * KC)).clamp(8, 64);
+    let mc = m.div_ceil(MR).clamp(1, cap) * MR;
+    let direct = a.col_stride == 1;
+    let out = c.as_mut_ptr();
+    with_buffer(&PACK_B, n_panels * NR * KC, |bbuf| {
+        with_buffer(&PACK_A, if direct { 0 } else { mc * KC }, |abuf| {
+            for k0 in (0..k).step_by(KC) {
+                let kc = KC.min(k - k0);
+                let last = k0 + kc == k;
+                pack::pack_b(b, k0, kc, NR, 0..n_panels, bbuf);
+                for i0 in (0..m).step_by(mc) {
+                    let rows = mc.min(m - i0);
+                    let pa = if direct {
+                        APanels::Rows {
+                            ptr: a.data[i0 * a.row_stride + k0..].as_ptr(),
+                            lda: a.row_stride,
+                        }
+                    } else {
+                        pack::pack_a::<MR>(a, i0, rows, k0, kc, abuf, false);
+                        APanels::Packed(abuf)
+                    };
+                    // SAFETY: rows i0 .. i0 + rows of C (m x n) and of A (columns k0 .. k0 +
+                    // kc; the view was checked) are valid; `kern` runs on this CPU (checked by
+                    // the caller).
+                    unsafe {
+                        macro_kernel::<MR, NR>(
+                            kern,
+                            rows,
+                            n,
+                            kc,
+                            pa,
+                            bbuf,
+                            0..n_panels,
+                            out.add(i0 * n),
+                            alpha,
+                            if k0 == 0 { beta } else { 1.0 },
+                            if last { epi } else { Epilogue::default() },
+                            Prefetch::default(),
+                        )
+                    };
+                }
+            }
+        });
     });
 }
 
