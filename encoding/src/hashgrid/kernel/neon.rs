@@ -101,11 +101,11 @@ pub(super) unsafe fn compute<const DENSE: bool>(k: &mut Corners, lv: &Level, c: 
     k.bound = lv.entries;
 }
 
-/// Prefetches the table rows of point `i`'s 8 corners, for reading (`WRITE = false`) or
-/// writing.
+/// Prefetches the table rows of point `i`'s corners 0, 2, 4, 6 (their `x + 1` neighbours are
+/// mostly in the same line, as on AVX2), for reading (`WRITE = false`) or writing.
 #[inline(always)]
 fn prefetch_point<const WRITE: bool>(table: *const [f32; 2], k: &Corners, i: usize) {
-    for c in 0..8 {
+    for c in [0, 2, 4, 6] {
         let p = table.wrapping_add(k.idx[c][i] as usize);
         // SAFETY: `prfm` is a hint: it never faults, writes no memory and no register, and
         // the address is a table row anyway (indices < k.bound).
