@@ -6,7 +6,7 @@ use rayon::prelude::*;
 
 use crate::aabb::check_box_rays;
 use crate::error::{check_finite, Error};
-use crate::occupancy::OccupancyGrid;
+use crate::occupancy::{OccupancyGrid, COARSE};
 use crate::packed::PackedSamples;
 
 /// How [`march`] steps along the rays.
@@ -90,9 +90,10 @@ impl MarchConfig {
 /// box, has `t_lo >= t_hi`, or meets no occupied cell gets no samples.
 ///
 /// Empty cells are skipped: from a candidate in an empty cell, marching jumps to the first
-/// candidate past where the ray leaves that cell (less a hundredth of a step, against
-/// rounding), so the cost is about one test per empty cell crossed plus one per candidate in
-/// an occupied cell, and the result equals testing every `t_k`.
+/// candidate past where the ray leaves that cell, or the whole block of 8^3 cells around it
+/// when no cell of the block is occupied (less a hundredth of a step, against rounding), so
+/// the cost is about one test per empty block or empty cell crossed plus one per candidate
+/// in an occupied cell, and the result equals testing every `t_k`.
 ///
 /// Rays are marched in parallel (rayon) in blocks of consecutive rays, and the blocks'
 /// samples concatenated in ray order: the output does not depend on the number of threads.
@@ -272,11 +273,21 @@ fn march_ray(
             kept += 1;
             k += 1;
         } else {
-            // where the ray leaves this cell: the nearest exit face over the axes
+            // where the ray leaves this cell, or the whole coarse block around it when that
+            // block is empty: the nearest exit face over the axes
+            let block = ijk.map(|i| i / COARSE);
+            let (lo, hi) = if grid.coarse_bit(block) {
+                (ijk, ijk.map(|i| i + 1))
+            } else {
+                (
+                    block.map(|b| b * COARSE),
+                    block.map(|b| ((b + 1) * COARSE).min(r)),
+                )
+            };
             let mut t_exit = f32::INFINITY;
             for a in 0..3 {
                 if d[a] != 0.0 {
-                    let face = if d[a] > 0.0 { ijk[a] + 1 } else { ijk[a] };
+                    let face = if d[a] > 0.0 { hi[a] } else { lo[a] };
                     let tf = (min[a] + face as f32 * size[a] - o[a]) * inv_d[a];
                     t_exit = t_exit.min(tf);
                 }

@@ -38,7 +38,15 @@ pub struct OccupancyGrid {
     occupied: Vec<u64>,
     n_occupied: usize,
     threshold: f32,
+    /// One bit per block of `COARSE^3` cells (blocks per axis `ceil(resolution / COARSE)`,
+    /// same flat order as the cells): set iff some cell of the block is occupied. Marching
+    /// skips an empty block in one test (derived from `occupied`, rebuilt whenever it
+    /// changes).
+    coarse: Vec<u64>,
 }
+
+/// Edge of a coarse block of [`OccupancyGrid`], in cells.
+pub(crate) const COARSE: usize = 8;
 
 impl OccupancyGrid {
     /// The largest resolution accepted (`1024^3` cells, 4 GiB of densities).
@@ -78,7 +86,7 @@ impl OccupancyGrid {
         if !n_cells.is_multiple_of(64) {
             *occupied.last_mut().expect("n_cells > 0") = (1u64 << (n_cells % 64)) - 1;
         }
-        Ok(OccupancyGrid {
+        let mut grid = OccupancyGrid {
             aabb,
             resolution,
             inv_size,
@@ -86,7 +94,42 @@ impl OccupancyGrid {
             occupied,
             n_occupied: n_cells,
             threshold,
-        })
+            coarse: Vec::new(),
+        };
+        grid.rebuild_coarse();
+        Ok(grid)
+    }
+
+    /// Blocks of [`COARSE`] cells per axis.
+    #[inline]
+    pub(crate) fn coarse_resolution(&self) -> usize {
+        self.resolution.div_ceil(COARSE)
+    }
+
+    /// Whether coarse block `(bx, by, bz)` (cell coordinates / [`COARSE`]) holds an occupied
+    /// cell.
+    #[inline]
+    pub(crate) fn coarse_bit(&self, b: [usize; 3]) -> bool {
+        let rb = self.coarse_resolution();
+        let i = (b[0] * rb + b[1]) * rb + b[2];
+        (self.coarse[i >> 6] >> (i & 63)) & 1 == 1
+    }
+
+    /// Recomputes the coarse bits from the occupied bits.
+    fn rebuild_coarse(&mut self) {
+        let (r, rb) = (self.resolution, self.coarse_resolution());
+        self.coarse.clear();
+        self.coarse.resize((rb * rb * rb).div_ceil(64), 0);
+        for (w, &word) in self.occupied.iter().enumerate() {
+            let mut bits = word;
+            while bits != 0 {
+                let c = 64 * w + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let [i, j, k] = [c / (r * r), (c / r) % r, c % r];
+                let b = ((i / COARSE) * rb + j / COARSE) * rb + k / COARSE;
+                self.coarse[b >> 6] |= 1u64 << (b & 63);
+            }
+        }
     }
 
     /// A grid with the given per-cell densities (e.g. from a checkpoint), its occupancy
@@ -511,6 +554,7 @@ impl OccupancyGrid {
         }
         self.n_occupied = n;
         self.threshold = threshold;
+        self.rebuild_coarse();
         Ok(())
     }
 
@@ -578,6 +622,7 @@ impl OccupancyGrid {
                     .fold(0u64, |w, (i, &v)| w | ((v as u64) << i));
             });
         self.n_occupied = self.occupied.iter().map(|w| w.count_ones() as usize).sum();
+        self.rebuild_coarse();
     }
 
     #[inline]

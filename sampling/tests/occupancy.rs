@@ -430,6 +430,41 @@ proptest! {
         prop_assert_eq!(fast, slow);
     }
 
+    /// Skipping whole empty blocks of 8^3 cells never changes the result either: grids of
+    /// 8 to 40 cells a side (partial blocks at the far faces too) with a few occupied blobs,
+    /// dilated or not, so most blocks are empty and some are partly occupied.
+    #[test]
+    fn skipping_empty_blocks_equals_testing_every_candidate(
+        r in 8usize..41,
+        blobs in 1usize..4,
+        radius in 0usize..3,
+        seed in any::<u64>(),
+        step in 0.002f32..0.1,
+        jitter in any::<bool>(),
+    ) {
+        let mut g = rng(seed);
+        let mut d = vec![0.0f32; r * r * r];
+        let (mut o, mut dirs) = rays(40, seed ^ 7);
+        for _ in 0..blobs {
+            let c = [g.gen_range(0..r), g.gen_range(0..r), g.gen_range(0..r)];
+            d[flat(r, c)] = 1.0;
+            // rays from outside aimed at the blob's centre, so that samples are kept too
+            let centre: [f32; 3] = std::array::from_fn(|a| -1.0 + 2.0 * (c[a] as f32 + 0.5) / r as f32);
+            for _ in 0..5 {
+                let from: [f32; 3] = std::array::from_fn(|_| g.gen_range(-3.0f32..3.0));
+                o.extend_from_slice(&from);
+                dirs.extend((0..3).map(|a| centre[a] - from[a]));
+            }
+        }
+        let mut grid = OccupancyGrid::from_densities(cube(), r, d, 0.1).unwrap();
+        grid.dilate(radius);
+        let d = dirs;
+        let cfg = MarchConfig { near: 0.0, far: 10.0, step, max_samples_per_ray: 4096, jitter };
+        let fast = march(&o, &d, &grid, &cfg, &mut rng(seed)).unwrap();
+        let slow = march_reference(&o, &d, &grid, &cfg, &mut rng(seed));
+        prop_assert_eq!(fast, slow);
+    }
+
     /// Every marched sample's point lies in an occupied cell and inside [near, far] and the box.
     #[test]
     fn marched_samples_lie_in_occupied_cells(
