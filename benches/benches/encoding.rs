@@ -2,6 +2,9 @@
 //! of 3 dimensions (a tenth of a spec training step's 10,000 rays x 64 samples).
 //!
 //! `cargo bench -p benches --bench encoding`. Throughput is in input rows (points) per second.
+//! The run starts with `benches::path_header(2)`: the positional encoding has one portable
+//! family (branch-free loops the compiler vectorises for the build's CPU), so the kernel path
+//! named there does not change it; the line says which machine the figures are from.
 
 use criterion::{black_box, criterion_main, Criterion, Throughput};
 use encoding::{Encoding, PositionalEncoding};
@@ -19,6 +22,7 @@ fn points(seed: u64) -> Vec<f32> {
 }
 
 fn bench_positional(c: &mut Criterion) {
+    println!("{}", benches::path_header(2).0);
     let x = points(7);
     let mut group = c.benchmark_group("encoding");
     group

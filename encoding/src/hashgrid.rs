@@ -260,37 +260,43 @@ struct Level {
 /// Measured on 2026-12-17 on the 2-core AMD EPYC Zen 3 machine (AVX2 + FMA, no AVX-512),
 /// AVX2 path against scalar, `cargo bench -p benches --bench encoding_fast`, whose summary
 /// times each path best of 10, paths interleaved, in the same run, on 2 threads. Other
-/// engineers' builds and benchmarks ran at the same time; the bench's FMA probe at the start
-/// of each run says how much of the machine was free: 205 GFLOP/s (about all of it; load
-/// about 3) in run A, 54 GFLOP/s (about a quarter) in run B. Million points per second,
-/// L16 F2 base 16, inputs as below, scalar / AVX2 (ratio):
+/// engineers' builds and benchmarks ran at the same time (load 2.5-4.5 on the 2 cores; the
+/// bench's FMA probe at the start of the four runs read 205, 79, 109 and 102 GFLOP/s of the
+/// about 205 an idle machine gives), so absolute figures are low and move a lot; the ratios
+/// of the same run are what the table gives, L16 F2 base 16, inputs as above:
 ///
-/// | case | forward, run A | backward (params), run A | forward, run B | backward, run B |
-/// | --- | --- | --- | --- | --- |
-/// | T 2^17, finest 1024, rays | 6.66 / 7.96 (1.20x) | 8.25 / 9.19 (1.11x) | 1.20 / 2.39 (1.99x) | 1.21 / 2.39 (1.97x) |
-/// | T 2^19, finest 2048, rays | 2.75 / 4.64 (1.69x) | 2.78 / 4.78 (1.72x) | 0.85 / 1.46 (1.71x) | 1.08 / 2.14 (1.98x) |
-/// | T 2^17, finest 1024, random | 7.18 / 8.19 (1.14x) | 8.12 / 9.46 (1.17x) | 2.24 / 4.55 (2.03x) | 2.47 / 4.11 (1.66x) |
-/// | T 2^19, finest 2048, random | 2.72 / 4.34 (1.60x) | 2.66 / 4.62 (1.74x) | 2.31 / 3.00 (1.30x) | 2.71 / 4.67 (1.73x) |
+/// | case | forward AVX2 / scalar, runs 1-4 | backward (params) AVX2 / scalar, runs 1-4 |
+/// | --- | --- | --- |
+/// | T 2^17, finest 1024, rays | 1.56, 1.86, 1.81, 1.71 | 1.36, 1.26, 1.37, 1.16 |
+/// | T 2^19, finest 2048, rays | 1.39, 1.41, 1.41, 1.50 | 1.23, 1.33, 1.02, 1.33 |
+/// | T 2^17, finest 1024, random | 2.52, 1.00, 1.45, 1.81 | 1.08, 1.24, 1.39, 1.05 |
+/// | T 2^19, finest 2048, random | 1.39, 1.49, 1.41, 1.42 | 1.31, 1.24, 1.28, 1.31 |
 ///
-/// The gain is the prefetching: it is largest where the lookups go furthest (the 49 MB
-/// tables of T 2^19, or any table when other processes crowd the shared L3) and smallest
-/// for the fast preset's 12 MB of T 2^17 tables on a quiet machine (1.1-1.2x). On one
-/// thread timed by CPU time (`cargo run --release -p encoding --example hashgrid_paths --
-/// 65536 20 cpu`: 2,048-point calls, so time taken by other processes does not count; five
-/// runs), the T 2^17 rays forward went from 2.0-3.0 M/s (scalar) to 3.6-4.2 M/s (AVX2),
-/// 1.3-1.8x, and the backward from 2.2-3.2 to 3.6-3.9 M/s, 1.2-1.6x. Under this much load
-/// figures move by tens of percent between runs; only the same-run ratios are worth
-/// comparing.
+/// In run 4, T 2^17 rays: forward 2.15 / 3.68 M points/s, backward 3.49 / 4.06. One thread
+/// timed by CPU time, which time taken by other processes does not inflate (`cargo run
+/// --release -p encoding --example hashgrid_paths -- 65536 20 cpu`, 2,048-point calls),
+/// gives the steadier figures, T 2^17 rays, finest 512 and 1024, two runs: forward
+/// 2.55-3.25 / 3.76-4.53 M/s (1.39-1.62x), backward 2.30-3.25 / 3.30-4.12 M/s (1.20-1.46x).
+/// The gain is the prefetching: without it the AVX2 gather measured 0.9-1.3x scalar. It is
+/// smallest on a quiet machine, where the fast preset's 12 MB of T 2^17 tables stay in L3:
+/// in a quieter moment (probe 205 GFLOP/s, load about 2) an earlier version of this code
+/// (all 8 corners prefetched, no next-level prefetch) gave T 2^17 rays 6.66 / 7.96 M/s
+/// forward (1.20x) and 8.25 / 9.19 backward (1.11x), and T 2^19 rays 2.75 / 4.64 (1.69x)
+/// and 2.78 / 4.78 (1.72x).
+///
+/// In a profile of the fast preset (`nerf` example `fast_profile`, lego 200x200, 15 s of
+/// training then the validation renders, AVX2 path) the forward gather was 24% of all
+/// samples, the corners 3% and the backward scatter 1.4%.
 ///
 /// ## Earlier figures (Intel AVX-512 machine)
 ///
 /// Measured on 2026-12-13 on the Intel Sapphire Rapids AVX-512 machine, before the kernel
-/// paths (so "new" is the AVX-512 gather; `cargo bench -p benches --bench encoding_fast`,
-/// 2 threads, the 2-core machine shared with other builds: absolute figures are low and noisy, the
-/// old/new ratios come from the same run), in million points per second, L16 F2 base 16;
-/// `rays` = 4,096 random rays x 32 samples in ray order, `random` = 2^18 uniform points;
-/// "old" is the previous code (level-outer over all rows of a task, per-point loops,
-/// backward in blocks of 8,192 rows with the levels in parallel), kept in the bench:
+/// paths (so "new" is the AVX-512 gather; `cargo bench -p benches --bench encoding_fast`, 2
+/// threads, the 2-core machine shared with other builds: absolute figures are low and
+/// noisy, the old/new ratios come from the same run), in million points per second, L16 F2
+/// base 16; `rays` = 4,096 random rays x 32 samples in ray order, `random` = 2^18 uniform
+/// points; "old" is the previous code (level-outer over all rows of a task, per-point
+/// loops, backward in blocks of 8,192 rows with the levels in parallel), kept in the bench:
 ///
 /// | case | forward new / old | backward (params) new / old |
 /// | --- | --- | --- |
