@@ -5,14 +5,15 @@
 
 use gradcheck::{assert_gradients, Config, Differentiable};
 use nerf::fast::{
-    march_config, new_occupancy_grid, render_rays_fast, FastCache, FastConfig, FastField,
-    FastTrainer, GEO, SH,
+    background, keep_used, march_config, new_occupancy_grid, render_rays_fast, FastCache,
+    FastConfig, FastField, FastTrainer, GEO, SH,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sampling::{march, points_packed};
 use volume::{
-    composite_packed, composite_packed_backward, Background, CompositeGrads, PackedInput,
+    composite_packed, composite_packed_backward, composite_packed_into, packed_samples_used,
+    Background, CompositeGrads, PackedInput,
 };
 
 /// Rendered colours `[rays, 3]` of packed rays as a function of all parameters
@@ -165,6 +166,49 @@ fn psnr(a: &[f32], b: &[f32]) -> f64 {
 /// validation PSNR and (2) marching densely through every cell, that the samples above the
 /// grid's own threshold (`sigma * step > 0.01`) in cells the render grid culls carry almost
 /// none of the rendered weight: none more than 5% of its ray, all together under 0.1%.
+/// The renderer's result computed the slow way: every marched sample of all rays at once
+/// through the density network, the early-stop counts, then colours of the samples kept.
+/// `render_rays_fast` evaluates densities in waves, rays in blocks and threads in tasks; it
+/// must give the same bits.
+fn single_pass_render(
+    field: &FastField,
+    grid: &sampling::OccupancyGrid,
+    config: &FastConfig,
+    rays: &camera::Rays,
+) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
+    let (o, d) = (&rays.origins, &rays.directions);
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let s = march(o, d, grid, &march_config(config, false), &mut rng).unwrap();
+    let pts = points_packed(o, d, &s.ray_indices, &s.t).unwrap();
+    let (sigma_all, h_all) = field.density_and_features(&pts).unwrap();
+    let zeros = vec![0.0f32; 3 * s.total()];
+    let used = packed_samples_used(
+        &PackedInput::new(&s.ray_offsets, &sigma_all, &zeros, &s.deltas)
+            .with_early_stop(config.early_stop),
+    )
+    .unwrap();
+    let kept = keep_used(&s, &pts, &used);
+    let sigma: Vec<f32> = kept.source.iter().map(|&i| sigma_all[i as usize]).collect();
+    let h: Vec<f32> = kept
+        .source
+        .iter()
+        .flat_map(|&i| {
+            h_all[i as usize * GEO..(i as usize + 1) * GEO]
+                .iter()
+                .copied()
+        })
+        .collect();
+    let sh = field.direction_encoding(d).unwrap();
+    let rgbs = field.colour(&h, &sh, &kept.ray_of).unwrap();
+    let n = rays.len();
+    let (mut rgb, mut depth, mut opacity) = (vec![0.0; 3 * n], vec![0.0; n], vec![0.0; n]);
+    let input = PackedInput::new(&kept.offsets, &sigma, &rgbs, &kept.deltas)
+        .with_t(&kept.t)
+        .with_background(background(config));
+    composite_packed_into(&input, &mut rgb, Some(&mut depth), &mut opacity, None).unwrap();
+    (rgb, depth, opacity)
+}
+
 #[test]
 fn a_small_budget_learns_the_builtin_scene_and_the_render_grid_keeps_every_dense_cell() {
     let built = scene::procedural_scene(&scene::ProceduralOptions::default()).unwrap();
@@ -186,6 +230,10 @@ fn a_small_budget_learns_the_builtin_scene_and_the_render_grid_keeps_every_dense
     for v in 0..views {
         let rays = val.image_rays(v).unwrap();
         let r = render_rays_fast(field, &grid, config, &rays, &mut |_, _| {}).unwrap();
+        if v == 0 {
+            let (rgb, depth, opacity) = single_pass_render(field, &grid, config, &rays);
+            assert!(rgb == r.rgb && depth == r.depth && opacity == r.opacity);
+        }
         let truth = val.image(v);
         sum += psnr(&r.rgb, truth);
         let mut mean = [0.0f64; 3];

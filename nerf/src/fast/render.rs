@@ -5,6 +5,7 @@
 use camera::Rays;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use sampling::{march, OccupancyGrid, PackedSamples};
 use volume::{composite_packed_into, packed_samples_used, PackedInput};
 
@@ -19,14 +20,20 @@ use crate::render::RenderedRays;
 /// wave twice as many.
 const FIRST_WAVE: usize = 8;
 
-/// The leading samples of each ray whose densities were evaluated, with their points,
-/// densities and density-network outputs.
+/// The leading samples of each ray whose densities were evaluated (in ray order), and where
+/// each one's density and density-network output lie in the arrays of the waves.
 struct Prefix {
     samples: PackedSamples,
-    points: Vec<f32>,
+    /// `slot[i]`: the row of prefix sample `i` in `sigma` and `h`.
+    slot: Vec<u32>,
+    /// Densities, in the order the waves evaluated them.
     sigma: Vec<f32>,
+    /// Density-network outputs (`GEO` a sample), in the same order.
     h: Vec<f32>,
 }
+
+/// Samples per parallel task of the renderer's point and gather loops.
+const TASK: usize = 4096;
 
 /// Densities along the marched rays `s` in waves, as far as each ray needs them: wave `k`
 /// evaluates the next `8 * 2^k` samples of every ray still alive, and a ray stops being alive
@@ -34,7 +41,8 @@ struct Prefix {
 /// `early_stop / 2` (so the prefix always reaches past the sample where compositing stops,
 /// at `early_stop`). Behind a surface nothing is evaluated, where a single pass over all
 /// marched samples evaluates everything up to the far side of the box. Each point's density
-/// is the same bits as in a single pass (the field's inference is per point).
+/// is the same bits as in a single pass (the field's inference is per point), and each ray's
+/// transmittance is summed in sample order, so nothing depends on the thread count.
 fn densities_in_waves(
     field: &FastField,
     s: &PackedSamples,
@@ -53,8 +61,8 @@ fn densities_in_waves(
     } else {
         f64::NEG_INFINITY
     };
-    // Each wave's points, densities and outputs are appended; slot[j] is where sample j's are.
-    let mut slot = vec![u32::MAX; s.total()];
+    // slot_of[j]: where marched sample j's density and outputs are, once evaluated.
+    let mut slot_of = vec![u32::MAX; s.total()];
     let (mut e_pts, mut e_sigma, mut e_h) = (Vec::new(), Vec::new(), Vec::new());
     let mut alive: Vec<usize> = (0..rays).filter(|&r| pos[r] < ends[r]).collect();
     let mut wave = FIRST_WAVE;
@@ -65,19 +73,26 @@ fn densities_in_waves(
             idx.extend(pos[r]..(pos[r] + wave).min(ends[r]));
         }
         let first = e_sigma.len();
-        for &j in &idx {
-            let (r, t) = (3 * s.ray_indices[j] as usize, s.t[j]);
-            e_pts.extend_from_slice(&[
-                o[r] + t * d[r],
-                o[r + 1] + t * d[r + 1],
-                o[r + 2] + t * d[r + 2],
-            ]);
-        }
+        e_pts.clear();
+        e_pts.resize(3 * idx.len(), 0.0);
+        e_pts
+            .par_chunks_mut(3 * TASK)
+            .zip(idx.par_chunks(TASK))
+            .for_each(|(pts, js)| {
+                for (p, &j) in pts.chunks_exact_mut(3).zip(js) {
+                    let (r, t) = (3 * s.ray_indices[j] as usize, s.t[j]);
+                    p.copy_from_slice(&[
+                        o[r] + t * d[r],
+                        o[r + 1] + t * d[r + 1],
+                        o[r + 2] + t * d[r + 2],
+                    ]);
+                }
+            });
         stages.lap("waves: points and bookkeeping", &mut t0);
-        let (sig, h) = field.density_and_features(&e_pts[3 * first..])?;
+        let (sig, h) = field.density_and_features(&e_pts)?;
         stages.lap("waves: density network + hash grid", &mut t0);
         for (k, &j) in idx.iter().enumerate() {
-            slot[j] = (first + k) as u32;
+            slot_of[j] = (first + k) as u32;
             log_t[s.ray_indices[j] as usize] -= sig[k] as f64 * s.deltas[j] as f64;
         }
         e_sigma.extend_from_slice(&sig);
@@ -88,38 +103,32 @@ fn densities_in_waves(
         alive.retain(|&r| pos[r] < ends[r] && log_t[r] > stop);
         wave *= 2;
     }
-    let m = e_sigma.len();
     let mut offsets = Vec::with_capacity(rays + 1);
     offsets.push(0u32);
-    let (mut t, mut deltas) = (Vec::with_capacity(m), Vec::with_capacity(m));
-    let (mut points, mut sigma, mut h) = (
-        Vec::with_capacity(3 * m),
+    let m = e_sigma.len();
+    let (mut t, mut deltas, mut slot) = (
         Vec::with_capacity(m),
-        Vec::with_capacity(GEO * m),
+        Vec::with_capacity(m),
+        Vec::with_capacity(m),
     );
     for r in 0..rays {
         let a = s.ray_offsets[r] as usize;
         t.extend_from_slice(&s.t[a..pos[r]]);
         deltas.extend_from_slice(&s.deltas[a..pos[r]]);
-        for &k in &slot[a..pos[r]] {
-            let k = k as usize;
-            sigma.push(e_sigma[k]);
-            h.extend_from_slice(&e_h[k * GEO..(k + 1) * GEO]);
-            points.extend_from_slice(&e_pts[3 * k..3 * k + 3]);
-        }
+        slot.extend_from_slice(&slot_of[a..pos[r]]);
         offsets.push(t.len() as u32);
     }
     stages.lap("waves: points and bookkeeping", &mut t0);
     Ok(Prefix {
         samples: PackedSamples::new(offsets, t, deltas)?,
-        points,
-        sigma,
-        h,
+        slot,
+        sigma: e_sigma,
+        h: e_h,
     })
 }
 
 /// Rays per rendering block (bounds the memory of one block's samples).
-const BLOCK_RAYS: usize = 1 << 12;
+const BLOCK_RAYS: usize = 1 << 14;
 
 /// Renders `rays` (unit directions) with the fast field and its occupancy grid: colour,
 /// expected depth and opacity. `progress(done, total)` is called after each block of rays.
@@ -161,24 +170,36 @@ pub fn render_rays_fast_timed(
         stages.lap("march", &mut t);
         let prefix = densities_in_waves(field, &marched, o, d, config.early_stop, stages)?;
         t = std::time::Instant::now();
+        let prefix_sigma: Vec<f32> = prefix
+            .slot
+            .iter()
+            .map(|&k| prefix.sigma[k as usize])
+            .collect();
         let zeros = vec![0.0f32; 3 * prefix.samples.total()];
         let used = packed_samples_used(
             &PackedInput::new(
                 &prefix.samples.ray_offsets,
-                &prefix.sigma,
+                &prefix_sigma,
                 &zeros,
                 &prefix.samples.deltas,
             )
             .with_early_stop(config.early_stop),
         )?;
-        let kept = keep_used(&prefix.samples, &prefix.points, &used);
-        let mut sigma = Vec::with_capacity(kept.source.len());
-        let mut h = Vec::with_capacity(kept.source.len() * GEO);
-        for &s in &kept.source {
-            let s = s as usize;
-            sigma.push(prefix.sigma[s]);
-            h.extend_from_slice(&prefix.h[s * GEO..(s + 1) * GEO]);
-        }
+        let kept = keep_used(&prefix.samples, &[], &used);
+        let sigma: Vec<f32> = kept
+            .source
+            .iter()
+            .map(|&i| prefix_sigma[i as usize])
+            .collect();
+        let mut h = vec![0.0f32; kept.source.len() * GEO];
+        h.par_chunks_mut(GEO * TASK)
+            .zip(kept.source.par_chunks(TASK))
+            .for_each(|(out, src)| {
+                for (row, &i) in out.chunks_exact_mut(GEO).zip(src) {
+                    let k = prefix.slot[i as usize] as usize;
+                    row.copy_from_slice(&prefix.h[k * GEO..(k + 1) * GEO]);
+                }
+            });
         stages.lap("early stop + keep used", &mut t);
         let ray_sh = field.direction_encoding(d)?;
         let rgbs = field.colour(&h, &ray_sh, &kept.ray_of)?;
