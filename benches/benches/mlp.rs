@@ -4,7 +4,8 @@
 //! sigmoid) over 131,072 rows, with their GFLOP/s and the ratio to the FMA peak measured in the
 //! same run on the instruction width of the kernel path that runs ([`benches::path_header`]:
 //! `simd::active()`, which `NERF_SIMD` forces). `MLP_TUNE_CHUNKS=1` compares rows-per-chunk
-//! settings instead; `MLP_QUICK=1` skips criterion and times each case best-of-N only.
+//! settings instead; `MLP_QUICK=1` skips criterion and times each case best-of-N only
+//! (and by CPU time); `MLP_ONLY=field,fast` runs only the cases whose names contain a word.
 
 #![allow(missing_docs)] // criterion's macros generate undocumented functions
 
@@ -206,6 +207,12 @@ fn bench_step(c: &mut Criterion, name: &str, config: MlpConfig, n: usize, peak: 
 }
 
 /// [`bench_step`] with the rows cut into chunks of at most `row_chunk` (the default otherwise).
+/// Whether the case `name` runs: all of them, or with `MLP_ONLY` set those whose names contain
+/// one of its comma-separated words.
+fn wanted(name: &str) -> bool {
+    std::env::var("MLP_ONLY").map_or(true, |only| only.split(',').any(|w| name.contains(w)))
+}
+
 fn bench_step_chunked(
     c: &mut Criterion,
     name: &str,
@@ -214,6 +221,9 @@ fn bench_step_chunked(
     peak: f64,
     row_chunk: Option<usize>,
 ) {
+    if !wanted(name) {
+        return;
+    }
     let mut step = Step::new(config, n);
     if let Some(rc) = row_chunk {
         step.net = step.net.clone().with_row_chunk(rc).unwrap();
@@ -291,6 +301,9 @@ fn tune_row_chunk() {
 /// included (it flows into the hash grid / the features), as the preset calls them: one call
 /// over all rows.
 fn bench_fast_net(c: &mut Criterion, name: &str, config: MlpConfig, n: usize, peak: f64) {
+    if !wanted(name) {
+        return;
+    }
     let net = Mlp::new(&config).unwrap();
     let x = uniform(n * net.input_width(), -1.0, 1.0, 1);
     let grad_out = uniform(n * net.output_width(), -1e-3, 1e-3, 2);

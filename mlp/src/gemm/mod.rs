@@ -97,6 +97,59 @@
 //! - Buffers for packing are thread-local, 64-byte aligned and reused: no allocation per call
 //!   after the first (split-K allocates its partial products).
 //!
+//! # What was measured (AVX2 path; AMD EPYC Zen 3, 2 cores, no AVX-512)
+//! 2026-12-17, the AVX2 + FMA family on a KVM guest with 2 Zen 3 cores (FMA probe
+//! `benches::fma_peak_gflops_for(Path::Avx2, t)`: 205 GFLOP/s on 2 threads when the machine
+//! is quiet, 102.8 on 1), shared with other engineers' builds and benchmarks: the load came and
+//! went from second to second (the 2-thread probe read anywhere from 72 to 206 within one run).
+//! So most figures below are by **CPU time** (GFLOP per CPU-second of the whole process,
+//! against the one-thread probe: load on the other core does not inflate it; idle spinning
+//! counts against us), and wall-clock figures on 2 threads are given where a quiet stretch
+//! allowed, with the probe of the same moment.
+//!
+//! Training steps (`MLP_QUICK=1 cargo bench -p benches --bench mlp`, forward + backward, Adam
+//! for the `step` cases, 2 rayon threads; CPU-time ratio = GFLOP per CPU-second / 102.8):
+//!
+//! | case | by CPU time | wall clock, 2 threads |
+//! | --- | --- | --- |
+//! | spec trunk, 65,536 rows (chunks of 2,048) | 82.5 GFLOP/CPU-s = 0.80 | 1,152 ms = 164 GFLOP/s = 0.82 of the 2-thread probe (200) |
+//! | spec trunk, 65,536 rows in chunks of 1,024 | 82.2 = 0.80 | - |
+//! | 2D field (42-256-256-256-3), 10,000 rows | 79.1 = 0.77 (105 ms CPU) | 55.0 ms = 152 GFLOP/s = 0.74 of 205 (an earlier build of this work; see below) |
+//! | fast density net 32-64-16, 131,072 rows, with dL/dx | 51.8 = 0.50 | 25.4 ms = 95 GFLOP/s = 0.46 of 205 (earlier build) |
+//! | fast colour net 32-64-64-3, 131,072 rows, with dL/dx | 55.5 = 0.54 | 49.1 ms = 101 GFLOP/s = 0.49 of 205 (earlier build) |
+//!
+//! (The wall-clock rows marked "earlier build" ran at 04:51 on the build with the assembly
+//! loops but before A was read in place and before the bias-gradient strips; the later builds
+//! only got faster by CPU time.) The 2D field step stays short of 1.5x PyTorch's 0.074 s
+//! (0.049 s): about 0.053-0.055 s on two quiet cores. What it is made of (one thread, CPU
+//! time, per chunk of 1,250 rows; 102.8 GFLOP/s probe): forward `nn` 256 x 256 0.85-0.90 of the
+//! probe, input gradients `nt` 0.84-0.89, weight gradients `tn` 256 x 1,250 x 256 0.77-0.82,
+//! the 42-wide first layer 0.64-0.69 (42 steps per tile: the write-back weighs), the 3-wide
+//! output layer 0.12-0.24 (3 of 8 or 16 lanes), the elementwise backward pass about 5 %.
+//!
+//! Products alone (`GEMM_TABLE_ONLY=1 cargo bench -p benches --bench gemm`, 2 threads, each
+//! cell's best ratio to the probe of its own round, rows where the probe stayed at 205-206):
+//! nn 1250 x 256 x 256 168 GFLOP/s (0.82; matrixmultiply 0.79, gemm 0.77), nn 65536 x 64 x 64
+//! 147 (0.71; 0.52, 0.79), nn 65536 x 64 x 16 123 (0.60; 0.32, 0.60), nn 1024 x 256 x 256 131
+//! (0.64; 0.74, 0.68: one product of 1,024 rows split over two threads is dominated by the
+//! wake-up; the MLP multiplies its chunks on one thread each instead). One thread (a scratch
+//! program timing the serial products, best of 10-15 rounds): nn 2048 x 256 x 256 with packed
+//! B 0.87-0.90 of the
+//! probe, nt 0.88, tn 256 x 2048 x 256 0.76-0.79; fast-preset chunks nn 1024 x 64 x 64 0.81,
+//! nn 1024 x 64 x 16 0.83, nt 1024 x 64 x 32 0.82, tn 64 x 1024 x 64 0.61.
+//!
+//! What decided the AVX2 family's shape: the compiled intrinsics kept the 12 accumulators on
+//! the stack (LLVM hoisted the broadcasts), hence the inner loops in assembly; broadcasts cost
+//! about 3 % (10 % on short blocks: with half of them removed, a wrong result, the loop ran that
+//! much faster), but a 4 x 24 tile (4 broadcasts per 12 FMAs) measured slower overall (nn 2048:
+//! 0.86 against 0.87; tn 0.71 against 0.76; the 24 KiB B panel crowds L1); reading a row-major
+//! A in place instead of packing it gained 5-6 % (nn 0.82 to 0.88); packing copies of whole
+//! panels as constant-size moves instead of `copy_from_slice` calls of runtime length (a
+//! `memmove` call per 6 floats) took the weight gradient from 0.66 to 0.74; reading B in place
+//! for the weight gradient lost (0.68 against 0.78: rows 1 KiB apart fall into 4 of L1's 64
+//! sets), as did packing row by row instead of panel by panel (0.77-0.79 against 0.81);
+//! prefetching the next block made no difference on this CPU.
+//!
 //! # What was measured (choice of backend; Intel Sapphire Rapids, AVX-512 path)
 //! These figures are from the Intel machine with AVX-512 (before the AVX2, NEON and scalar
 //! families existed, when other CPUs ran `matrixmultiply`). Three candidates computed `C = A B` on the shapes of the NeRF trunk (65,536 rows of 256

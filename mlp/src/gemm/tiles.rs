@@ -10,7 +10,9 @@
 //!   lie, in blocks of 256 rows of H and G (the blocked path's K blocks), each added into C as
 //!   the blocked path does (`beta` for the first block, 1 after). G's columns are in vectors;
 //!   when C is much taller than wide (`m > n`, `n <= 8`) the kernel computes `C^T = G^T H`
-//!   instead and writes it back transposed, element by element.
+//!   instead and writes it back transposed, element by element. (Used for C at most 16 wide
+//!   or that tall: wider weight gradients measured faster on the blocked path, whose packed
+//!   panels stream from L1 where these strided rows of H and G, 256 B apart, do not.)
 //!
 //! Every element is summed as on the blocked path (over k in order from zero within a K block
 //! of 256, then `fma(beta, C, sum)`): bit-identical to it, and to the other families.
