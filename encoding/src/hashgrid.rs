@@ -246,8 +246,9 @@ struct Level {
 /// - AVX2 + FMA (`F = 2`): corners in 8-lane intrinsics; the gather reads each entry with
 ///   a 64-bit load into vectors of 4 points x 2 features, and prefetches the rows of the
 ///   points 16 ahead (into the next level's first points at the end of a level, whose
-///   corners are computed first); the backward scatter keeps its order and gets the same
-///   prefetches (for writing). On Zen 3 `vpgatherdq` measured slower than the 64-bit loads
+///   corners are computed first; corners 0, 2, 4, 6 only, whose `x + 1` neighbours mostly
+///   share their lines; tables under 2^15 rows, which stay in the caches, not at all); the
+///   backward scatter keeps its order and gets the same prefetches (for writing). On Zen 3 `vpgatherdq` measured slower than the 64-bit loads
 ///   (it is microcoded there), and without the prefetches the AVX2 gather is hardly faster
 ///   than scalar: the lookups of the hashed levels miss L2, and the time goes to waiting for
 ///   them (a profile of the scalar forward puts over 90% of it on the gather's loads);

@@ -30,6 +30,11 @@ mod avx2;
 #[cfg(target_arch = "aarch64")]
 mod neon;
 
+/// Tables of fewer rows than this (256 KiB at `F = 2`, half of Zen 3's L2) are not
+/// prefetched: they stay in the caches, and for them the prefetches only cost instructions
+/// (measured on Zen 3 with 2^10-row tables: the prefetching scatter ran at 0.91x scalar).
+pub(super) const PREFETCH_MIN_ROWS: usize = 1 << 15;
+
 /// The level a block kernel goes on to next, for prefetching only: its table (or gradient
 /// table) `[entries, F]` as a pointer that is never read through, and its corners. `head`
 /// says whether the current level's first rows were prefetched by the previous call.

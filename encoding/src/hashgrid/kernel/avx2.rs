@@ -14,7 +14,7 @@
 
 use std::arch::x86_64::*;
 
-use super::{Ahead, Coords, Corners, BLOCK};
+use super::{Ahead, Coords, Corners, BLOCK, PREFETCH_MIN_ROWS};
 use crate::hashgrid::{Level, PRIME_Y, PRIME_Z};
 
 /// How many points ahead of the one being interpolated its corners' table rows are
@@ -117,17 +117,37 @@ fn prefetch_point<const HINT: i32>(table: *const u64, k: &Corners, i: usize) {
     }
 }
 
-/// Prefetches point `p` of the stream "this level's `m` points, then the next level's"
-/// ([`Ahead`]): point `p` here when `p < m`, else point `p - m` of the next level, if any.
+/// Prefetches point `p` of the stream "this level's `m` points (when `here`), then the next
+/// level's (when `next`)": point `p` here when `p < m`, else point `p - m` of the next level.
 #[inline(always)]
-fn prefetch_stream<const HINT: i32>(t: *const u64, k: &Corners, m: usize, a: &Ahead, p: usize) {
+fn prefetch_stream<const HINT: i32>(
+    t: *const u64,
+    k: &Corners,
+    m: usize,
+    here: bool,
+    next: Option<(*const f32, &Corners)>,
+    p: usize,
+) {
     if p < m {
-        prefetch_point::<HINT>(t, k, p);
-    } else if let Some((nt, nk)) = a.next {
+        if here {
+            prefetch_point::<HINT>(t, k, p);
+        }
+    } else if let Some((nt, nk)) = next {
         if p - m < m {
             prefetch_point::<HINT>(nt.cast(), nk, p - m);
         }
     }
+}
+
+/// Which of the current and the next level of a call are prefetched: those of
+/// [`PREFETCH_MIN_ROWS`] rows or more.
+#[inline(always)]
+fn prefetched<'a>(k: &Corners, ahead: &Ahead<'a>) -> (bool, Option<(*const f32, &'a Corners)>) {
+    let here = k.bound >= PREFETCH_MIN_ROWS;
+    (
+        here,
+        ahead.next.filter(|(_, nk)| nk.bound >= PREFETCH_MIN_ROWS),
+    )
 }
 
 /// The forward gather for `F = 2` (see [`super::gather`]): 8 points at a time, each corner's
@@ -152,15 +172,19 @@ pub(super) unsafe fn gather2(
     let t = table.as_ptr().cast::<u64>();
     let lo = _mm256_setr_epi32(0, 0, 1, 1, 2, 2, 3, 3);
     let hi = _mm256_setr_epi32(4, 4, 5, 5, 6, 6, 7, 7);
-    if !ahead.head {
+    let (here, next) = prefetched(k, &ahead);
+    if here && !ahead.head {
         for p in 0..PREFETCH_AHEAD.min(m) {
             prefetch_point::<_MM_HINT_T0>(t, k, p);
         }
     }
+    let any = here || next.is_some();
     let mut i = 0;
     while i < m {
-        for p in i + PREFETCH_AHEAD..i + 8 + PREFETCH_AHEAD {
-            prefetch_stream::<_MM_HINT_T0>(t, k, m, &ahead, p);
+        if any {
+            for p in i + PREFETCH_AHEAD..i + 8 + PREFETCH_AHEAD {
+                prefetch_stream::<_MM_HINT_T0>(t, k, m, here, next, p);
+            }
         }
         let mut acc0 = _mm256_setzero_ps();
         let mut acc1 = _mm256_setzero_ps();
@@ -236,13 +260,17 @@ pub(super) unsafe fn scatter2(
 ) {
     debug_assert!(grad.len() >= k.bound && g.len() >= m * od && col + 2 <= od);
     let t = grad.as_mut_ptr().cast::<u64>();
-    if !ahead.head {
+    let (here, next) = prefetched(k, &ahead);
+    if here && !ahead.head {
         for p in 0..PREFETCH_AHEAD.min(m) {
             prefetch_point::<_MM_HINT_ET0>(t.cast_const(), k, p);
         }
     }
+    let any = here || next.is_some();
     for i in 0..m {
-        prefetch_stream::<_MM_HINT_ET0>(t.cast_const(), k, m, &ahead, i + PREFETCH_AHEAD);
+        if any {
+            prefetch_stream::<_MM_HINT_ET0>(t.cast_const(), k, m, here, next, i + PREFETCH_AHEAD);
+        }
         let (g0, g1) = (g[i * od + col], g[i * od + col + 1]);
         if g0 == 0.0 && g1 == 0.0 {
             continue;

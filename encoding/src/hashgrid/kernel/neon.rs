@@ -9,7 +9,7 @@
 use std::arch::aarch64::*;
 use std::arch::asm;
 
-use super::{Ahead, Coords, Corners, BLOCK};
+use super::{Ahead, Coords, Corners, BLOCK, PREFETCH_MIN_ROWS};
 use crate::hashgrid::{Level, PRIME_Y, PRIME_Z};
 
 /// How many points ahead the corners' table rows are prefetched (as on AVX2; not measured
@@ -119,23 +119,37 @@ fn prefetch_point<const WRITE: bool>(table: *const [f32; 2], k: &Corners, i: usi
     }
 }
 
-/// Prefetches point `p` of the stream "this level's `m` points, then the next level's"
-/// ([`Ahead`]): point `p` here when `p < m`, else point `p - m` of the next level, if any.
+/// Prefetches point `p` of the stream "this level's `m` points (when `here`), then the next
+/// level's (when `next`)": point `p` here when `p < m`, else point `p - m` of the next level.
 #[inline(always)]
 fn prefetch_stream<const WRITE: bool>(
     t: *const [f32; 2],
     k: &Corners,
     m: usize,
-    a: &Ahead,
+    here: bool,
+    next: Option<(*const f32, &Corners)>,
     p: usize,
 ) {
     if p < m {
-        prefetch_point::<WRITE>(t, k, p);
-    } else if let Some((nt, nk)) = a.next {
+        if here {
+            prefetch_point::<WRITE>(t, k, p);
+        }
+    } else if let Some((nt, nk)) = next {
         if p - m < m {
             prefetch_point::<WRITE>(nt.cast(), nk, p - m);
         }
     }
+}
+
+/// Which of the current and the next level of a call are prefetched: those of
+/// [`PREFETCH_MIN_ROWS`] rows or more.
+#[inline(always)]
+fn prefetched<'a>(k: &Corners, ahead: &Ahead<'a>) -> (bool, Option<(*const f32, &'a Corners)>) {
+    let here = k.bound >= PREFETCH_MIN_ROWS;
+    (
+        here,
+        ahead.next.filter(|(_, nk)| nk.bound >= PREFETCH_MIN_ROWS),
+    )
 }
 
 /// The forward gather for `F = 2` (see [`super::gather`]): 8 points at a time as 4 vectors
@@ -157,15 +171,19 @@ pub(super) unsafe fn gather2(
 ) {
     debug_assert!(table.len() >= k.bound && out.len() >= m * od && col + 2 <= od);
     let t = table.as_ptr();
-    if !ahead.head {
+    let (here, next) = prefetched(k, &ahead);
+    if here && !ahead.head {
         for p in 0..PREFETCH_AHEAD.min(m) {
             prefetch_point::<false>(t, k, p);
         }
     }
+    let any = here || next.is_some();
     let mut i = 0;
     while i < m {
-        for p in i + PREFETCH_AHEAD..i + 8 + PREFETCH_AHEAD {
-            prefetch_stream::<false>(t, k, m, &ahead, p);
+        if any {
+            for p in i + PREFETCH_AHEAD..i + 8 + PREFETCH_AHEAD {
+                prefetch_stream::<false>(t, k, m, here, next, p);
+            }
         }
         let mut acc = [vdupq_n_f32(0.0); 4];
         for c in 0..8 {
@@ -229,13 +247,17 @@ pub(super) unsafe fn scatter2(
 ) {
     debug_assert!(grad.len() >= k.bound && g.len() >= m * od && col + 2 <= od);
     let t = grad.as_mut_ptr();
-    if !ahead.head {
+    let (here, next) = prefetched(k, &ahead);
+    if here && !ahead.head {
         for p in 0..PREFETCH_AHEAD.min(m) {
             prefetch_point::<true>(t.cast_const(), k, p);
         }
     }
+    let any = here || next.is_some();
     for i in 0..m {
-        prefetch_stream::<true>(t.cast_const(), k, m, &ahead, i + PREFETCH_AHEAD);
+        if any {
+            prefetch_stream::<true>(t.cast_const(), k, m, here, next, i + PREFETCH_AHEAD);
+        }
         let (g0, g1) = (g[i * od + col], g[i * od + col + 1]);
         if g0 == 0.0 && g1 == 0.0 {
             continue;
