@@ -13,7 +13,7 @@ pub const GEO: usize = 16;
 /// Spherical-harmonics coefficients of the view direction (degree 4).
 pub const SH: usize = 16;
 /// Points per block of inference ([`FastField::density_and_features`]).
-pub const INFERENCE_BLOCK: usize = 1 << 18;
+pub const INFERENCE_BLOCK: usize = 1 << 16;
 /// The log-density is clamped to this before `exp` (so `sigma <= e^15`, about 3.3e6).
 pub const MAX_LOG_DENSITY: f32 = 15.0;
 
@@ -21,6 +21,15 @@ pub const MAX_LOG_DENSITY: f32 = 15.0;
 #[inline]
 pub fn density_activation(x: f32) -> f32 {
     x.min(MAX_LOG_DENSITY).exp()
+}
+
+/// `sigma[i] = density_activation(h[i, 0])` for density-network outputs `h: [m, 16]`.
+fn sigma_of(h: &[f32], sigma: &mut [f32]) {
+    sigma
+        .par_iter_mut()
+        .zip(h.par_chunks(GEO))
+        .with_min_len(1024)
+        .for_each(|(s, r)| *s = density_activation(r[0]));
 }
 
 /// The Instant-NGP field.
@@ -306,27 +315,42 @@ impl FastField {
     /// in blocks of [`INFERENCE_BLOCK`] points (memory: the outputs and one block's encoding).
     pub fn density_and_features(&self, points: &[f32]) -> Result<(Vec<f32>, Vec<f32>)> {
         let n = points.len() / 3;
-        let od = self.grid.output_dim();
         let mut h = vec![0.0; n * GEO];
-        let mut enc = vec![0.0; INFERENCE_BLOCK.min(n) * od];
-        for (p, hb) in points
-            .chunks(3 * INFERENCE_BLOCK)
-            .zip(h.chunks_mut(GEO * INFERENCE_BLOCK))
-        {
-            let m = p.len() / 3;
-            self.grid.forward(p, &mut enc[..m * od])?;
-            self.density.forward_inference_into(&enc[..m * od], m, hb)?;
-        }
-        let sigma = h
-            .par_chunks(GEO)
-            .map(|r| density_activation(r[0]))
-            .collect();
+        let mut sigma = vec![0.0; n];
+        self.infer_blocks(points, |b, hb| {
+            let m = hb.len() / GEO;
+            h[b * GEO * INFERENCE_BLOCK..][..m * GEO].copy_from_slice(hb);
+            sigma_of(hb, &mut sigma[b * INFERENCE_BLOCK..][..m]);
+        })?;
         Ok((sigma, h))
     }
 
-    /// Inference: densities at `points: [n, 3]`.
+    /// Inference: densities at `points: [n, 3]` (the network's other outputs are dropped block
+    /// by block, never held for all points).
     pub fn density(&self, points: &[f32]) -> Result<Vec<f32>> {
-        Ok(self.density_and_features(points)?.0)
+        let mut sigma = vec![0.0; points.len() / 3];
+        self.infer_blocks(points, |b, hb| {
+            let m = hb.len() / GEO;
+            sigma_of(hb, &mut sigma[b * INFERENCE_BLOCK..][..m]);
+        })?;
+        Ok(sigma)
+    }
+
+    /// Runs the hash grid and the density network over `points` in blocks of
+    /// [`INFERENCE_BLOCK`], handing block `b`'s outputs `[m, 16]` to `each(b, outputs)`.
+    fn infer_blocks(&self, points: &[f32], mut each: impl FnMut(usize, &[f32])) -> Result<()> {
+        let n = points.len() / 3;
+        let od = self.grid.output_dim();
+        let rows = INFERENCE_BLOCK.min(n);
+        let (mut enc, mut hb) = (vec![0.0; rows * od], vec![0.0; rows * GEO]);
+        for (b, p) in points.chunks(3 * INFERENCE_BLOCK).enumerate() {
+            let m = p.len() / 3;
+            self.grid.forward(p, &mut enc[..m * od])?;
+            self.density
+                .forward_inference_into(&enc[..m * od], m, &mut hb[..m * GEO])?;
+            each(b, &hb[..m * GEO]);
+        }
+        Ok(())
     }
 
     /// Inference: colours `[n, 3]` from density features `h: [n, 16]` and view encodings
