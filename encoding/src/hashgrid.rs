@@ -225,13 +225,13 @@ struct Level {
 /// The forward splits the rows into fixed tasks of 2,048 run in parallel; within a task,
 /// blocks of 64 rows are normalised once and then go level by level: one branch-free loop
 /// over the block computes the 8 corner indices (dense or hashed, u32) and weights of every
-/// point, then a gather sums them into the block's output rows. The parameter backward runs one task per
-/// group of levels (level `l` in group `l mod threads`), each over all rows in blocks of 64,
-/// skipping a level of a block whose output gradients are all zero. Nothing is allocated
-/// per row or block. The tables are allocated by [`huge_page_buffer`] (2 MiB pages on
-/// Linux, where the kernel agrees): a lookup is a random access over megabytes, and with
-/// 4 KiB pages most lookups also miss the TLB. Allocate `grad_params` (and the optimiser's
-/// moments) the same way for the same gain in the backward.
+/// point, then a gather sums them into the block's output rows. The parameter backward runs
+/// one task per group of levels (level `l` in group `l mod threads`), each over all rows in
+/// blocks of 64, skipping a level of a block whose output gradients are all zero. Nothing
+/// is allocated per row or block. The tables are allocated by [`huge_page_buffer`] (2 MiB
+/// pages on Linux, where the kernel agrees): a lookup is a random access over megabytes,
+/// and with 4 KiB pages most lookups also miss the TLB. Allocate `grad_params` (and the
+/// optimiser's moments) the same way for the same gain in the backward.
 ///
 /// ## Kernel paths
 ///
@@ -243,15 +243,16 @@ struct Level {
 /// - scalar: portable loops (the corner loop is written for the compiler to vectorise for
 ///   the build's CPU);
 /// - AVX-512 (`F = 2`): the gather is one `vpgatherdq` of 8 entries as `u64`s a corner;
-/// - AVX2 + FMA (`F = 2`): corners in 8-lane intrinsics; the gather reads each entry with
-///   a 64-bit load into vectors of 4 points x 2 features, and prefetches the rows of the
+/// - AVX2 + FMA (`F = 2`): corners in 8-lane intrinsics; the gather reads each entry with a
+///   64-bit load into vectors of 4 points x 2 features, and prefetches the rows of the
 ///   points 16 ahead (into the next level's first points at the end of a level, whose
 ///   corners are computed first; corners 0, 2, 4, 6 only, whose `x + 1` neighbours mostly
 ///   share their lines; tables under 2^15 rows, which stay in the caches, not at all); the
-///   backward scatter keeps its order and gets the same prefetches (for writing). On Zen 3 `vpgatherdq` measured slower than the 64-bit loads
-///   (it is microcoded there), and without the prefetches the AVX2 gather is hardly faster
-///   than scalar: the lookups of the hashed levels miss L2, and the time goes to waiting for
-///   them (a profile of the scalar forward puts over 90% of it on the gather's loads);
+///   backward scatter keeps its order and gets the same prefetches (for writing). On Zen 3
+///   `vpgatherdq` measured slower than the 64-bit loads (in-cache tables: 0.93x scalar
+///   against 1.25x for the loads, in the same run), and without the prefetches the AVX2 gather is hardly faster than scalar: the lookups of
+///   the hashed levels miss L2, and the time goes to waiting for them (a profile of the
+///   scalar forward puts over 90% of it on the gather's loads);
 /// - NEON (`F = 2`, aarch64): as AVX2 with 4 lanes (`prfm` prefetches); tested under QEMU,
 ///   not timed on an ARM machine.
 ///
@@ -261,29 +262,31 @@ struct Level {
 /// Measured on 2026-12-17 on the 2-core AMD EPYC Zen 3 machine (AVX2 + FMA, no AVX-512),
 /// AVX2 path against scalar, `cargo bench -p benches --bench encoding_fast`, whose summary
 /// times each path best of 10, paths interleaved, in the same run, on 2 threads. Other
-/// engineers' builds and benchmarks ran at the same time (load 2.5-4.5 on the 2 cores; the
-/// bench's FMA probe at the start of the four runs read 205, 79, 109 and 102 GFLOP/s of the
-/// about 205 an idle machine gives), so absolute figures are low and move a lot; the ratios
-/// of the same run are what the table gives, L16 F2 base 16, inputs as above:
+/// engineers' builds and benchmarks ran at the same time (load about 7 on the 2 cores; the
+/// bench's FMA probe at the start of the three runs read 102, 101 and 100 GFLOP/s of the
+/// about 205 an idle machine gives), so absolute figures are low and move a lot; the table
+/// gives the ratios of the same run, L16 F2 base 16, inputs as above:
 ///
-/// | case | forward AVX2 / scalar, runs 1-4 | backward (params) AVX2 / scalar, runs 1-4 |
+/// | case | forward AVX2 / scalar, runs 1-3 | backward (params) AVX2 / scalar, runs 1-3 |
 /// | --- | --- | --- |
-/// | T 2^17, finest 1024, rays | 1.56, 1.86, 1.81, 1.71 | 1.36, 1.26, 1.37, 1.16 |
-/// | T 2^19, finest 2048, rays | 1.39, 1.41, 1.41, 1.50 | 1.23, 1.33, 1.02, 1.33 |
-/// | T 2^17, finest 1024, random | 2.52, 1.00, 1.45, 1.81 | 1.08, 1.24, 1.39, 1.05 |
-/// | T 2^19, finest 2048, random | 1.39, 1.49, 1.41, 1.42 | 1.31, 1.24, 1.28, 1.31 |
+/// | T 2^17, finest 1024, rays | 1.80, 1.55, 1.98 | 1.56, 1.75, 1.83 |
+/// | T 2^19, finest 2048, rays | 1.41, 1.61, 1.53 | 1.27, 1.34, 1.26 |
+/// | T 2^17, finest 1024, random | 1.40, 1.82, 1.33 | 0.96, 1.47, 1.30 |
+/// | T 2^19, finest 2048, random | 1.42, 1.39, 1.37 | 1.24, 1.22, 1.18 |
 ///
-/// In run 4, T 2^17 rays: forward 2.15 / 3.68 M points/s, backward 3.49 / 4.06. One thread
+/// In run 1, T 2^17 rays: forward 2.20 / 3.98 M points/s, backward 2.36 / 3.69. One thread
 /// timed by CPU time, which time taken by other processes does not inflate (`cargo run
 /// --release -p encoding --example hashgrid_paths -- 65536 20 cpu`, 2,048-point calls),
-/// gives the steadier figures, T 2^17 rays, finest 512 and 1024, two runs: forward
-/// 2.55-3.25 / 3.76-4.53 M/s (1.39-1.62x), backward 2.30-3.25 / 3.30-4.12 M/s (1.20-1.46x).
-/// The gain is the prefetching: without it the AVX2 gather measured 0.9-1.3x scalar. It is
-/// smallest on a quiet machine, where the fast preset's 12 MB of T 2^17 tables stay in L3:
-/// in a quieter moment (probe 205 GFLOP/s, load about 2) an earlier version of this code
-/// (all 8 corners prefetched, no next-level prefetch) gave T 2^17 rays 6.66 / 7.96 M/s
-/// forward (1.20x) and 8.25 / 9.19 backward (1.11x), and T 2^19 rays 2.75 / 4.64 (1.69x)
-/// and 2.78 / 4.78 (1.72x).
+/// gives steadier figures: T 2^17 rays, finest 512 and 1024, forward 2.62-2.79 / 4.34-4.67
+/// M/s (1.66-1.67x), backward 2.86-2.91 / 3.76-3.93 M/s (1.32-1.35x); the same with 2^10-row
+/// tables that stay in L1 and L2 (what the arithmetic costs): forward 9.6-9.7 / 13.1-13.5 M/s
+/// (1.36-1.39x), backward 8.3 / 8.8-8.9 M/s (1.06-1.07x). Most of the gain on the big tables
+/// is the prefetching: without it the AVX2 gather measured 0.9-1.3x scalar. It is smallest
+/// on a quiet machine, where the fast preset's 12 MB of T 2^17 tables stay in L3: in a
+/// quieter moment (probe 205 GFLOP/s, load about 2) an earlier version of this code (all 8
+/// corners prefetched, no next-level prefetch) gave T 2^17 rays 6.66 / 7.96 M/s forward
+/// (1.20x) and 8.25 / 9.19 backward (1.11x), and T 2^19 rays 2.75 / 4.64 (1.69x) and 2.78 /
+/// 4.78 (1.72x).
 ///
 /// In a profile of the fast preset (`nerf` example `fast_profile`, lego 200x200, 15 s of
 /// training then the validation renders, AVX2 path) the forward gather was 24% of all

@@ -4,13 +4,14 @@
 //! loops of [`super`] (products `(w_x w_y) w_z`, then `acc = acc + w e` per corner, multiply
 //! then add, never fused), so the results are bit-identical to the scalar path.
 //!
-//! Zen 3 has slow gathers (`vpgatherdq` is microcoded there) and the lookups of a hashed
-//! level miss L1 and L2 anyway, so the table entries are read with plain 64-bit loads
-//! combined into vectors, and the loads of the points [`PREFETCH_AHEAD`] ahead are
-//! prefetched: the lookups are latency bound, and the prefetches let many more misses
-//! overlap than the out-of-order window finds on its own. The backward scatter keeps its
-//! order (points in order, corners in order; it is a read-modify-write of table rows that
-//! may repeat) and gains from the same prefetches, issued as writes ahead of time.
+//! On Zen 3 `vpgatherdq` measured slower than plain loads (in-cache tables: 0.93x scalar
+//! against 1.25x in the same run) and the lookups of a hashed level miss L1 and L2 anyway,
+//! so the table entries are read with 64-bit loads combined into vectors, and the rows of
+//! the points [`PREFETCH_AHEAD`] ahead are prefetched (corners 0, 2, 4, 6; tables of at
+//! least [`PREFETCH_MIN_ROWS`] rows): the lookups are latency bound, and the prefetches let
+//! many more misses overlap than the out-of-order window finds on its own. The backward
+//! scatter keeps its order (points in order, corners in order; it is a read-modify-write of
+//! table rows that may repeat) and gains from the same prefetches, issued as writes.
 
 use std::arch::x86_64::*;
 
