@@ -56,8 +56,19 @@
 //! `4 * (in + sum of layer widths)` bytes per row, 8,444 bytes for the spec NeRF trunk
 //! (`4 * (63 + 8 * 256)`), i.e. 553 MB for 65,536 rows.
 //!
-//! Measured with `cargo bench -p benches --bench mlp` (2026-12-13, 2 cores, nothing else
-//! running; the FMA peak probe of the same run read 422.9 GFLOP/s): the spec trunk step at
+//! The products run on the kernel family of [`simd::active`] (AVX-512, AVX2 + FMA, NEON or
+//! portable scalar; `NERF_SIMD` forces one), and every family gives bit-identical results, so
+//! training is reproducible across CPUs too.
+//!
+//! On the AMD EPYC Zen 3 (AVX2 path, 2 cores; 2026-12-17, `MLP_QUICK=1 cargo bench -p benches
+//! --bench mlp`, by CPU time against the one-core probe since other processes loaded the
+//! machine): the trunk step 0.80 of the probe (1,152 ms = 164 GFLOP/s = 0.82 of the 2-thread
+//! probe in a quiet stretch), the 2D-field step 0.77 (about 53-55 ms on 2 quiet cores), the
+//! fast preset's density and colour nets 0.50 and 0.54 (details in [`gemm`]).
+//!
+//! Measured on the Intel Sapphire Rapids (AVX-512 path) with `cargo bench -p benches --bench
+//! mlp` (2026-12-13, 2 cores, nothing else running; the FMA peak probe of the same run read
+//! 422.9 GFLOP/s): the spec trunk step at
 //! 65,536 rows (63 -> 8 x 256 with the skip, forward + backward + Adam, 188.8 GFLOP) took
 //! 778 ms best / 794 ms median, 243 / 238 GFLOP/s, 0.57 / 0.56 of the probe; the 2D-field step
 //! at 10,000 rows (8.3 GFLOP) 36.4 / 38.9 ms (0.54 / 0.51); the 32 -> 64 -> 64 -> 16 step at

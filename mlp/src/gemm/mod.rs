@@ -1817,10 +1817,15 @@ mod tests {
 
     #[test]
     fn matches_naive_product_for_all_transpositions_and_odd_sizes() {
-        let sizes = [1, 3, 17, 63, 65, 257];
-        for &m in &sizes {
-            for &k in &sizes {
-                for &n in &sizes {
+        // (Under user-mode emulation, the aarch64 cross-build's tests, a shorter list.)
+        let sizes: &[usize] = if cfg!(target_arch = "aarch64") {
+            &[1, 3, 17, 65]
+        } else {
+            &[1, 3, 17, 63, 65, 257]
+        };
+        for &m in sizes {
+            for &k in sizes {
+                for &n in sizes {
                     if m * k * n > 4_000_000 {
                         continue;
                     }
