@@ -250,9 +250,10 @@ struct Level {
 ///   share their lines; tables under 2^15 rows, which stay in the caches, not at all); the
 ///   backward scatter keeps its order and gets the same prefetches (for writing). On Zen 3
 ///   `vpgatherdq` measured slower than the 64-bit loads (in-cache tables: 0.93x scalar
-///   against 1.25x for the loads, in the same run), and without the prefetches the AVX2 gather is hardly faster than scalar: the lookups of
-///   the hashed levels miss L2, and the time goes to waiting for them (a profile of the
-///   scalar forward puts over 90% of it on the gather's loads);
+///   against 1.25x for the loads, in the same run), and without the prefetches the AVX2
+///   gather is hardly faster than scalar: the lookups of the hashed levels miss L2, and the
+///   time goes to waiting for them (a profile of the scalar forward puts over 90% of it on
+///   the gather's loads);
 /// - NEON (`F = 2`, aarch64): as AVX2 with 4 lanes (`prfm` prefetches); tested under QEMU,
 ///   not timed on an ARM machine.
 ///

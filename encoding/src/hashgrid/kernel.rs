@@ -298,6 +298,7 @@ unsafe fn gather2_avx512(
                 let vi = _mm256_loadu_si256(k.idx[c].as_ptr().add(i).cast());
                 _mm512_castsi512_ps(_mm512_i32gather_epi64::<8>(vi, table))
             };
+            // SAFETY: i + 8 <= BLOCK: the 8 weights are inside `k.w[c]`.
             let w8 = unsafe { _mm256_loadu_ps(k.w[c].as_ptr().add(i)) };
             let wd = _mm512_permutexvar_ps(dup, _mm512_castps256_ps512(w8));
             acc = _mm512_add_ps(acc, _mm512_mul_ps(wd, e));
