@@ -72,6 +72,13 @@
 //! branch-free contiguous loop that the compiler vectorises, with no allocation per row.
 //! The benches `pe_forward_L10_65536x3`, `pe_backward_L10_65536x3` and `pe_forward_L4_65536x3`
 //! (`cargo bench -p benches --bench encoding`) measure it.
+//!
+//! The positional encoding and the spherical harmonics have this one portable family on
+//! every [`simd::Path`]; only the hash grid has a family per path (see [`HashGrid`]). In a
+//! profile of the fast preset on the AMD EPYC Zen 3 machine (AVX2 path, 2026-12-17) the
+//! hash grid took about 29% of the samples and the spherical harmonics 0.01% (the fast
+//! preset has no positional encoding; the spec preset's step is its networks' matrix
+//! products), so they were left as they are.
 #![deny(missing_docs)]
 
 mod error;
