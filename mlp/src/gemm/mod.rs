@@ -650,6 +650,34 @@ fn gemm(
         });
         return;
     }
+    if !is_avx512(path)
+        && epi.is_none()
+        && n <= 8
+        && m > tiles::SMALL_N
+        && k < 2 * KCHUNK
+        && a.row_stride == 1
+        && b.col_stride == 1
+    {
+        // A tall, narrow weight gradient (`h^T g` of a 3-wide output layer): C^T = B^T A^T
+        // fills the kernel's tiles better (C's 3 columns as rows of a 6 x 16 tile rather than
+        // as 3 of 8 lanes). The same sums in the same order (a product's two factors commute
+        // exactly in an FMA), the same write-back: the same bits.
+        let mut t = vec![0.0f32; m * n];
+        if beta != 0.0 {
+            for (i, row) in c.chunks_exact(n).enumerate() {
+                for (j, &x) in row.iter().enumerate() {
+                    t[j * m + i] = x;
+                }
+            }
+        }
+        gemm(path, alpha, b.t(), a.t(), beta, &mut t, epi, allow_parallel);
+        for (i, row) in c.chunks_exact_mut(n).enumerate() {
+            for (j, x) in row.iter_mut().enumerate() {
+                *x = t[j * m + i];
+            }
+        }
+        return;
+    }
     let tiling = Tiling::of(path, n);
     if k >= 2 * KCHUNK && splits_k(m, n) {
         with_tiling!(
@@ -1174,47 +1202,61 @@ fn driver_k_outer<const MR: usize, const NR: usize>(
     let cap = (A_BLOCK / (MR * KC)).clamp(8, 64);
     let mc = m.div_ceil(MR).clamp(1, cap) * MR;
     let direct = a.col_stride == 1;
+    // One row panel (C at most MR tall): each B panel is used once, so B is read in place.
+    let b_direct = m <= MR && b.col_stride == 1;
     let out = c.as_mut_ptr();
-    with_buffer(&PACK_B, n_panels * NR * KC, |bbuf| {
-        with_buffer(&PACK_A, if direct { 0 } else { mc * KC }, |abuf| {
-            for k0 in (0..k).step_by(KC) {
-                let kc = KC.min(k - k0);
-                let last = k0 + kc == k;
-                pack::pack_b(b, k0, kc, NR, 0..n_panels, bbuf);
-                for i0 in (0..m).step_by(mc) {
-                    let rows = mc.min(m - i0);
-                    let pa = if direct {
-                        APanels::Rows {
-                            ptr: a.data[i0 * a.row_stride + k0..].as_ptr(),
-                            lda: a.row_stride,
+    with_buffer(
+        &PACK_B,
+        if b_direct { 0 } else { n_panels * NR * KC },
+        |bbuf| {
+            with_buffer(&PACK_A, if direct { 0 } else { mc * KC }, |abuf| {
+                for k0 in (0..k).step_by(KC) {
+                    let kc = KC.min(k - k0);
+                    let last = k0 + kc == k;
+                    let bp = if b_direct {
+                        BPanels::Rows {
+                            ptr: b.data[k0 * b.row_stride..].as_ptr(),
+                            ldb: b.row_stride,
                         }
                     } else {
-                        pack::pack_a::<MR>(a, i0, rows, k0, kc, abuf, false);
-                        APanels::Packed(abuf)
+                        pack::pack_b(b, k0, kc, NR, 0..n_panels, bbuf);
+                        BPanels::Packed(bbuf)
                     };
-                    // SAFETY: rows i0 .. i0 + rows of C (m x n) and of A (columns k0 .. k0 +
-                    // kc; the view was checked) are valid; `kern` runs on this CPU (checked by
-                    // the caller).
-                    unsafe {
-                        macro_kernel::<MR, NR>(
-                            kern,
-                            rows,
-                            n,
-                            kc,
-                            pa,
-                            bbuf,
-                            0..n_panels,
-                            out.add(i0 * n),
-                            alpha,
-                            if k0 == 0 { beta } else { 1.0 },
-                            if last { epi } else { Epilogue::default() },
-                            Prefetch::default(),
-                        )
-                    };
+                    for i0 in (0..m).step_by(mc) {
+                        let rows = mc.min(m - i0);
+                        let pa = if direct {
+                            APanels::Rows {
+                                ptr: a.data[i0 * a.row_stride + k0..].as_ptr(),
+                                lda: a.row_stride,
+                            }
+                        } else {
+                            pack::pack_a::<MR>(a, i0, rows, k0, kc, abuf, false);
+                            APanels::Packed(abuf)
+                        };
+                        // SAFETY: rows i0 .. i0 + rows of C (m x n) and of A (columns k0 .. k0 +
+                        // kc; the view was checked) are valid; `kern` runs on this CPU (checked by
+                        // the caller).
+                        unsafe {
+                            macro_kernel::<MR, NR>(
+                                kern,
+                                rows,
+                                n,
+                                kc,
+                                pa,
+                                bp,
+                                0..n_panels,
+                                out.add(i0 * n),
+                                alpha,
+                                if k0 == 0 { beta } else { 1.0 },
+                                if last { epi } else { Epilogue::default() },
+                                Prefetch::default(),
+                            )
+                        };
+                    }
                 }
-            }
-        });
-    });
+            });
+        },
+    );
 }
 
 /// `C = epi(alpha A B + beta C)` with B packed into `pb` (pointer and length, `k x n` as
@@ -1303,7 +1345,7 @@ fn driver_packed<const MR: usize, const NR: usize>(
                         n,
                         kc,
                         pa,
-                        &pb[k0 * n_pad..],
+                        BPanels::Packed(&pb[k0 * n_pad..]),
                         panels.clone(),
                         out.get().add(i0 * n),
                         alpha,
@@ -1480,7 +1522,7 @@ fn split_k<const MR: usize, const NR: usize>(
                             n,
                             kc,
                             APanels::Packed(abuf),
-                            bblk,
+                            BPanels::Packed(bblk),
                             0..n_panels,
                             part[i0 * n..].as_mut_ptr(),
                             1.0,
@@ -1552,6 +1594,14 @@ enum APanels<'a> {
     Rows { ptr: *const f32, lda: usize },
 }
 
+/// The B operand of [`macro_kernel`]: a packed K block (column panels of NR), or the rows of a
+/// row-major B where they lie (`ldb` apart, the block's first row at `ptr`).
+#[derive(Clone, Copy)]
+enum BPanels<'a> {
+    Packed(&'a [f32]),
+    Rows { ptr: *const f32, ldb: usize },
+}
+
 /// One M block x one K block: the column panels `panels`, each over all row panels.
 ///
 /// # Safety
@@ -1565,7 +1615,7 @@ unsafe fn macro_kernel<const MR: usize, const NR: usize>(
     n: usize,
     kc: usize,
     pa: APanels<'_>,
-    pb: &[f32],
+    pb: BPanels<'_>,
     panels: std::ops::Range<usize>,
     c: *mut f32,
     alpha: f32,
@@ -1575,7 +1625,9 @@ unsafe fn macro_kernel<const MR: usize, const NR: usize>(
 ) {
     let panels_m = rows.div_ceil(MR);
     let parts = panels.len() * panels_m;
-    debug_assert!(pb.len() >= panels.end * NR * kc);
+    if let BPanels::Packed(p) = pb {
+        debug_assert!(p.len() >= panels.end * NR * kc);
+    }
     if let APanels::Packed(p) = pa {
         debug_assert!(p.len() >= panels_m * MR * kc);
     }
@@ -1583,7 +1635,10 @@ unsafe fn macro_kernel<const MR: usize, const NR: usize>(
     for jp in panels {
         let j0 = jp * NR;
         let cols = NR.min(n - j0);
-        let bpan = pb[jp * NR * kc..].as_ptr();
+        let (bpan, b_ps, b_full) = match pb {
+            BPanels::Packed(p) => (p[jp * NR * kc..].as_ptr(), NR, true),
+            BPanels::Rows { ptr, ldb } => (ptr.wrapping_add(j0), ldb, j0 + NR <= n),
+        };
         let e = if epi.bias.is_some() {
             epi.offset(j0)
         } else {
@@ -1603,8 +1658,8 @@ unsafe fn macro_kernel<const MR: usize, const NR: usize>(
                 a_ps,
                 packed_a,
                 b: bpan,
-                b_ps: NR,
-                b_full: true,
+                b_ps,
+                b_full,
                 // The tile's corner lies within C (i0 < rows, j0 < n).
                 c: c.wrapping_add(i0 * n + j0),
                 c_rs: n,
