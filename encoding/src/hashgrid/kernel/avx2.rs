@@ -19,8 +19,10 @@ use super::{Ahead, Coords, Corners, BLOCK, PREFETCH_MIN_ROWS};
 use crate::hashgrid::{Level, PRIME_Y, PRIME_Z};
 
 /// How many points ahead of the one being interpolated its corners' table rows are
-/// prefetched. Measured on Zen 3 (fast-preset grids, one thread): 16 and 24 are best and
-/// within noise of each other, 4 to 12 leave misses exposed, 32 and more lose a little.
+/// prefetched. Measured on Zen 3 (fast-preset grids, one thread): with the first version
+/// (all 8 corners, no prefetch into the next level) 16 and 24 were best and 4 left misses
+/// exposed; with the present one (corners 0, 2, 4, 6, the next level's head included) 8,
+/// 16, 24 and 32 are within 1% of each other, in the same run.
 pub(super) const PREFETCH_AHEAD: usize = 16;
 
 /// [`Corners::compute`] on 8 lanes at a time: the same cell, fraction, weights and indices.
