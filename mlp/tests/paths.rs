@@ -404,3 +404,110 @@ fn unsupported_paths_are_refused_not_run() {
         assert_eq!(c, [2.0; 4], "{path}");
     }
 }
+
+/// The environment variable that makes [`a_training_step_is_bit_identical_on_every_path`] the
+/// child that computes one step (on the path `NERF_SIMD` names) and prints its bits.
+const CHILD: &str = "MLP_PATHS_TEST_CHILD";
+
+/// One forward + backward of a small spec-like network through [`mlp::Mlp`] (which runs on
+/// `simd::active()`): output, parameter gradients and input gradient, as one FNV-1a hash of
+/// their bits and their count.
+fn step_digest() -> (u64, usize) {
+    use mlp::{Cache, Mlp, MlpConfig};
+    let rows = if EMULATED { 300 } else { 2100 };
+    let net = Mlp::new(
+        &MlpConfig::new(vec![42, 96, 96, 3])
+            .with_skips(vec![2])
+            .with_output(mlp::Activation::Sigmoid)
+            .with_seed(5),
+    )
+    .unwrap();
+    let x = values(rows * 42, 8);
+    let dy = values(rows * 3, 9);
+    let mut cache = Cache::new();
+    let y = net.forward_train(&x, rows, &mut cache).unwrap().to_vec();
+    let mut grads = net.zero_grads();
+    let mut gx = vec![0.0; rows * 42];
+    net.backward(&mut cache, &dy, &mut grads, Some(&mut gx))
+        .unwrap();
+    let mut h = 0xcbf29ce484222325u64;
+    let all: Vec<f32> = y.into_iter().chain(grads).chain(gx).collect();
+    for v in &all {
+        for b in v.to_bits().to_le_bytes() {
+            h = (h ^ b as u64).wrapping_mul(0x100000001b3);
+        }
+    }
+    (h, all.len())
+}
+
+#[test]
+fn a_training_step_is_bit_identical_on_every_path() {
+    if std::env::var_os(CHILD).is_some() {
+        let (h, n) = step_digest();
+        println!("DIGEST {} {h:016x} {n}", simd::active());
+        return;
+    }
+    note_untestable();
+    // `simd::active()` is read once per process: each path runs in a child process of this
+    // test binary with NERF_SIMD set.
+    let exe = std::env::current_exe().expect("test binary");
+    let mut digests = Vec::new();
+    for path in simd::supported() {
+        let out = std::process::Command::new(&exe)
+            .args([
+                "--exact",
+                "a_training_step_is_bit_identical_on_every_path",
+                "--nocapture",
+                "--test-threads=1",
+            ])
+            .env(CHILD, "1")
+            .env(simd::ENV, path.name())
+            .output();
+        let out = match out {
+            Ok(o) => o,
+            Err(e) if EMULATED => {
+                // Under user-mode emulation a child may not start; the products are compared
+                // path by path above.
+                let msg = format!("not testable here: cannot start a child process ({e})");
+                println!("{msg}");
+                eprintln!("{msg}");
+                return;
+            }
+            Err(e) => panic!("cannot run the child for {path}: {e}"),
+        };
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        // (libtest prints the test's name first, on the same line.)
+        let line = stdout
+            .lines()
+            .find_map(|l| l.find("DIGEST ").map(|i| &l[i..]));
+        let line = match line {
+            Some(l) => l,
+            None if EMULATED => {
+                // Under user-mode emulation the child (an aarch64 binary started from inside
+                // QEMU) may not run at all.
+                let msg = format!(
+                    "not testable here: the child process did not run ({}); the products are \
+                     compared path by path above",
+                    out.status
+                );
+                println!("{msg}");
+                eprintln!("{msg}");
+                return;
+            }
+            None => panic!("{path}: no digest in the child's output:\n{stdout}"),
+        };
+        let fields: Vec<&str> = line.split_whitespace().collect();
+        assert_eq!(fields[1], path.name(), "the child ran on another path");
+        digests.push((path, fields[2].to_string(), fields[3].to_string()));
+    }
+    let (h0, n0) = step_digest();
+    println!("training-step digests per path: {digests:?}");
+    for (path, h, n) in &digests {
+        assert_eq!(
+            (h.as_str(), n.as_str()),
+            (format!("{h0:016x}").as_str(), n0.to_string().as_str()),
+            "{path} differs from this process's {} step",
+            simd::active()
+        );
+    }
+}
