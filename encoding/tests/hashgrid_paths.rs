@@ -186,3 +186,99 @@ fn unsupported_paths_are_errors() {
         g.forward_on(path, &x, &mut y).unwrap();
     }
 }
+
+const PRIME_Y: u32 = 2_654_435_761;
+const PRIME_Z: u32 = 805_459_861;
+
+/// Per point and level: `(table index, weight)` of the 8 corners, by the definition in the
+/// docs of [`HashGrid`] (weights in f32 as `(w_x w_y) w_z`), written here independently of
+/// the crate's kernels.
+fn corners(g: &HashGrid, l: usize, xr: &[f32]) -> [(usize, f32); 8] {
+    let b = g.aabb();
+    let n = g.level_resolution(l);
+    let t = 1u32 << g.config().log2_table_size;
+    let mut cell = [0u32; 3];
+    let mut frac = [0.0f32; 3];
+    for a in 0..3 {
+        let u = ((xr[a] - b[0][a]) * (1.0 / (b[1][a] - b[0][a]))).clamp(0.0, 1.0);
+        let p = u * n as f32;
+        cell[a] = (p.floor() as u32).min(n - 1);
+        frac[a] = p - cell[a] as f32;
+    }
+    std::array::from_fn(|c| {
+        let v = [
+            cell[0] + (c & 1) as u32,
+            cell[1] + ((c >> 1) & 1) as u32,
+            cell[2] + (c >> 2) as u32,
+        ];
+        let idx = if g.level_is_dense(l) {
+            let s = n as usize + 1;
+            v[0] as usize + s * v[1] as usize + s * s * v[2] as usize
+        } else {
+            ((v[0] ^ v[1].wrapping_mul(PRIME_Y) ^ v[2].wrapping_mul(PRIME_Z)) & (t - 1)) as usize
+        };
+        let w1 = |d: usize, bit: usize| if bit == 1 { frac[d] } else { 1.0 - frac[d] };
+        (idx, w1(0, c & 1) * w1(1, (c >> 1) & 1) * w1(2, c >> 2))
+    })
+}
+
+/// The parameter backward skips a level of a 64-row block whose output gradients are all
+/// zero, and prefetches the next level it does not skip: with levels zero everywhere, levels
+/// zero in some blocks only and blocks zero on every level, every path must still add
+/// exactly what a per-point f32 loop adds (points in order, corners in order, `row += w g`).
+#[test]
+fn backward_skipping_zero_levels_and_blocks_matches_a_per_point_loop() {
+    note_untestable();
+    let cfg = HashGridConfig {
+        levels: 7,
+        log2_table_size: 15,
+        features_per_level: 2,
+        base_resolution: 4,
+        finest_resolution: 300,
+        seed: 5,
+    };
+    let g = HashGrid::new(cfg, [[-1.0; 3], [2.0; 3]]).unwrap();
+    // Over 4,096 rows: the parallel backward (levels in groups, one per thread) runs.
+    let n = 64 * 70 + 21;
+    let x = points(&g, n);
+    let od = g.output_dim();
+    let go: Vec<f32> = (0..n * od)
+        .map(|i| {
+            let (row, l) = (i / od, (i % od) / 2);
+            let block = row / 64;
+            let zero = l == 1 // a level zero everywhere
+                || l == 4 && block % 2 == 0 // a level zero in some blocks
+                || block == 3 // a block zero on every level
+                || (l == 6 && row % 3 == 0); // single rows of a level
+            if zero {
+                0.0
+            } else {
+                ((i * 7 + 3) % 17) as f32 * 0.125 - 1.0
+            }
+        })
+        .collect();
+    let start: Vec<f32> = (0..g.num_params()).map(|i| 0.25 + (i % 5) as f32).collect();
+    let mut want = start.clone();
+    for (xr, gr) in x.chunks(3).zip(go.chunks(od)) {
+        for l in 0..g.num_levels() {
+            for (idx, w) in corners(&g, l, xr) {
+                for k in 0..2 {
+                    want[g.level_offset(l) + idx * 2 + k] += w * gr[l * 2 + k];
+                }
+            }
+        }
+    }
+    let want = bits(&want);
+    for path in simd::supported() {
+        for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let mut gp = start.clone();
+            pool.install(|| g.backward_on(path, &x, &go, None, &mut gp))
+                .unwrap();
+            assert!(bits(&gp) == want, "{path}, {threads} threads");
+        }
+    }
+}
