@@ -31,8 +31,11 @@ pub(super) fn pack_a<const MR: usize>(
                     let src: &[f32; MR] = a.data[s..s + MR].try_into().expect("MR values");
                     g.copy_from_slice(src);
                 } else {
-                    g[..rows].copy_from_slice(&a.data[s..s + rows]);
-                    g[rows..].fill(0.0);
+                    // Element by element over the constant MR (no memmove / memset calls).
+                    let src = &a.data[s..s + rows];
+                    for (r, x) in g.iter_mut().enumerate() {
+                        *x = if r < rows { src[r] } else { 0.0 };
+                    }
                 }
             }
         } else if gather && a.col_stride == 1 && rows == MR && gather_ok::<MR>(a) {
@@ -109,8 +112,10 @@ fn pack_b_nr<const NR: usize>(
                     let src: &[f32; NR] = b.data[s..s + NR].try_into().expect("NR values");
                     g.copy_from_slice(src);
                 } else {
-                    g[..cols].copy_from_slice(&b.data[s..s + cols]);
-                    g[cols..].fill(0.0);
+                    let src = &b.data[s..s + cols];
+                    for (j, x) in g.iter_mut().enumerate() {
+                        *x = if j < cols { src[j] } else { 0.0 };
+                    }
                 }
             }
         } else {
