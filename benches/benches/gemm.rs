@@ -273,9 +273,9 @@ fn run(which: &str, a: MatRef<'_>, b: MatRef<'_>, c: &mut [f32]) {
 /// rounds (so load from other processes hits all candidates alike) and its ratio to the peak.
 fn print_table() {
     let threads = rayon::current_num_threads();
-    let (header, peak) = benches::path_header(threads);
+    let (header, _) = benches::path_header(threads);
     println!();
-    println!("{header} (`hand` runs this path; ratios are to this probe)");
+    println!("{header} (`hand` runs this path; each cell's ratio is to the probe of its round)");
     println!(
         "{:<26} {:>16} {:>16} {:>16}",
         "shape (m x k x n)", CANDIDATES[0], CANDIDATES[1], CANDIDATES[2]
