@@ -4,7 +4,7 @@ use encoding::{Encoding, HashGrid, SphericalHarmonics};
 use mlp::{Activation, Cache, Mlp, MlpConfig};
 use rayon::prelude::*;
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::fast::config::FastConfig;
 
 /// Outputs of the density network: the log-density and 15 more features (16 in all, all of
@@ -315,14 +315,40 @@ impl FastField {
     /// in blocks of [`INFERENCE_BLOCK`] points (memory: the outputs and one block's encoding).
     pub fn density_and_features(&self, points: &[f32]) -> Result<(Vec<f32>, Vec<f32>)> {
         let n = points.len() / 3;
-        let mut h = vec![0.0; n * GEO];
-        let mut sigma = vec![0.0; n];
-        self.infer_blocks(points, |b, hb| {
-            let m = hb.len() / GEO;
-            h[b * GEO * INFERENCE_BLOCK..][..m * GEO].copy_from_slice(hb);
-            sigma_of(hb, &mut sigma[b * INFERENCE_BLOCK..][..m]);
-        })?;
+        let (mut sigma, mut h) = (vec![0.0; n], vec![0.0; n * GEO]);
+        self.density_and_features_into(points, &mut sigma, &mut h)?;
         Ok((sigma, h))
+    }
+
+    /// [`FastField::density_and_features`] into `sigma: [n]` and `h: [n, 16]`.
+    pub fn density_and_features_into(
+        &self,
+        points: &[f32],
+        sigma: &mut [f32],
+        h: &mut [f32],
+    ) -> Result<()> {
+        let n = points.len() / 3;
+        if sigma.len() != n || h.len() != n * GEO {
+            return Err(Error::config(
+                "density_and_features_into outputs",
+                "[n] densities and [n, 16] features for n points",
+                format!("{} and {} values for {n} points", sigma.len(), h.len()),
+            ));
+        }
+        let od = self.grid.output_dim();
+        let rows = INFERENCE_BLOCK.min(n);
+        let mut enc = vec![0.0; rows * od];
+        for ((p, hb), sb) in points
+            .chunks(3 * INFERENCE_BLOCK)
+            .zip(h.chunks_mut(GEO * INFERENCE_BLOCK))
+            .zip(sigma.chunks_mut(INFERENCE_BLOCK))
+        {
+            let m = p.len() / 3;
+            self.grid.forward(p, &mut enc[..m * od])?;
+            self.density.forward_inference_into(&enc[..m * od], m, hb)?;
+            sigma_of(hb, sb);
+        }
+        Ok(())
     }
 
     /// Inference: densities at `points: [n, 3]` (the network's other outputs are dropped block

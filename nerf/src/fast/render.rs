@@ -89,14 +89,15 @@ fn densities_in_waves(
                 }
             });
         stages.lap("waves: points and bookkeeping", &mut t0);
-        let (sig, h) = field.density_and_features(&e_pts)?;
+        let last = first + idx.len();
+        e_sigma.resize(last, 0.0);
+        e_h.resize(last * GEO, 0.0);
+        field.density_and_features_into(&e_pts, &mut e_sigma[first..], &mut e_h[first * GEO..])?;
         stages.lap("waves: density network + hash grid", &mut t0);
         for (k, &j) in idx.iter().enumerate() {
             slot_of[j] = (first + k) as u32;
-            log_t[s.ray_indices[j] as usize] -= sig[k] as f64 * s.deltas[j] as f64;
+            log_t[s.ray_indices[j] as usize] -= e_sigma[first + k] as f64 * s.deltas[j] as f64;
         }
-        e_sigma.extend_from_slice(&sig);
-        e_h.extend_from_slice(&h);
         for &r in &alive {
             pos[r] = (pos[r] + wave).min(ends[r]);
         }
