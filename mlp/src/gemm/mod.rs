@@ -42,6 +42,11 @@
 //! The AVX-512 family packs A into row panels; the others read a row-major A where it lies
 //! (its rows are sequential streams; an edge tile with fewer rows is staged into a padded
 //! panel on the stack) and pack only transposed views of A (the weight gradient `h^T g`).
+//! Three more routes of theirs (same sums, same bits): on the calling thread with `k > 256`
+//! (a row chunk's weight gradient) the K blocks are outermost, each block of B packed once
+//! while it stays in L2; a tall C at most 8 wide (`h^T g` of a 3-wide output layer) is
+//! computed as `C^T = B^T A^T` (its columns fill the rows of a tile, not 3 of 8 lanes); and a
+//! C of a single row panel reads B in place.
 //!
 //! # Determinism, on every path
 //! Every element of C is summed over k in one order fixed by k alone: K blocks of 256, each
