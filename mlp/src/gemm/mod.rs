@@ -153,7 +153,11 @@
 //! `memmove` call per 6 floats) took the weight gradient from 0.66 to 0.74; reading B in place
 //! for the weight gradient lost (0.68 against 0.78: rows 1 KiB apart fall into 4 of L1's 64
 //! sets), as did packing row by row instead of panel by panel (0.77-0.79 against 0.81);
-//! prefetching the next block made no difference on this CPU.
+//! prefetching the next block made no difference on this CPU, nor did prefetching B while
+//! packing it, nor the row-block size of the weight gradient (9 to 43 panels). Fusing the
+//! ReLU derivative into the write-back of `dh = g W^T` (a mask epilogue, the pass then only
+//! summing the bias gradient) gave the same bits but no measurable gain (within the ±2 % of
+//! CPU-time noise here) and was left out.
 //!
 //! # What was measured (choice of backend; Intel Sapphire Rapids, AVX-512 path)
 //! These figures are from the Intel machine with AVX-512 (before the AVX2, NEON and scalar
