@@ -119,14 +119,14 @@
 //! | --- | --- | --- |
 //! | spec trunk, 65,536 rows (chunks of 2,048) | 82.5 GFLOP/CPU-s = 0.80 | 1,152 ms = 164 GFLOP/s = 0.82 of the 2-thread probe (200) |
 //! | spec trunk, 65,536 rows in chunks of 1,024 | 82.2 = 0.80 | - |
-//! | 2D field (42-256-256-256-3), 10,000 rows | 79.1 = 0.77 (105 ms CPU) | 55.0 ms = 152 GFLOP/s = 0.74 of 205 (an earlier build of this work; see below) |
+//! | 2D field (42-256-256-256-3), 10,000 rows | 79.1 = 0.77 (105 ms CPU) | best 53.7 ms, median 55.6 ms = 155 / 150 GFLOP/s = 0.76 / 0.73 of 204 |
 //! | fast density net 32-64-16, 131,072 rows, with dL/dx | 51.8 = 0.50 | 25.4 ms = 95 GFLOP/s = 0.46 of 205 (earlier build) |
 //! | fast colour net 32-64-64-3, 131,072 rows, with dL/dx | 55.5 = 0.54 | 49.1 ms = 101 GFLOP/s = 0.49 of 205 (earlier build) |
 //!
 //! (The wall-clock rows marked "earlier build" ran at 04:51 on the build with the assembly
-//! loops but before A was read in place and before the bias-gradient strips; the later builds
-//! only got faster by CPU time.) The 2D field step stays short of 1.5x PyTorch's 0.074 s
-//! (0.049 s): about 0.053-0.055 s on two quiet cores. What it is made of (one thread, CPU
+//! loops but before A was read in place and before the bias-gradient strips; no quiet stretch
+//! came for them later.) The 2D field step stays short of 1.5x PyTorch's 0.074 s (0.049 s):
+//! 0.054 s best, 0.056 s median on two quiet cores (1.35-1.38x PyTorch). What it is made of (one thread, CPU
 //! time, per chunk of 1,250 rows; 102.8 GFLOP/s probe): forward `nn` 256 x 256 0.85-0.90 of the
 //! probe, input gradients `nt` 0.84-0.89, weight gradients `tn` 256 x 1,250 x 256 0.77-0.82,
 //! the 42-wide first layer 0.64-0.69 (42 steps per tile: the write-back weighs), the 3-wide
