@@ -64,7 +64,7 @@
 //! --bench mlp`, by CPU time against the one-core probe since other processes loaded the
 //! machine): the trunk step 0.80 of the probe (1,152 ms = 164 GFLOP/s = 0.82 of the 2-thread
 //! probe in a quiet stretch), the 2D-field step 0.77 (53.7 ms best, 55.6 median on 2 quiet
-//! cores: 0.76 of the 2-thread probe; 1.35-1.38x faster than PyTorch's 0.074 s), the
+//! cores: 0.76 of the 2-thread probe; 1.33-1.38x faster than PyTorch's 0.074 s), the
 //! fast preset's density and colour nets 0.50 and 0.54 (details in [`gemm`]).
 //!
 //! Measured on the Intel Sapphire Rapids (AVX-512 path) with `cargo bench -p benches --bench
