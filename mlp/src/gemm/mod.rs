@@ -126,8 +126,9 @@
 //! (The wall-clock rows marked "earlier build" ran at 04:51 on the build with the assembly
 //! loops but before A was read in place and before the bias-gradient strips; no quiet stretch
 //! came for them later.) The 2D field step stays short of 1.5x PyTorch's 0.074 s (0.049 s):
-//! 0.054 s best, 0.056 s median on two quiet cores (1.33-1.38x PyTorch). What it is made of (one thread, CPU
-//! time, per chunk of 1,250 rows; 102.8 GFLOP/s probe): forward `nn` 256 x 256 0.85-0.90 of the
+//! 0.054 s best, 0.056 s median on two quiet cores (1.33-1.38x PyTorch). What it is made of
+//! (one thread, CPU time, per chunk of 1,250 rows; 102.8 GFLOP/s probe): forward `nn`
+//! 256 x 256 0.85-0.90 of the
 //! probe, input gradients `nt` 0.84-0.89, weight gradients `tn` 256 x 1,250 x 256 0.77-0.82,
 //! the 42-wide first layer 0.64-0.69 (42 steps per tile: the write-back weighs), the 3-wide
 //! output layer 0.12-0.24 (3 of 8 or 16 lanes), the elementwise backward pass about 5 %.
