@@ -39,6 +39,8 @@ fn step_flops(t: &Trainer, n: usize) -> f64 {
 }
 
 fn benches(c: &mut Criterion) {
+    // As the `nerf` binary does (fit-image runs with it).
+    nerf::keep_freed_memory();
     let threads = rayon::current_num_threads();
     let (header, peak) = benches::path_header(threads);
     println!("{header} (measured in this run)");

@@ -70,6 +70,7 @@ fn child(rays: usize, chunk: usize) {
 }
 
 fn main() {
+    nerf::keep_freed_memory();
     if let Ok(spec) = std::env::var("NERF_STEP_CHILD") {
         let mut it = spec.split(',').map(|v| v.parse::<usize>().unwrap());
         child(it.next().unwrap(), it.next().unwrap());

@@ -129,6 +129,9 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    // Freed buffers are kept for reuse (see nerf::keep_freed_memory: up to 20-30 % of a
+    // fast step or frame went to page faults without it).
+    nerf::keep_freed_memory();
     // A forced kernel path the CPU lacks is refused before any work (one line, exit 2).
     if let Err(e) = simd::from_env() {
         eprintln!("error: {}", one_line(&e.to_string()));

@@ -6,6 +6,7 @@ use std::time::Instant;
 use nerf::fast::{render_rays_fast, FastConfig, FastTrainer};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
+    nerf::keep_freed_memory();
     let args: Vec<String> = std::env::args().collect();
     let path = args
         .get(1)

@@ -11,6 +11,7 @@ use std::time::Instant;
 use nerf::fast::{render_occupancy, render_rays_fast_timed, FastConfig, FastTrainer, StageTimes};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
+    nerf::keep_freed_memory();
     simd::from_env()?;
     let args: Vec<String> = std::env::args().collect();
     let path = args.get(1).ok_or("usage: fast_profile DATA [SECONDS]")?;

@@ -11,6 +11,7 @@ use std::time::Instant;
 use nerf::fast::{load_fast, render_occupancy, render_rays_fast};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
+    nerf::keep_freed_memory();
     let args: Vec<String> = std::env::args().collect();
     let (run, data) = match (args.get(1), args.get(2)) {
         (Some(r), Some(d)) => (r, d),

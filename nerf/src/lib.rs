@@ -63,6 +63,7 @@ mod config;
 mod error;
 pub mod fast;
 mod field;
+mod memory;
 mod model;
 mod render;
 mod train;
@@ -70,6 +71,7 @@ mod train;
 pub use config::{DensityActivation, ModelConfig, NerfConfig, RenderConfig, TrainConfig};
 pub use error::{Error, Result};
 pub use field::{FieldGrads, RadianceField, Workspace};
+pub use memory::keep_freed_memory;
 pub use model::{load_model, LoadedModel, Model};
 pub use render::{
     render_image, render_image_rays, render_rays, render_rays_with_progress, RenderedImage,
