@@ -21,7 +21,8 @@ mkdir -p "$OUT"
 log() { printf '\n==> %s (load %s)\n' "$*" "$(cut -d' ' -f1-3 /proc/loadavg)"; }
 
 lscpu | grep -E "Model name|Flags" | sed 's/Flags:.*\(avx512f\).*/Flags: ... avx512f .../' | cut -c1-120
-cargo build -q --release -p nerf-cli -p nerf --example fast_profile
+cargo build -q --release -p nerf-cli
+cargo build -q --release -p nerf --example fast_profile
 cargo bench -q -p benches --bench field2d --bench nerf_step --no-run 2>/dev/null
 
 if [ "$SKIP_TORCH" != 1 ]; then
