@@ -15,7 +15,14 @@
 //!   early termination) with its trainer, renderer and checkpoints; [`Model`] and
 //!   [`load_model`] render a checkpoint of either kind.
 //!
-//! # Speed, memory, accuracy (measured on the 2-core reference machine, 2026-12-13, quiet)
+//! # Speed, memory, accuracy
+//! On the 2-core AMD EPYC Zen 3 machine (AVX2 + FMA kernels, 2026-12-17, idle): the spec step
+//! at 10,000 rays x 64 samples takes 14.2 s (median of 5; PyTorch 2.15 in the same session:
+//! 30.8 s, 9.3 GB), 0.77 of the AVX2 FMA probe, 1.32 GB peak; the fast preset 0.087 s a step,
+//! 29.5 dB on lego's validation views after 60 s, 0.20 s a 200x200 frame (the README's
+//! "Speed on every CPU" table, `benches/torch/compare.sh`).
+//!
+//! On the Intel Sapphire Rapids machine (AVX-512, 2026-12-13, quiet, before the AVX2 kernels):
 //! - `cargo bench -p benches --bench nerf_step`: the spec step at 10,000 rays x 64 samples
 //!   (chunks of 1,024 rays) takes 10.2 s (median of 5; PyTorch on this machine kind: 24.2 s)
 //!   with 1.32 GB peak resident memory (PyTorch: 9.0 GB); at 1,024 rays 1.08 s (PyTorch: 3.0 s).
