@@ -100,7 +100,7 @@ impl fmt::Display for Path {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum Error {
     /// Not one of the four names.
-    #[error("{ENV}={0:?} is not a kernel path: use avx512, avx2, neon or scalar")]
+    #[error("{ENV}={0} is not a kernel path: use avx512, avx2, neon or scalar")]
     Unknown(String),
     /// A path this CPU cannot run.
     #[error("{ENV}={path}: this CPU cannot run it (it needs {needs}); supported here: {here}")]
