@@ -335,46 +335,43 @@ impl FastField {
                 format!("{} and {} values for {n} points", sigma.len(), h.len()),
             ));
         }
-        let od = self.grid.output_dim();
-        let rows = INFERENCE_BLOCK.min(n);
-        let mut enc = vec![0.0; rows * od];
-        for ((p, hb), sb) in points
-            .chunks(3 * INFERENCE_BLOCK)
-            .zip(h.chunks_mut(GEO * INFERENCE_BLOCK))
-            .zip(sigma.chunks_mut(INFERENCE_BLOCK))
-        {
-            let m = p.len() / 3;
-            self.grid.forward(p, &mut enc[..m * od])?;
-            self.density.forward_inference_into(&enc[..m * od], m, hb)?;
-            sigma_of(hb, sb);
-        }
-        Ok(())
+        self.infer(points, sigma, Some(h))
     }
 
     /// Inference: densities at `points: [n, 3]` (the network's other outputs are dropped block
     /// by block, never held for all points).
     pub fn density(&self, points: &[f32]) -> Result<Vec<f32>> {
         let mut sigma = vec![0.0; points.len() / 3];
-        self.infer_blocks(points, |b, hb| {
-            let m = hb.len() / GEO;
-            sigma_of(hb, &mut sigma[b * INFERENCE_BLOCK..][..m]);
-        })?;
+        self.infer(points, &mut sigma, None)?;
         Ok(sigma)
     }
 
-    /// Runs the hash grid and the density network over `points` in blocks of
-    /// [`INFERENCE_BLOCK`], handing block `b`'s outputs `[m, 16]` to `each(b, outputs)`.
-    fn infer_blocks(&self, points: &[f32], mut each: impl FnMut(usize, &[f32])) -> Result<()> {
+    /// The hash grid and the density network over `points` in blocks of [`INFERENCE_BLOCK`]:
+    /// densities into `sigma: [n]`, the network's outputs into `h: [n, 16]` when given (else
+    /// into one block's scratch).
+    fn infer(&self, points: &[f32], sigma: &mut [f32], mut h: Option<&mut [f32]>) -> Result<()> {
         let n = points.len() / 3;
         let od = self.grid.output_dim();
         let rows = INFERENCE_BLOCK.min(n);
-        let (mut enc, mut hb) = (vec![0.0; rows * od], vec![0.0; rows * GEO]);
-        for (b, p) in points.chunks(3 * INFERENCE_BLOCK).enumerate() {
+        let mut enc = vec![0.0; rows * od];
+        let mut scratch = if h.is_none() {
+            vec![0.0; rows * GEO]
+        } else {
+            Vec::new()
+        };
+        for (b, (p, sb)) in points
+            .chunks(3 * INFERENCE_BLOCK)
+            .zip(sigma.chunks_mut(INFERENCE_BLOCK))
+            .enumerate()
+        {
             let m = p.len() / 3;
+            let hb = match h.as_deref_mut() {
+                Some(h) => &mut h[b * GEO * INFERENCE_BLOCK..][..m * GEO],
+                None => &mut scratch[..m * GEO],
+            };
             self.grid.forward(p, &mut enc[..m * od])?;
-            self.density
-                .forward_inference_into(&enc[..m * od], m, &mut hb[..m * GEO])?;
-            each(b, &hb[..m * GEO]);
+            self.density.forward_inference_into(&enc[..m * od], m, hb)?;
+            sigma_of(hb, sb);
         }
         Ok(())
     }
