@@ -24,55 +24,26 @@
 //!
 //! `cargo bench -p benches --bench encoding_fast`. Throughput is in points per second.
 
+use camera::Aabb;
 use criterion::{black_box, criterion_main, BenchmarkGroup, Criterion, Throughput};
 use encoding::{huge_page_buffer, Encoding, HashGrid, HashGridConfig, SphericalHarmonics};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::time::{Duration, Instant};
 
+// `ray_points` and `BOX`, shared with the encoding crate's `hashgrid_paths` example.
+#[path = "../../encoding/examples/common/rays.rs"]
+mod rays;
+use rays::{ray_points, BOX};
+
 const ROWS: usize = 1 << 18;
 const RAYS: usize = 4096;
 const SAMPLES: usize = 32;
-const BOX: [[f32; 3]; 2] = [[-1.5; 3], [1.5; 3]];
 
 /// Seeded values in [lo, hi).
 fn uniform(n: usize, lo: f32, hi: f32, seed: u64) -> Vec<f32> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     (0..n).map(|_| rng.gen_range(lo..hi)).collect()
-}
-
-/// `rays` random lines through the box (a uniform point inside, a uniform direction), each
-/// clipped to the box and sampled at `samples` evenly spaced midpoints: `[rays * samples, 3]`
-/// in ray order.
-fn ray_points(rays: usize, samples: usize, seed: u64) -> Vec<f32> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut pts = Vec::with_capacity(rays * samples * 3);
-    for _ in 0..rays {
-        let o: [f32; 3] = std::array::from_fn(|a| rng.gen_range(BOX[0][a]..BOX[1][a]));
-        let d = loop {
-            let v: [f32; 3] = std::array::from_fn(|_| rng.gen_range(-1.0f32..1.0));
-            let r2 = v.iter().map(|c| c * c).sum::<f32>();
-            if r2 > 1e-4 && r2 <= 1.0 {
-                break v.map(|c| c / r2.sqrt());
-            }
-        };
-        // Slab intersection of o + t d with the box (o is inside, so t0 < 0 < t1).
-        let (mut t0, mut t1) = (f32::NEG_INFINITY, f32::INFINITY);
-        for a in 0..3 {
-            if d[a].abs() > 1e-9 {
-                let (ta, tb) = ((BOX[0][a] - o[a]) / d[a], (BOX[1][a] - o[a]) / d[a]);
-                t0 = t0.max(ta.min(tb));
-                t1 = t1.min(ta.max(tb));
-            }
-        }
-        for s in 0..samples {
-            let t = t0 + (t1 - t0) * (s as f32 + 0.5) / samples as f32;
-            for a in 0..3 {
-                pts.push((o[a] + t * d[a]).clamp(BOX[0][a], BOX[1][a]));
-            }
-        }
-    }
-    pts
 }
 
 /// The previous implementation, for the old/new ratio in the same run.
@@ -117,7 +88,9 @@ mod old {
 
     fn normalise(g: &HashGrid, xr: &[f32]) -> [f32; 3] {
         let b = g.aabb();
-        std::array::from_fn(|a| ((xr[a] - b[0][a]) * (1.0 / (b[1][a] - b[0][a]))).clamp(0.0, 1.0))
+        std::array::from_fn(|a| {
+            ((xr[a] - b.min()[a]) * (1.0 / (b.max()[a] - b.min()[a]))).clamp(0.0, 1.0)
+        })
     }
 
     fn corners(lv: &Level, u: [f32; 3]) -> ([usize; 8], [f32; 8]) {
@@ -315,8 +288,12 @@ fn bench_fast(c: &mut Criterion) {
         finest_resolution: 1024,
         ..HashGridConfig::default()
     };
-    let fast = HashGrid::new(fast_cfg, BOX).unwrap();
-    let default = HashGrid::new(HashGridConfig::default(), BOX).unwrap();
+    let fast = HashGrid::new(fast_cfg, Aabb::new(BOX[0], BOX[1]).unwrap()).unwrap();
+    let default = HashGrid::new(
+        HashGridConfig::default(),
+        Aabb::new(BOX[0], BOX[1]).unwrap(),
+    )
+    .unwrap();
     let rays = ray_points(RAYS, SAMPLES, 5);
     let random = uniform(ROWS * 3, -1.5, 1.5, 7);
     let nr = RAYS * SAMPLES;

@@ -232,27 +232,38 @@ fn bench_step_chunked(
     step.run(); // size the cache and fault its pages in
     let (t, probe) = measure(c, name, flops, 5, peak, &mut || step.run());
     let gemm_s = gemm_only_seconds(&step.net, n);
-    let (best, median) = (t[0], t[t.len() / 2]);
-    let gflops = |s: f64| flops as f64 / s / 1e9;
     println!(
-        "{name}: {:.2} GFLOP per step ({} params, cache {} bytes/row = {:.0} MB); \
-         best {:.1} ms = {:.1} GFLOP/s = {:.2} of peak; median {:.1} ms = {:.1} GFLOP/s = {:.2} of peak; \
-         best against the highest probe of its runs ({probe:.0}): {:.2}; \
+        "{name}: {:.2} GFLOP per step ({} params, cache {} bytes/row = {:.0} MB); {}; \
          the GEMMs alone (same shapes, no elementwise work or cache traffic): {:.1} ms = {:.1} GFLOP/s",
         flops as f64 / 1e9,
         step.net.num_params(),
         step.net.cache_bytes_per_row(),
         (step.net.cache_bytes_per_row() * n) as f64 / 1e6,
+        best_and_median(&t, flops, peak, probe, 1),
+        gemm_s * 1e3,
+        flops as f64 / gemm_s / 1e9,
+    );
+}
+
+/// The best and the median of the sorted run times `t` (milliseconds with `ms_digits`
+/// decimals) of a case of `flops`: their GFLOP/s and ratios to `peak`, and the best against
+/// `probe`, the highest probe of its runs.
+fn best_and_median(t: &[f64], flops: u64, peak: f64, probe: f64, ms_digits: usize) -> String {
+    let (best, median) = (t[0], t[t.len() / 2]);
+    let gflops = |s: f64| flops as f64 / s / 1e9;
+    format!(
+        "best {:.*} ms = {:.1} GFLOP/s = {:.2} of peak; median {:.*} ms = {:.1} GFLOP/s = {:.2} \
+         of peak; best against the highest probe of its runs ({probe:.0}): {:.2}",
+        ms_digits,
         best * 1e3,
         gflops(best),
         gflops(best) / peak,
+        ms_digits,
         median * 1e3,
         gflops(median),
         gflops(median) / peak,
         gflops(best) / probe,
-        gemm_s * 1e3,
-        gflops(gemm_s),
-    );
+    )
 }
 
 /// With `MLP_TUNE_CHUNKS` set: the trunk step (65,536 rows) and the 2D-field step (10,000
@@ -318,20 +329,10 @@ fn bench_fast_net(c: &mut Criterion, name: &str, config: MlpConfig, n: usize, pe
     };
     run();
     let (t, probe) = measure(c, name, flops, 3, peak, &mut run);
-    let (best, median) = (t[0], t[t.len() / 2]);
-    let gflops = |s: f64| flops as f64 / s / 1e9;
     println!(
-        "{name}: {:.2} GFLOP per forward + backward; best {:.2} ms = {:.1} GFLOP/s = {:.2} of peak; \
-         median {:.2} ms = {:.1} GFLOP/s = {:.2} of peak; best against the highest probe of its \
-         runs ({probe:.0}): {:.2}",
+        "{name}: {:.2} GFLOP per forward + backward; {}",
         flops as f64 / 1e9,
-        best * 1e3,
-        gflops(best),
-        gflops(best) / peak,
-        median * 1e3,
-        gflops(median),
-        gflops(median) / peak,
-        gflops(best) / probe,
+        best_and_median(&t, flops, peak, probe, 2),
     );
 }
 

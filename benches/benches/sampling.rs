@@ -7,10 +7,11 @@
 // `criterion_main!` generates an undocumented `main`.
 #![allow(missing_docs)]
 
+use camera::Aabb;
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use sampling::{importance, points, points_into, ray_aabb, stratified, Aabb, Bounds, Mode};
+use sampling::{importance, points, points_into, ray_aabb, stratified, Bounds, Mode};
 use std::time::Duration;
 
 const RAYS: usize = 10_000;

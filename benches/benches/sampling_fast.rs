@@ -17,10 +17,11 @@
 #[path = "../../sampling/tests/old_march/mod.rs"]
 mod old_march;
 
+use camera::Aabb;
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use sampling::{march, Aabb, MarchConfig, OccupancyGrid};
+use sampling::{march, MarchConfig, OccupancyGrid};
 use std::time::Duration;
 
 /// Seeded rays: origins on a sphere of radius 4, unit directions towards a random point of

@@ -6,39 +6,20 @@
 use std::time::Duration;
 
 use criterion::{black_box, criterion_main, Criterion, Throughput};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use volume::{composite_backward_into, composite_into, CompositeGrads, CompositeInput};
+
+mod composite_data;
+use composite_data::Data;
 
 const RAYS: usize = 10_000;
 const SAMPLES: usize = 64;
 
-struct Data {
-    sigmas: Vec<f32>,
-    rgbs: Vec<f32>,
-    deltas: Vec<f32>,
-    t: Vec<f32>,
-    grad_rgb: Vec<f32>,
-    grad_depth: Vec<f32>,
-}
-
 /// The spec NeRF's shape: 64 stratified samples in [2, 6], densities as a ReLU head puts out.
 fn data() -> Data {
     let mut rng = ChaCha8Rng::seed_from_u64(0x7010);
-    let n = RAYS * SAMPLES;
-    let step = 4.0 / SAMPLES as f32;
-    Data {
-        sigmas: (0..n)
-            .map(|_| rng.gen_range(0.0..10.0f32).max(0.0))
-            .collect(),
-        rgbs: (0..3 * n).map(|_| rng.gen_range(0.0..1.0)).collect(),
-        deltas: (0..n).map(|_| step * rng.gen_range(0.5..1.5)).collect(),
-        t: (0..n)
-            .map(|i| 2.0 + step * ((i % SAMPLES) as f32 + 0.5))
-            .collect(),
-        grad_rgb: (0..3 * RAYS).map(|_| rng.gen_range(-1.0..1.0)).collect(),
-        grad_depth: (0..RAYS).map(|_| rng.gen_range(-1.0..1.0)).collect(),
-    }
+    composite_data::data(&mut rng, &[SAMPLES as u32; RAYS], 4.0 / SAMPLES as f32)
 }
 
 fn bench(c: &mut Criterion) {

@@ -10,53 +10,61 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use volume::{composite_packed_backward_into, composite_packed_into, CompositeGrads, PackedInput};
 
+mod composite_data;
+use composite_data::Data;
+
 const RAYS: usize = 10_000;
 const MAX_SAMPLES: usize = 64;
 const EARLY_STOP: f32 = 1e-4;
 
-struct Data {
-    offsets: Vec<u32>,
-    sigmas: Vec<f32>,
-    rgbs: Vec<f32>,
-    deltas: Vec<f32>,
-    t: Vec<f32>,
-    grad_rgb: Vec<f32>,
-    grad_depth: Vec<f32>,
-}
-
-/// Samples in [2, 6] with the spec's step 4/64 (jittered), densities uniform in [0, 10] as a
-/// ReLU head puts out: about 0.3 optical depth per sample, so a full 64-sample ray falls below
-/// `T = 1e-4` after about 30 samples.
-fn data() -> Data {
+/// The rays' sample offsets (CSR) and their samples in [2, 6] with the spec's step 4/64
+/// (jittered), densities uniform in [0, 10] as a ReLU head puts out: about 0.3 optical depth
+/// per sample, so a full 64-sample ray falls below `T = 1e-4` after about 30 samples.
+fn data() -> (Vec<u32>, Data) {
     let mut rng = ChaCha8Rng::seed_from_u64(0x7011);
+    let lens: Vec<u32> = (0..RAYS)
+        .map(|_| rng.gen_range(1..=MAX_SAMPLES as u32))
+        .collect();
     let mut offsets = vec![0u32];
-    for _ in 0..RAYS {
-        let len = rng.gen_range(1..=MAX_SAMPLES as u32);
+    for len in &lens {
         offsets.push(offsets.last().unwrap() + len);
     }
-    let n = *offsets.last().unwrap() as usize;
-    let step = 4.0 / MAX_SAMPLES as f32;
-    let mut t = Vec::with_capacity(n);
-    for w in offsets.windows(2) {
-        t.extend((0..w[1] - w[0]).map(|i| 2.0 + step * (i as f32 + 0.5)));
-    }
-    Data {
-        sigmas: (0..n).map(|_| rng.gen_range(0.0..10.0f32)).collect(),
-        rgbs: (0..3 * n).map(|_| rng.gen_range(0.0..1.0)).collect(),
-        deltas: (0..n).map(|_| step * rng.gen_range(0.5..1.5)).collect(),
-        t,
-        grad_rgb: (0..3 * RAYS).map(|_| rng.gen_range(-1.0..1.0)).collect(),
-        grad_depth: (0..RAYS).map(|_| rng.gen_range(-1.0..1.0)).collect(),
-        offsets,
+    let d = composite_data::data(&mut rng, &lens, 4.0 / MAX_SAMPLES as f32);
+    (offsets, d)
+}
+
+/// The forward's outputs, allocated once.
+struct Outputs {
+    rgb: Vec<f32>,
+    depth: Vec<f32>,
+    opacity: Vec<f32>,
+    used: Vec<u32>,
+}
+
+impl Outputs {
+    /// The packed forward of `input` into these buffers.
+    fn forward(&mut self, input: &PackedInput<'_>) {
+        composite_packed_into(
+            input,
+            &mut self.rgb,
+            Some(&mut self.depth),
+            &mut self.opacity,
+            Some(&mut self.used),
+        )
+        .unwrap();
     }
 }
 
 fn bench(c: &mut Criterion) {
-    let d = data();
+    let (offsets, d) = data();
     let n = d.sigmas.len();
-    let base = PackedInput::new(&d.offsets, &d.sigmas, &d.rgbs, &d.deltas).with_t(&d.t);
-    let (mut rgb, mut depth, mut opacity) = (vec![0.0; 3 * RAYS], vec![0.0; RAYS], vec![0.0; RAYS]);
-    let mut used = vec![0u32; RAYS];
+    let base = PackedInput::new(&offsets, &d.sigmas, &d.rgbs, &d.deltas).with_t(&d.t);
+    let mut out = Outputs {
+        rgb: vec![0.0; 3 * RAYS],
+        depth: vec![0.0; RAYS],
+        opacity: vec![0.0; RAYS],
+        used: vec![0u32; RAYS],
+    };
     let (mut gs, mut gr) = (vec![0.0; n], vec![0.0; 3 * n]);
     let grads = CompositeGrads {
         rgb: &d.grad_rgb,
@@ -64,15 +72,8 @@ fn bench(c: &mut Criterion) {
         opacity: None,
     };
     let stopped = base.with_early_stop(EARLY_STOP);
-    composite_packed_into(
-        &stopped,
-        &mut rgb,
-        Some(&mut depth),
-        &mut opacity,
-        Some(&mut used),
-    )
-    .unwrap();
-    let kept: u64 = used.iter().map(|&u| u as u64).sum();
+    out.forward(&stopped);
+    let kept: u64 = out.used.iter().map(|&u| u as u64).sum();
     eprintln!(
         "volume_packed: {RAYS} rays, {n} samples ({:.1} per ray); early stop at {EARLY_STOP} keeps {kept} ({:.1}%)",
         n as f64 / RAYS as f64,
@@ -84,27 +85,11 @@ fn bench(c: &mut Criterion) {
     g.throughput(Throughput::Elements(n as u64));
     for (name, input) in [("early_stop_1e-4", stopped), ("no_early_stop", base)] {
         g.bench_function(format!("packed_forward_1to64x10000_{name}"), |b| {
-            b.iter(|| {
-                composite_packed_into(
-                    black_box(&input),
-                    &mut rgb,
-                    Some(&mut depth),
-                    &mut opacity,
-                    Some(&mut used),
-                )
-                .unwrap();
-            })
+            b.iter(|| out.forward(black_box(&input)))
         });
         g.bench_function(format!("packed_forward_backward_1to64x10000_{name}"), |b| {
             b.iter(|| {
-                composite_packed_into(
-                    black_box(&input),
-                    &mut rgb,
-                    Some(&mut depth),
-                    &mut opacity,
-                    Some(&mut used),
-                )
-                .unwrap();
+                out.forward(black_box(&input));
                 composite_packed_backward_into(black_box(&input), &grads, &mut gs, &mut gr)
                     .unwrap();
             })

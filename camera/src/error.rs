@@ -141,6 +141,19 @@ pub enum Error {
         /// The unit view direction.
         forward: [f32; 3],
     },
+    /// A box with `min > max` on some axis.
+    #[error("box min must be <= max on every axis, got min {min} > max {max} on axis {axis}")]
+    BoxMinAboveMax {
+        /// The axis (0 = x, 1 = y, 2 = z).
+        axis: usize,
+        /// The minimum on that axis.
+        min: f32,
+        /// The maximum on that axis.
+        max: f32,
+    },
+    /// A ray whose direction is the zero vector.
+    #[error("ray direction must be non-zero, got (0, 0, 0)")]
+    ZeroDirection,
     /// An orbit radius that is not finite or not > 0.
     #[error("orbit radius must be finite and > 0, got {0}")]
     InvalidRadius(f32),
@@ -150,6 +163,9 @@ pub enum Error {
     /// An orbit of zero poses.
     #[error("orbit needs at least one pose, got n = 0")]
     ZeroPoses,
+    /// An orbit like a set of cameras ([`crate::Pose::orbit_like`]) without any camera.
+    #[error("no cameras to place an orbit by")]
+    NoCameras,
     /// An integer pixel outside the image.
     #[error("pixel ({u}, {v}) lies outside the {width}x{height} image")]
     PixelOutOfBounds {

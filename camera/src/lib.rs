@@ -1,5 +1,5 @@
-//! Pinhole camera maths for NeRF: intrinsics `K`, rigid camera-to-world poses, and batched
-//! pixel-to-ray conversion.
+//! Pinhole camera maths for NeRF: intrinsics `K`, rigid camera-to-world poses, batched
+//! pixel-to-ray conversion, and the scene's axis-aligned box ([`Aabb`]) that rays cross.
 //!
 //! # Conventions
 //! - Camera frame: OpenCV, +x right, +y down, +z forward. Loaders of OpenGL/Blender poses
@@ -49,6 +49,7 @@
 //! ```
 #![deny(missing_docs)]
 
+mod aabb;
 mod distortion;
 mod error;
 mod intrinsics;
@@ -56,6 +57,7 @@ mod look_at;
 mod pose;
 mod ray;
 
+pub use aabb::{Aabb, RayBoxHit};
 pub use distortion::{
     image_rays_distorted, pixel_to_ray_distorted, Distortion, UNDISTORT_MAX_ITERATIONS,
 };

@@ -138,6 +138,48 @@ impl Pose {
             })
             .collect()
     }
+
+    /// `n` poses on an orbit around the world origin (world +z up, [`Pose::orbit`]) at the mean
+    /// distance from the origin and the mean elevation of `cameras` (elevation clamped to
+    /// +-80 degrees so that the orbit is defined): a camera path like the data's cameras, for
+    /// data that brings no test poses.
+    ///
+    /// ```
+    /// use camera::Pose;
+    /// let cams = Pose::orbit(3.0, 0.4, 7, [0.0; 3], [0.0, 0.0, 1.0])?;
+    /// let path = Pose::orbit_like(&cams, 5)?;
+    /// let [x, y, z] = path[0].origin();
+    /// assert!(((x * x + y * y + z * z).sqrt() - 3.0).abs() < 1e-4);
+    /// # Ok::<(), camera::Error>(())
+    /// ```
+    ///
+    /// Errors: [`Error::NoCameras`] for no cameras, and those of [`Pose::orbit`] (`n == 0`, the
+    /// cameras' mean distance 0).
+    pub fn orbit_like(cameras: &[Pose], n: usize) -> Result<Vec<Self>> {
+        if cameras.is_empty() {
+            return Err(Error::NoCameras);
+        }
+        let (mut radius, mut elevation) = (0.0f64, 0.0f64);
+        for p in cameras {
+            let [x, y, z] = p.origin().map(f64::from);
+            let r = (x * x + y * y + z * z).sqrt();
+            radius += r;
+            if r > 0.0 {
+                elevation += (z / r).clamp(-1.0, 1.0).asin();
+            }
+        }
+        let m = cameras.len() as f64;
+        let (radius, elevation) = (radius / m, elevation / m);
+        let limit = 80f64.to_radians();
+        let elevation = elevation.clamp(-limit, limit);
+        Pose::orbit(
+            radius as f32,
+            elevation as f32,
+            n,
+            [0.0; 3],
+            [0.0, 0.0, 1.0],
+        )
+    }
 }
 
 #[cfg(test)]
@@ -181,5 +223,19 @@ mod tests {
         ));
         assert_eq!(Pose::orbit(1.0, 0.0, 0, [0.0; 3], z), Err(Error::ZeroPoses));
         assert!(Pose::orbit(1.0, 0.0, 3, [0.0; 3], [0.0; 3]).is_err());
+    }
+
+    #[test]
+    fn orbit_like_matches_the_radius_and_elevation_of_an_orbit() {
+        let cams = Pose::orbit(3.0, 0.4, 7, [0.0; 3], [0.0, 0.0, 1.0]).unwrap();
+        let orbit = Pose::orbit_like(&cams, 5).unwrap();
+        assert_eq!(orbit.len(), 5);
+        for p in &orbit {
+            let [x, y, z] = p.origin();
+            let r = (x * x + y * y + z * z).sqrt();
+            assert!((r - 3.0).abs() < 1e-4, "radius {r}");
+            assert!(((z / r).asin() - 0.4).abs() < 1e-4, "elevation");
+        }
+        assert!(Pose::orbit_like(&[], 3).is_err());
     }
 }

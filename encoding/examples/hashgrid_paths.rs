@@ -12,41 +12,20 @@
 //! Sizes are the fast preset's: 16 levels, F = 2, T = 2^17, base 16, finest 512 and 1024,
 //! points along random rays through the box in ray order (as a training step orders them).
 
+use camera::Aabb;
 use encoding::{huge_page_buffer, Encoding, HashGrid, HashGridConfig};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
 
-const BOX: [[f32; 3]; 2] = [[-1.5; 3], [1.5; 3]];
+// `ray_points` and `BOX`, shared with the `encoding_fast` bench of `benches`.
+#[path = "common/rays.rs"]
+mod rays;
+use rays::BOX;
 
 /// `n` points: random lines through the box, 32 evenly spaced samples each, in ray order.
 fn ray_points(n: usize, seed: u64) -> Vec<f32> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut pts = Vec::with_capacity(n * 3);
-    while pts.len() < n * 3 {
-        let o: [f32; 3] = std::array::from_fn(|a| rng.gen_range(BOX[0][a]..BOX[1][a]));
-        let d: [f32; 3] = loop {
-            let v: [f32; 3] = std::array::from_fn(|_| rng.gen_range(-1.0f32..1.0));
-            let r2 = v.iter().map(|c| c * c).sum::<f32>();
-            if r2 > 1e-4 && r2 <= 1.0 {
-                break v.map(|c| c / r2.sqrt());
-            }
-        };
-        let (mut t0, mut t1) = (f32::NEG_INFINITY, f32::INFINITY);
-        for a in 0..3 {
-            if d[a].abs() > 1e-9 {
-                let (ta, tb) = ((BOX[0][a] - o[a]) / d[a], (BOX[1][a] - o[a]) / d[a]);
-                t0 = t0.max(ta.min(tb));
-                t1 = t1.min(ta.max(tb));
-            }
-        }
-        for s in 0..32 {
-            let t = t0 + (t1 - t0) * (s as f32 + 0.5) / 32.0;
-            for a in 0..3 {
-                pts.push((o[a] + t * d[a]).clamp(BOX[0][a], BOX[1][a]));
-            }
-        }
-    }
+    let mut pts = rays::ray_points(n.div_ceil(32), 32, seed);
     pts.truncate(n * 3);
     pts
 }
@@ -122,7 +101,7 @@ fn main() {
             finest_resolution: finest,
             seed: 0,
         };
-        let grid = HashGrid::new(cfg, BOX).unwrap();
+        let grid = HashGrid::new(cfg, Aabb::new(BOX[0], BOX[1]).unwrap()).unwrap();
         let x = ray_points(n, 5);
         let od = grid.output_dim();
         let mut rng = ChaCha8Rng::seed_from_u64(8);

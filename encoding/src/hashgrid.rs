@@ -7,6 +7,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
+use camera::Aabb;
 use simd::Path;
 
 use crate::{validate, Encoding, Error};
@@ -203,11 +204,12 @@ struct Level {
 /// the upper cell (from inside the box on its faces).
 ///
 /// ```
+/// use camera::Aabb;
 /// use encoding::{Encoding, HashGrid, HashGridConfig};
 ///
 /// let cfg = HashGridConfig { levels: 4, log2_table_size: 12, base_resolution: 4,
 ///                            finest_resolution: 32, ..HashGridConfig::default() };
-/// let grid = HashGrid::new(cfg, [[-1.0; 3], [1.0; 3]])?;
+/// let grid = HashGrid::new(cfg, Aabb::new([-1.0; 3], [1.0; 3]).unwrap())?;
 /// assert_eq!(grid.output_dim(), 8); // 4 levels x 2 features
 /// let x = [0.1f32, -0.2, 0.3, 0.9, 0.0, -0.5]; // two points
 /// let y = grid.encode(&x)?;
@@ -325,22 +327,22 @@ struct Level {
 #[derive(Clone, Debug, PartialEq)]
 pub struct HashGrid {
     config: HashGridConfig,
-    aabb: [[f32; 3]; 2],
+    aabb: Aabb,
     inv_extent: [f32; 3],
     levels: Vec<Level>,
     params: Vec<f32>,
 }
 
 impl HashGrid {
-    /// A hash grid over the box `aabb = [min, max]`, tables initialised from `config.seed`.
+    /// A hash grid over the box `aabb`, tables initialised from `config.seed`.
     ///
-    /// Errors: an invalid config (see [`HashGridConfig::validate`]), or a box with a
-    /// non-finite bound or `min >= max` on some axis.
-    pub fn new(config: HashGridConfig, aabb: [[f32; 3]; 2]) -> Result<Self, Error> {
+    /// Errors: an invalid config (see [`HashGridConfig::validate`]), or a box that is flat
+    /// (`min == max`) on some axis or whose extent overflows `f32`.
+    pub fn new(config: HashGridConfig, aabb: Aabb) -> Result<Self, Error> {
         config.validate()?;
         let mut inv_extent = [0.0f32; 3];
         for a in 0..3 {
-            let (lo, hi) = (aabb[0][a], aabb[1][a]);
+            let (lo, hi) = (aabb.min()[a], aabb.max()[a]);
             let ext = hi - lo;
             if !(lo.is_finite() && hi.is_finite() && ext > 0.0 && ext.is_finite()) {
                 return Err(Error::BadAabb {
@@ -393,8 +395,8 @@ impl HashGrid {
         &self.config
     }
 
-    /// The box `[min, max]` that maps to `[0, 1]^3`.
-    pub fn aabb(&self) -> [[f32; 3]; 2] {
+    /// The box that maps to `[0, 1]^3`.
+    pub fn aabb(&self) -> Aabb {
         self.aabb
     }
 
@@ -431,7 +433,7 @@ impl HashGrid {
         let mut u = [0.0f32; 3];
         let mut inside = [false; 3];
         for a in 0..3 {
-            let v = (xr[a] - self.aabb[0][a]) * self.inv_extent[a];
+            let v = (xr[a] - self.aabb.min()[a]) * self.inv_extent[a];
             inside[a] = (0.0..=1.0).contains(&v);
             u[a] = v.clamp(0.0, 1.0);
         }
@@ -447,11 +449,9 @@ impl HashGrid {
     pub fn forward_on(&self, path: Path, x: &[f32], out: &mut [f32]) -> Result<(), Error> {
         let isa = isa_of(path)?;
         let od = self.output_dim();
-        validate::forward_args(x, 3, out, od)?;
-        validate::for_row_tasks(x, 3, out, od, ROWS_PER_TASK, |xc, oc| {
+        validate::run_forward(x, 3, out, od, ROWS_PER_TASK, |xc, oc| {
             self.forward_rows(isa, xc, oc)
-        });
-        Ok(())
+        })
     }
 
     /// [`Encoding::backward`] on the kernels of `path` (the trait's method runs
@@ -508,7 +508,7 @@ impl HashGrid {
         let mut ks = [Corners::new(), Corners::new()];
         for (xb, ob) in x.chunks(BLOCK * 3).zip(out.chunks_mut(BLOCK * od)) {
             let m = xb.len() / 3;
-            coords.load(xb, &self.aabb[0], &self.inv_extent);
+            coords.load(xb, &self.aabb.min(), &self.inv_extent);
             ks[0].compute_on(isa, &self.levels[0], &coords);
             for (l, lv) in self.levels.iter().enumerate() {
                 let [k0, k1] = &mut ks;
@@ -558,7 +558,7 @@ impl HashGrid {
             if na == 0 {
                 continue;
             }
-            coords.load(xb, &self.aabb[0], &self.inv_extent);
+            coords.load(xb, &self.aabb.min(), &self.inv_extent);
             ks[0].compute_on(isa, &self.levels[group[active[0]].0], &coords);
             // As in the forward: the next active level's corners first, for its prefetch.
             for a in 0..na {
@@ -819,7 +819,7 @@ mod tests {
         // floor(16 * 1.381913^l)
         assert_eq!(&res[..6], &[16, 22, 30, 42, 58, 80]);
         assert_eq!(res[15], 2048);
-        let g = HashGrid::new(c, [[0.0; 3], [1.0; 3]]).unwrap();
+        let g = HashGrid::new(c, Aabb::new([0.0; 3], [1.0; 3]).unwrap()).unwrap();
         // 58: 59^3 = 205379 <= 2^19 (dense); 80: 81^3 = 531441 > 524288 (hashed)
         assert!(g.level_is_dense(4) && !g.level_is_dense(5));
         assert_eq!(g.level_entries(0), 17 * 17 * 17);
@@ -842,7 +842,7 @@ mod tests {
             finest_resolution: 16,
             ..HashGridConfig::default()
         };
-        let b = [[0.0; 3], [1.0; 3]];
+        let b = Aabb::new([0.0; 3], [1.0; 3]).unwrap();
         let a = HashGrid::new(c, b).unwrap();
         assert_eq!(a, HashGrid::new(c, b).unwrap());
         let other = HashGrid::new(HashGridConfig { seed: 1, ..c }, b).unwrap();
@@ -852,7 +852,7 @@ mod tests {
     #[test]
     fn bad_configurations_are_errors() {
         let ok = HashGridConfig::default();
-        let b = [[0.0; 3], [1.0; 3]];
+        let b = Aabb::new([0.0; 3], [1.0; 3]).unwrap();
         let e = HashGrid::new(HashGridConfig { levels: 0, ..ok }, b).unwrap_err();
         assert_eq!(e.to_string(), "levels must be in 1..=32, got 0");
         let e = HashGrid::new(
@@ -893,12 +893,14 @@ mod tests {
         ] {
             assert!(matches!(HashGrid::new(c, b), Err(Error::OutOfRange { .. })));
         }
-        let e = HashGrid::new(ok, [[0.0, 1.0, 0.0], [1.0, 1.0, 1.0]]).unwrap_err();
+        let e =
+            HashGrid::new(ok, Aabb::new([0.0, 1.0, 0.0], [1.0, 1.0, 1.0]).unwrap()).unwrap_err();
         assert_eq!(
             e.to_string(),
             "aabb must have finite min < max on every axis; axis 1 has min 1, max 1"
         );
-        assert!(HashGrid::new(ok, [[0.0, 0.0, f32::NAN], [1.0; 3]]).is_err());
+        // A non-finite box is refused before it reaches a grid.
+        assert!(Aabb::new([0.0, 0.0, f32::NAN], [1.0; 3]).is_err());
     }
 
     #[test]
@@ -910,7 +912,7 @@ mod tests {
             finest_resolution: 4,
             ..HashGridConfig::default()
         };
-        let g = HashGrid::new(c, [[0.0; 3], [1.0; 3]]).unwrap();
+        let g = HashGrid::new(c, Aabb::new([0.0; 3], [1.0; 3]).unwrap()).unwrap();
         let np = g.num_params();
         let mut out = vec![0.0; 4];
         assert!(matches!(

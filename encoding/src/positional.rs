@@ -273,34 +273,7 @@ impl Encoding for PositionalEncoding {
         self.dims * (usize::from(self.include_input) + 2 * self.num_freqs)
     }
 
-    fn forward(&self, x: &[f32], out: &mut [f32]) -> Result<(), Error> {
-        let (d, od) = (self.dims, self.output_dim());
-        validate::forward_args(x, d, out, od)?;
-        validate::for_row_tasks(x, d, out, od, ROWS_PER_TASK, |xc, oc| {
-            self.forward_rows(xc, oc)
-        });
-        Ok(())
-    }
-
-    fn backward(
-        &self,
-        x: &[f32],
-        grad_out: &[f32],
-        grad_x: Option<&mut [f32]>,
-        grad_params: &mut [f32],
-    ) -> Result<(), Error> {
-        let (d, od) = (self.dims, self.output_dim());
-        // `x` is checked finite with or without `grad_x`, as the trait documents: a non-finite
-        // `x` is an error even when there is nothing to write (one read of `x`, no trig).
-        validate::backward_args(x, d, grad_out, od, grad_x.as_deref(), grad_params, 0)?;
-        let Some(gx) = grad_x else {
-            return Ok(());
-        };
-        validate::for_row_tasks_backward(x, d, grad_out, od, gx, ROWS_PER_TASK, |xc, gc, gxc| {
-            self.backward_rows(xc, gc, gxc)
-        });
-        Ok(())
-    }
+    validate::row_wise_forward_backward!(ROWS_PER_TASK);
 }
 
 #[cfg(test)]

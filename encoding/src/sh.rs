@@ -158,32 +158,7 @@ impl Encoding for SphericalHarmonics {
         self.degree * self.degree
     }
 
-    fn forward(&self, x: &[f32], out: &mut [f32]) -> Result<(), Error> {
-        let od = self.output_dim();
-        validate::forward_args(x, 3, out, od)?;
-        validate::for_row_tasks(x, 3, out, od, ROWS_PER_TASK, |xc, oc| {
-            self.forward_rows(xc, oc)
-        });
-        Ok(())
-    }
-
-    fn backward(
-        &self,
-        x: &[f32],
-        grad_out: &[f32],
-        grad_x: Option<&mut [f32]>,
-        grad_params: &mut [f32],
-    ) -> Result<(), Error> {
-        let od = self.output_dim();
-        validate::backward_args(x, 3, grad_out, od, grad_x.as_deref(), grad_params, 0)?;
-        let Some(gx) = grad_x else {
-            return Ok(());
-        };
-        validate::for_row_tasks_backward(x, 3, grad_out, od, gx, ROWS_PER_TASK, |xc, gc, gxc| {
-            self.backward_rows(xc, gc, gxc)
-        });
-        Ok(())
-    }
+    validate::row_wise_forward_backward!(ROWS_PER_TASK);
 }
 
 #[cfg(test)]

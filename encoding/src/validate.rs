@@ -43,28 +43,10 @@ pub(crate) fn backward_args(
     Ok(n)
 }
 
-/// Runs `f(x_rows, out_rows)` over tasks of `rows_per_task` rows (`x: [n, d]`,
-/// `out: [n, od]`), in parallel when there is more than one task. Each row is computed on its
-/// own, so the result does not depend on the thread count.
-pub(crate) fn for_row_tasks(
-    x: &[f32],
-    d: usize,
-    out: &mut [f32],
-    od: usize,
-    rows_per_task: usize,
-    f: impl Fn(&[f32], &mut [f32]) + Sync + Send,
-) {
-    if x.len() <= rows_per_task * d {
-        f(x, out);
-    } else {
-        x.par_chunks(rows_per_task * d)
-            .zip(out.par_chunks_mut(rows_per_task * od))
-            .for_each(|(xc, oc)| f(xc, oc));
-    }
-}
-
-/// [`for_row_tasks`] with a second input `g: [n, od]` and the output `gx: [n, d]` (the shape
-/// of a backward to the input).
+/// Runs `f(x_rows, g_rows, gx_rows)` over tasks of `rows_per_task` rows (`x: [n, d]`,
+/// `g: [n, od]`, `gx: [n, d]`: the shape of a backward to the input), in parallel when there
+/// is more than one task. Each row is computed on its own, so the result does not depend on
+/// the thread count.
 pub(crate) fn for_row_tasks_backward(
     x: &[f32],
     d: usize,
@@ -83,6 +65,88 @@ pub(crate) fn for_row_tasks_backward(
             .for_each(|((xc, gc), gxc)| f(xc, gc, gxc));
     }
 }
+
+/// A whole row-wise forward: the checks of [`forward_args`], then `f(x_rows, out_rows)` over
+/// tasks of `rows_per_task` rows (`x: [n, d]`, `out: [n, od]`), in parallel when there is more
+/// than one task. Each row is computed on its own, so the result does not depend on the thread
+/// count.
+pub(crate) fn run_forward(
+    x: &[f32],
+    d: usize,
+    out: &mut [f32],
+    od: usize,
+    rows_per_task: usize,
+    f: impl Fn(&[f32], &mut [f32]) + Sync + Send,
+) -> Result<(), Error> {
+    forward_args(x, d, out, od)?;
+    if x.len() <= rows_per_task * d {
+        f(x, out);
+    } else {
+        x.par_chunks(rows_per_task * d)
+            .zip(out.par_chunks_mut(rows_per_task * od))
+            .for_each(|(xc, oc)| f(xc, oc));
+    }
+    Ok(())
+}
+
+/// A whole backward of a parameter-free row-wise encoding: the checks of [`backward_args`]
+/// (no parameters; `x` is checked finite with or without `grad_x`, as the trait documents: a
+/// non-finite `x` is an error even when there is nothing to write), then, when `grad_x` is
+/// given, `f(x_rows, grad_out_rows, grad_x_rows)` over [`for_row_tasks_backward`] of
+/// `rows_per_task` rows.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn run_backward_to_x(
+    x: &[f32],
+    d: usize,
+    grad_out: &[f32],
+    od: usize,
+    grad_x: Option<&mut [f32]>,
+    grad_params: &[f32],
+    rows_per_task: usize,
+    f: impl Fn(&[f32], &[f32], &mut [f32]) + Sync + Send,
+) -> Result<(), Error> {
+    backward_args(x, d, grad_out, od, grad_x.as_deref(), grad_params, 0)?;
+    if let Some(gx) = grad_x {
+        for_row_tasks_backward(x, d, grad_out, od, gx, rows_per_task, f);
+    }
+    Ok(())
+}
+
+/// Inside the `impl Encoding` of a parameter-free encoding computed row by row by its methods
+/// `forward_rows(x, out)` and `backward_rows(x, grad_out, grad_x)`: the trait's `forward` and
+/// `backward`, by [`run_forward`] and [`run_backward_to_x`] over tasks of `$rows_per_task` rows
+/// of `self.input_dim()` inputs and `self.output_dim()` outputs.
+macro_rules! row_wise_forward_backward {
+    ($rows_per_task:expr) => {
+        fn forward(&self, x: &[f32], out: &mut [f32]) -> Result<(), $crate::Error> {
+            let (d, od) = (self.input_dim(), self.output_dim());
+            $crate::validate::run_forward(x, d, out, od, $rows_per_task, |xc, oc| {
+                self.forward_rows(xc, oc)
+            })
+        }
+
+        fn backward(
+            &self,
+            x: &[f32],
+            grad_out: &[f32],
+            grad_x: Option<&mut [f32]>,
+            grad_params: &mut [f32],
+        ) -> Result<(), $crate::Error> {
+            let (d, od) = (self.input_dim(), self.output_dim());
+            $crate::validate::run_backward_to_x(
+                x,
+                d,
+                grad_out,
+                od,
+                grad_x,
+                grad_params,
+                $rows_per_task,
+                |xc, gc, gxc| self.backward_rows(xc, gc, gxc),
+            )
+        }
+    };
+}
+pub(crate) use row_wise_forward_backward;
 
 /// Number of rows of `a` (named `name`) with rows of `width` values.
 pub(crate) fn rows(name: &'static str, a: &[f32], width: usize) -> Result<usize, Error> {

@@ -7,6 +7,9 @@
 //! straddles a kink: the harness detects and skips those coordinates, so the checks allow a
 //! small skipped fraction. For dL/dparams the encoding is linear, so any step works.
 
+mod common;
+
+use camera::Aabb;
 use encoding::{Encoding, Error, HashGrid, HashGridConfig};
 use gradcheck::{assert_gradients, check, Config, Differentiable};
 use proptest::prelude::*;
@@ -23,7 +26,7 @@ fn small_grid() -> HashGrid {
         finest_resolution: 8,
         seed: 3,
     };
-    let mut g = HashGrid::new(cfg, [[-1.0; 3], [1.0; 3]]).unwrap();
+    let mut g = HashGrid::new(cfg, Aabb::new([-1.0; 3], [1.0; 3]).unwrap()).unwrap();
     for (i, p) in g.params_mut().iter_mut().enumerate() {
         *p = ((i * 7919 + 13) % 2001) as f32 / 1000.0 - 1.0;
     }
@@ -104,7 +107,7 @@ fn one_level_dense_grid_by_hand() {
         finest_resolution: 1,
         seed: 0,
     };
-    let mut g = HashGrid::new(cfg, [[0.0; 3], [1.0; 3]]).unwrap();
+    let mut g = HashGrid::new(cfg, Aabb::new([0.0; 3], [1.0; 3]).unwrap()).unwrap();
     assert!(g.level_is_dense(0));
     assert_eq!(g.num_params(), 8);
     g.params_mut()
@@ -146,7 +149,7 @@ fn box_centre_of_a_two_cell_grid_is_a_vertex() {
         finest_resolution: 2,
         seed: 0,
     };
-    let mut g = HashGrid::new(cfg, [[-1.0; 3], [1.0; 3]]).unwrap();
+    let mut g = HashGrid::new(cfg, Aabb::new([-1.0; 3], [1.0; 3]).unwrap()).unwrap();
     assert_eq!(g.num_params(), 27);
     for (i, p) in g.params_mut().iter_mut().enumerate() {
         *p = i as f32;
@@ -174,7 +177,7 @@ fn hashed_level_uses_the_instant_ngp_hash() {
         finest_resolution: 8,
         seed: 0,
     };
-    let mut g = HashGrid::new(cfg, [[0.0; 3], [8.0; 3]]).unwrap();
+    let mut g = HashGrid::new(cfg, Aabb::new([0.0; 3], [8.0; 3]).unwrap()).unwrap();
     assert!(!g.level_is_dense(0));
     assert_eq!(g.num_params(), 64);
     g.params_mut().fill(0.0);
@@ -335,7 +338,7 @@ fn results_are_bit_identical_for_any_thread_count() {
         finest_resolution: 128,
         seed: 11,
     };
-    let g = HashGrid::new(cfg, [[-2.0; 3], [2.0; 3]]).unwrap();
+    let g = HashGrid::new(cfg, Aabb::new([-2.0; 3], [2.0; 3]).unwrap()).unwrap();
     let n = 20_000;
     let x: Vec<f32> = (0..3 * n)
         .map(|i| ((i as u64 * 2_654_435_761) % 100_003) as f32 / 25_000.0 - 2.0)
@@ -344,18 +347,9 @@ fn results_are_bit_identical_for_any_thread_count() {
         .map(|i| ((i * 31) % 17) as f32 / 8.0 - 1.0)
         .collect();
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
-            let y = g.encode(&x).unwrap();
-            let mut gx = vec![0.0; x.len()];
-            let mut gp = vec![0.0; g.num_params()];
-            g.backward(&x, &go, Some(&mut gx), &mut gp).unwrap();
-            let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
-            (bits(&y), bits(&gx), bits(&gp))
-        })
+        let (y, gx, gp) = common::encode_and_backward(&g, &x, &go, threads);
+        let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+        (bits(&y), bits(&gx), bits(&gp))
     };
     let one = run(1);
     assert_eq!(one, run(2));
@@ -409,7 +403,7 @@ proptest! {
             seed: 0,
         };
         let hi = [lo[0] + ext[0], lo[1] + ext[1], lo[2] + ext[2]];
-        let mut g = HashGrid::new(cfg, [lo, hi]).unwrap();
+        let mut g = HashGrid::new(cfg, Aabb::new(lo, hi).unwrap()).unwrap();
         // Each table holds f at its vertices v / N.
         for l in 0..3 {
             prop_assert!(g.level_is_dense(l));

@@ -4,6 +4,7 @@
 //! tails, points on cell boundaries, on the box faces and outside the box, and 1 or 2
 //! threads. Paths this CPU cannot run are printed (and must be refused with an error).
 
+use camera::Aabb;
 use encoding::{Encoding, Error, HashGrid, HashGridConfig};
 use simd::Path;
 
@@ -21,7 +22,7 @@ fn grid(features_per_level: usize) -> HashGrid {
         finest_resolution: 40,
         seed: 11,
     };
-    let mut g = HashGrid::new(cfg, [[-1.0; 3], [2.0; 3]]).unwrap();
+    let mut g = HashGrid::new(cfg, Aabb::new([-1.0; 3], [2.0; 3]).unwrap()).unwrap();
     for (i, p) in g.params_mut().iter_mut().enumerate() {
         *p = ((i * 7919 + 13) % 2001) as f32 / 1000.0 - 1.0;
     }
@@ -36,7 +37,7 @@ fn grid(features_per_level: usize) -> HashGrid {
 /// (`min + 3 k / N_l`), some exactly on the faces, some outside the box (clamped), the rest
 /// spread inside.
 fn points(g: &HashGrid, n: usize) -> Vec<f32> {
-    let [lo, hi] = g.aabb();
+    let (lo, hi) = (g.aabb().min(), g.aabb().max());
     (0..3 * n)
         .map(|i| {
             let a = i % 3;
@@ -145,7 +146,7 @@ fn fast_preset_grid_matches_scalar_bit_for_bit() {
         finest_resolution: 512,
         seed: 2,
     };
-    let g = HashGrid::new(cfg, [[-1.5; 3], [1.5; 3]]).unwrap();
+    let g = HashGrid::new(cfg, Aabb::new([-1.5; 3], [1.5; 3]).unwrap()).unwrap();
     let n = 3000;
     let x: Vec<f32> = (0..n)
         .flat_map(|i| {
@@ -205,7 +206,7 @@ fn backward_skipping_zero_levels_and_blocks_matches_a_per_point_loop() {
         finest_resolution: 300,
         seed: 5,
     };
-    let g = HashGrid::new(cfg, [[-1.0; 3], [2.0; 3]]).unwrap();
+    let g = HashGrid::new(cfg, Aabb::new([-1.0; 3], [2.0; 3]).unwrap()).unwrap();
     // Over 4,096 rows: the parallel backward (levels in groups, one per thread) runs.
     let n = 64 * 70 + 21;
     let x = points(&g, n);

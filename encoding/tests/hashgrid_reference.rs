@@ -3,6 +3,7 @@
 //! (agreement to the last bit), over several configs, ray-ordered and random points, points
 //! outside the box and row counts that are not a multiple of the block size.
 
+use camera::Aabb;
 use encoding::{huge_page_buffer, Encoding, HashGrid, HashGridConfig};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -51,7 +52,8 @@ fn reference_backward(g: &HashGrid, x: &[f32], go: &[f32]) -> Vec<f64> {
 
 /// A grid with tables uniform in [-1, 1] (so outputs are of order 1).
 fn grid(cfg: HashGridConfig, seed: u64) -> HashGrid {
-    let mut g = HashGrid::new(cfg, [[-1.0, -2.0, -0.5], [1.0, 1.0, 1.5]]).unwrap();
+    let mut g =
+        HashGrid::new(cfg, Aabb::new([-1.0, -2.0, -0.5], [1.0, 1.0, 1.5]).unwrap()).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     for p in g.params_mut() {
         *p = rng.gen_range(-1.0..1.0);

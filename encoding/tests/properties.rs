@@ -142,16 +142,8 @@ fn results_do_not_depend_on_the_thread_count() {
         .map(|i| ((i * 40_503) % 17) as f32 / 17.0 - 0.5)
         .collect();
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
-            let y = pe.encode(&x).unwrap();
-            let mut gx = vec![0.0; x.len()];
-            pe.backward(&x, &g, Some(&mut gx), &mut []).unwrap();
-            (y, gx)
-        })
+        let (y, gx, _) = common::encode_and_backward(&pe, &x, &g, threads);
+        (y, gx)
     };
     let one = run(1);
     assert_eq!(one, run(2));

@@ -6,8 +6,8 @@
 //! [`Field2d`] is `sigmoid(MLP(gamma_L(x, y)))` ([`FieldConfig::spec`]: `L = 10`, Linear 42-256,
 //! 256-256, 256-256, 256-3, ReLU between); a [`Trainer`] runs MSE + Adam steps and
 //! reconstructs the full image in chunks; [`sweep`] trains a grid of model sizes for the
-//! speed-vs-accuracy study (its points go to `artifacts::pareto_front` and
-//! `artifacts::smallest_within` for the charts).
+//! speed-vs-accuracy study (its points go to `pictures::pareto_front` and
+//! `pictures::smallest_within` for the charts).
 //!
 //! # Example
 //! A few lines fit any `image::RgbImage` (here a small synthetic one and a small model, so the
@@ -74,7 +74,7 @@ pub use model::{Field2d, Tensor};
 pub use sampler::{pixel_at, pixel_center, Batch, PixelSampler};
 pub use sweep::{sweep, SweepGrid, SweepPoint};
 pub use target::{rgb8_from_colors, Conversion, Target};
-pub use trainer::{StepStats, Trainer};
+pub use trainer::{Snapshot, StepStats, Trainer};
 
 pub use encoding;
 pub use image;

@@ -1,6 +1,6 @@
 //! The model-size study: train a grid of configs for a fixed number of steps each and record
 //! PSNR, parameter count and seconds. The Pareto front and the smallest good model are picked
-//! from these points by `artifacts::{pareto_front, smallest_within}` (the CLI charts them).
+//! from these points by `pictures::{pareto_front, smallest_within}` (the CLI charts them).
 
 use std::time::Instant;
 

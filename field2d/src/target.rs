@@ -1,8 +1,9 @@
 //! The image being fitted: RGB colours as `f32` in [0, 1], shape [h, w, 3], and the conversion
-//! of other pixel formats to it.
+//! of other pixel formats to it. Files are decoded by [`formats::decode_image_bytes`].
 
 use std::fmt;
 
+use formats::{DecodeError, DecodedImage, PixelFormat};
 use image::{ColorType, DynamicImage, RgbImage};
 
 use crate::error::Error;
@@ -21,62 +22,51 @@ pub struct Target {
 /// `converted 16-bit RGBA to 8-bit RGB (alpha dropped)`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Conversion {
-    source: ColorType,
-    palette: bool,
+    format: PixelFormat,
 }
 
 impl Conversion {
     /// The pixel format of the source image.
     pub fn source(&self) -> ColorType {
-        self.source
+        self.format.color
     }
 
     /// Whether the file stored palette indices (a PNG of colour type 3), expanded to their
     /// colours.
     pub fn palette_expanded(&self) -> bool {
-        self.palette
+        self.format.palette
     }
 
     /// Whether an alpha channel was dropped (the colour is kept as stored, not composited
     /// over a background).
     pub fn alpha_dropped(&self) -> bool {
-        self.source.has_alpha()
+        self.format.has_alpha()
     }
 
     /// Whether a grayscale value was copied into all three channels.
     pub fn gray_expanded(&self) -> bool {
-        !self.source.has_color()
+        self.format.is_gray()
     }
 
     /// Whether the samples had more than 8 bits (16-bit integers or 32-bit floats) and were
     /// rounded to 8 bits.
     pub fn depth_reduced(&self) -> bool {
-        self.bits_per_channel() > 8
-    }
-
-    fn bits_per_channel(&self) -> u16 {
-        self.source.bits_per_pixel() / self.source.channel_count() as u16
+        self.format.bits_per_channel() > 8
     }
 }
 
 impl fmt::Display for Conversion {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let float = matches!(self.source, ColorType::Rgb32F | ColorType::Rgba32F);
-        let bits = self.bits_per_channel();
-        let layout = match (self.source.has_color(), self.source.has_alpha()) {
-            (true, true) => "RGBA",
-            (true, false) => "RGB",
-            (false, true) => "grayscale+alpha",
-            (false, false) => "grayscale",
-        };
-        let kind = match (float, self.palette) {
+        let bits = self.format.bits_per_channel();
+        let layout = self.format.layout();
+        let kind = match (self.format.is_float(), self.format.palette) {
             (true, _) => " float",
             (false, true) => " palette",
             (false, false) => "",
         };
         write!(f, "converted {bits}-bit{kind} {layout} to 8-bit RGB")?;
         let mut notes = Vec::new();
-        if self.palette {
+        if self.format.palette {
             notes.push("palette expanded");
         }
         if self.gray_expanded() {
@@ -131,51 +121,53 @@ impl Target {
             DynamicImage::ImageRgb8(rgb) => Ok((Target::from_rgb(rgb)?, None)),
             other => {
                 let conversion = Conversion {
-                    source: other.color(),
-                    palette: false,
+                    format: PixelFormat {
+                        color: other.color(),
+                        palette: false,
+                    },
                 };
                 Ok((Target::from_rgb(&other.to_rgb8())?, Some(conversion)))
             }
         }
     }
 
-    /// [`Target::from_dynamic`] of an image decoded from the file bytes `encoded`, which also
-    /// tells a palette PNG (colour type 3), whose colours the decoder has already expanded to
-    /// 8-bit RGB(A): its conversion says `palette expanded`.
+    /// [`Target::from_dynamic`] of an image decoded by [`formats::decode_image_bytes`],
+    /// which also tells a palette PNG (colour type 3), whose colours the decoder has already
+    /// expanded to 8-bit RGB(A): its conversion says `palette expanded`.
     ///
     /// ```
-    /// use image::{DynamicImage, RgbImage};
-    /// let img = DynamicImage::ImageRgb8(RgbImage::new(2, 2));
-    /// // Not a palette PNG (here not a PNG at all): as from_dynamic.
-    /// let (_, conv) = field2d::Target::from_decoded(&img, b"...")?;
+    /// use formats::{DecodedImage, PixelFormat};
+    /// use image::{ColorType, DynamicImage, RgbImage};
+    /// let decoded = DecodedImage {
+    ///     image: DynamicImage::ImageRgb8(RgbImage::new(2, 2)),
+    ///     format: PixelFormat { color: ColorType::Rgb8, palette: false },
+    /// };
+    /// // Not a palette PNG: as from_dynamic.
+    /// let (_, conv) = field2d::Target::from_decoded(&decoded)?;
     /// assert!(conv.is_none());
     /// # Ok::<(), field2d::Error>(())
     /// ```
     ///
     /// Errors: an image with no pixels.
-    pub fn from_decoded(
-        image: &DynamicImage,
-        encoded: &[u8],
-    ) -> Result<(Target, Option<Conversion>), Error> {
-        let (target, conversion) = Target::from_dynamic(image)?;
-        if !is_palette_png(encoded) {
+    pub fn from_decoded(decoded: &DecodedImage) -> Result<(Target, Option<Conversion>), Error> {
+        let (target, conversion) = Target::from_dynamic(&decoded.image)?;
+        if !decoded.format.palette {
             return Ok((target, conversion));
         }
         let conversion = Conversion {
-            source: image.color(),
-            palette: true,
+            format: PixelFormat {
+                color: decoded.image.color(),
+                palette: true,
+            },
         };
         Ok((target, Some(conversion)))
     }
 
-    /// The most pixels (`width * height`) [`Target::decode`] accepts: 2^25 (e.g. 8192 x 4096);
-    /// the target's colours then take at most 384 MiB.
-    pub const MAX_PIXELS: u64 = 1 << 25;
-
-    /// Decodes the bytes of a PNG or JPEG file (the format told by the content) into a target,
-    /// converting other pixel formats as [`Target::from_decoded`] does. The size is read from
-    /// the header first: more than [`Target::MAX_PIXELS`] pixels is refused before any pixel
-    /// is decoded or allocated (a 500-byte JPEG can claim 360 megapixels).
+    /// Decodes the bytes of a PNG or JPEG file (the format told by the content) with
+    /// [`formats::decode_image_bytes`] into a target, converting other pixel formats as
+    /// [`Target::from_decoded`] does. The size is read from the header first: more than
+    /// [`formats::MAX_IMAGE_PIXELS`] pixels is refused before any pixel is decoded or
+    /// allocated (a 500-byte JPEG can claim 360 megapixels).
     ///
     /// ```
     /// let mut png = Vec::new();
@@ -187,29 +179,12 @@ impl Target {
     /// assert!(field2d::Target::decode(b"not an image").is_err());
     /// ```
     ///
-    /// Errors: the `image` crate's (unknown format, truncated or corrupt data), a decoding
-    /// error naming the size for a header over the limit or with no pixels.
-    pub fn decode(bytes: &[u8]) -> image::ImageResult<(Target, Option<Conversion>)> {
-        use image::error::{DecodingError, ImageFormatHint};
-        use image::ImageDecoder;
-        let reader = image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format()?;
-        let hint = match reader.format() {
-            Some(f) => ImageFormatHint::Exact(f),
-            None => ImageFormatHint::Unknown,
-        };
-        let decoder = reader.into_decoder()?;
-        let (w, h) = decoder.dimensions();
-        let refuse =
-            |reason: String| image::ImageError::Decoding(DecodingError::new(hint.clone(), reason));
-        if w as u64 * h as u64 > Self::MAX_PIXELS {
-            return Err(refuse(format!(
-                "the header claims {w}x{h} pixels, more than the limit of {} pixels; refused before decoding",
-                Self::MAX_PIXELS
-            )));
-        }
-        let image = DynamicImage::from_decoder(decoder)?;
-        Target::from_decoded(&image, bytes)
-            .map_err(|e| refuse(format!("the header claims {w}x{h} pixels: {e}")))
+    /// Errors: the decoder's (empty, neither PNG nor JPEG, truncated or corrupt data, a header
+    /// over the limit or with no pixels).
+    pub fn decode(bytes: &[u8]) -> Result<(Target, Option<Conversion>), DecodeError> {
+        let decoded = formats::decode_image_bytes(bytes)?;
+        // The decoder refuses an image with no pixels, the only error of from_decoded.
+        Ok(Target::from_decoded(&decoded).expect("a decoded image has at least one pixel"))
     }
 
     /// A target from colours `data: [height, width, 3]`, each finite and in [0, 1].
@@ -292,7 +267,7 @@ impl Target {
 
     /// PSNR in dB of a full-size prediction: `-10 log10(mse)` ([`Target::mse`]).
     pub fn psnr(&self, pred: &[f32]) -> Result<f64, Error> {
-        Ok(mlp::psnr_from_mse(self.mse(pred)?))
+        Ok(metrics::psnr_from_mse(self.mse(pred)?).unwrap_or(f64::NAN))
     }
 
     /// The target as an 8-bit RGB image (`round(255 c)`).
@@ -337,15 +312,6 @@ pub(crate) fn sum_sq_diff(a: &[f32], b: &[f32]) -> f64 {
         .sum()
 }
 
-/// Whether `bytes` start as a PNG whose IHDR says colour type 3 (palette indices): the
-/// 8-byte signature, the IHDR chunk's length and name, width, height, bit depth, colour type.
-fn is_palette_png(bytes: &[u8]) -> bool {
-    bytes.len() >= 26
-        && bytes.starts_with(b"\x89PNG\r\n\x1a\n")
-        && &bytes[12..16] == b"IHDR"
-        && bytes[25] == 3
-}
-
 fn check_size(width: u32, height: u32) -> Result<(), Error> {
     if width == 0 || height == 0 {
         Err(Error::EmptyImage { width, height })
@@ -357,13 +323,6 @@ fn check_size(width: u32, height: u32) -> Result<(), Error> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// The first 26 bytes of a PNG: signature, IHDR length and name, 2x2, depth 8, `colour`.
-    fn png_head(colour: u8) -> Vec<u8> {
-        let mut b = b"\x89PNG\r\n\x1a\n\x00\x00\x00\x0dIHDR".to_vec();
-        b.extend_from_slice(&[0, 0, 0, 2, 0, 0, 0, 2, 8, colour]);
-        b
-    }
 
     #[test]
     fn decode_refuses_an_absurd_header_before_decoding() {
@@ -388,8 +347,15 @@ mod tests {
 
     #[test]
     fn palette_pngs_are_noted_as_expanded() {
-        let img = DynamicImage::ImageRgb8(RgbImage::new(2, 2));
-        let (_, conv) = Target::from_decoded(&img, &png_head(3)).unwrap();
+        // What the decoder reports for a palette PNG (colour type 3) and for a truecolour one.
+        let decoded = |palette| DecodedImage {
+            image: DynamicImage::ImageRgb8(RgbImage::new(2, 2)),
+            format: PixelFormat {
+                color: ColorType::Rgb8,
+                palette,
+            },
+        };
+        let (_, conv) = Target::from_decoded(&decoded(true)).unwrap();
         let conv = conv.unwrap();
         assert!(conv.palette_expanded());
         assert_eq!(
@@ -397,9 +363,6 @@ mod tests {
             "converted 8-bit palette RGB to 8-bit RGB (palette expanded)"
         );
         // Colour type 2 (truecolour RGB): taken as it is.
-        assert!(Target::from_decoded(&img, &png_head(2))
-            .unwrap()
-            .1
-            .is_none());
+        assert!(Target::from_decoded(&decoded(false)).unwrap().1.is_none());
     }
 }

@@ -29,6 +29,22 @@ pub struct StepStats {
     pub psnr: f64,
 }
 
+/// The parameters and optimiser state of a fit at one step, copied out, to go back to when its
+/// steps keep failing ([`Trainer::snapshot`], [`Trainer::restore`]).
+#[derive(Clone, Debug)]
+pub struct Snapshot {
+    step: u64,
+    params: Vec<f32>,
+    adam: Adam,
+}
+
+impl Snapshot {
+    /// The step the snapshot was taken at.
+    pub fn step(&self) -> u64 {
+        self.step
+    }
+}
+
 /// A fit in progress: the target, the model, Adam, the pixel sampler and every buffer a step
 /// needs, allocated once (a step allocates nothing).
 ///
@@ -129,7 +145,7 @@ impl Trainer {
         Ok(StepStats {
             step: self.step,
             loss,
-            psnr: mlp::psnr_from_mse(loss),
+            psnr: metrics::psnr_from_mse(loss).unwrap_or(f64::NAN),
         })
     }
 
@@ -144,6 +160,51 @@ impl Trainer {
     /// count goes on, so that a run's budget of steps includes the skipped ones.
     pub fn skip_step(&mut self) {
         self.step += 1;
+    }
+
+    /// The parameters and optimiser state now.
+    pub fn snapshot(&self) -> Snapshot {
+        Snapshot {
+            step: self.step,
+            params: self.params().to_vec(),
+            adam: self.adam.clone(),
+        }
+    }
+
+    /// Goes back to the parameters and the optimiser's moments and step count of `snapshot`,
+    /// keeping the step count of the fit and the learning rate it has now.
+    ///
+    /// Errors: a snapshot of a model of another size.
+    pub fn restore(&mut self, snapshot: &Snapshot) -> Result<(), Error> {
+        let params = self.model.mlp_mut().params_mut();
+        if params.len() != snapshot.params.len() || self.adam.m.len() != snapshot.adam.m.len() {
+            return Err(Error::config(
+                "snapshot",
+                "taken from a model of this size",
+                snapshot.params.len(),
+            ));
+        }
+        params.copy_from_slice(&snapshot.params);
+        self.adam.m.copy_from_slice(&snapshot.adam.m);
+        self.adam.v.copy_from_slice(&snapshot.adam.v);
+        self.adam.t = snapshot.adam.t;
+        Ok(())
+    }
+
+    /// Sets Adam's learning rate to `scale` times the configured one (a guard backing off).
+    ///
+    /// Errors: a scale outside (0, 1].
+    pub fn set_lr_scale(&mut self, scale: f64) -> Result<(), Error> {
+        if !(scale > 0.0 && scale <= 1.0) {
+            return Err(Error::config("learning-rate scale", "in (0, 1]", scale));
+        }
+        self.adam.config.lr = (self.config().lr as f64 * scale) as f32;
+        Ok(())
+    }
+
+    /// Whether every parameter is finite.
+    pub fn params_finite(&self) -> bool {
+        self.params().iter().all(|v| v.is_finite())
     }
 
     /// Steps taken so far (skipped ones included).
@@ -174,9 +235,10 @@ impl Trainer {
         sum / data.len() as f64
     }
 
-    /// The full-image PSNR in dB, `-10 log10(mse_full)`.
+    /// The full-image PSNR in dB, `-10 log10(mse_full)` ([`metrics::psnr_from_mse`]; NaN for
+    /// a non-finite MSE).
     pub fn psnr_full(&self) -> f64 {
-        mlp::psnr_from_mse(self.mse_full())
+        metrics::psnr_from_mse(self.mse_full()).unwrap_or(f64::NAN)
     }
 
     /// The model.

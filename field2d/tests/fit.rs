@@ -173,3 +173,42 @@ fn sweep_produces_points_front_and_smallest_model() {
     };
     assert!(sweep(&synthetic(), &empty, &base, 5, |_, _| {}).is_err());
 }
+
+#[test]
+fn restore_goes_back_to_the_snapshot_and_replays_the_same_steps() {
+    let config = small_config(3);
+    let mut a = Trainer::from_target(synthetic(), config).unwrap();
+    for _ in 0..3 {
+        a.step().unwrap();
+    }
+    let snapshot = a.snapshot();
+    assert_eq!(snapshot.step(), 3);
+    let mut reference = a.clone();
+    let (p3, m3, t3) = (a.params().to_vec(), a.adam().m.clone(), a.adam().t);
+    for _ in 0..2 {
+        a.step().unwrap();
+    }
+    assert_ne!(a.params(), &p3[..]);
+    a.restore(&snapshot).unwrap();
+    assert_eq!(a.params(), &p3[..]);
+    assert_eq!((&a.adam().m, a.adam().t), (&m3, t3));
+    assert_eq!(a.steps_done(), 5, "the step count goes on");
+    // Restored onto a copy of the trainer at the snapshot, the next step is bit for bit the
+    // one the trainer takes without a restore.
+    let mut replay = reference.clone();
+    replay.restore(&snapshot).unwrap();
+    let (r1, r2) = (reference.step().unwrap(), replay.step().unwrap());
+    assert_eq!(r1.loss.to_bits(), r2.loss.to_bits());
+    assert_eq!(reference.params(), replay.params());
+
+    // The learning-rate scale: (0, 1] only, applied to the configured rate.
+    assert!(a.set_lr_scale(0.0).is_err());
+    assert!(a.set_lr_scale(1.5).is_err());
+    a.set_lr_scale(0.25).unwrap();
+    assert_eq!(a.adam().config.lr, (config.lr as f64 * 0.25) as f32);
+    assert!(a.params_finite());
+
+    // A snapshot of another model size is refused.
+    let other = Trainer::from_target(synthetic(), small_config(3).with_width(8)).unwrap();
+    assert!(a.restore(&other.snapshot()).is_err());
+}

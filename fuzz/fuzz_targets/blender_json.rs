@@ -16,9 +16,9 @@ fn folder() -> &'static PathBuf {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
         let dir = common::scratch().join("blender");
-        common::write_png(&dir.join("train/r_0.png"), 4, 4);
-        common::write_png(&dir.join("train/r_1.png"), 4, 4);
-        common::write_png(&dir.join("train/r_2.png"), 8, 4);
+        test_support::png::write_rgba_png(&dir.join("train/r_0.png"), 4, 4);
+        test_support::png::write_rgba_png(&dir.join("train/r_1.png"), 4, 4);
+        test_support::png::write_rgba_png(&dir.join("train/r_2.png"), 8, 4);
         dir
     })
 }

@@ -1,7 +1,7 @@
 //! Bytes as `checkpoint.safetensors` of a run directory (with a valid `config.json` beside
 //! it), read as the CLI's `render` / `eval` do (`nerf::load_model`, which reads either format
 //! by its `format` metadata), and by each format's own loader (`nerf::checkpoint::load`,
-//! `nerf::fast::load_fast`, which `train --resume` uses). The seeds are real checkpoints of both
+//! `nerf::fast::checkpoint::load`, which `train --resume` uses). The seeds are real checkpoints of both
 //! presets (fuzz/gen_seeds.sh).
 #![no_main]
 
@@ -32,5 +32,5 @@ fuzz_target!(|data: &[u8]| {
     std::fs::write(dir.join("checkpoint.safetensors"), data).unwrap();
     let _ = nerf::load_model(dir);
     let _ = nerf::checkpoint::load(dir);
-    let _ = nerf::fast::load_fast(dir);
+    let _ = nerf::fast::checkpoint::load(dir);
 });

@@ -1,5 +1,5 @@
-//! Shared by the targets: a scratch folder in memory (`/dev/shm`) per process, and tiny
-//! valid PNG frames for the JSON targets.
+//! Shared by the targets: a scratch folder in memory (`/dev/shm`) per process. (The JSON
+//! targets' tiny valid PNG frames are `test_support::png::write_rgba_png`'s.)
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
@@ -19,18 +19,4 @@ pub fn scratch() -> &'static Path {
         std::fs::create_dir_all(&dir).unwrap();
         dir
     })
-}
-
-/// Writes a `w x h` RGBA PNG (a gradient, half transparent) at `path`.
-pub fn write_png(path: &Path, w: u32, h: u32) {
-    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
-    let img = image::RgbaImage::from_fn(w, h, |x, y| {
-        image::Rgba([
-            (40 * x) as u8,
-            (40 * y) as u8,
-            128,
-            if x % 2 == 0 { 255 } else { 128 },
-        ])
-    });
-    img.save(path).unwrap();
 }

@@ -1,6 +1,6 @@
-//! Bytes as an image file, through both decode paths: a dataset frame
-//! (`scene::decode_image_bytes`, which the Blender and instant-ngp loaders use, then the
-//! conversion note) and the image of `nerf fit-image` (`field2d::Target::decode`).
+//! Bytes as an image file, through both users of the one decoder (`formats::decode_image_bytes`):
+//! a dataset frame (`scene::decode_image_bytes`, which the Blender and instant-ngp loaders use,
+//! then the conversion note) and the image of `nerf fit-image` (`field2d::Target::decode`).
 #![no_main]
 
 use std::path::Path;

@@ -16,9 +16,9 @@ fn folder() -> &'static PathBuf {
     DIR.get_or_init(|| {
         let dir = common::scratch().join("ngp");
         for i in 0..3 {
-            common::write_png(&dir.join(format!("images/{i}.png")), 4, 4);
+            test_support::png::write_rgba_png(&dir.join(format!("images/{i}.png")), 4, 4);
         }
-        common::write_png(&dir.join("images/odd.png"), 3, 5);
+        test_support::png::write_rgba_png(&dir.join("images/odd.png"), 3, 5);
         dir
     })
 }

@@ -51,10 +51,12 @@ pub fn psnr(pred: &[f32], target: &[f32]) -> Result<f64> {
 
 /// PSNR in dB of a known mean squared error (data range 1): `-10 log10(mse)`, `+inf` for 0.
 ///
-/// Use it for the train PSNR of a batch loss. Errors: a negative, NaN or infinite `mse`.
+/// Use it for the train PSNR of a batch loss (the 2D field's and the NeRFs'). Errors: a
+/// negative, NaN or infinite `mse`.
 ///
 /// ```
 /// assert!((metrics::psnr_from_mse(1e-3).unwrap() - 30.0).abs() < 1e-9);
+/// assert!((metrics::psnr_from_mse(0.01).unwrap() - 20.0).abs() < 1e-12);
 /// assert!(metrics::psnr_from_mse(-1.0).is_err());
 /// ```
 pub fn psnr_from_mse(mse: f64) -> Result<f64> {

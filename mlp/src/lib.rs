@@ -9,7 +9,7 @@
 //!   input again, seed); parameters in one flat buffer named by [`Mlp::tensors`]; a training
 //!   forward into a reusable [`Cache`], [`Mlp::backward`], a bounded-memory
 //!   [`Mlp::forward_inference`], and [`Mlp::accumulate_gradients`] over row chunks.
-//! - [`Adam`] with bias correction; [`mse`] (value and gradient) and [`psnr_from_mse`].
+//! - [`Adam`] with bias correction; [`mse`] (value and gradient).
 //!
 //! Every forward/backward takes contiguous row-major `f32` arrays of shape [n, features];
 //! backward passes ADD parameter gradients into a caller-owned buffer (zero it between steps)
@@ -102,5 +102,5 @@ pub use adam::{Adam, AdamConfig};
 pub use error::Error;
 pub use guard::{GuardAction, GuardPolicy, StepGuard};
 pub use linear::{Linear, LinearCache};
-pub use loss::{mse, mse_chunk, psnr_from_mse};
+pub use loss::{mse, mse_chunk};
 pub use network::{Cache, Mlp, MlpConfig, TensorInfo};

@@ -1,4 +1,4 @@
-//! Losses, each returning its value and its gradient together, and PSNR.
+//! Losses, each returning its value and its gradient together.
 
 use crate::error::{check_len, Error};
 
@@ -44,13 +44,4 @@ pub fn mse_chunk(
         *g = (scale * d) as f32;
     }
     Ok(sum / total as f64)
-}
-
-/// PSNR in dB of an MSE between values in [0, 1]: `-10 log10(mse)` (infinite for 0).
-///
-/// ```
-/// assert!((mlp::psnr_from_mse(0.01) - 20.0).abs() < 1e-12);
-/// ```
-pub fn psnr_from_mse(mse: f64) -> f64 {
-    -10.0 * mse.log10()
 }

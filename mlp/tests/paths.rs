@@ -14,6 +14,12 @@ use mlp::gemm::{
     sgemm_with_serial_on, Epilogue, MatRef, PackedB, Path,
 };
 
+// `values` (deterministic values in [-1, 1), a small LCG) and `in_pool`, shared with the unit
+// tests of `src/gemm/mod.rs`.
+#[path = "common/gemm.rs"]
+mod gemm_common;
+use gemm_common::{in_pool, values};
+
 /// Under user-mode emulation (the aarch64 cross-build runs under qemu) the shapes are cut down.
 const EMULATED: bool = cfg!(target_arch = "aarch64");
 
@@ -25,29 +31,6 @@ fn note_untestable() {
     );
     println!("{msg}");
     eprintln!("{msg}");
-}
-
-/// Deterministic values in [-1, 1) (a small LCG).
-fn values(len: usize, seed: u64) -> Vec<f32> {
-    let mut s = seed
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
-    (0..len)
-        .map(|_| {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((s >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
-        })
-        .collect()
-}
-
-fn in_pool<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .expect("thread pool")
-        .install(f)
 }
 
 fn same_bits(x: &[f32], y: &[f32]) -> Option<usize> {
@@ -375,23 +358,8 @@ fn weight_gradient_accumulates_identically_on_every_path() {
 fn unsupported_paths_are_refused_not_run() {
     note_untestable();
     let a = [1.0f32; 4];
-    for path in simd::unsupported() {
-        let r = std::panic::catch_unwind(|| {
-            let mut c = [0.0f32; 4];
-            sgemm_on(
-                path,
-                1.0,
-                MatRef::row_major(&a, 2, 2),
-                MatRef::row_major(&a, 2, 2),
-                0.0,
-                &mut c,
-            );
-        });
-        assert!(r.is_err(), "{path} ran on a CPU without it");
-        let r = std::panic::catch_unwind(|| PackedB::new_for(path, MatRef::row_major(&a, 2, 2)));
-        assert!(r.is_err(), "{path} packed on a CPU without it");
-    }
-    for path in simd::supported() {
+    // C = A A with A the 2 x 2 matrix of ones, on `path`.
+    let product = |path: Path| {
         let mut c = [0.0f32; 4];
         sgemm_on(
             path,
@@ -401,6 +369,16 @@ fn unsupported_paths_are_refused_not_run() {
             0.0,
             &mut c,
         );
+        c
+    };
+    for path in simd::unsupported() {
+        let r = std::panic::catch_unwind(|| product(path));
+        assert!(r.is_err(), "{path} ran on a CPU without it");
+        let r = std::panic::catch_unwind(|| PackedB::new_for(path, MatRef::row_major(&a, 2, 2)));
+        assert!(r.is_err(), "{path} packed on a CPU without it");
+    }
+    for path in simd::supported() {
+        let c = product(path);
         assert_eq!(c, [2.0; 4], "{path}");
     }
 }

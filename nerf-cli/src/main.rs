@@ -1,13 +1,13 @@
 //! `nerf`: the command line over the workspace's libraries.
 //!
-//! The command set is fixed by the design (DESIGN.md, "Command line"); the commands arrive with
-//! the issues that build their libraries: `fit-image` (issue 3), `train`, `render`, `eval`,
-//! `rays`, `demo` (issue 4). Until then each says so and exits with code 2.
+//! The commands (DESIGN.md, "Command line"): `fit-image`, `train`, `render`, `eval`, `rays`,
+//! `demo` and `sweep`.
 //!
-//! The binary stays thin: it parses and validates arguments, calls the libraries (`field2d`,
-//! `artifacts`), shows progress on stderr and writes files. Every user error (bad flag, bad
-//! input file, unwritable output) is one line `error: ...` on stderr and exit code 2. A run
-//! stopped by Ctrl-C or SIGTERM writes its checkpoint and exits with code 130.
+//! The binary is wiring: it parses and validates arguments, calls the libraries (the training
+//! loop and run directories of `session`, the models of `field2d` and `nerf`, the datasets of
+//! `scene`), draws progress bars on stderr and prints what was done. Every user error (bad
+//! flag, bad input file, unwritable output) is one line `error: ...` on stderr and exit code 2.
+//! A run stopped by Ctrl-C or SIGTERM writes its checkpoint and exits with code 130.
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -15,17 +15,12 @@ use std::process::ExitCode;
 mod data;
 mod demo;
 mod eval;
-mod faults;
 mod fit_image;
-mod interrupt;
-mod nerf_sweep;
 mod progress;
 mod rays;
 mod render;
-mod run_dir;
 mod sweep;
 mod train;
-mod trainer;
 
 /// Neural fields on the CPU: 2D image fields and NeRF.
 #[derive(Parser)]
@@ -56,7 +51,7 @@ enum Command {
     /// Each configuration (spec, fast, fast-small, fast-large) trains once for the largest of
     /// the budgets, in a `nerf train` child of its own; the sweep writes sweep.csv, sweep.md
     /// and psnr_seconds.{svg,png} with the Pareto front and the smallest model within 0.5 dB.
-    Sweep(nerf_sweep::Args),
+    Sweep(sweep::Args),
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -67,7 +62,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Eval(args) => eval::run(&args),
         Command::Rays(args) => rays::run(&args),
         Command::Demo(args) => demo::run(&args),
-        Command::Sweep(args) => nerf_sweep::run(&args),
+        Command::Sweep(args) => sweep::run(&args),
     }
 }
 
@@ -139,9 +134,12 @@ fn main() -> ExitCode {
     }
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) if e.downcast_ref::<interrupt::Interrupted>().is_some() => {
+        Err(e)
+            if e.downcast_ref::<session::interrupt::Interrupted>()
+                .is_some() =>
+        {
             eprintln!("{}", one_line(&e.to_string()));
-            ExitCode::from(interrupt::EXIT_CODE)
+            ExitCode::from(session::interrupt::EXIT_CODE)
         }
         Err(e) => {
             eprintln!("error: {}", error_line(&e));

@@ -41,3 +41,23 @@ pub fn frames(len: u64) -> ProgressBar {
         "{elapsed_precise} [{bar:30}] {pos}/{len} frames, ETA {eta}",
     )
 }
+
+/// A training loop's progress on a step bar (`session::engine::Progress`).
+pub struct StepBar(pub ProgressBar);
+
+impl session::engine::Progress for StepBar {
+    fn log(&self, line: &str) {
+        log(&self.0, line);
+    }
+
+    fn stepped(&self, step: u64, batch_psnr: Option<f64>) {
+        self.0.set_position(step);
+        if let Some(p) = batch_psnr {
+            self.0.set_message(format!("{p:.2} dB"));
+        }
+    }
+
+    fn doing(&self, what: &str) {
+        self.0.set_message(what.to_string());
+    }
+}

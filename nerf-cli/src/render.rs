@@ -9,13 +9,15 @@
 //! before the output directory is created.
 
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use camera::Pose;
 
-use crate::data::{self, Run};
-use crate::{progress, run_dir};
+use session::data::Run;
+use session::video::VideoOptions;
+
+use crate::data;
+use crate::progress;
 
 /// Poses of the orbit rendered when the data has no test poses and `--cameras` is not given.
 pub const DEFAULT_ORBIT_FRAMES: usize = 40;
@@ -43,8 +45,7 @@ pub struct Args {
     /// Also write depth frames and depth.gif.
     #[arg(long)]
     pub depth: bool,
-    /// Write the GIFs (rgb.gif, and depth.gif with --depth); they are always written, the
-    /// flag is accepted for the design's command line.
+    /// Write the GIFs only (rgb.gif, and depth.gif with --depth), not each frame as a PNG.
     #[arg(long)]
     pub gif: bool,
     /// The training data, if it is no longer at the path named in config.json (its intrinsics
@@ -64,7 +65,7 @@ pub fn run(args: &Args) -> Result<()> {
     if !(args.fps.is_finite() && args.fps > 0.0 && args.fps <= 100.0) {
         bail!("--fps must be in (0, 100], got {}", args.fps);
     }
-    let run = data::load_run(&args.checkpoint_dir)?;
+    let run = session::data::load_run(&args.checkpoint_dir)?;
     let data_path = args.data.clone().unwrap_or(run.data.path.clone());
     let dataset = data::load(&data_path, &run.data.options).with_context(|| {
         if args.data.is_none() {
@@ -90,19 +91,17 @@ pub fn run(args: &Args) -> Result<()> {
                 bail!("--frames must be >= 1, got 0");
             }
             (
-                orbit_like(dataset.train.poses(), args.frames)?,
+                Pose::orbit_like(dataset.train.poses(), args.frames)?,
                 "an orbit at the training cameras' mean radius and elevation".to_string(),
             )
         }
     };
     let out = args.out.clone().unwrap_or_else(|| run.dir.join("render"));
-    run_dir::create(&out)?;
-    let frames_dir = out.join("frames");
-    artifacts::ensure_dir(&frames_dir)?;
+    session::run_dir::create(&out)?;
     render_video(&run, &dataset.train, &poses, &source, &out, args)
 }
 
-/// Renders every pose and writes the frames and GIFs.
+/// Renders every pose and writes the frames and GIFs ([`session::video`]).
 fn render_video(
     run: &Run,
     train: &scene::Split,
@@ -112,146 +111,33 @@ fn render_video(
     args: &Args,
 ) -> Result<()> {
     let model = &run.checkpoint.model;
-    let (w, h) = (train.width(), train.height());
-    let bar = data::views_bar(poses.len() as u64, "frames");
+    let bar = progress::StepBar(data::views_bar(poses.len() as u64, "frames"));
     progress::log(
-        &bar,
+        &bar.0,
         &format!(
-            "rendering {} frames of {w}x{h} from {source} (step {} of {}, {})",
+            "rendering {} frames of {}x{} from {source} (step {} of {}, {})",
             poses.len(),
+            train.width(),
+            train.height(),
             run.checkpoint.step,
             run.dir.display(),
             model.sampling_description()
         ),
     );
-    let t0 = Instant::now();
-    let mut rgb_frames = Vec::with_capacity(poses.len());
-    let mut renders = Vec::new();
-    for (i, pose) in poses.iter().enumerate() {
-        let rays = data::pose_rays(train, pose)?;
-        let image = model
-            .render_image_rays(w, h, &rays)
-            .with_context(|| format!("rendering frame {i}"))?;
-        let rgb = artifacts::rgb_f32_to_image(&image.rays.rgb, w as usize, h as usize)?;
-        artifacts::save_png(out.join("frames").join(format!("rgb_{i:03}.png")), &rgb)?;
-        rgb_frames.push(rgb);
-        if args.depth {
-            renders.push(image);
-        }
-        bar.inc(1);
+    let options = VideoOptions {
+        depth: args.depth,
+        pngs: !args.gif,
+        fps: args.fps,
+    };
+    let video = session::video::render_video(model, train, poses, out, options, &bar);
+    bar.0.finish_and_clear();
+    let video = video?;
+    match video.depth_range {
+        Some(Some((lo, hi))) => println!("depth range over the video: {lo:.3} to {hi:.3}"),
+        Some(None) => println!("note: no pixel of the video is opaque: the depth frames are black"),
+        None => {}
     }
-    bar.finish_and_clear();
-    let delay = Duration::from_secs_f64(1.0 / args.fps);
-    artifacts::write_gif(out.join("rgb.gif"), &rgb_frames, delay)?;
-    let mut written = "frames/rgb_NNN.png rgb.gif".to_string();
-    if args.depth {
-        let range = data::depth_range(&renders);
-        let mut depth_frames = Vec::with_capacity(renders.len());
-        for (i, image) in renders.iter().enumerate() {
-            let d = data::depth_image(image, range)?;
-            artifacts::save_png(out.join("frames").join(format!("depth_{i:03}.png")), &d)?;
-            depth_frames.push(d);
-        }
-        artifacts::write_gif(out.join("depth.gif"), &depth_frames, delay)?;
-        written.push_str(" frames/depth_NNN.png depth.gif");
-        match range {
-            Some((lo, hi)) => println!("depth range over the video: {lo:.3} to {hi:.3}"),
-            None => println!("note: no pixel of the video is opaque: the depth frames are black"),
-        }
-    }
-    println!(
-        "rendered {} frames in {:.1} s",
-        poses.len(),
-        t0.elapsed().as_secs_f64()
-    );
-    println!("wrote {}: {written}", out.display());
+    println!("rendered {} frames in {:.1} s", video.frames, video.seconds);
+    println!("wrote {}: {}", out.display(), video.written);
     Ok(())
-}
-
-/// `n` poses on an orbit around the origin (world +z up) at the mean distance and mean
-/// elevation of the `cameras` (elevation clamped to +-80 degrees so the orbit is defined).
-pub fn orbit_like(cameras: &[Pose], n: usize) -> Result<Vec<Pose>> {
-    if cameras.is_empty() {
-        bail!("no training cameras to place an orbit by");
-    }
-    let (mut radius, mut elevation) = (0.0f64, 0.0f64);
-    for p in cameras {
-        let [x, y, z] = p.origin().map(f64::from);
-        let r = (x * x + y * y + z * z).sqrt();
-        radius += r;
-        if r > 0.0 {
-            elevation += (z / r).clamp(-1.0, 1.0).asin();
-        }
-    }
-    let m = cameras.len() as f64;
-    let (radius, elevation) = (radius / m, elevation / m);
-    let limit = 80f64.to_radians();
-    let elevation = elevation.clamp(-limit, limit);
-    Pose::orbit(
-        radius as f32,
-        elevation as f32,
-        n,
-        [0.0; 3],
-        [0.0, 0.0, 1.0],
-    )
-    .with_context(|| format!("an orbit of radius {radius} and elevation {elevation} rad"))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn orbit_like_matches_the_radius_and_elevation_of_an_orbit() {
-        let cams = Pose::orbit(3.0, 0.4, 7, [0.0; 3], [0.0, 0.0, 1.0]).unwrap();
-        let orbit = orbit_like(&cams, 5).unwrap();
-        assert_eq!(orbit.len(), 5);
-        for p in &orbit {
-            let [x, y, z] = p.origin();
-            let r = (x * x + y * y + z * z).sqrt();
-            assert!((r - 3.0).abs() < 1e-4, "radius {r}");
-            assert!(((z / r).asin() - 0.4).abs() < 1e-4, "elevation");
-        }
-        assert!(orbit_like(&[], 3).is_err());
-    }
-
-    fn image(depth: &[f32], opacity: &[f32]) -> nerf::RenderedImage {
-        nerf::RenderedImage {
-            width: depth.len() as u32,
-            height: 1,
-            rays: nerf::RenderedRays {
-                rgb: vec![0.5; 3 * depth.len()],
-                // the renderer's depth is sum w_i t_i, i.e. the normalised depth times opacity
-                depth: depth.iter().zip(opacity).map(|(d, a)| d * a).collect(),
-                opacity: opacity.to_vec(),
-            },
-        }
-    }
-
-    #[test]
-    fn depth_is_normalised_over_the_whole_video_not_per_frame() {
-        // Frame a: depths 2 and 3; frame b: depth 4 and an empty pixel. Range over both: [2, 4].
-        let a = image(&[2.0, 3.0], &[1.0, 1.0]);
-        let b = image(&[4.0, 5.0], &[1.0, 0.2]);
-        let range = data::depth_range([&a, &b]);
-        assert_eq!(range, Some((2.0, 4.0)));
-        let grey = |im: &nerf::RenderedImage| -> Vec<u8> {
-            data::depth_image(im, range)
-                .unwrap()
-                .pixels()
-                .map(|p| p.0[0])
-                .collect()
-        };
-        // grey = 40 + 215 (d - 2) / (4 - 2): d = 2 -> 40, d = 3 -> 147.5, d = 4 -> 255; empty -> 0.
-        let ga = grey(&a);
-        assert_eq!(ga[0], 40);
-        assert!((ga[1] as f32 - 147.5).abs() <= 1.0, "{ga:?}");
-        assert_eq!(grey(&b), [255, 0]);
-        // Per frame, a's far pixel would be 255 instead.
-        assert_eq!(
-            data::depth_image(&a, None).unwrap().get_pixel(1, 0).0[0],
-            255
-        );
-        assert_eq!(data::depth_range([&image(&[1.0], &[0.1])]), None);
-    }
 }

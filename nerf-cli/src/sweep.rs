@@ -1,155 +1,161 @@
-//! `nerf fit-image IMAGE --sweep`: the model-size study. Trains every config of a
-//! [`SweepGrid`] (`field2d::sweep`), writes `sweep.csv` and the two speed-vs-accuracy charts
-//! (PSNR against seconds and against parameters, log x), each marking the Pareto front and the
-//! smallest model within 0.5 dB of the best, and prints that model.
+//! `nerf sweep DATA`: the speed-vs-accuracy study of NeRF models. Trains each configuration
+//! of a built-in list ([`MODELS`]: `spec`, `fast`, `fast-small`, `fast-large`) once, for the
+//! largest of the `--budgets` (training seconds, evaluation excluded), evaluating on the
+//! validation views when the training time first reaches each budget, so that every budget's
+//! PSNR comes from the same run. Each configuration runs as a child process of this binary
+//! (`nerf train ... --eval-seconds B1,B2,...`), so that its peak memory is its own.
+//!
+//! Files written into `--out DIR` (each one atomically; see [`session::budget_sweep`]):
+//!
+//! | file | what |
+//! | --- | --- |
+//! | `config.json` | what was swept: data, budgets, seed, the configurations and their `nerf train` arguments |
+//! | `runs/NAME/` | the run directory of each configuration (`metrics.csv`, `summary.json`, ...) |
+//! | `sweep.csv` | one row per (config, budget): [`SWEEP_COLUMNS`] |
+//! | `sweep.md` | the tables: per config, PSNR per budget, and per budget the smallest model within 0.5 dB of the best and the Pareto front |
+//! | `psnr_seconds.{svg,png}` | validation PSNR against training seconds (log x), one line per config, the Pareto front marked |
+//!
+//! A configuration whose child fails is reported at once (`error: fast-large failed: LAST
+//! STDERR LINE`); the sweep goes on with the others, writes its files from those that
+//! finished, and then exits with code 2 naming the failed ones. When none finished, only
+//! `config.json` is written.
+//!
+//! `--reuse-runs` keeps the configurations whose run directory already holds a
+//! `summary.json` whose evaluations cover the budgets (from an earlier, interrupted sweep)
+//! and trains only the others: a sweep can be continued, or its charts redrawn, without
+//! training again. Without it every configuration is trained afresh.
 
-use std::path::Path;
+use std::ffi::OsString;
+use std::io::{BufRead, BufReader, Read};
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
 
-use anyhow::{Context, Result};
-use artifacts::{pareto_front, smallest_within};
-use artifacts::{Chart, MetricsWriter};
-use field2d::{FieldConfig, SweepGrid, SweepPoint};
+use anyhow::{bail, Result};
+use session::budget_sweep::{self, write_results, DEFAULT_BUDGETS};
 
-/// The cost axis of a sweep chart: training seconds or parameter count of a point.
-type Cost = fn(&SweepPoint) -> f64;
-use serde::Serialize;
-
-use crate::fit_image::{grouped, ImageInfo, Input};
+use crate::data::DataArgs;
 use crate::progress;
-
-/// Columns of `sweep.csv`.
-pub const SWEEP_COLUMNS: [&str; 6] = ["freqs", "width", "depth", "params", "seconds", "psnr"];
-/// The smallest model is the one with the fewest parameters within this many dB of the best.
-const TOLERANCE_DB: f64 = 0.5;
-
-/// `config.json` of a sweep.
-#[derive(Serialize)]
-struct SweepConfig<'a> {
-    command: &'static str,
-    version: &'static str,
-    image: ImageInfo,
-    iters: u64,
-    lr: f32,
-    batch: usize,
-    seed: u64,
-    grid: &'a SweepGrid,
-    tolerance_db: f64,
+/// Arguments of `nerf sweep`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The dataset, as for `nerf train`; it needs validation views.
+    pub data: PathBuf,
+    /// Sweep directory [default: runs/sweep-STEM].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Training-seconds budgets, increasing; each configuration trains for the largest and
+    /// is evaluated when its training time first reaches each one.
+    #[arg(long, value_name = "S1,S2,...", value_delimiter = ',', default_value = DEFAULT_BUDGETS,
+          allow_negative_numbers = true)]
+    pub budgets: Vec<f64>,
+    /// The configurations to train, a subset of: spec, fast, fast-small, fast-large
+    /// [default: all].
+    #[arg(long, value_name = "NAME,...", value_delimiter = ',')]
+    pub configs: Option<Vec<String>>,
+    /// Seed of every run.
+    #[arg(long, value_name = "S", default_value_t = 0)]
+    pub seed: u64,
+    /// Keep the runs in DIR/runs that finished (they hold a summary.json whose evaluations
+    /// cover the budgets) and train only the others.
+    #[arg(long)]
+    pub reuse_runs: bool,
+    /// How to read DATA (passed on to every run).
+    #[command(flatten)]
+    pub data_args: DataArgs,
 }
 
-/// `L=10 w=256 d=4`.
-fn label(p: &SweepPoint) -> String {
-    format!("L={} w={} d={}", p.freqs, p.width, p.depth)
-}
-
-/// Runs the sweep of `grid` around `base` (its lr, batch and seed) for `iters` steps a config
-/// and writes its files into `out` (which exists and is writable).
-pub fn run(
-    input: Input,
-    grid: &SweepGrid,
-    base: &FieldConfig,
-    iters: u64,
-    out: &Path,
-) -> Result<()> {
-    let name = input.name();
-    let (w, h) = (input.target.width(), input.target.height());
-    let config = SweepConfig {
-        command: "fit-image --sweep",
-        version: env!("CARGO_PKG_VERSION"),
-        image: input.info(),
-        iters,
-        lr: base.lr,
-        batch: base.batch,
-        seed: base.seed,
-        grid,
-        tolerance_db: TOLERANCE_DB,
+/// Runs `nerf train` with `args` as a child process; its output lines go to stderr (above
+/// `bar`, prefixed by `name`). Err(the last line of its stderr) when it fails.
+fn run_child(name: &str, args: &[OsString], bar: &indicatif::ProgressBar) -> Result<(), String> {
+    let exe = std::env::current_exe().map_err(|e| format!("cannot find this program: {e}"))?;
+    let mut child = Command::new(exe)
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|e| format!("cannot start `nerf train`: {e}"))?;
+    let forward = |pipe: Box<dyn Read + Send>| {
+        let (bar, name) = (bar.clone(), name.to_string());
+        std::thread::spawn(move || {
+            let mut last = String::new();
+            for line in BufReader::new(pipe).lines().map_while(Result::ok) {
+                let line = line.trim_end().to_string();
+                if line.is_empty() {
+                    continue;
+                }
+                progress::log(&bar, &format!("  {name} | {line}"));
+                bar.set_message(format!("{name}: {line}"));
+                last = line;
+            }
+            last
+        })
     };
-    artifacts::write_json_atomic(out.join("config.json"), &config)?;
-
-    let n = grid.len();
-    let bar = progress::configs(n as u64);
-    let points = field2d::sweep(&input.target, grid, base, iters, |i, p| {
-        bar.inc(1);
-        bar.set_message(format!("{} {:.2} dB", label(p), p.psnr));
-        progress::log(
-            &bar,
-            &format!(
-                "[{:>2}/{n}] {:<16} {:>9} params {:>8.2} s {:>6.2} dB",
-                i + 1,
-                label(p),
-                grouped(p.params),
-                p.seconds,
-                p.psnr
-            ),
-        );
+    let out = forward(Box::new(child.stdout.take().expect("piped")));
+    let err = forward(Box::new(child.stderr.take().expect("piped")));
+    let status = child
+        .wait()
+        .map_err(|e| format!("waiting for `nerf train`: {e}"));
+    let _ = out.join();
+    let last = err.join().unwrap_or_default();
+    let status = status?;
+    if status.success() {
+        return Ok(());
+    }
+    let last = last.strip_prefix("error: ").unwrap_or(&last).to_string();
+    Err(if last.is_empty() {
+        format!("`nerf train` ended with {status}")
+    } else {
+        last
     })
-    .context("the sweep failed")?;
-    bar.finish_and_clear();
+}
 
-    let mut csv = MetricsWriter::create(out.join("sweep.csv"), &SWEEP_COLUMNS)?;
-    for p in &points {
-        csv.write_row(&[
-            p.freqs as f64,
-            p.width as f64,
-            p.depth as f64,
-            p.params as f64,
-            p.seconds,
-            p.psnr,
-        ])?;
-    }
-    csv.sync()?;
-
-    let best = points
-        .iter()
-        .filter(|p| !p.psnr.is_nan())
-        .max_by(|a, b| a.psnr.total_cmp(&b.psnr))
-        .context("every config of the sweep ended with a NaN PSNR")?;
-    // (parameters, PSNR) for the model-size questions: the front and the smallest good model.
-    let by_params: Vec<(f64, f64)> = points.iter().map(|p| (p.params as f64, p.psnr)).collect();
-    let smallest = &points[smallest_within(&by_params, TOLERANCE_DB)
-        .context("the sweep has no point within the tolerance")?];
-    let names: Vec<String> = points.iter().map(label).collect();
-    let marker = format!("smallest within {TOLERANCE_DB} dB: {}", label(smallest));
-    let axes: [(&str, Cost, &str); 2] = [
-        ("sweep_seconds", |p| p.seconds, "training seconds (log)"),
-        ("sweep_params", |p| p.params as f64, "parameters (log)"),
-    ];
-    for (stem, x, x_label) in axes {
-        let xy: Vec<(f64, f64)> = points.iter().map(|p| (x(p), p.psnr)).collect();
-        let base = Chart::new(
-            format!("{name} ({w}x{h}): full-image PSNR after {iters} steps"),
-            x_label,
-            "PSNR (dB)",
-        )
-        .with_x_log(true);
-        // The chart's own marker is the cheapest model on its x axis; both charts name the
-        // same model instead: the smallest (fewest parameters) within the tolerance.
-        let mut chart = artifacts::pareto_chart(base, &xy, &names, TOLERANCE_DB, "dB");
-        chart.markers.clear();
-        let chart = chart.with_marker(x(smallest), smallest.psnr, marker.as_str());
-        artifacts::save_chart(&chart, out.join(stem))?;
-    }
-
-    let front: Vec<String> = pareto_front(&by_params)
-        .into_iter()
-        .map(|i| format!("{} {:.2} dB", label(&points[i]), points[i].psnr))
-        .collect();
-    println!(
-        "swept {n} configs x {iters} steps on {name} ({w}x{h}); best {:.2} dB ({}, {} parameters)",
-        best.psnr,
-        label(best),
-        grouped(best.params)
+/// Runs `nerf sweep`.
+pub fn run(args: &Args) -> Result<()> {
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| session::run_dir::default_for(&args.data, "sweep", ""));
+    let sweep = budget_sweep::plan(
+        &args.data,
+        &args.data_args.options(),
+        &args.budgets,
+        args.configs.as_deref(),
+        args.seed,
+        &out,
+    )?;
+    let n = sweep.candidates.len();
+    let bar = progress::StepBar(progress::configs(n as u64));
+    progress::log(&bar.0, &sweep.intro);
+    let ran = sweep.run(
+        args.reuse_runs,
+        |c, command| run_child(c.name, command, &bar.0),
+        &bar,
     );
-    println!("Pareto front by parameters: {}", front.join(", "));
+    bar.0.finish_and_clear();
+    let (runs, failed) = ran?;
+    if runs.is_empty() {
+        bail!(
+            "every configuration failed ({}); nothing to chart",
+            failed.join(", ")
+        );
+    }
+    let report = write_results(&out, &sweep.title, &runs, &sweep.budgets)?;
+    println!("{}", report.tables.trim_end());
+    println!();
     println!(
-        "smallest model within {TOLERANCE_DB} dB of the best: {} ({} parameters, {:.2} dB, {:.2} s)",
-        label(smallest),
-        grouped(smallest.params),
-        smallest.psnr,
-        smallest.seconds
-    );
-    println!(
-        "wrote {}: config.json sweep.csv sweep_seconds.svg sweep_seconds.png sweep_params.svg sweep_params.png",
+        "wrote {}: config.json sweep.csv sweep.md psnr_seconds.svg psnr_seconds.png runs/",
         out.display()
     );
+    if let Some(line) = &report.conclusion {
+        println!("{line}");
+    }
+    if !failed.is_empty() {
+        bail!(
+            "{} of {n} configurations failed ({}); the files hold the others",
+            failed.len(),
+            failed.join(", ")
+        );
+    }
     Ok(())
 }

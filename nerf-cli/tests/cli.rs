@@ -9,6 +9,7 @@ use image::{ImageBuffer, Luma, Rgb, RgbImage, Rgba};
 
 mod common;
 use common::{nerf, stderr, stdout};
+use test_support::flags::SMALL_FIT;
 
 /// A smooth test picture with some structure: gradients and a bright disc.
 fn picture(w: u32, h: u32) -> RgbImage {
@@ -50,10 +51,6 @@ fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<Option<f64>>>) {
         .collect();
     (header, rows)
 }
-
-const SMALL_FIT: &[&str] = &[
-    "--iters", "50", "--batch", "512", "--width", "32", "--freqs", "4",
-];
 
 #[test]
 fn fit_writes_every_file_of_the_run_directory() {
@@ -121,7 +118,7 @@ fn fit_writes_every_file_of_the_run_directory() {
         .with_width(32)
         .with_freqs(4)
         .with_batch(512);
-    let ck = artifacts::load_checkpoint_any(run.join("checkpoint.safetensors")).unwrap();
+    let ck = formats::load_checkpoint_any(run.join("checkpoint.safetensors")).unwrap();
     let stored: FieldConfig = serde_json::from_str(ck.config().unwrap()).unwrap();
     assert_eq!(stored, expected);
     let w0 = ck.tensor("layers.0.weight").unwrap();
@@ -144,7 +141,7 @@ fn same_seed_gives_the_same_fit_and_another_seed_does_not() {
         let o = nerf(dir.path(), &args);
         assert!(o.status.success(), "{}", stderr(&o));
         let ck = dir.path().join(out).join("checkpoint.safetensors");
-        let params = artifacts::load_checkpoint_any(ck).unwrap().tensors;
+        let params = formats::load_checkpoint_any(ck).unwrap().tensors;
         let (_, rows) = read_csv(&dir.path().join(out).join("metrics.csv"));
         let psnrs: Vec<_> = rows.iter().map(|r| (r[2], r[3])).collect();
         (params, psnrs)

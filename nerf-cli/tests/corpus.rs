@@ -21,45 +21,10 @@ mod fixtures;
 
 use common::{nerf, stderr};
 use fixtures::*;
-
-/// The smallest spec model that trains (`nerf train` flags), and no evaluation.
-const TINY: &[&str] = &[
-    "--iters",
-    "2",
-    "--width",
-    "16",
-    "--depth",
-    "2",
-    "--feature",
-    "8",
-    "--colour-width",
-    "8",
-    "--pos-freqs",
-    "2",
-    "--dir-freqs",
-    "1",
-    "--batch-rays",
-    "16",
-    "--samples",
-    "4",
-    // (softplus: a tiny ReLU head may start dead, and its warning would be a second line.)
-    "--density",
-    "softplus",
-    "--no-eval",
-];
-
-/// A small fast model.
-const TINY_FAST: &[&str] = &[
-    "--preset",
-    "fast",
-    "--iters",
-    "2",
-    "--log2-table-size",
-    "8",
-    "--levels",
-    "2",
-    "--no-eval",
-];
+use test_support::flags::{TINY_FAST, TINY_SPEC};
+use test_support::npy::{npy, npy_f64, npy_header_text, npy_raw};
+use test_support::npz::{npz, pose_at, small_npz_members, with_member, without_member};
+use test_support::png::{absurd_png, palette_png, png_of, rgb_png};
 
 /// One case: the arguments, the file the error must name, and a needle of the problem.
 struct Case<'a> {
@@ -76,10 +41,10 @@ fn case<'a>(args: &[&str], file: &'a str, problem: &'a str) -> Case<'a> {
     }
 }
 
-/// `nerf train DATA --out out TINY`.
+/// `nerf train DATA --out out TINY_SPEC`.
 fn train_case<'a>(data: &str, file: &'a str, problem: &'a str) -> Case<'a> {
     let mut args = vec!["train", data, "--out", "out"];
-    args.extend_from_slice(TINY);
+    args.extend_from_slice(TINY_SPEC);
     case(&args, file, problem)
 }
 
@@ -142,7 +107,7 @@ fn ok(o: Output, what: &str) -> Output {
 fn broken_npz_files_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let good = npz_members(2);
+    let good = small_npz_members(2);
     let pose = |z| pose_at(z).to_vec();
     let poses = |v: Vec<Vec<f64>>| npy_f64(&[v.len(), 4, 4], &v.concat());
     let mut scaled = pose(4.0);
@@ -167,7 +132,7 @@ fn broken_npz_files_are_refused() {
         ("not_zip.npz", b"PK\x03\x04 but not really a zip".to_vec()),
         (
             "garbage_header.npz",
-            npz(&with(
+            npz(&with_member(
                 good.clone(),
                 "images_train",
                 npy_header_text("{'descr': 12, what is <<this>>", &[1; 48]),
@@ -175,18 +140,24 @@ fn broken_npz_files_are_refused() {
         ),
         (
             "no_magic.npz",
-            npz(&with(
+            npz(&with_member(
                 good.clone(),
                 "c2ws_train",
                 b"this is not an npy array at all".to_vec(),
             )),
         ),
-        ("no_images.npz", npz(&without(good.clone(), "images_train"))),
-        ("no_poses.npz", npz(&without(good.clone(), "c2ws_train"))),
-        ("no_focal.npz", npz(&without(good.clone(), "focal"))),
+        (
+            "no_images.npz",
+            npz(&without_member(good.clone(), "images_train")),
+        ),
+        (
+            "no_poses.npz",
+            npz(&without_member(good.clone(), "c2ws_train")),
+        ),
+        ("no_focal.npz", npz(&without_member(good.clone(), "focal"))),
         (
             "images_i8.npz",
-            npz(&with(
+            npz(&with_member(
                 good.clone(),
                 "images_train",
                 npy("<i8", &[2, 4, 4, 3], &[0; 2 * 48 * 8]),
@@ -194,7 +165,7 @@ fn broken_npz_files_are_refused() {
         ),
         (
             "poses_u1.npz",
-            npz(&with(
+            npz(&with_member(
                 good.clone(),
                 "c2ws_train",
                 npy("|u1", &[2, 4, 4], &[0; 32]),
@@ -202,7 +173,7 @@ fn broken_npz_files_are_refused() {
         ),
         (
             "focal_str.npz",
-            npz(&with(
+            npz(&with_member(
                 good.clone(),
                 "focal",
                 npy("<U3", &[], b"abc\0\0\0\0\0\0\0\0\0"),
@@ -210,7 +181,7 @@ fn broken_npz_files_are_refused() {
         ),
         (
             "images_rgba.npz",
-            npz(&with(
+            npz(&with_member(
                 good.clone(),
                 "images_train",
                 npy("|u1", &[2, 4, 4, 4], &[9; 128]),
@@ -218,7 +189,7 @@ fn broken_npz_files_are_refused() {
         ),
         (
             "images_3d.npz",
-            npz(&with(
+            npz(&with_member(
                 good.clone(),
                 "images_train",
                 npy("|u1", &[2, 4, 12], &[9; 96]),
@@ -226,7 +197,7 @@ fn broken_npz_files_are_refused() {
         ),
         (
             "poses_3x3.npz",
-            npz(&with(
+            npz(&with_member(
                 good.clone(),
                 "c2ws_train",
                 npy_f64(&[2, 3, 3], &[0.0; 18]),
@@ -234,11 +205,15 @@ fn broken_npz_files_are_refused() {
         ),
         (
             "focal_vector.npz",
-            npz(&with(good.clone(), "focal", npy_f64(&[2], &[4.0, 4.0]))),
+            npz(&with_member(
+                good.clone(),
+                "focal",
+                npy_f64(&[2], &[4.0, 4.0]),
+            )),
         ),
         (
             "count.npz",
-            npz(&with(
+            npz(&with_member(
                 good.clone(),
                 "c2ws_train",
                 poses(vec![pose(4.0), pose(5.0), pose(6.0)]),
@@ -246,7 +221,7 @@ fn broken_npz_files_are_refused() {
         ),
         (
             "nan_pose.npz",
-            npz(&with(
+            npz(&with_member(
                 good.clone(),
                 "c2ws_train",
                 poses(vec![pose(4.0), nan]),
@@ -254,7 +229,7 @@ fn broken_npz_files_are_refused() {
         ),
         (
             "scaled_pose.npz",
-            npz(&with(
+            npz(&with_member(
                 good.clone(),
                 "c2ws_train",
                 poses(vec![scaled, pose(5.0)]),
@@ -262,7 +237,7 @@ fn broken_npz_files_are_refused() {
         ),
         (
             "sheared_pose.npz",
-            npz(&with(
+            npz(&with_member(
                 good.clone(),
                 "c2ws_train",
                 poses(vec![pose(4.0), sheared]),
@@ -270,21 +245,25 @@ fn broken_npz_files_are_refused() {
         ),
         (
             "focal_zero.npz",
-            npz(&with(good.clone(), "focal", npy_f64(&[], &[0.0]))),
+            npz(&with_member(good.clone(), "focal", npy_f64(&[], &[0.0]))),
         ),
         (
             "focal_negative.npz",
-            npz(&with(good.clone(), "focal", npy_f64(&[], &[-4.0]))),
+            npz(&with_member(good.clone(), "focal", npy_f64(&[], &[-4.0]))),
         ),
         (
             "focal_nan.npz",
-            npz(&with(good.clone(), "focal", npy_f64(&[], &[f64::NAN]))),
+            npz(&with_member(
+                good.clone(),
+                "focal",
+                npy_f64(&[], &[f64::NAN]),
+            )),
         ),
         (
             // 10^6 x 10^6 x 3 bytes (3 TB) claimed by a header over 48 bytes of data: refused
             // from the header, before anything is allocated.
             "absurd_shape.npz",
-            npz(&with(
+            npz(&with_member(
                 good.clone(),
                 "images_train",
                 npy_raw("|u1", "(1, 1000000, 1000000, 3)", &[0; 48]),
@@ -293,7 +272,7 @@ fn broken_npz_files_are_refused() {
         (
             // A shape whose element count overflows 64 bits.
             "overflow_shape.npz",
-            npz(&with(
+            npz(&with_member(
                 good.clone(),
                 "images_train",
                 npy_raw("|u1", "(4294967296, 4294967296, 4294967296, 3)", &[0; 48]),
@@ -301,7 +280,7 @@ fn broken_npz_files_are_refused() {
         ),
         (
             "val_size.npz",
-            npz(&with(
+            npz(&with_member(
                 good.clone(),
                 "images_val",
                 npy("|u1", &[1, 2, 2, 3], &[0; 12]),
@@ -619,7 +598,7 @@ fn other_pixel_formats_are_converted_with_a_note() {
             );
             put(&d.join(&folder), &format!("img/{file}"), &bytes);
             let mut args = vec!["train", &folder, "--out", "run", "--background", "white"];
-            args.extend_from_slice(TINY);
+            args.extend_from_slice(TINY_SPEC);
             let o = ok(nerf(d, &args), &format!("training on {folder}"));
             let err = stderr(&o);
             let notes: Vec<&str> = err.lines().filter(|l| l.starts_with("note: ")).collect();
@@ -715,7 +694,7 @@ fn runs() -> &'static Path {
         let dir = tempfile::tempdir().unwrap();
         let d = dir.path();
         let mut spec = vec!["train", "builtin:procedural:16", "--out", "spec"];
-        spec.extend_from_slice(TINY);
+        spec.extend_from_slice(TINY_SPEC);
         ok(nerf(d, &spec), "the tiny spec run");
         let mut fast = vec!["train", "builtin:procedural:16", "--out", "fast"];
         fast.extend_from_slice(TINY_FAST);
@@ -881,7 +860,7 @@ fn broken_checkpoints_are_refused_by_render_eval_and_resume() {
             cases.push(case(&["eval", run, "builtin:procedural:16"], file, problem));
         }
         let mut resume = vec!["train", "builtin:procedural:16", "--out", run, "--resume"];
-        resume.extend_from_slice(&TINY[..2]);
+        resume.extend_from_slice(&TINY_SPEC[..2]);
         cases.push(case(&resume, file, problem));
     }
     // `render --cameras FILE.npz`: the poses of novel views, through the npz reader.
@@ -935,7 +914,7 @@ fn unwritable_outputs_are_refused() {
     put(d, "good.png", rgb_png(8, 8));
     copy_run("spec", &d.join("spec"));
     let mut train = vec!["train", "builtin:procedural:16", "--out", "blocker/run"];
-    train.extend_from_slice(TINY);
+    train.extend_from_slice(TINY_SPEC);
     let cases = vec![
         case(&train, "blocker", "not a directory"),
         case(
@@ -979,7 +958,7 @@ fn refusals_and_notes_in_the_commands_own_code() {
     // `--preset spec` (and the reverse) is refused.
     let mut fast_as_spec = vec!["train", "builtin:procedural:16", "--out", "fast_flags"];
     fast_as_spec.extend_from_slice(&["--resume", "--preset", "spec"]);
-    fast_as_spec.extend_from_slice(&TINY[2..]);
+    fast_as_spec.extend_from_slice(&TINY_SPEC[2..]);
     let mut spec_as_fast = vec![
         "train",
         "builtin:procedural:16",

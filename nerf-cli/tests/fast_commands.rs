@@ -68,7 +68,7 @@ fn fast_train_render_eval_and_resume_on_the_builtin_scene() {
     };
     assert_eq!(rows("a"), rows("b"));
     let ck = |run: &str| {
-        artifacts::load_checkpoint_any(d.join(run).join("checkpoint.safetensors")).unwrap()
+        formats::load_checkpoint_any(d.join(run).join("checkpoint.safetensors")).unwrap()
     };
     let (ca, cb) = (ck("a"), ck("b"));
     for t in &ca.tensors {

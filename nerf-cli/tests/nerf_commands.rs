@@ -8,9 +8,10 @@ use std::process::Output;
 use camera::Pose;
 
 mod common;
-#[path = "common/fixtures.rs"]
-mod fixtures;
 use common::{nerf, stderr, stdout};
+use test_support::flags::TINY_SPEC_EVAL;
+use test_support::npy::{npy, npy_f64};
+use test_support::npz::zip_stored;
 
 /// Asserts success, showing stderr otherwise.
 fn ok(o: Output) -> Output {
@@ -83,35 +84,11 @@ fn dataset(root: &Path) -> PathBuf {
     dir
 }
 
-/// The tiny model and schedule of these tests (DATA and --out come first).
-const TINY: &[&str] = &[
-    "--width",
-    "16",
-    "--depth",
-    "2",
-    "--feature",
-    "8",
-    "--colour-width",
-    "8",
-    "--pos-freqs",
-    "2",
-    "--dir-freqs",
-    "1",
-    "--batch-rays",
-    "64",
-    "--samples",
-    "8",
-    "--eval-every",
-    "10",
-    "--eval-views",
-    "1",
-];
-
-/// `nerf train data --out OUT TINY --iters ITERS [extra]`.
+/// `nerf train data --out OUT TINY_SPEC_EVAL --iters ITERS [extra]`.
 fn train(root: &Path, out: &str, iters: u64, extra: &[&str]) -> Output {
     let iters = iters.to_string();
     let mut args = vec!["train", "data", "--out", out, "--iters", &iters];
-    args.extend_from_slice(TINY);
+    args.extend_from_slice(TINY_SPEC_EVAL);
     args.extend_from_slice(extra);
     nerf(root, &args)
 }
@@ -344,26 +321,6 @@ fn render_writes_frames_and_gifs_with_one_depth_range_per_video() {
     assert!(!root.path().join("elsewhere/frames/depth_000.png").exists());
 }
 
-/// A `.npy` (version 1.0) of little-endian f64 `values` of `shape`.
-fn npy_f8(shape: &[usize], values: &[f64]) -> Vec<u8> {
-    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
-    let mut header = format!(
-        "{{'descr': '<f8', 'fortran_order': False, 'shape': ({}), }}",
-        dims.join(", ")
-    );
-    while (10 + header.len() + 1) % 64 != 0 {
-        header.push(' ');
-    }
-    header.push('\n');
-    let mut out = b"\x93NUMPY\x01\x00".to_vec();
-    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
-    out.extend_from_slice(header.as_bytes());
-    for v in values {
-        out.extend_from_slice(&v.to_le_bytes());
-    }
-    out
-}
-
 #[test]
 fn render_takes_cameras_from_an_npz() {
     let root = tempfile::tempdir().unwrap();
@@ -373,7 +330,7 @@ fn render_takes_cameras_from_an_npz() {
         .iter()
         .flat_map(|p| p.to_matrix().into_iter().flatten().map(f64::from))
         .collect();
-    let npz = fixtures::zip_stored(&[("my_cams.npy".into(), npy_f8(&[2, 4, 4], &flat))]);
+    let npz = zip_stored(&[("my_cams.npy".into(), npy_f64(&[2, 4, 4], &flat))]);
     std::fs::write(root.path().join("cams.npz"), npz).unwrap();
     ok(nerf(
         root.path(),
@@ -582,10 +539,10 @@ fn bad_input_is_one_line_exit_2_naming_the_file_and_writes_nothing() {
     assert!(!run.join("eval_test.json").exists());
 }
 
-/// `nerf train DATA --out OUT TINY --iters 20`.
+/// `nerf train DATA --out OUT TINY_SPEC_EVAL --iters 20`.
 fn train_on(root: &Path, data: &str, out: &str) -> Output {
     let mut args = vec!["train", data, "--out", out, "--iters", "20"];
-    args.extend_from_slice(TINY);
+    args.extend_from_slice(TINY_SPEC_EVAL);
     nerf(root, &args)
 }
 
@@ -667,18 +624,6 @@ fn demo_writes_both_gifs_and_its_summary() {
     assert!(!root.path().join("e").exists());
 }
 
-/// `.npy` bytes of a u8 array.
-fn npy_u8(shape: &[usize], values: &[u8]) -> Vec<u8> {
-    let mut out = npy_f8(shape, &[]);
-    let at = out
-        .windows(5)
-        .position(|w| w == b"'<f8'")
-        .expect("the header names its dtype");
-    out[at..at + 5].copy_from_slice(b"'|u1'");
-    out.extend_from_slice(values);
-    out
-}
-
 #[test]
 fn train_refuses_a_broken_course_npz_naming_it_and_writes_nothing() {
     let root = tempfile::tempdir().unwrap();
@@ -691,8 +636,8 @@ fn train_refuses_a_broken_course_npz_naming_it_and_writes_nothing() {
         }
         m
     };
-    let images = npy_u8(&[2, 4, 4, 3], &[128; 2 * 4 * 4 * 3]);
-    let focal = npy_f8(&[], &[4.0]);
+    let images = npy("|u1", &[2, 4, 4, 3], &[128; 2 * 4 * 4 * 3]);
+    let focal = npy_f64(&[], &[4.0]);
     let cases: [(&str, Vec<f64>, usize, &str); 2] = [
         ("nan.npz", [pose(false), pose(true)].concat(), 2, "pose 1"),
         (
@@ -703,9 +648,9 @@ fn train_refuses_a_broken_course_npz_naming_it_and_writes_nothing() {
         ),
     ];
     for (name, poses, n, expect) in cases {
-        let npz = fixtures::zip_stored(&[
+        let npz = zip_stored(&[
             ("images_train.npy".into(), images.clone()),
-            ("c2ws_train.npy".into(), npy_f8(&[n, 4, 4], &poses)),
+            ("c2ws_train.npy".into(), npy_f64(&[n, 4, 4], &poses)),
             ("focal.npy".into(), focal.clone()),
         ]);
         std::fs::write(root.path().join(name), npz).unwrap();

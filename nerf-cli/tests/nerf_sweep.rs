@@ -5,7 +5,7 @@
 use std::path::Path;
 use std::process::Output;
 
-use artifacts::MetricsWriter;
+use formats::MetricsWriter;
 
 mod common;
 use common::{nerf, stderr, stdout};

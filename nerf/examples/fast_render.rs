@@ -8,7 +8,7 @@
 
 use std::time::Instant;
 
-use nerf::fast::{load_fast, render_occupancy, render_rays_fast};
+use nerf::fast::{checkpoint, render_occupancy, render_rays_fast};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     nerf::keep_freed_memory();
@@ -17,7 +17,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         (Some(r), Some(d)) => (r, d),
         _ => return Err("usage: fast_render RUN_DIR DATA".into()),
     };
-    let l = load_fast(run)?;
+    let l = checkpoint::load(run)?;
     let data = scene::load(data, &scene::LoadOptions::default())?;
     let val = data.val.as_ref().ok_or("no validation views")?;
     let t0 = Instant::now();

@@ -6,7 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
-use artifacts::{load_checkpoint, save_checkpoint, write_json_atomic, TensorRef, CONFIG_KEY};
+use formats::{load_checkpoint, save_checkpoint, write_json_atomic, TensorRef, CONFIG_KEY};
 use mlp::{Adam, AdamConfig};
 
 use crate::config::NerfConfig;
@@ -250,7 +250,7 @@ pub(crate) fn read_header<C: serde::de::DeserializeOwned>(
         path: path.to_path_buf(),
         reason,
     };
-    let metadata = artifacts::load_checkpoint_metadata(path)?;
+    let metadata = formats::load_checkpoint_metadata(path)?;
     let file_len = std::fs::metadata(path)
         .map_err(|e| bad(format!("cannot read: {e}")))?
         .len();

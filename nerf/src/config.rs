@@ -3,6 +3,7 @@
 //! All three serialise to JSON (they make up a run's `config.json`), so a checkpoint can be
 //! rebuilt and rendered exactly as it was trained.
 
+use scene::Background;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
@@ -170,9 +171,12 @@ pub struct RenderConfig {
     pub far: f32,
     /// Stratified samples per ray (course: 64).
     pub samples: usize,
-    /// The colour behind the last sample, RGB in `[0, 1]` (the background the images were
-    /// composited on: black for the course npz).
-    pub background: [f32; 3],
+    /// What shows behind the last sample ([`Background::rgb`]; the background the images
+    /// were composited on: black for the course npz). Random backgrounds train with the fast
+    /// preset only. Written as `[r, g, b]`, as `config.json` and checkpoints have always held
+    /// it.
+    #[serde(with = "background_json::rgb")]
+    pub background: Background,
     /// Rays per chunk when rendering full images (bounds the memory of inference).
     pub chunk_rays: usize,
 }
@@ -184,7 +188,7 @@ impl RenderConfig {
             near: 2.0,
             far: 6.0,
             samples: 64,
-            background: [0.0; 3],
+            background: Background::Black,
             chunk_rays: 1024,
         }
     }
@@ -203,15 +207,23 @@ impl RenderConfig {
         if self.chunk_rays == 0 {
             return Err(Error::config("chunk_rays", ">= 1", self.chunk_rays));
         }
+        if self.background.is_random() {
+            return Err(Error::config(
+                "background",
+                "a colour (random backgrounds train with the fast preset only)",
+                self.background,
+            ));
+        }
         if self
             .background
+            .rgb()
             .iter()
             .any(|c| !(c.is_finite() && (0.0..=1.0).contains(c)))
         {
             return Err(Error::config(
                 "background",
                 "three values in [0, 1]",
-                format!("{:?}", self.background),
+                format!("{:?}", self.background.rgb()),
             ));
         }
         Ok(())
@@ -338,5 +350,67 @@ impl NerfConfig {
         self.model.validate()?;
         self.render.validate()?;
         self.train.validate()
+    }
+}
+
+/// How the configurations write a [`Background`], so that the files of earlier runs and the
+/// ones written now read alike: a colour `[r, g, b]` (what [`RenderConfig::background`] and
+/// the fast preset's `background` have always held), with the fast preset's random
+/// background as its own flag `random_background` beside it.
+pub(crate) mod background_json {
+    /// `[r, g, b]` of [`Background::rgb`](scene::Background::rgb) (`"random"` for a random
+    /// background); read back as any spelling [`scene::Background`] reads.
+    pub mod rgb {
+        use scene::Background;
+        use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+        pub fn serialize<S: Serializer>(b: &Background, s: S) -> Result<S::Ok, S::Error> {
+            if b.is_random() {
+                b.serialize(s)
+            } else {
+                b.rgb().serialize(s)
+            }
+        }
+
+        pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Background, D::Error> {
+            Background::deserialize(d)
+        }
+    }
+
+    /// `background: [r, g, b]` and `random_background: bool` (absent: false), flattened into
+    /// the configuration that holds them.
+    pub mod with_random_flag {
+        use scene::Background;
+        use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+        #[derive(Serialize)]
+        struct Out {
+            background: [f32; 3],
+            random_background: bool,
+        }
+
+        #[derive(Deserialize)]
+        struct In {
+            background: Background,
+            #[serde(default)]
+            random_background: bool,
+        }
+
+        pub fn serialize<S: Serializer>(b: &Background, s: S) -> Result<S::Ok, S::Error> {
+            Out {
+                background: b.rgb(),
+                random_background: b.is_random(),
+            }
+            .serialize(s)
+        }
+
+        pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Background, D::Error> {
+            let i = In::deserialize(d)?;
+            Ok(if i.random_background {
+                Background::Random
+            } else {
+                i.background
+            })
+        }
     }
 }

@@ -38,7 +38,7 @@ pub enum Error {
     Scene(#[from] scene::Error),
     /// Writing or reading a file failed.
     #[error("{0}")]
-    Artifacts(#[from] artifacts::Error),
+    Formats(#[from] formats::Error),
     /// A checkpoint does not fit the configuration it is loaded with.
     #[error("{}: {reason}", path.display())]
     Checkpoint {

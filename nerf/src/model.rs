@@ -9,7 +9,7 @@ use sampling::OccupancyGrid;
 use crate::checkpoint::{self, checkpoint_path, FORMAT};
 use crate::config::RenderConfig;
 use crate::error::{Error, Result};
-use crate::fast::{load_fast, render_rays_fast, FastConfig, FastField, FAST_FORMAT};
+use crate::fast::{self, render_rays_fast, FastConfig, FastField};
 use crate::field::RadianceField;
 use crate::render::{image_from_rays, render_rays_with_progress, RenderedImage, RenderedRays};
 
@@ -47,10 +47,10 @@ pub struct LoadedModel {
 /// metadata says).
 pub fn load_model(dir_or_file: impl AsRef<Path>) -> Result<LoadedModel> {
     let path = checkpoint_path(dir_or_file.as_ref());
-    let metadata = artifacts::load_checkpoint_metadata(&path)?;
+    let metadata = formats::load_checkpoint_metadata(&path)?;
     match metadata.get("format").map(String::as_str) {
-        Some(FAST_FORMAT) => {
-            let l = load_fast(&path)?;
+        Some(fast::checkpoint::FORMAT) => {
+            let l = fast::checkpoint::load(&path)?;
             Ok(LoadedModel {
                 model: Model::Fast {
                     field: l.field,
@@ -62,7 +62,10 @@ pub fn load_model(dir_or_file: impl AsRef<Path>) -> Result<LoadedModel> {
         }
         Some(f) if f != FORMAT => Err(Error::Checkpoint {
             path,
-            reason: format!("format `{f}`, expected `{FORMAT}` or `{FAST_FORMAT}`"),
+            reason: format!(
+                "format `{f}`, expected `{FORMAT}` or `{}`",
+                fast::checkpoint::FORMAT
+            ),
         }),
         _ => {
             let l = checkpoint::load(&path)?;
@@ -100,8 +103,8 @@ impl Model {
         }
     }
 
-    /// The colour behind the scene.
-    pub fn background(&self) -> [f32; 3] {
+    /// What shows behind the scene.
+    pub fn background(&self) -> scene::Background {
         match self {
             Model::Spec { render, .. } => render.background,
             Model::Fast { config, .. } => config.background,

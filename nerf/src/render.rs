@@ -2,7 +2,7 @@
 
 use camera::{Intrinsics, Pose, Rays};
 use sampling::{midpoints, points, Bounds};
-use volume::{composite, Background, CompositeInput};
+use volume::{composite, CompositeInput};
 
 use crate::config::RenderConfig;
 use crate::error::{Error, Result};
@@ -61,7 +61,6 @@ pub fn render_rays_with_progress(
         opacity: vec![0.0; n],
     };
     let chunk = config.chunk_rays;
-    let background = background_of(config);
     let mut r0 = 0;
     while r0 < n {
         let r1 = (r0 + chunk).min(n);
@@ -73,7 +72,7 @@ pub fn render_rays_with_progress(
         let (sigma, rgb) = field.query(&x, d, s)?;
         let input = CompositeInput::new(s, &sigma, &rgb, &samples.deltas)
             .with_t(&samples.t)
-            .with_background(background);
+            .with_background(config.background.rgb());
         let r = composite(&input)?;
         out.rgb[3 * r0..3 * r1].copy_from_slice(&r.rgb);
         out.depth[r0..r1].copy_from_slice(r.depth.as_deref().unwrap_or(&[]));
@@ -141,18 +140,4 @@ pub(crate) fn image_from_rays(
         height,
         rays: render(rays)?,
     })
-}
-
-/// The compositing background of a configuration (none for black).
-pub(crate) fn background_of(config: &RenderConfig) -> Background<'static> {
-    background_of_colour(config.background)
-}
-
-/// The compositing background of a colour (none for black).
-pub(crate) fn background_of_colour(colour: [f32; 3]) -> Background<'static> {
-    if colour == [0.0; 3] {
-        Background::None
-    } else {
-        Background::Constant(colour)
-    }
 }

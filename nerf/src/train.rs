@@ -10,7 +10,6 @@ use volume::{composite_backward_into, composite_into, CompositeGrads, CompositeI
 use crate::config::NerfConfig;
 use crate::error::{Error, Result};
 use crate::field::{FieldGrads, RadianceField, Workspace};
-use crate::render::background_of;
 
 /// The training rays: every pixel of every training view, with its colour.
 #[derive(Debug, Clone)]
@@ -49,7 +48,7 @@ impl TrainRays {
     }
 
     /// Sets the transparency `1 - alpha` of every pixel, `[views * pixels]` in `[0, 1]` (see
-    /// [`split_transparency`]); the colours must be the ones composited on black.
+    /// [`scene::Split::transparency`]); the colours must be the ones composited on black.
     pub fn set_transparency(&mut self, transparency: Vec<f32>) -> Result<()> {
         if transparency.len() != self.len() {
             return Err(Error::config(
@@ -89,30 +88,6 @@ impl TrainRays {
             &self.colours[3 * i..3 * i + 3],
         )
     }
-}
-
-/// The transparency `1 - alpha` of every pixel of a split, `[views * pixels]`, from the same
-/// images composited on black and on white: compositing `c = a rgb + (1 - a) bg` is linear in
-/// `bg` (and so is the area downscale), so `white - black = 1 - a` exactly, up to rounding
-/// (the mean of the three channels, clamped to `[0, 1]`).
-///
-/// Errors: splits of different sizes.
-pub fn split_transparency(black: &scene::Split, white: &scene::Split) -> Result<Vec<f32>> {
-    let (b, w) = (black.images(), white.images());
-    if b.len() != w.len() {
-        return Err(Error::config(
-            "split on white",
-            "the same views and size as on black",
-            w.len(),
-        ));
-    }
-    Ok(b.chunks_exact(3)
-        .zip(w.chunks_exact(3))
-        .map(|(b, w)| {
-            let t = ((w[0] - b[0]) + (w[1] - b[1]) + (w[2] - b[2])) / 3.0;
-            t.clamp(0.0, 1.0)
-        })
-        .collect())
 }
 
 /// The checks before a step's optimiser update: [`Error::NonFinite`] if the `loss` is not
@@ -448,7 +423,6 @@ impl Trainer {
             &mut rng,
         )?;
         self.grads.zero();
-        let background = background_of(&rc);
         let norm = 1.0 / (3 * b) as f64;
         let mut sse = 0.0f64;
         let mut r0 = 0;
@@ -464,7 +438,7 @@ impl Trainer {
             points_into(o, d, t, s, &mut sc.points)?;
             self.field.forward_train(&sc.points, d, s, &mut self.ws)?;
             let input = CompositeInput::new(s, self.ws.sigma(), self.ws.rgb(), deltas)
-                .with_background(background);
+                .with_background(rc.background.rgb());
             resize(&mut sc.rgb, 3 * c);
             resize(&mut sc.opacity, c);
             composite_into(&input, &mut sc.rgb, None, &mut sc.opacity)?;
@@ -503,7 +477,7 @@ impl Trainer {
         Ok(StepStats {
             step: self.step,
             loss,
-            psnr: -10.0 * loss.log10(),
+            psnr: metrics::psnr_from_mse(loss).unwrap_or(f64::NAN),
         })
     }
 

@@ -5,15 +5,15 @@
 
 use gradcheck::{assert_gradients, Config, Differentiable};
 use nerf::fast::{
-    background, keep_used, march_config, new_occupancy_grid, render_rays_fast, FastCache,
-    FastConfig, FastField, FastTrainer, GEO, SH,
+    keep_used, march_config, new_occupancy_grid, render_rays_fast, FastCache, FastConfig,
+    FastField, FastTrainer, GEO, SH,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sampling::{march, points_packed};
 use volume::{
     composite_packed, composite_packed_backward, composite_packed_into, packed_samples_used,
-    Background, CompositeGrads, PackedInput,
+    CompositeGrads, PackedInput,
 };
 
 /// Rendered colours `[rays, 3]` of packed rays as a function of all parameters
@@ -50,7 +50,7 @@ impl FastRender {
 
     fn input<'a>(&'a self, cache: &'a FastCache) -> PackedInput<'a> {
         PackedInput::new(&self.offsets, cache.sigma(), cache.rgb(), &self.deltas)
-            .with_background(Background::Constant([0.2, 0.5, 0.9]))
+            .with_background([0.2, 0.5, 0.9])
     }
 }
 
@@ -78,7 +78,12 @@ impl Differentiable for FastRender {
 /// A tiny fast field over `[-1, 1]^3`: 2 levels (a dense 2^3-cell one and a hashed 4^3-cell
 /// one in 32 entries), F = 2, 8-wide networks with one hidden colour layer.
 fn tiny() -> FastConfig {
-    let mut c = FastConfig::new([[-1.0; 3], [1.0; 3]], 0.1, 6.0, [0.2, 0.5, 0.9]);
+    let mut c = FastConfig::new(
+        camera::Aabb::new([-1.0; 3], [1.0; 3]).unwrap(),
+        0.1,
+        6.0,
+        scene::Background::Colour([0.2, 0.5, 0.9]),
+    );
     c.levels = 2;
     c.log2_table_size = 5;
     c.base_resolution = 2;
@@ -204,7 +209,7 @@ fn single_pass_render(
     let (mut rgb, mut depth, mut opacity) = (vec![0.0; 3 * n], vec![0.0; n], vec![0.0; n]);
     let input = PackedInput::new(&kept.offsets, &sigma, &rgbs, &kept.deltas)
         .with_t(&kept.t)
-        .with_background(background(config));
+        .with_background(config.background.rgb());
     composite_packed_into(&input, &mut rgb, Some(&mut depth), &mut opacity, None).unwrap();
     (rgb, depth, opacity)
 }
@@ -310,7 +315,7 @@ fn a_small_budget_learns_the_builtin_scene_and_the_render_grid_keeps_every_dense
 }
 
 /// Training on random backgrounds: a trainer asked to do so without the pixels'
-/// transparency refuses to step, [`nerf::split_transparency`] recovers `1 - alpha` from the
+/// transparency refuses to step, [`scene::split_transparency`] recovers `1 - alpha` from the
 /// composites on black and white, and a model trained so renders the validation views right on
 /// a black and on a white background alike (it has learnt "nothing there", not a colour).
 #[test]
@@ -319,7 +324,7 @@ fn random_background_training_renders_right_on_any_background() {
     let d = &built.dataset;
     let mut config = FastConfig::for_dataset(d).unwrap();
     config.target_samples = 1 << 15;
-    config.random_background = true;
+    config.background = scene::Background::Random;
     let mut trainer = FastTrainer::new(config.clone(), &d.train).unwrap();
     let err = trainer.step().unwrap_err().to_string();
     assert!(err.contains("random_background"), "{err}");
@@ -333,7 +338,7 @@ fn random_background_training_renders_right_on_any_background() {
         .flat_map(|(c, a)| c.iter().map(move |v| v + (1.0 - a)).collect::<Vec<_>>())
         .collect();
     let white = scene::Split::new(*train.intrinsics(), train.poses().to_vec(), on_white).unwrap();
-    let t = nerf::split_transparency(train, &white).unwrap();
+    let t = scene::split_transparency(train, &white).unwrap();
     for (t, a) in t.iter().zip(&built.train_coverage) {
         assert!((t - (1.0 - a)).abs() < 1e-5, "{t} vs 1 - {a}");
     }
@@ -346,7 +351,7 @@ fn random_background_training_renders_right_on_any_background() {
     let mut psnrs = Vec::new();
     for bg in [[0.0f32; 3], [1.0; 3]] {
         let mut c = trainer.config().clone();
-        c.background = bg;
+        c.background = scene::Background::from_rgb(bg);
         let mut sum = 0.0;
         for v in 0..3 {
             let rays = val.image_rays(v).unwrap();

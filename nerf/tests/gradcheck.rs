@@ -6,7 +6,7 @@ use gradcheck::{assert_gradients, Config, Differentiable};
 use nerf::{DensityActivation, ModelConfig, RadianceField, Workspace};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use volume::{composite, composite_backward, Background, CompositeGrads, CompositeInput};
+use volume::{composite, composite_backward, CompositeGrads, CompositeInput};
 
 /// Rendered colours `[rays, 3]` of a small field as a function of all its parameters
 /// `x = [trunk, head, colour]`.
@@ -34,7 +34,7 @@ impl FieldRender {
 
     fn input<'a>(&'a self, ws: &'a Workspace) -> CompositeInput<'a> {
         CompositeInput::new(self.samples, ws.sigma(), ws.rgb(), &self.deltas)
-            .with_background(Background::Constant(self.background))
+            .with_background(self.background)
     }
 }
 

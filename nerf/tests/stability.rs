@@ -9,7 +9,7 @@
 
 use mlp::Activation;
 use nerf::{DensityActivation, ModelConfig, NerfConfig, RadianceField, Trainer};
-use volume::{composite, composite_backward, Background, CompositeGrads, CompositeInput};
+use volume::{composite, composite_backward, CompositeGrads, CompositeInput};
 
 #[test]
 fn shifted_softplus_is_softplus_of_x_minus_1_and_serialises_by_name() {
@@ -95,7 +95,7 @@ fn probe(field: &RadianceField, cfg: &NerfConfig, split: &scene::Split) -> (Vec<
     let mut ws = nerf::Workspace::default();
     field.forward_train(&pts, &d, s, &mut ws).unwrap();
     let input = CompositeInput::new(s, ws.sigma(), ws.rgb(), &bins.deltas)
-        .with_background(Background::Constant(cfg.render.background));
+        .with_background(cfg.render.background.rgb());
     let out = composite(&input).unwrap();
     let g: Vec<f32> = out.rgb.iter().zip(&target).map(|(p, y)| p - y).collect();
     let gi = composite_backward(&input, &CompositeGrads::rgb(&g)).unwrap();

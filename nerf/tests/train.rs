@@ -144,7 +144,7 @@ fn a_checkpoint_round_trips_and_names_its_tensors() {
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("config.json")).unwrap())
             .unwrap();
     assert_eq!(&json, t.config());
-    let any = artifacts::load_checkpoint_any(dir.path().join("checkpoint.safetensors")).unwrap();
+    let any = formats::load_checkpoint_any(dir.path().join("checkpoint.safetensors")).unwrap();
     for name in [
         "trunk.layers.0.weight",
         "head.layers.0.bias",

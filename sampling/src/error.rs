@@ -101,16 +101,6 @@ pub enum Error {
         /// The value.
         value: f32,
     },
-    /// A box with `min > max` on some axis.
-    #[error("box min must be <= max on every axis, got min {min} > max {max} on axis {axis}")]
-    BoxMinAboveMax {
-        /// The axis (0 = x, 1 = y, 2 = z).
-        axis: usize,
-        /// The minimum on that axis.
-        min: f32,
-        /// The maximum on that axis.
-        max: f32,
-    },
     /// `n_rays * n_samples` of a hand-built [`Samples`](crate::Samples) overflows `usize`.
     #[error("n_rays * n_samples overflows usize, got n_rays {n_rays} and n_samples {n_samples}")]
     ShapeTooLarge {
@@ -282,15 +272,6 @@ mod tests {
         assert_eq!(
             e.to_string(),
             "near must be < far, got near 6 and far 2 (ray 3)"
-        );
-        let e = Error::BoxMinAboveMax {
-            axis: 1,
-            min: 1.0,
-            max: -1.0,
-        };
-        assert_eq!(
-            e.to_string(),
-            "box min must be <= max on every axis, got min 1 > max -1 on axis 1"
         );
     }
 }

@@ -12,7 +12,7 @@
 //! | interval lengths (last = bin width) | [`Samples::deltas`], [`deltas_from_t`], [`deltas_from_t_to_end`] |
 //! | points and view directions per sample | [`points`], [`points_into`], [`repeat_directions`], [`points_packed`] |
 //! | fine samples from coarse weights | [`importance`], [`sample_pdf`], [`merge`] |
-//! | near/far per ray from the scene box | [`ray_aabb`], [`Aabb::intersect`] |
+//! | near/far per ray from the scene box ([`camera::Aabb`]) | [`ray_aabb`], [`camera::Aabb::intersect`] |
 //! | occupancy grid: decayed max density per cell, occupied bits, dilation | [`OccupancyGrid`] ([`update_k`](OccupancyGrid::update_k), [`stratified_positions`](OccupancyGrid::stratified_positions), [`dilate`](OccupancyGrid::dilate)) |
 //! | fixed-step marching in occupied cells only (parallel), packed samples | [`march`], [`MarchConfig`], [`PackedSamples`] ([`points`](PackedSamples::points), [`directions`](PackedSamples::directions)) |
 //!
@@ -23,9 +23,10 @@
 //! ```
 //! use rand::SeedableRng;
 //! use rand_chacha::ChaCha8Rng;
-//! use sampling::{importance, merge, points, ray_aabb, stratified, Aabb, Bounds, Mode};
+//! use camera::Aabb;
+//! use sampling::{importance, merge, points, ray_aabb, stratified, Bounds, Mode};
 //!
-//! # fn main() -> Result<(), sampling::Error> {
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
 //! let mut rng = ChaCha8Rng::seed_from_u64(0);
 //! // two rays from z = -4 along +z
 //! let rays_o = [0.0, 0.0, -4.0, 0.5, 0.0, -4.0];
@@ -68,7 +69,7 @@ mod points;
 mod samples;
 mod stratified;
 
-pub use aabb::{ray_aabb, Aabb, RayBoxHit};
+pub use aabb::ray_aabb;
 pub use error::Error;
 pub use importance::{importance, merge, sample_pdf, WEIGHT_EPSILON};
 pub use march::{march, MarchConfig};

@@ -75,7 +75,7 @@ impl MarchConfig {
 ///
 /// rays_o: [n, 3], rays_d: [n, 3] (any non-zero length; `t` in units of `|d|`); returns
 /// [`PackedSamples`] over the `n` rays. For ray `r`, with `[t_near, t_far]` its interval in the
-/// grid's box ([`Aabb::intersect`](crate::Aabb::intersect)), `t_lo = max(t_near, near)` and `t_hi = min(t_far, far)`,
+/// grid's box ([`Aabb::intersect`](camera::Aabb::intersect)), `t_lo = max(t_near, near)` and `t_hi = min(t_far, far)`,
 /// the candidates are
 ///
 /// `t_k = t_lo + (k + u) * step`, `k = 0, 1, ...` while `t_k < t_hi`,
@@ -107,7 +107,8 @@ impl MarchConfig {
 ///
 /// ```
 /// use rand::SeedableRng;
-/// use sampling::{march, Aabb, MarchConfig, OccupancyGrid};
+/// use camera::Aabb;
+/// use sampling::{march, MarchConfig, OccupancyGrid};
 /// // 4^3 cells over [0, 4]^3, cell (2, 1, 1) = [2, 3] x [1, 2] x [1, 2] occupied
 /// let mut d = vec![0.0; 64];
 /// d[(2 * 4 + 1) * 4 + 1] = 1.0;
@@ -120,7 +121,7 @@ impl MarchConfig {
 /// // midpoints t_k = 1 + (k + 0.5) 0.25 in [3, 4]: 3.125, 3.375, 3.625, 3.875
 /// assert_eq!(s.t, vec![3.125, 3.375, 3.625, 3.875]);
 /// assert_eq!(s.ray_offsets, vec![0, 4]);
-/// # Ok::<(), sampling::Error>(())
+/// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 pub fn march(
     rays_o: &[f32],

@@ -5,8 +5,8 @@
 use rand::Rng;
 use rayon::prelude::*;
 
-use crate::aabb::Aabb;
 use crate::error::{check_finite, check_len, Error};
+use camera::Aabb;
 
 /// A cubic grid of `resolution^3` cells over a box, each holding a decayed maximum of the
 /// density the model gave at points of the cell, and an occupied bit.
@@ -141,7 +141,8 @@ impl OccupancyGrid {
     /// negative.
     ///
     /// ```
-    /// use sampling::{Aabb, OccupancyGrid};
+    /// use camera::Aabb;
+    /// use sampling::OccupancyGrid;
     /// // 2^3 cells over [0, 2]^3, only cell (1, 1, 1) = index 7 dense
     /// let mut density = vec![0.0; 8];
     /// density[7] = 5.0;
@@ -149,7 +150,7 @@ impl OccupancyGrid {
     /// assert!(grid.is_occupied([1.5, 1.5, 1.5]));
     /// assert!(!grid.is_occupied([0.5, 1.5, 1.5]));
     /// assert_eq!(grid.occupied_fraction(), 1.0 / 8.0);
-    /// # Ok::<(), sampling::Error>(())
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
     /// ```
     pub fn from_densities(
         aabb: Aabb,
@@ -326,14 +327,15 @@ impl OccupancyGrid {
     ///
     /// ```
     /// use rand::SeedableRng;
-    /// use sampling::{Aabb, OccupancyGrid};
+    /// use camera::Aabb;
+    /// use sampling::OccupancyGrid;
     /// let grid = OccupancyGrid::new(Aabb::new([0.0; 3], [1.0; 3])?, 1, 0.01)?;
     /// let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     /// let x = grid.stratified_positions(&[0], 2, &mut rng)?; // 8 points, one per octant
     /// assert_eq!(x.len(), 8 * 3);
     /// // the point of sub-cell (a, b, c) = (1, 0, 1) is row (1 * 2 + 0) * 2 + 1 = 5
     /// assert!(x[15] >= 0.5 && x[16] < 0.5 && x[17] >= 0.5);
-    /// # Ok::<(), sampling::Error>(())
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
     /// ```
     pub fn stratified_positions(
         &self,
@@ -436,12 +438,13 @@ impl OccupancyGrid {
     /// `decay` outside `[0, 1]`; the grid is left unchanged on error.
     ///
     /// ```
-    /// use sampling::{Aabb, OccupancyGrid};
+    /// use camera::Aabb;
+    /// use sampling::OccupancyGrid;
     /// let mut grid = OccupancyGrid::new(Aabb::new([0.0; 3], [1.0; 3])?, 1, 0.01)?;
     /// grid.update(&[2.0], &[0], 0.5)?; // max(0 * 0.5, 2) = 2
     /// grid.update(&[0.5], &[0], 0.5)?; // max(2 * 0.5, 0.5) = 1
     /// assert_eq!(grid.density(), &[1.0]);
-    /// # Ok::<(), sampling::Error>(())
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
     /// ```
     pub fn update(&mut self, densities: &[f32], cells: &[u32], decay: f32) -> Result<(), Error> {
         check_densities("densities [k] (as cells)", densities, cells.len())?;
@@ -480,12 +483,13 @@ impl OccupancyGrid {
     /// on error.
     ///
     /// ```
-    /// use sampling::{Aabb, OccupancyGrid};
+    /// use camera::Aabb;
+    /// use sampling::OccupancyGrid;
     /// let mut grid = OccupancyGrid::new(Aabb::new([0.0; 3], [2.0; 3])?, 2, 0.01)?;
     /// // cells 3 and 5, two densities each: max(0, 4) = 4 and max(1, 0.5) = 1
     /// grid.update_k(&[0.0, 4.0, 1.0, 0.5], &[3, 5], 2, 1.0)?;
     /// assert_eq!((grid.density()[3], grid.density()[5]), (4.0, 1.0));
-    /// # Ok::<(), sampling::Error>(())
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
     /// ```
     pub fn update_k(
         &mut self,
@@ -526,7 +530,8 @@ impl OccupancyGrid {
     /// Errors: a non-finite or negative threshold.
     ///
     /// ```
-    /// use sampling::{Aabb, OccupancyGrid};
+    /// use camera::Aabb;
+    /// use sampling::OccupancyGrid;
     /// // 2^3 cells; densities 2 (cell 0), 0.05 (cell 1), 0 elsewhere: mean = 2.05 / 8 = 0.25625
     /// let mut d = vec![0.0; 8];
     /// d[0] = 2.0;
@@ -538,7 +543,7 @@ impl OccupancyGrid {
     /// assert_eq!(grid.occupied_cells(), vec![0, 1]);
     /// grid.refresh_occupancy(0.05)?; // cut = 0.05, and 0.05 > 0.05 is false
     /// assert_eq!(grid.occupied_cells(), vec![0]);
-    /// # Ok::<(), sampling::Error>(())
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
     /// ```
     pub fn refresh_occupancy(&mut self, threshold: f32) -> Result<(), Error> {
         check_threshold(threshold)?;
@@ -576,7 +581,8 @@ impl OccupancyGrid {
     /// occupies every cell of a grid with one occupied cell.
     ///
     /// ```
-    /// use sampling::{Aabb, OccupancyGrid};
+    /// use camera::Aabb;
+    /// use sampling::OccupancyGrid;
     /// // 4^3 cells, only (0, 0, 0) dense
     /// let mut d = vec![0.0; 64];
     /// d[0] = 1.0;
@@ -585,7 +591,7 @@ impl OccupancyGrid {
     /// // the 2 x 2 x 2 corner block: (0 or 1, 0 or 1, 0 or 1)
     /// assert_eq!(grid.n_occupied(), 8);
     /// assert!(grid.is_occupied([1.5, 1.5, 1.5]) && !grid.is_occupied([2.5, 0.5, 0.5]));
-    /// # Ok::<(), sampling::Error>(())
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
     /// ```
     pub fn dilate(&mut self, radius: usize) {
         let r = self.resolution;

@@ -5,10 +5,11 @@
 #[path = "old_march/mod.rs"]
 mod old_march;
 
+use camera::Aabb;
 use old_march::march_serial;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use sampling::{march, points_packed, Aabb, Error, MarchConfig, OccupancyGrid, PackedSamples};
+use sampling::{march, points_packed, Error, MarchConfig, OccupancyGrid, PackedSamples};
 
 fn rng(seed: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed)

@@ -3,12 +3,12 @@
 //! skipping against a brute-force reference, and seeded determinism.
 
 use approx::assert_abs_diff_eq;
+use camera::Aabb;
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sampling::{
-    march, ray_aabb, stratified, Aabb, Bounds, Error, MarchConfig, Mode, OccupancyGrid,
-    PackedSamples,
+    march, ray_aabb, stratified, Bounds, Error, MarchConfig, Mode, OccupancyGrid, PackedSamples,
 };
 
 // ---------------------------------------------------------------- helpers and generators

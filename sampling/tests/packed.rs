@@ -2,11 +2,12 @@
 //! `ray(i)` slices tile the arrays, the dense layout repacks, and marched samples are valid
 //! packed samples whose points `points_packed` computes.
 
+use camera::Aabb;
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sampling::{
-    march, points, points_packed, stratified, Aabb, Bounds, MarchConfig, Mode, OccupancyGrid,
+    march, points, points_packed, stratified, Bounds, MarchConfig, Mode, OccupancyGrid,
     PackedSamples,
 };
 

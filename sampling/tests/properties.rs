@@ -1,12 +1,13 @@
 //! Property and statistical tests of `sampling`: stratified samples, deltas, points,
 //! importance sampling, merging and ray-box intersection.
 
+use camera::Aabb;
 use proptest::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use sampling::{
     deltas_from_t, importance, merge, midpoints, points, ray_aabb, repeat_directions, sample_pdf,
-    stratified, Aabb, Bounds, Mode, Samples,
+    stratified, Bounds, Mode, Samples,
 };
 
 // ---------------------------------------------------------------- shared generators

@@ -6,10 +6,11 @@ use camera::{Intrinsics, Pose};
 use rayon::prelude::*;
 use serde::Deserialize;
 
-use crate::dataset::{Background, Dataset, Split};
+use crate::background::Background;
+use crate::dataset::{Dataset, Split};
 use crate::decode::{conversion_notes, decode_image};
 use crate::error::{Error, Result};
-use crate::image_ops::rgb_on;
+use crate::image_ops::{rgb_and_transparency, split_transparency_of};
 
 /// Ray bounds of the Blender synthetic scenes.
 pub const BLENDER_NEAR: f32 = 2.0;
@@ -17,9 +18,10 @@ pub const BLENDER_NEAR: f32 = 2.0;
 pub const BLENDER_FAR: f32 = 6.0;
 
 /// How to load a Blender folder.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BlenderOptions {
-    /// What the RGBA images are composited on.
+    /// The scene's background: RGBA images are composited on [`Background::rgb`] (and each
+    /// pixel's alpha is kept, [`Split::transparency`]).
     pub background: Background,
     /// Integer downscale factor (1 = full size); sizes must be divisible by it. Pixels are
     /// area-averaged over `factor x factor` blocks, the focal length is divided by it.
@@ -74,6 +76,7 @@ pub fn load_blender(dir: impl AsRef<Path>, options: &BlenderOptions) -> Result<D
         far: BLENDER_FAR,
         background: options.background,
         aabb: None,
+        aabb_scale: None,
         notes,
     })
 }
@@ -130,7 +133,8 @@ fn load_split_noting(
         .zip(images.iter().map(|i| i.3.clone()))
         .collect();
     notes.extend(conversion_notes(&json, &conversions));
-    for (p, (img, iw, ih, _)) in paths.iter().zip(images) {
+    let mut transparency = Vec::with_capacity(images.len());
+    for (p, (img, iw, ih, _, t)) in paths.iter().zip(images) {
         if (iw, ih) != (w, h) {
             return Err(Error::ImageSize {
                 path: p.clone(),
@@ -144,10 +148,15 @@ fn load_split_noting(
             });
         }
         pixels.extend_from_slice(&img);
+        transparency.push(t);
     }
     let k = Intrinsics::from_fov_x(t.camera_angle_x as f32, w, h)
         .map_err(|source| Error::Intrinsics { path: json, source })?;
-    Split::new(k, poses, pixels)
+    let split = Split::new(k, poses, pixels)?;
+    match split_transparency_of(transparency, (w * h) as usize) {
+        Some(t) => split.with_transparency(t),
+        None => Ok(split),
+    }
 }
 
 /// The poses of `dir/transforms_test.json` (OpenCV), empty when the file does not exist.
@@ -213,12 +222,14 @@ fn resolve_image(dir: &Path, json: &Path, frame: usize, file_path: &str) -> Resu
         })
 }
 
-/// Decodes, composites and downscales one image: `([h / f, w / f, 3], w / f, h / f)` and
-/// what the conversion did if it was not 8-bit RGB.
-type Loaded = (Vec<f32>, u32, u32, Option<String>);
+/// Decodes, composites and downscales one image: `([h / f, w / f, 3], w / f, h / f)`, what
+/// the conversion did if it was not 8-bit RGB, and the transparency of each pixel if the file
+/// has alpha.
+type Loaded = (Vec<f32>, u32, u32, Option<String>, Option<Vec<f32>>);
 fn load_image(path: &Path, bg: Background, factor: u32) -> Result<Loaded> {
     let decoded = decode_image(path)?;
     let conversion = decoded.conversion(bg);
+    let has_alpha = decoded.format.has_alpha();
     let img = decoded.rgba;
     let (w, h) = img.dimensions();
     if w % factor != 0 || h % factor != 0 {
@@ -229,5 +240,6 @@ fn load_image(path: &Path, bg: Background, factor: u32) -> Result<Loaded> {
             reason: format!("not divisible by the downscale factor {factor}"),
         });
     }
-    Ok((rgb_on(&img, bg, factor), w / factor, h / factor, conversion))
+    let (rgb, transparency) = rgb_and_transparency(&img, has_alpha, bg, factor);
+    Ok((rgb, w / factor, h / factor, conversion, transparency))
 }

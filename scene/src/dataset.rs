@@ -1,37 +1,20 @@
 //! The loaded dataset: splits of posed images plus the scene's bounds.
 
-use camera::{Distortion, Intrinsics, Pose, Rays};
+use camera::{Aabb, Distortion, Intrinsics, Pose, Rays};
 
+use crate::background::Background;
 use crate::error::{Error, Result};
 
-/// The colour transparent pixels are composited on (`c = a rgb + (1 - a) bg`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Background {
-    /// `bg = (0, 0, 0)`: premultiplied alpha, as the course npz.
-    #[default]
-    Black,
-    /// `bg = (1, 1, 1)`.
-    White,
-}
-
-impl Background {
-    /// The background colour, RGB in `[0, 1]`.
-    pub fn rgb(self) -> [f32; 3] {
-        match self {
-            Background::Black => [0.0; 3],
-            Background::White => [1.0; 3],
-        }
-    }
-}
-
 /// One split (train or val) of a dataset: `n` images of `width x height` pixels with their
-/// shared intrinsics and camera-to-world poses (OpenCV convention, see the `camera` crate).
+/// shared intrinsics and camera-to-world poses (OpenCV convention, see the `camera` crate),
+/// and each pixel's transparency where the images had alpha.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Split {
     intrinsics: Intrinsics,
     poses: Vec<Pose>,
     images: Vec<f32>,
     distortion: Option<Distortion>,
+    transparency: Option<Vec<f32>>,
 }
 
 impl Split {
@@ -56,7 +39,43 @@ impl Split {
             poses,
             images,
             distortion: None,
+            transparency: None,
         })
+    }
+
+    /// The same split with the transparency `1 - alpha` of every pixel, `[n, height, width]`
+    /// in `[0, 1]` (as the loaders keep it for images with alpha: [`Split::transparency`]).
+    ///
+    /// Errors: [`Error::TransparencyLength`], [`Error::TransparencyValue`] (outside `[0, 1]`).
+    pub fn with_transparency(mut self, transparency: Vec<f32>) -> Result<Self> {
+        let expected = self.len() * self.pixels_per_image();
+        if transparency.len() != expected {
+            return Err(Error::TransparencyLength {
+                len: transparency.len(),
+                expected,
+            });
+        }
+        if let Some(index) = transparency.iter().position(|t| !(0.0..=1.0).contains(t)) {
+            return Err(Error::TransparencyValue {
+                index,
+                value: transparency[index],
+            });
+        }
+        self.transparency = Some(transparency);
+        Ok(self)
+    }
+
+    /// The transparency `1 - alpha` of every pixel, `[n, height, width]` in `[0, 1]`, where the
+    /// images had alpha (the loaders of image files keep it, with 0 for the pixels of frames
+    /// without an alpha channel; the built-in scene keeps its coverage's): with the colours
+    /// composited on black, a pixel on another background `bg` is `c + t bg`. `None` when no
+    /// image of the split had alpha (every pixel opaque) and where it is not known (the
+    /// course npz stores composites on black).
+    ///
+    /// Loaders compute it as [`split_transparency`] does, from the images composited on black
+    /// and on white (after the area downscale), whatever background they composite on.
+    pub fn transparency(&self) -> Option<&[f32]> {
+        self.transparency.as_deref()
     }
 
     /// The same split with a lens distortion shared by every view (OpenCV `k1, k2, p1, p2`,
@@ -116,7 +135,15 @@ impl Split {
     ///
     /// Errors: [`Error::ViewIndex`], [`Error::Camera`] (a pixel that cannot be undistorted).
     pub fn image_rays(&self, view: usize) -> Result<Rays> {
-        let pose = self.pose(view)?;
+        self.pose_rays(self.pose(view)?)
+    }
+
+    /// The rays of every pixel of a novel view: this split's camera (intrinsics and lens
+    /// distortion) placed at `pose`, in image order ([`camera::image_rays`], or
+    /// [`camera::image_rays_distorted`] when the split has a distortion).
+    ///
+    /// Errors: [`Error::Camera`] (a pixel that cannot be undistorted).
+    pub fn pose_rays(&self, pose: &Pose) -> Result<Rays> {
         match &self.distortion {
             None => Ok(camera::image_rays(&self.intrinsics, pose)),
             Some(d) => {
@@ -148,11 +175,19 @@ impl Split {
         for &i in indices {
             images.extend_from_slice(self.image(i));
         }
+        let p = self.pixels_per_image();
         Split {
             intrinsics: self.intrinsics,
             poses: indices.iter().map(|&i| self.poses[i]).collect(),
             images,
             distortion: self.distortion,
+            transparency: self.transparency.as_ref().map(|t| {
+                indices
+                    .iter()
+                    .flat_map(|&i| &t[i * p..(i + 1) * p])
+                    .copied()
+                    .collect()
+            }),
         }
     }
 
@@ -204,8 +239,7 @@ impl Split {
 }
 
 /// A NeRF dataset: training views, optional validation views, the poses of a novel-view
-/// (test) trajectory, the ray bounds `[near, far]` and the background the images were
-/// composited on.
+/// (test) trajectory, the ray bounds `[near, far]` and the scene's background.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Dataset {
     /// Training views.
@@ -219,12 +253,16 @@ pub struct Dataset {
     pub near: f32,
     /// Far bound of the rays (scene units).
     pub far: f32,
-    /// The background the images were composited on.
+    /// The scene's background: the images are composited on [`Background::rgb`] (black for
+    /// [`Background::Random`], whose training colours are drawn per ray with each pixel's
+    /// [`Split::transparency`]).
     pub background: Background,
     /// The scene's bounding box, when the dataset states one (instant-ngp's `aabb_scale`, see
-    /// [`Aabb::from_ngp_scale`]); `None` for the course npz and the Blender scenes, whose
-    /// bounds are only `[near, far]`.
+    /// [`crate::ngp_box`]); `None` for the course npz and the Blender scenes, whose bounds are only
+    /// `[near, far]`.
     pub aabb: Option<Aabb>,
+    /// The instant-ngp `aabb_scale` the box was made from, if any.
+    pub aabb_scale: Option<f32>,
     /// One line per kind of pixel-format conversion done on load, naming the first file and
     /// what was done (`.../r_0.png and 99 more frames of transforms_train.json: converted
     /// 8-bit RGBA to RGB (alpha composited on black)`); empty when every image was 8-bit RGB.
@@ -232,57 +270,33 @@ pub struct Dataset {
     pub notes: Vec<String>,
 }
 
-/// An axis-aligned box in world units: `min <= x <= max` per axis.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Aabb {
-    /// Lower corner.
-    pub min: [f32; 3],
-    /// Upper corner.
-    pub max: [f32; 3],
-    /// The instant-ngp `aabb_scale` the box was made from, if any.
-    pub aabb_scale: Option<f32>,
+impl Dataset {
+    /// Its split `which`: the training views, or the validation views when there are any;
+    /// `None` for a missing or empty val split and for test (a dataset holds test poses only:
+    /// [`crate::load_test_split`] reads a Blender folder's test images).
+    pub fn into_split(self, which: crate::SplitKind) -> Option<Split> {
+        match which {
+            crate::SplitKind::Train => Some(self.train),
+            crate::SplitKind::Val => self.val.filter(|v| !v.is_empty()),
+            crate::SplitKind::Test => None,
+        }
+    }
 }
 
-/// instant-ngp's default `scale`: it maps a transforms.json world point `x` to
-/// `0.33 x + 0.5`, so that its unit cube `[0, 1]^3` is `[-0.5 / 0.33, 0.5 / 0.33]^3`
-/// (about `[-1.515, 1.515]^3`) in the file's units.
-pub const NGP_SCALE: f32 = 0.33;
-
-impl Aabb {
-    /// instant-ngp's scene box for `aabb_scale` in the file's world units: its unit cube
-    /// scaled by `aabb_scale` about its centre (the world origin), i.e.
-    /// `[-h, h]^3` with `h = 0.5 aabb_scale / 0.33` ([`NGP_SCALE`]).
-    ///
-    /// ```
-    /// let b = scene::Aabb::from_ngp_scale(1.0);
-    /// assert!((b.max[0] - 1.5151515).abs() < 1e-6 && b.min == [-b.max[0]; 3]);
-    /// ```
-    pub fn from_ngp_scale(aabb_scale: f32) -> Self {
-        let h = 0.5 * aabb_scale / NGP_SCALE;
-        Self {
-            min: [-h; 3],
-            max: [h; 3],
-            aabb_scale: Some(aabb_scale),
-        }
+/// The transparency `1 - alpha` of every pixel of a split, `[views * pixels]`, from the same
+/// images composited on black and on white: compositing `c = a rgb + (1 - a) bg` is linear in
+/// `bg` (and so is the area downscale), so `white - black = 1 - a` exactly, up to rounding
+/// (the mean of the three channels, clamped to `[0, 1]`). The loaders keep this per pixel
+/// ([`Split::transparency`]).
+///
+/// Errors: [`Error::SplitsDiffer`] (not the same views and size).
+pub fn split_transparency(black: &Split, white: &Split) -> Result<Vec<f32>> {
+    let (b, w) = (black.images(), white.images());
+    if b.len() != w.len() {
+        return Err(Error::SplitsDiffer {
+            black: b.len(),
+            white: w.len(),
+        });
     }
-
-    /// The distance from `p` to the box (0 inside).
-    pub fn distance_to(&self, p: [f32; 3]) -> f32 {
-        let mut sq = 0.0f32;
-        for i in 0..3 {
-            let d = (self.min[i] - p[i]).max(p[i] - self.max[i]).max(0.0);
-            sq += d * d;
-        }
-        sq.sqrt()
-    }
-
-    /// The distance from `p` to the farthest corner of the box.
-    pub fn farthest_distance(&self, p: [f32; 3]) -> f32 {
-        let mut sq = 0.0f32;
-        for i in 0..3 {
-            let d = (p[i] - self.min[i]).abs().max((self.max[i] - p[i]).abs());
-            sq += d * d;
-        }
-        sq.sqrt()
-    }
+    Ok(crate::image_ops::transparency_between(b, w))
 }

@@ -1,19 +1,14 @@
-//! Decoding the image files of a dataset: the size is checked from the file's header before
-//! any pixel buffer is allocated, and every format other than 8-bit RGB is converted to RGBA
-//! in `[0, 1]` with a note of what was done.
+//! Decoding the image files of a dataset with the workspace's one decoder
+//! ([`formats::decode_image_bytes`]: the size checked from the header against
+//! [`formats::MAX_IMAGE_PIXELS`] before any pixel buffer is allocated), as RGBA in `[0, 1]`,
+//! with a note of what was converted for a format other than 8-bit RGB.
 
-use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
-use image::{ColorType, DynamicImage, ImageDecoder};
+use formats::{DecodeError, PixelFormat};
 
-use crate::dataset::Background;
+use crate::background::Background;
 use crate::error::{Error, Result};
-
-/// The most pixels (`width * height`) an image file may have: 2^25 (e.g. 8192 x 4096). A
-/// larger size in a header is refused before decoding (the decoded RGBA `f32` copy of such an
-/// image would take 512 MiB).
-pub const MAX_IMAGE_PIXELS: u64 = 1 << 25;
 
 /// A decoded image: straight-alpha RGBA in `[0, 1]` and the pixel format it was stored in.
 #[derive(Debug, Clone)]
@@ -21,10 +16,9 @@ pub struct DecodedImage {
     /// The pixels: 8-bit samples `/ 255`, 16-bit samples `/ 65535`, palette indices expanded
     /// to their colours, gray copied to R, G and B, alpha 1 where the file has none.
     pub rgba: image::Rgba32FImage,
-    /// The stored pixel format (after palette expansion: a palette PNG is `Rgb8` or `Rgba8`).
-    pub source: ColorType,
-    /// Whether the file stored palette indices (a PNG of colour type 3).
-    pub palette: bool,
+    /// The stored pixel format (after palette expansion: a palette PNG is `Rgb8` or `Rgba8`,
+    /// with `palette` set).
+    pub format: PixelFormat,
 }
 
 impl DecodedImage {
@@ -33,34 +27,27 @@ impl DecodedImage {
     /// `converted 16-bit grayscale+alpha to RGB (samples / 65535, gray copied to R, G and B,
     /// alpha composited on black)`.
     pub fn conversion(&self, background: Background) -> Option<String> {
-        if self.source == ColorType::Rgb8 && !self.palette {
+        let f = &self.format;
+        if f.is_rgb8() {
             return None;
         }
-        let bits = self.source.bits_per_pixel() / self.source.channel_count() as u16;
-        let layout = match (self.source.has_color(), self.source.has_alpha()) {
-            (true, true) => "RGBA",
-            (true, false) => "RGB",
-            (false, true) => "grayscale+alpha",
-            (false, false) => "grayscale",
-        };
+        let bits = f.bits_per_channel();
+        let layout = f.layout();
         let mut what = Vec::new();
-        if self.palette {
+        if f.palette {
             what.push("palette expanded".to_string());
         }
         if bits == 16 {
             what.push("samples / 65535".to_string());
         }
-        if !self.source.has_color() {
+        if f.is_gray() {
             what.push("gray copied to R, G and B".to_string());
         }
-        if self.source.has_alpha() {
-            let bg = match background {
-                Background::Black => "black",
-                Background::White => "white",
-            };
+        if f.has_alpha() {
+            let bg = background.colour_name();
             what.push(format!("alpha composited on {bg}"));
         }
-        let stored = if self.palette {
+        let stored = if f.palette {
             format!("8-bit palette {layout}")
         } else {
             format!("{bits}-bit {layout}")
@@ -74,16 +61,13 @@ impl DecodedImage {
 /// Errors: [`Error::Io`] and those of [`decode_image_bytes`].
 pub fn decode_image(path: impl AsRef<Path>) -> Result<DecodedImage> {
     let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    decode_image_bytes(&bytes, path)
+    decode_image_bytes(&read(path)?, path)
 }
 
 /// Decodes the bytes of a PNG or JPEG file (the format is told by the content, not the name;
-/// `path` only names the file in errors). The size is read from the header first: more than
-/// [`MAX_IMAGE_PIXELS`] pixels, or a zero side, is refused before any pixel is allocated.
+/// `path` only names the file in errors) with [`formats::decode_image_bytes`]. The size is
+/// read from the header first: more than [`formats::MAX_IMAGE_PIXELS`] pixels, or a zero side,
+/// is refused before any pixel is allocated.
 ///
 /// ```
 /// let err = scene::decode_image_bytes(b"not a picture", "x.png".as_ref()).unwrap_err();
@@ -93,104 +77,43 @@ pub fn decode_image(path: impl AsRef<Path>) -> Result<DecodedImage> {
 /// Errors: [`Error::ImageFormat`] (empty, or neither PNG nor JPEG), [`Error::ImageTooLarge`],
 /// [`Error::Image`] (the decoder's error: truncated or corrupt data, an unsupported bit depth).
 pub fn decode_image_bytes(bytes: &[u8], path: &Path) -> Result<DecodedImage> {
-    let (decoder, _, _) = open_decoder(bytes, path)?;
-    let source = decoder.color_type();
-    let img = DynamicImage::from_decoder(decoder).map_err(|source| Error::Image {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let decoded = formats::decode_image_bytes(bytes).map_err(|e| decode_error(path, e))?;
     Ok(DecodedImage {
-        rgba: img.into_rgba32f(),
-        source,
-        palette: png_ihdr(bytes).is_some_and(|h| h.color_type == 3),
+        rgba: decoded.image.into_rgba32f(),
+        format: decoded.format,
     })
-}
-
-/// The decoder of PNG or JPEG bytes with the size checked from the header, and that size.
-fn open_decoder<'a>(bytes: &'a [u8], path: &Path) -> Result<(impl ImageDecoder + 'a, u32, u32)> {
-    let format_err = |reason: String| Error::ImageFormat {
-        path: path.to_path_buf(),
-        reason,
-    };
-    if bytes.is_empty() {
-        return Err(format_err("the file is empty (0 bytes)".into()));
-    }
-    let too_large = |width: u64, height: u64| Error::ImageTooLarge {
-        path: path.to_path_buf(),
-        width,
-        height,
-        limit: MAX_IMAGE_PIXELS,
-    };
-    if let Some(h) = png_ihdr(bytes) {
-        if h.width as u64 * h.height as u64 > MAX_IMAGE_PIXELS {
-            return Err(too_large(h.width as u64, h.height as u64));
-        }
-    }
-    let mut reader = image::ImageReader::new(Cursor::new(bytes))
-        .with_guessed_format()
-        .map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-    match reader.format() {
-        Some(image::ImageFormat::Png) | Some(image::ImageFormat::Jpeg) => {}
-        Some(f) => return Err(format_err(format!("{f:?} images are not supported"))),
-        None => {
-            return Err(format_err(format!(
-                "its first bytes {:?} are neither the PNG nor the JPEG signature",
-                String::from_utf8_lossy(&bytes[..bytes.len().min(8)])
-            )))
-        }
-    }
-    let mut limits = image::Limits::default();
-    limits.max_alloc = Some(MAX_IMAGE_PIXELS * 8);
-    reader.limits(limits);
-    let decoder = reader.into_decoder().map_err(|source| Error::Image {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let (w, h) = decoder.dimensions();
-    if w as u64 * h as u64 > MAX_IMAGE_PIXELS {
-        return Err(too_large(w as u64, h as u64));
-    }
-    if w == 0 || h == 0 {
-        return Err(format_err(format!("its header says {w}x{h} pixels")));
-    }
-    Ok((decoder, w, h))
 }
 
 /// The size of the PNG or JPEG at `path` from its header (the file is read, not decoded),
 /// with the checks of [`decode_image_bytes`] that need no pixels.
 pub(crate) fn image_dimensions(path: &Path) -> Result<(u32, u32)> {
-    let bytes = std::fs::read(path).map_err(|source| Error::Io {
+    formats::image_size(&read(path)?).map_err(|e| decode_error(path, e))
+}
+
+fn read(path: &Path) -> Result<Vec<u8>> {
+    std::fs::read(path).map_err(|source| Error::Io {
         path: path.to_path_buf(),
         source,
-    })?;
-    let (_, w, h) = open_decoder(&bytes, path)?;
-    Ok((w, h))
-}
-
-/// The fields of a PNG's IHDR chunk that matter here.
-#[derive(Debug, Clone, Copy)]
-struct Ihdr {
-    width: u32,
-    height: u32,
-    color_type: u8,
-}
-
-/// The IHDR of PNG bytes: the 8-byte signature, then the chunk (length, `IHDR`, width,
-/// height, bit depth, colour type, ...). `None` if `bytes` does not start so.
-fn png_ihdr(bytes: &[u8]) -> Option<Ihdr> {
-    const SIGNATURE: &[u8] = b"\x89PNG\r\n\x1a\n";
-    if bytes.len() < 26 || &bytes[..8] != SIGNATURE || &bytes[12..16] != b"IHDR" {
-        return None;
-    }
-    let be = |i: usize| u32::from_be_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
-    Some(Ihdr {
-        width: be(16),
-        height: be(20),
-        color_type: bytes[25],
     })
+}
+
+/// The decoder's error as this crate's, naming the file.
+fn decode_error(path: &Path, e: DecodeError) -> Error {
+    let path = path.to_path_buf();
+    match e {
+        DecodeError::Format { reason } => Error::ImageFormat { path, reason },
+        DecodeError::TooLarge {
+            width,
+            height,
+            limit,
+        } => Error::ImageTooLarge {
+            path,
+            width,
+            height,
+            limit,
+        },
+        DecodeError::Image(source) => Error::Image { path, source },
+    }
 }
 
 /// One `note:` line per kind of conversion among the frames of `json`: the first frame's file,
@@ -226,17 +149,6 @@ pub(crate) fn conversion_notes(json: &Path, frames: &[(PathBuf, Option<String>)]
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn ihdr_is_read_from_a_png_header() {
-        let mut png = Vec::new();
-        image::RgbImage::new(3, 2)
-            .write_to(&mut Cursor::new(&mut png), image::ImageFormat::Png)
-            .unwrap();
-        let h = png_ihdr(&png).unwrap();
-        assert_eq!((h.width, h.height, h.color_type), (3, 2, 2));
-        assert!(png_ihdr(&png[..20]).is_none());
-    }
 
     #[test]
     fn notes_group_frames_by_conversion() {

@@ -139,7 +139,7 @@ pub enum Error {
         /// What was found instead.
         reason: String,
     },
-    /// An image's header claims more pixels than [`crate::MAX_IMAGE_PIXELS`]; it is refused
+    /// An image's header claims more pixels than [`formats::MAX_IMAGE_PIXELS`]; it is refused
     /// before decoding.
     #[error(
         "{}: image header claims {width}x{height} pixels, more than the limit of {limit} pixels; refused before decoding",
@@ -152,7 +152,7 @@ pub enum Error {
         width: u64,
         /// The height in the header.
         height: u64,
-        /// [`crate::MAX_IMAGE_PIXELS`].
+        /// [`formats::MAX_IMAGE_PIXELS`].
         limit: u64,
     },
     /// An image's size differs from the split's or is not divisible by the downscale factor.
@@ -254,6 +254,41 @@ pub enum Error {
         /// What was found there.
         reason: String,
     },
+    /// A transparency that is not one value per pixel of a split.
+    #[error("split transparency holds {len} values, expected one per pixel = {expected}")]
+    TransparencyLength {
+        /// Values given.
+        len: usize,
+        /// `n * height * width`.
+        expected: usize,
+    },
+    /// A transparency value outside `[0, 1]`.
+    #[error("split transparency [{index}] must be in [0, 1], got {value}")]
+    TransparencyValue {
+        /// Flat index of the value.
+        index: usize,
+        /// The value.
+        value: f32,
+    },
+    /// Two composites of one split ([`crate::split_transparency`]) of different sizes.
+    #[error(
+        "the split on black holds {black} values and the one on white {white}: not the same views and size"
+    )]
+    SplitsDiffer {
+        /// Values of the split on black.
+        black: usize,
+        /// Values of the split on white.
+        white: usize,
+    },
+    /// A split the data does not have ([`crate::load_split`]): no val split (none in the
+    /// files and none held out), or test images from a layout other than Blender's.
+    #[error("{}: has no {}", path.display(), missing_split(*split))]
+    NoSplit {
+        /// The dataset.
+        path: PathBuf,
+        /// The split asked for.
+        split: crate::SplitKind,
+    },
     /// A view index past the end of a split.
     #[error("view {view} is out of range: the split has {len} views")]
     ViewIndex {
@@ -273,4 +308,17 @@ pub enum Error {
     /// A camera computation (rays, undistortion) refused its input.
     #[error("camera: {0}")]
     Camera(#[source] camera::Error),
+}
+
+/// What a dataset without `split` lacks, in words.
+fn missing_split(split: crate::SplitKind) -> &'static str {
+    match split {
+        crate::SplitKind::Val => {
+            "validation split (and no frames were held out: holdout_every = 0)"
+        }
+        crate::SplitKind::Test => {
+            "test split with images (only a Blender folder's transforms_test.json has them)"
+        }
+        crate::SplitKind::Train => "training split",
+    }
 }

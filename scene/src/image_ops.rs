@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use crate::dataset::Background;
+use crate::background::Background;
 use crate::error::Result;
 
 /// Composites straight-alpha RGBA on `bg`: `c = a rgb + (1 - a) bg`.
@@ -63,6 +63,64 @@ pub(crate) fn rgb_on(img: &image::Rgba32FImage, bg: Background, factor: u32) -> 
     let (w, h) = img.dimensions();
     let rgb = composite(img.as_raw(), bg);
     downscale_area(&rgb, w as usize, h as usize, factor as usize)
+}
+
+/// A decoded image as a split holds it: RGB composited on `bg` and downscaled by `factor`
+/// ([`rgb_on`]), and, when the file has alpha (`has_alpha`), the transparency `1 - alpha` of
+/// each output pixel as [`transparency_between`] gives it from the composites on black and on
+/// white (the one on `bg` reused when `bg` is black or white), whatever `bg` is.
+pub(crate) fn rgb_and_transparency(
+    img: &image::Rgba32FImage,
+    has_alpha: bool,
+    bg: Background,
+    factor: u32,
+) -> (Vec<f32>, Option<Vec<f32>>) {
+    let rgb = rgb_on(img, bg, factor);
+    if !has_alpha {
+        return (rgb, None);
+    }
+    let on = |c: [f32; 3]| -> std::borrow::Cow<'_, [f32]> {
+        if bg.rgb() == c {
+            std::borrow::Cow::Borrowed(&rgb[..])
+        } else {
+            std::borrow::Cow::Owned(rgb_on(img, Background::from_rgb(c), factor))
+        }
+    };
+    let t = transparency_between(&on([0.0; 3]), &on([1.0; 3]));
+    (rgb, Some(t))
+}
+
+/// The transparency `1 - a` of each pixel from its composites on black and on white, `[n, 3]`
+/// each: `((w_r - b_r) + (w_g - b_g) + (w_b - b_b)) / 3`, clamped to `[0, 1]` (see
+/// [`crate::split_transparency`]).
+pub(crate) fn transparency_between(on_black: &[f32], on_white: &[f32]) -> Vec<f32> {
+    on_black
+        .chunks_exact(3)
+        .zip(on_white.chunks_exact(3))
+        .map(|(b, w)| {
+            let t = ((w[0] - b[0]) + (w[1] - b[1]) + (w[2] - b[2])) / 3.0;
+            t.clamp(0.0, 1.0)
+        })
+        .collect()
+}
+
+/// The transparency of a split from its frames' (`[h, w]` each, `None` for a frame without
+/// alpha, whose pixels are opaque): `None` when no frame has alpha.
+pub(crate) fn split_transparency_of(
+    frames: Vec<Option<Vec<f32>>>,
+    pixels: usize,
+) -> Option<Vec<f32>> {
+    if frames.iter().all(Option::is_none) {
+        return None;
+    }
+    let mut out = Vec::with_capacity(frames.len() * pixels);
+    for t in frames {
+        match t {
+            Some(t) => out.extend_from_slice(&t),
+            None => out.resize(out.len() + pixels, 0.0),
+        }
+    }
+    Some(out)
 }
 
 #[cfg(test)]

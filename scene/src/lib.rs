@@ -1,14 +1,18 @@
 //! NeRF datasets: posed images loaded from the course npz ([`load_npz`]), the Blender
 //! `nerf_synthetic` layout ([`load_blender`]) or the instant-ngp / nerfstudio layout
-//! ([`load_ngp`]), as a [`Dataset`] of [`Split`]s. [`load`] detects the layout of a path.
+//! ([`load_ngp`]), as a [`Dataset`] of [`Split`]s. [`load`] detects the layout of a path;
+//! [`load_split`] reads one split by name ([`SplitKind`]).
 //!
 //! # Conventions
 //! - Poses are camera-to-world in the OpenCV convention (+x right, +y down, +z forward), as
 //!   the `camera` crate expects; Blender's OpenGL poses are converted on load.
 //! - Images are `[n, height, width, 3]` row-major `f32` RGB in `[0, 1]`, composited on the
-//!   dataset's [`Background`] (`c = a rgb + (1 - a) bg`).
+//!   dataset's [`Background`] (`c = a rgb + (1 - a) bg`, `bg` = [`Background::rgb`]); where
+//!   they had alpha, the split keeps each pixel's [`Split::transparency`] `1 - a`.
 //! - Every view of a split shares one [`camera::Intrinsics`] and, for instant-ngp data, one
-//!   lens [`camera::Distortion`]; [`Split::rays`] and [`Split::image_rays`] apply it.
+//!   lens [`camera::Distortion`]; [`Split::rays`], [`Split::image_rays`] and
+//!   [`Split::pose_rays`] (a novel view) apply it.
+//! - Scene boxes are [`camera::Aabb`]s ([`Dataset::aabb`], instant-ngp's [`ngp_box`]).
 //! - A dataset without a val split holds out every [`DEFAULT_HOLDOUT_EVERY`]-th frame
 //!   ([`LoadOptions::holdout_every`], [`holdout_split`]).
 //! - Errors are typed ([`Error`]) and name the file and what was wrong with it: a missing
@@ -39,6 +43,7 @@
 //! ```
 #![deny(missing_docs)]
 
+mod background;
 mod blender;
 mod dataset;
 mod decode;
@@ -48,16 +53,19 @@ mod load;
 mod ngp;
 mod npy;
 mod npz;
+mod options;
 mod poses;
 mod procedural;
 
+pub use background::Background;
 pub use blender::{load_blender, load_blender_split, BlenderOptions, BLENDER_FAR, BLENDER_NEAR};
-pub use dataset::{Aabb, Background, Dataset, Split, NGP_SCALE};
-pub use decode::{decode_image, decode_image_bytes, DecodedImage, MAX_IMAGE_PIXELS};
+pub use dataset::{split_transparency, Dataset, Split};
+pub use decode::{decode_image, decode_image_bytes, DecodedImage};
 pub use error::{Error, Result};
-pub use load::{load, LoadOptions};
-pub use ngp::{holdout_split, load_ngp, DEFAULT_HOLDOUT_EVERY, NEAR_FLOOR_FRACTION};
+pub use load::{load, load_split, load_test_split, SplitKind};
+pub use ngp::{holdout_split, load_ngp, ngp_box, NEAR_FLOOR_FRACTION, NGP_SCALE};
 pub use npz::{load_npz, COURSE_FAR, COURSE_NEAR};
+pub use options::{LoadOptions, DEFAULT_HOLDOUT_EVERY};
 pub use poses::load_poses_npz;
 pub use procedural::{
     procedural_poses, procedural_scene, AnalyticScene, Hit, Light, Object, ProceduralOptions,

@@ -1,41 +1,20 @@
 //! One entry point for every layout: [`load`] detects what a path holds.
 
+use std::fmt;
 use std::path::Path;
+use std::str::FromStr;
 
-use crate::blender::{blender_test_poses, load_blender, BlenderOptions, BLENDER_FAR, BLENDER_NEAR};
-use crate::dataset::{Background, Dataset};
+use serde::{Deserialize, Serialize};
+
+use crate::background::Background;
+use crate::blender::{
+    blender_test_poses, load_blender, load_blender_split, BlenderOptions, BLENDER_FAR, BLENDER_NEAR,
+};
+use crate::dataset::{Dataset, Split};
 use crate::error::{Error, Result};
-use crate::ngp::{load_frames, load_ngp, DEFAULT_HOLDOUT_EVERY};
+use crate::ngp::{load_frames, load_ngp};
 use crate::npz::load_npz;
-
-/// How [`load`] reads a dataset.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct LoadOptions {
-    /// What RGBA images are composited on (the course npz is stored on black and accepts only
-    /// [`Background::Black`]).
-    pub background: Background,
-    /// Integer downscale factor (1 = full size) with area averaging; image sizes must be
-    /// divisible by it. The course npz accepts only 1.
-    pub downscale: u32,
-    /// Load at most this many frames per split (the first ones), e.g. for quick tests.
-    pub max_frames: Option<usize>,
-    /// For datasets without a val split (a single `transforms.json`, a Blender folder without
-    /// `transforms_val.json`): frames 0, N, 2N, ... go to val ([`crate::holdout_split`]);
-    /// 0 = no val split. Ignored where the data has its own val split.
-    pub holdout_every: usize,
-}
-
-impl Default for LoadOptions {
-    /// Black background, full size, every frame, every 8th frame held out.
-    fn default() -> Self {
-        Self {
-            background: Background::Black,
-            downscale: 1,
-            max_frames: None,
-            holdout_every: DEFAULT_HOLDOUT_EVERY,
-        }
-    }
-}
+use crate::options::LoadOptions;
 
 impl LoadOptions {
     fn blender(&self) -> BlenderOptions {
@@ -60,8 +39,8 @@ impl LoadOptions {
 /// A folder holding both `transforms_train.json` and `transforms.json` is read as Blender.
 ///
 /// Errors: [`Error::UnknownLayout`] (a missing path, another kind of file, a folder with neither
-/// json), [`Error::Field`] for options the npz cannot honour (`downscale != 1`, a white
-/// background), and the errors of each loader.
+/// json), [`Error::Field`] for options the npz cannot honour (`downscale != 1`, a background
+/// other than black or random), and the errors of each loader.
 ///
 /// ```
 /// let err = scene::load("/no/such/dataset", &scene::LoadOptions::default()).unwrap_err();
@@ -120,7 +99,7 @@ fn load_course_npz(path: &Path, options: &LoadOptions) -> Result<Dataset> {
             ),
         ));
     }
-    if options.background != Background::Black {
+    if options.background.rgb() != Background::Black.rgb() {
         return Err(refuse(
             "background",
             format!(
@@ -153,6 +132,116 @@ fn load_blender_folder(dir: &Path, options: &LoadOptions) -> Result<Dataset> {
         far: BLENDER_FAR,
         background: options.background,
         aabb: None,
+        aabb_scale: None,
         notes: set.notes,
     })
+}
+
+/// Which split of a dataset: `train`, `val` or `test` (as [`FromStr`], [`fmt::Display`] and
+/// serde spell them).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SplitKind {
+    /// The training views.
+    Train,
+    /// The validation views (a held-out part of the frames when the data has no val split).
+    Val,
+    /// The test views with their images (Blender layout: `transforms_test.json`).
+    Test,
+}
+
+impl SplitKind {
+    /// `"train"`, `"val"` or `"test"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            SplitKind::Train => "train",
+            SplitKind::Val => "val",
+            SplitKind::Test => "test",
+        }
+    }
+}
+
+impl fmt::Display for SplitKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for SplitKind {
+    type Err = String;
+
+    /// `train`, `val` or `test`.
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "train" => Ok(SplitKind::Train),
+            "val" => Ok(SplitKind::Val),
+            "test" => Ok(SplitKind::Test),
+            _ => Err(format!("unknown split {s:?}: expected train, val or test")),
+        }
+    }
+}
+
+/// The split `which` of the dataset at `path`, read with `options`: train and val as [`load`]
+/// reads them (val: the data's own, else the frames held out by `holdout_every`), test with its
+/// images ([`load_test_split`]). What the loader converted is added to `notes`
+/// ([`Dataset::notes`]), also when it then finds the split missing.
+///
+/// Errors: [`Error::NoSplit`] for a val split that is missing or empty (`holdout_every = 0`
+/// and no val in the files) or test images where the layout has none; before that, the errors
+/// of [`load`] (a missing or malformed dataset is reported as such).
+///
+/// ```
+/// let opts = scene::LoadOptions::default();
+/// let err = scene::load_split("/no/such", scene::SplitKind::Val, &opts, &mut Vec::new());
+/// assert!(err.unwrap_err().to_string().starts_with("/no/such: does not exist"));
+/// ```
+pub fn load_split(
+    path: impl AsRef<Path>,
+    which: SplitKind,
+    options: &LoadOptions,
+    notes: &mut Vec<String>,
+) -> Result<Split> {
+    let path = path.as_ref();
+    if which == SplitKind::Test {
+        return test_split_noting(path, options, notes);
+    }
+    let mut data = load(path, options)?;
+    notes.append(&mut data.notes);
+    data.into_split(which).ok_or_else(|| Error::NoSplit {
+        path: path.to_path_buf(),
+        split: which,
+    })
+}
+
+/// The test split with its images: only the Blender layout stores them
+/// (`transforms_test.json` beside `transforms_train.json`, read as [`load_blender_split`]
+/// with `options`); the course npz and instant-ngp data hold test poses at most.
+///
+/// Errors: [`Error::NoSplit`] for data without `transforms_test.json`, after [`load`] has
+/// found no fault with the data itself (a missing or malformed dataset is reported as such
+/// first); the errors of [`load_blender_split`].
+pub fn load_test_split(path: impl AsRef<Path>, options: &LoadOptions) -> Result<Split> {
+    test_split_noting(path.as_ref(), options, &mut Vec::new())
+}
+
+/// [`load_test_split`], adding to `notes` what [`load`] converted when it checks data without
+/// test images.
+fn test_split_noting(path: &Path, options: &LoadOptions, notes: &mut Vec<String>) -> Result<Split> {
+    let dir = if path.is_file()
+        && path
+            .file_name()
+            .is_some_and(|n| n == "transforms_train.json")
+    {
+        path.parent().unwrap_or(Path::new("."))
+    } else {
+        path
+    };
+    if !(dir.is_dir() && dir.join("transforms_test.json").is_file()) {
+        notes.append(&mut load(path, options)?.notes);
+        return Err(Error::NoSplit {
+            path: path.to_path_buf(),
+            split: SplitKind::Test,
+        });
+    }
+    load_blender_split(dir, "test", &options.blender())
 }

@@ -4,19 +4,15 @@
 
 use std::path::{Path, PathBuf};
 
-use camera::{Distortion, Intrinsics, Pose};
+use camera::{Aabb, Distortion, Intrinsics, Pose};
 use rayon::prelude::*;
 use serde_json::{Map, Value};
 
-use crate::dataset::{Aabb, Dataset, Split};
+use crate::dataset::{Dataset, Split};
 use crate::decode::{conversion_notes, decode_image, image_dimensions};
 use crate::error::{Error, Result};
-use crate::image_ops::rgb_on;
-use crate::load::LoadOptions;
-
-/// Every `N`-th frame (0, N, 2N, ...) goes to validation when a dataset has no val split, as
-/// in the NeRF / mip-NeRF convention for LLFF scenes.
-pub const DEFAULT_HOLDOUT_EVERY: usize = 8;
+use crate::image_ops::{rgb_and_transparency, split_transparency_of};
+use crate::options::LoadOptions;
 
 /// The near bound is at least this fraction of the far bound (when a camera sits inside the
 /// scene box, its distance to the box is 0).
@@ -39,6 +35,27 @@ pub fn holdout_split(n: usize, every: usize) -> (Vec<usize>, Vec<usize>) {
     (0..n).partition(|&i| every == 0 || i % every != 0)
 }
 
+/// instant-ngp's default `scale`: it maps a transforms.json world point `x` to
+/// `0.33 x + 0.5`, so that its unit cube `[0, 1]^3` is `[-0.5 / 0.33, 0.5 / 0.33]^3`
+/// (about `[-1.515, 1.515]^3`) in the file's units.
+pub const NGP_SCALE: f32 = 0.33;
+
+/// instant-ngp's scene box for `aabb_scale` in the file's world units: its unit cube scaled by
+/// `aabb_scale` about its centre (the world origin), i.e. `[-h, h]^3` with
+/// `h = 0.5 aabb_scale / 0.33` ([`NGP_SCALE`]).
+///
+/// Errors: [`Error::Camera`] for an `aabb_scale` that is negative or not finite.
+///
+/// ```
+/// let b = scene::ngp_box(1.0)?;
+/// assert!((b.max()[0] - 1.5151515).abs() < 1e-6 && b.min() == [-b.max()[0]; 3]);
+/// # Ok::<(), scene::Error>(())
+/// ```
+pub fn ngp_box(aabb_scale: f32) -> Result<Aabb> {
+    let h = 0.5 * aabb_scale / NGP_SCALE;
+    Aabb::new([-h; 3], [h; 3]).map_err(Error::Camera)
+}
+
 /// Loads an instant-ngp / nerfstudio dataset: `path` is its `transforms.json` or the folder
 /// holding it.
 ///
@@ -58,8 +75,8 @@ pub fn holdout_split(n: usize, every: usize) -> (Vec<usize>, Vec<usize>) {
 ///   `w x h`.
 /// - Val: every `options.holdout_every`-th frame ([`holdout_split`]); `max_frames` then limits
 ///   each split to its first frames.
-/// - Scene box: [`Aabb::from_ngp_scale`] of `aabb_scale` (default 1), stored in
-///   [`Dataset::aabb`]. Bounds from all cameras (train and val) and the box: `far` = the
+/// - Scene box: [`ngp_box`] of `aabb_scale` (default 1), stored in [`Dataset::aabb`] (and
+///   the scale in [`Dataset::aabb_scale`]). Bounds from all cameras (train and val) and the box: `far` = the
 ///   largest distance from a camera centre to a box corner (every box point is within `far` of
 ///   every camera), `near` = the smallest distance from a camera centre to the box, but at least
 ///   [`NEAR_FLOOR_FRACTION`] `* far` (a camera inside the box is at distance 0). No test poses.
@@ -77,7 +94,7 @@ pub fn load_ngp(path: impl AsRef<Path>, options: &LoadOptions) -> Result<Dataset
         path.to_path_buf()
     };
     let set = load_frames(&json, options)?;
-    let aabb = Aabb::from_ngp_scale(set.aabb_scale);
+    let aabb = ngp_box(set.aabb_scale)?;
     let mut far = 0.0f32;
     let mut near = f32::INFINITY;
     for c in &set.centers {
@@ -93,6 +110,7 @@ pub fn load_ngp(path: impl AsRef<Path>, options: &LoadOptions) -> Result<Dataset
         far,
         background: options.background,
         aabb: Some(aabb),
+        aabb_scale: Some(set.aabb_scale),
         notes: set.notes,
     })
 }
@@ -221,12 +239,17 @@ pub(crate) fn load_frames(json: &Path, options: &LoadOptions) -> Result<FrameSet
             .map(|p| load_image(p, json, size_from, (w, h), options.background, factor))
             .collect::<Result<Vec<_>>>()?;
         let (images, conversions): (Vec<_>, Vec<_>) = images.into_iter().unzip();
+        let (images, transparency): (Vec<_>, Vec<_>) = images.into_iter().unzip();
         let frames: Vec<_> = files.into_iter().zip(conversions).collect();
         notes
             .lock()
             .expect("not poisoned")
             .extend(conversion_notes(json, &frames));
         let split = Split::new(k, idx.iter().map(|&i| poses[i]).collect(), images.concat())?;
+        let split = match split_transparency_of(transparency, k.num_pixels()) {
+            Some(t) => split.with_transparency(t)?,
+            None => split,
+        };
         split.with_distortion(distortion).map_err(|e| match e {
             Error::Camera(source) => Error::Distortion {
                 path: json.to_path_buf(),
@@ -583,8 +606,13 @@ fn resolve_image(dir: &Path, json: &Path, frame: usize, file_path: &str) -> Resu
     })
 }
 
+/// One decoded image as the split holds it ([`rgb_and_transparency`]) and what the conversion
+/// did if it was not 8-bit RGB.
+type Loaded = ((Vec<f32>, Option<Vec<f32>>), Option<String>);
+
 /// Decodes one image, checks that it is `w x h`, composites it on `bg` and downscales it:
-/// `[h / f, w / f, 3]`, with what the conversion did if it was not 8-bit RGB.
+/// `[h / f, w / f, 3]` and, if the file has alpha, each pixel's transparency `[h / f, w / f]`,
+/// with what the conversion did if it was not 8-bit RGB.
 fn load_image(
     path: &Path,
     json: &Path,
@@ -592,9 +620,10 @@ fn load_image(
     (w, h): (u32, u32),
     bg: crate::Background,
     factor: u32,
-) -> Result<(Vec<f32>, Option<String>)> {
+) -> Result<Loaded> {
     let decoded = decode_image(path)?;
     let conversion = decoded.conversion(bg);
+    let has_alpha = decoded.format.has_alpha();
     let img = decoded.rgba;
     let (iw, ih) = img.dimensions();
     if (iw, ih) != (w, h) {
@@ -611,7 +640,10 @@ fn load_image(
             },
         });
     }
-    Ok((rgb_on(&img, bg, factor), conversion))
+    Ok((
+        rgb_and_transparency(&img, has_alpha, bg, factor),
+        conversion,
+    ))
 }
 
 #[cfg(test)]

@@ -4,7 +4,8 @@ use std::path::Path;
 
 use camera::{Intrinsics, Pose};
 
-use crate::dataset::{Background, Dataset, Split};
+use crate::background::Background;
+use crate::dataset::{Dataset, Split};
 use crate::error::{Error, Result};
 use crate::npy::{Array, Data, Npz};
 
@@ -56,6 +57,7 @@ pub fn load_npz(path: impl AsRef<Path>) -> Result<Dataset> {
         far: COURSE_FAR,
         background: Background::Black,
         aabb: None,
+        aabb_scale: None,
         notes: Vec::new(),
     })
 }

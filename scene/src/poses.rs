@@ -29,42 +29,8 @@ pub fn load_poses_npz(path: impl AsRef<Path>, key: &str) -> Result<Vec<Pose>> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::io::Write;
-
-    /// A `.npy` file image of an f4 array of `shape` holding `values`.
-    fn npy_f4(shape: &[usize], values: &[f32]) -> Vec<u8> {
-        let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
-        let shape = if dims.len() == 1 {
-            format!("({},)", dims[0])
-        } else {
-            format!("({})", dims.join(", "))
-        };
-        let mut header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': {shape}, }}");
-        while (10 + header.len() + 1) % 64 != 0 {
-            header.push(' ');
-        }
-        header.push('\n');
-        let mut out = b"\x93NUMPY\x01\x00".to_vec();
-        out.extend_from_slice(&(header.len() as u16).to_le_bytes());
-        out.extend_from_slice(header.as_bytes());
-        for v in values {
-            out.extend_from_slice(&v.to_le_bytes());
-        }
-        out
-    }
-
-    fn npz(path: &Path, members: &[(&str, Vec<u8>)]) {
-        let mut zip = zip::ZipWriter::new(std::fs::File::create(path).unwrap());
-        for (name, bytes) in members {
-            zip.start_file(
-                format!("{name}.npy"),
-                zip::write::SimpleFileOptions::default(),
-            )
-            .unwrap();
-            zip.write_all(bytes).unwrap();
-        }
-        zip.finish().unwrap();
-    }
+    use test_support::npy::npy_f32;
+    use test_support::npz::write_npz_deflated;
 
     #[test]
     fn poses_round_trip_through_an_npz() {
@@ -75,7 +41,7 @@ mod tests {
             .iter()
             .flat_map(|p| p.to_matrix().into_iter().flatten())
             .collect();
-        npz(&path, &[("c2ws_test", npy_f4(&[3, 4, 4], &flat))]);
+        write_npz_deflated(&path, &[("c2ws_test", npy_f32(&[3, 4, 4], &flat))]);
         let back = load_poses_npz(&path, "c2ws_test").unwrap();
         assert_eq!(back.len(), 3);
         // f32 values read back exactly; the pose constructor may re-orthonormalise by an ulp.
@@ -101,11 +67,11 @@ mod tests {
             .flatten()
             .collect::<Vec<_>>();
         nan[3] = f32::NAN;
-        npz(
+        write_npz_deflated(
             &path,
             &[
-                ("flat", npy_f4(&[16], &[0.0; 16])),
-                ("nan", npy_f4(&[1, 4, 4], &nan)),
+                ("flat", npy_f32(&[16], &[0.0; 16])),
+                ("nan", npy_f32(&[1, 4, 4], &nan)),
             ],
         );
         let shown = path.display().to_string();

@@ -30,7 +30,8 @@ use std::path::PathBuf;
 use camera::{image_rays, pixel_to_ray_into, Intrinsics, Pose, Rays};
 use rayon::prelude::*;
 
-use crate::dataset::{Background, Dataset, Split};
+use crate::background::Background;
+use crate::dataset::{Dataset, Split};
 use crate::error::{Error, Result};
 
 /// Distance of every camera of the procedural scene from the origin (scene units).
@@ -583,7 +584,8 @@ pub struct ProceduralScene {
     pub train_depth: Vec<f32>,
     /// Exact depth of the val views, `[n_val, h, w]` (empty when there are none).
     pub val_depth: Vec<f32>,
-    /// Coverage (alpha) of the train views, `[n_train, h, w]`.
+    /// Coverage (alpha) of the train views, `[n_train, h, w]` (the splits keep `1 - coverage`
+    /// as their [`Split::transparency`]).
     pub train_coverage: Vec<f32>,
     /// Coverage (alpha) of the val views, `[n_val, h, w]`.
     pub val_coverage: Vec<f32>,
@@ -716,13 +718,16 @@ pub fn procedural_scene(options: &ProceduralOptions) -> Result<ProceduralScene> 
     };
     let train = scene.render_views(&k, &train_poses, options.supersample)?;
     let val = scene.render_views(&k, &val_poses, options.supersample)?;
+    // Each split keeps its transparency, 1 - coverage.
+    let transparency = |coverage: &[f32]| coverage.iter().map(|a| 1.0 - a).collect::<Vec<_>>();
     let val_split = if val_poses.is_empty() {
         None
     } else {
-        Some(Split::new(k, val_poses, val.rgb)?)
+        Some(Split::new(k, val_poses, val.rgb)?.with_transparency(transparency(&val.coverage))?)
     };
     let dataset = Dataset {
-        train: Split::new(k, train_poses, train.rgb)?,
+        train: Split::new(k, train_poses, train.rgb)?
+            .with_transparency(transparency(&train.coverage))?,
         val: val_split,
         test_poses,
         near: PROCEDURAL_NEAR,
@@ -730,6 +735,7 @@ pub fn procedural_scene(options: &ProceduralOptions) -> Result<ProceduralScene> 
         background: Background::Black,
         // Neutral, as the course npz; the true box is `scene.bounds()` (inside [-1, 1]^3).
         aabb: None,
+        aabb_scale: None,
         notes: Vec::new(),
     };
     Ok(ProceduralScene {

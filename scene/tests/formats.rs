@@ -2,52 +2,11 @@
 //! pictures are not refused), with the right values and one note per kind; images whose header
 //! claims an absurd size, empty files and non-images are refused before decoding.
 
-use std::io::Cursor;
 use std::path::Path;
 
 use image::{DynamicImage as D, ImageBuffer as B, Luma, LumaA, Rgb, Rgba};
 use scene::{decode_image_bytes, load_blender, Background, BlenderOptions, Error};
-
-fn png_of(img: &D) -> Vec<u8> {
-    let mut bytes = Vec::new();
-    img.write_to(&mut Cursor::new(&mut bytes), image::ImageFormat::Png)
-        .unwrap();
-    bytes
-}
-
-/// A zlib stream of `data` (flate2, as the `png` decoder reads it).
-fn zlib(data: &[u8]) -> Vec<u8> {
-    use std::io::Write;
-    let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
-    z.write_all(data).unwrap();
-    z.finish().unwrap()
-}
-
-fn chunk(out: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
-    out.extend_from_slice(&(data.len() as u32).to_be_bytes());
-    let start = out.len();
-    out.extend_from_slice(kind);
-    out.extend_from_slice(data);
-    let crc = crc32fast::hash(&out[start..]);
-    out.extend_from_slice(&crc.to_be_bytes());
-}
-
-/// A PNG with an IHDR of `w x h`, colour type `colour`, and pixel rows `raw` (filter bytes
-/// included), plus a `PLTE` chunk when `palette` is not empty.
-fn png_raw(w: u32, h: u32, colour: u8, palette: &[u8], raw: &[u8]) -> Vec<u8> {
-    let mut out = b"\x89PNG\r\n\x1a\n".to_vec();
-    let mut ihdr = Vec::new();
-    ihdr.extend_from_slice(&w.to_be_bytes());
-    ihdr.extend_from_slice(&h.to_be_bytes());
-    ihdr.extend_from_slice(&[8, colour, 0, 0, 0]);
-    chunk(&mut out, b"IHDR", &ihdr);
-    if !palette.is_empty() {
-        chunk(&mut out, b"PLTE", palette);
-    }
-    chunk(&mut out, b"IDAT", &zlib(raw));
-    chunk(&mut out, b"IEND", &[]);
-    out
-}
+use test_support::png::{png_of, png_raw};
 
 /// A 2x2 palette PNG: red, blue / blue, red.
 fn palette_png() -> Vec<u8> {

@@ -5,6 +5,8 @@
 
 use std::path::{Path, PathBuf};
 
+use test_support::png::write_rgba_png;
+
 fn inputs(target: &str) -> Vec<PathBuf> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../fuzz/regressions")
@@ -18,21 +20,6 @@ fn inputs(target: &str) -> Vec<PathBuf> {
         .collect();
     files.sort();
     files
-}
-
-/// Writes a `w x h` RGBA PNG as the fuzz targets' frames (fuzz/fuzz_targets/common.rs).
-fn write_png(path: &Path, w: u32, h: u32) {
-    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
-    image::RgbaImage::from_fn(w, h, |x, y| {
-        image::Rgba([
-            (40 * x) as u8,
-            (40 * y) as u8,
-            128,
-            if x % 2 == 0 { 255 } else { 128 },
-        ])
-    })
-    .save(path)
-    .unwrap();
 }
 
 #[test]
@@ -49,9 +36,9 @@ fn npz_regressions_do_not_panic() {
 fn blender_json_regressions_do_not_panic() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    write_png(&d.join("train/r_0.png"), 4, 4);
-    write_png(&d.join("train/r_1.png"), 4, 4);
-    write_png(&d.join("train/r_2.png"), 8, 4);
+    write_rgba_png(&d.join("train/r_0.png"), 4, 4);
+    write_rgba_png(&d.join("train/r_1.png"), 4, 4);
+    write_rgba_png(&d.join("train/r_2.png"), 8, 4);
     for input in inputs("blender_json") {
         std::fs::copy(&input, d.join("transforms_train.json")).unwrap();
         let _ = scene::load_blender(d, &scene::BlenderOptions::default());
@@ -68,9 +55,9 @@ fn ngp_json_regressions_do_not_panic() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     for i in 0..3 {
-        write_png(&d.join(format!("images/{i}.png")), 4, 4);
+        write_rgba_png(&d.join(format!("images/{i}.png")), 4, 4);
     }
-    write_png(&d.join("images/odd.png"), 3, 5);
+    write_rgba_png(&d.join("images/odd.png"), 3, 5);
     let json = d.join("transforms.json");
     for input in inputs("ngp_json") {
         std::fs::copy(&input, &json).unwrap();

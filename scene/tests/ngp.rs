@@ -9,6 +9,7 @@ use camera::Distortion;
 use common::*;
 use scene::{load, load_ngp, Background, Error, LoadOptions};
 use serde_json::{json, Value};
+use test_support::npz::{tiny_npz_members, write_npz};
 
 /// Writes a `w x h` PNG whose pixel (x, y) is `(10 x + seed, 20 y, 30 + seed)` with alpha
 /// `alpha(x, y)` (RGBA) or no alpha (RGB).
@@ -117,8 +118,8 @@ fn valid_dataset_loads_with_and_without_extensions() {
     // far = farthest corner of the camera at z = 7: sqrt(2 * 3.030303^2 + 10.030303^2)
     //     = sqrt(18.365473 + 100.607 ) = sqrt(118.972475) = 10.907450.
     let aabb = d.aabb.unwrap();
-    assert_eq!(aabb.aabb_scale, Some(2.0));
-    assert_abs_diff_eq!(aabb.max[0], 3.030_303, epsilon = 1e-5);
+    assert_eq!(d.aabb_scale, Some(2.0));
+    assert_abs_diff_eq!(aabb.max()[0], 3.030_303, epsilon = 1e-5);
     assert_abs_diff_eq!(d.near, 1.969_697, epsilon = 1e-5);
     assert_abs_diff_eq!(d.far, 10.907_45, epsilon = 1e-4);
     assert_eq!(d.background, Background::White);

@@ -4,6 +4,8 @@ mod common;
 
 use common::*;
 use scene::{load_npz, Error};
+use test_support::npy::{npy, npy_f64};
+use test_support::npz::{pose_at, tiny_npz_members, with_member, write_npz};
 
 #[test]
 fn real_npz_has_the_course_shapes_and_values() {

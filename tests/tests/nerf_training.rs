@@ -129,7 +129,7 @@ fn lego_learns_within_a_small_budget_with_the_fast_preset() {
     let config = nerf::fast::FastConfig::for_dataset(&data).unwrap();
     let aabb = config.aabb;
     // The box every camera sees: lego's, about [-1.5, 1.5]^3.
-    assert!((aabb[1][0] - 1.5).abs() < 0.05 && (aabb[0][2] + 1.5).abs() < 0.05);
+    assert!((aabb.max()[0] - 1.5).abs() < 0.05 && (aabb.min()[2] + 1.5).abs() < 0.05);
     let mut t = nerf::fast::FastTrainer::new(config, &data.train).unwrap();
     let mut last = 0.0;
     let steps = 150;

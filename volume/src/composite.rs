@@ -10,18 +10,6 @@ use crate::Error;
 /// on that ray, so the output is the same for any thread count.
 pub(crate) const BLOCK: usize = 64;
 
-/// What shows through where a ray is not fully absorbed: `C += T_N b`.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub enum Background<'a> {
-    /// No background (the same as black).
-    #[default]
-    None,
-    /// One colour for every ray.
-    Constant([f32; 3]),
-    /// One colour per ray, `[rays, 3]` (random backgrounds during training, for example).
-    PerRay(&'a [f32]),
-}
-
 /// The samples of a batch of rays with the same number of samples each, and how to composite
 /// them.
 ///
@@ -44,8 +32,12 @@ pub struct CompositeInput<'a> {
     /// Sample distances `t_i` along the ray (typically interval midpoints), `[rays, samples]`;
     /// needed for the expected depth only.
     pub t: Option<&'a [f32]>,
-    /// Background colour.
-    pub background: Background<'a>,
+    /// The colour that shows through where a ray is not fully absorbed (`C += T_N b`), RGB;
+    /// black (`[0, 0, 0]`, the default) adds nothing.
+    pub background: [f32; 3],
+    /// One background colour per ray, `[rays, 3]`, in place of `background` (random
+    /// backgrounds during training, for example).
+    pub ray_backgrounds: Option<&'a [f32]>,
     /// Early ray termination: when `> 0`, each ray stops at the first sample whose exclusive
     /// transmittance `T_i` is below this; that and the later samples get weight 0 and gradient
     /// 0, and the remaining `T_i` goes to the background. `0` (the default) renders every
@@ -62,7 +54,8 @@ impl<'a> CompositeInput<'a> {
             rgbs,
             deltas,
             t: None,
-            background: Background::None,
+            background: [0.0; 3],
+            ray_backgrounds: None,
             early_stop: 0.0,
         }
     }
@@ -73,9 +66,15 @@ impl<'a> CompositeInput<'a> {
         self
     }
 
-    /// The same input with a background.
-    pub fn with_background(mut self, background: Background<'a>) -> Self {
-        self.background = background;
+    /// The same input with one background colour for every ray.
+    pub fn with_background(mut self, colour: [f32; 3]) -> Self {
+        self.background = colour;
+        self
+    }
+
+    /// The same input with a background colour per ray, `[rays, 3]`.
+    pub fn with_ray_backgrounds(mut self, colours: &'a [f32]) -> Self {
+        self.ray_backgrounds = Some(colours);
         self
     }
 
@@ -95,7 +94,12 @@ impl<'a> CompositeInput<'a> {
         if let Some(t) = self.t {
             check_len("t", t.len(), rays * s, "[rays, samples]")?;
         }
-        check_background_and_early_stop(&self.background, self.early_stop, rays)?;
+        check_background_and_early_stop(
+            &self.background,
+            self.ray_backgrounds,
+            self.early_stop,
+            rays,
+        )?;
         Ok(rays)
     }
 
@@ -114,11 +118,7 @@ impl<'a> CompositeInput<'a> {
     #[inline]
     pub(crate) fn ray(&self, r: usize) -> RayIn<'a> {
         let s = self.samples;
-        let background = match self.background {
-            Background::None => [0.0; 3],
-            Background::Constant(b) => b,
-            Background::PerRay(b) => [b[3 * r], b[3 * r + 1], b[3 * r + 2]],
-        };
+        let background = ray_background(self.background, self.ray_backgrounds, r);
         RayIn {
             sigmas: &self.sigmas[r * s..(r + 1) * s],
             deltas: &self.deltas[r * s..(r + 1) * s],
@@ -133,20 +133,28 @@ impl<'a> CompositeInput<'a> {
     }
 }
 
-/// Checks a background for `rays` rays (finite; `[rays, 3]` when per ray) and an early-stop
+/// The background colour of ray `r`: its own when there is one per ray (shapes already
+/// checked), else the one of every ray.
+#[inline]
+pub(crate) fn ray_background(background: [f32; 3], per_ray: Option<&[f32]>, r: usize) -> [f32; 3] {
+    match per_ray {
+        Some(b) => [b[3 * r], b[3 * r + 1], b[3 * r + 2]],
+        None => background,
+    }
+}
+
+/// Checks the background of `rays` rays (finite; `[rays, 3]` when per ray) and an early-stop
 /// threshold (in `[0, 1]`): the checks that dense and packed inputs share.
 pub(crate) fn check_background_and_early_stop(
-    background: &Background,
+    background: &[f32; 3],
+    per_ray: Option<&[f32]>,
     early_stop: f32,
     rays: usize,
 ) -> Result<(), Error> {
-    match *background {
-        Background::None => {}
-        Background::Constant(b) => check_values("background", &b, finite, FINITE)?,
-        Background::PerRay(b) => {
-            check_len("background", b.len(), rays * 3, "[rays, 3]")?;
-            check_values("background", b, finite, FINITE)?;
-        }
+    check_values("background", background, finite, FINITE)?;
+    if let Some(b) = per_ray {
+        check_len("background", b.len(), rays * 3, "[rays, 3]")?;
+        check_values("background", b, finite, FINITE)?;
     }
     if !(0.0..=1.0).contains(&early_stop) {
         return Err(Error::Value {

@@ -59,7 +59,7 @@
 //! [`reference`](mod@reference) holds slow, obviously correct `f64` versions that the tests compare with.
 //!
 //! ```
-//! use volume::{composite, composite_backward, Background, CompositeGrads, CompositeInput};
+//! use volume::{composite, composite_backward, CompositeGrads, CompositeInput};
 //!
 //! // Two rays of three samples.
 //! let sigmas = [1.0, 2.0, 3.0, 0.0, 0.0, 0.0];
@@ -68,7 +68,7 @@
 //! let rgbs = [0.5; 18];
 //! let input = CompositeInput::new(3, &sigmas, &rgbs, &deltas)
 //!     .with_t(&t)
-//!     .with_background(Background::Constant([1.0, 1.0, 1.0]));
+//!     .with_background([1.0, 1.0, 1.0]);
 //! let out = composite(&input)?;
 //! // Ray 0: optical depth 3 in total, so A = 1 - e^-3; ray 1 is empty and shows the background.
 //! assert!((out.opacity[0] - (1.0 - (-3.0f32).exp())).abs() < 1e-6);
@@ -95,7 +95,7 @@ mod validate;
 mod weights;
 
 pub use backward::{composite_backward, composite_backward_into, CompositeGrads, InputGrads};
-pub use composite::{composite, composite_into, Background, CompositeInput, Rendered};
+pub use composite::{composite, composite_into, CompositeInput, Rendered};
 pub use error::Error;
 pub use packed::{
     composite_packed, composite_packed_backward, composite_packed_backward_into,

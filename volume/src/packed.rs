@@ -8,7 +8,7 @@
 use rayon::prelude::*;
 
 use crate::backward::{CompositeGrads, InputGrads};
-use crate::composite::{check_background_and_early_stop, Background, Rendered};
+use crate::composite::{check_background_and_early_stop, ray_background, Rendered};
 use crate::kernel::{backward_ray, forward_ray, used_ray, RayIn, Scratch};
 use crate::validate::{check_len, check_values, finite, non_neg, FINITE, NON_NEG};
 use crate::Error;
@@ -38,8 +38,11 @@ pub struct PackedInput<'a> {
     pub deltas: &'a [f32],
     /// Sample distances `t_i`, `[total]`; needed for the expected depth only.
     pub t: Option<&'a [f32]>,
-    /// Background colour (per ray: `[rays, 3]`).
-    pub background: Background<'a>,
+    /// The colour that shows through where a ray is not fully absorbed, RGB (black, the
+    /// default, adds nothing).
+    pub background: [f32; 3],
+    /// One background colour per ray, `[rays, 3]`, in place of `background`.
+    pub ray_backgrounds: Option<&'a [f32]>,
     /// Early ray termination: when `> 0`, each ray stops at the first sample whose exclusive
     /// transmittance `T_i` is below this (as in
     /// [`CompositeInput::early_stop`](crate::CompositeInput::early_stop)). In `[0, 1]`.
@@ -60,7 +63,8 @@ impl<'a> PackedInput<'a> {
             rgbs,
             deltas,
             t: None,
-            background: Background::None,
+            background: [0.0; 3],
+            ray_backgrounds: None,
             early_stop: 0.0,
         }
     }
@@ -71,9 +75,15 @@ impl<'a> PackedInput<'a> {
         self
     }
 
-    /// The same input with a background.
-    pub fn with_background(mut self, background: Background<'a>) -> Self {
-        self.background = background;
+    /// The same input with one background colour for every ray.
+    pub fn with_background(mut self, colour: [f32; 3]) -> Self {
+        self.background = colour;
+        self
+    }
+
+    /// The same input with a background colour per ray, `[rays, 3]`.
+    pub fn with_ray_backgrounds(mut self, colours: &'a [f32]) -> Self {
+        self.ray_backgrounds = Some(colours);
         self
     }
 
@@ -108,7 +118,12 @@ impl<'a> PackedInput<'a> {
         if let Some(t) = self.t {
             check_len("t", t.len(), total, TOTAL)?;
         }
-        check_background_and_early_stop(&self.background, self.early_stop, rays)?;
+        check_background_and_early_stop(
+            &self.background,
+            self.ray_backgrounds,
+            self.early_stop,
+            rays,
+        )?;
         Ok(rays)
     }
 
@@ -142,11 +157,7 @@ impl<'a> PackedInput<'a> {
     #[inline]
     fn ray(&self, r: usize) -> RayIn<'a> {
         let (a, b) = self.span(r);
-        let background = match self.background {
-            Background::None => [0.0; 3],
-            Background::Constant(c) => c,
-            Background::PerRay(c) => [c[3 * r], c[3 * r + 1], c[3 * r + 2]],
-        };
+        let background = ray_background(self.background, self.ray_backgrounds, r);
         RayIn {
             sigmas: &self.sigmas[a..b],
             deltas: &self.deltas[a..b],

@@ -5,7 +5,7 @@
 //! suffix `sum_{i>k}` anew for every `k` (`O(samples^2)` per ray). The inputs are the same
 //! `f32` arrays as the fast path (validated the same way); results are `f64`.
 
-use crate::composite::{Background, CompositeInput};
+use crate::composite::{ray_background, CompositeInput};
 use crate::validate::{check_len, check_values, finite, FINITE};
 use crate::{CompositeGrads, Error};
 
@@ -83,11 +83,7 @@ fn validated(input: &CompositeInput) -> Result<usize, Error> {
 }
 
 fn background(input: &CompositeInput, r: usize) -> [f64; 3] {
-    match input.background {
-        Background::None => [0.0; 3],
-        Background::Constant(b) => b.map(f64::from),
-        Background::PerRay(b) => [b[3 * r] as f64, b[3 * r + 1] as f64, b[3 * r + 2] as f64],
-    }
+    ray_background(input.background, input.ray_backgrounds, r).map(f64::from)
 }
 
 /// The samples of ray `r` that are rendered: all, or those before the first `T_i < early_stop`.

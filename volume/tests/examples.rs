@@ -3,7 +3,7 @@
 use approx::assert_abs_diff_eq;
 use volume::{
     alphas, composite, composite_backward, composite_into, render_weight_from_density,
-    transmittance, weights, Background, CompositeGrads, CompositeInput, Error,
+    transmittance, weights, CompositeGrads, CompositeInput, Error,
 };
 
 // One ray, sigma [1, 2, 3], delta 0.5 everywhere, t [1, 2, 3], colours red, green, blue.
@@ -56,7 +56,7 @@ fn three_samples_worked_by_hand() {
     // normalised depth D / A = 1.68029961 / 0.95021293
     close(&out.normalized_depth().unwrap(), &[1.76833998]);
 
-    let white = input.with_background(Background::Constant([1.0; 3]));
+    let white = input.with_background([1.0; 3]);
     let out = composite(&white).unwrap();
     close(&out.rgb, &[0.44325641, 0.43318757, 0.22313016]);
 }
@@ -106,8 +106,7 @@ fn an_opaque_first_sample_takes_everything() {
     let sigmas = [1e30, 5.0, 1e30];
     let deltas = [1e3, 1.0, 1e3];
     let rgbs = [0.2, 0.4, 0.6, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0];
-    let input = CompositeInput::new(3, &sigmas, &rgbs, &deltas)
-        .with_background(Background::Constant([1.0; 3]));
+    let input = CompositeInput::new(3, &sigmas, &rgbs, &deltas).with_background([1.0; 3]);
     let out = composite(&input).unwrap();
     assert_eq!(out.rgb, vec![0.2, 0.4, 0.6]);
     assert_eq!(out.opacity, vec![1.0]);
@@ -122,7 +121,7 @@ fn early_stop_renders_the_truncated_ray() {
     // and T_2 goes to the background.
     let input = CompositeInput::new(3, &SIGMAS, &RGBS, &DELTAS)
         .with_t(&T)
-        .with_background(Background::Constant([1.0; 3]))
+        .with_background([1.0; 3])
         .with_early_stop(0.3);
     let out = composite(&input).unwrap();
     let t2 = 0.22313016;
@@ -135,7 +134,7 @@ fn early_stop_renders_the_truncated_ray() {
     // The same as a two-sample ray.
     let two = CompositeInput::new(2, &SIGMAS[..2], &RGBS[..6], &DELTAS[..2])
         .with_t(&T[..2])
-        .with_background(Background::Constant([1.0; 3]));
+        .with_background([1.0; 3]);
     let grads = CompositeGrads {
         rgb: &[0.3, -0.7, 1.0],
         depth: Some(&[0.25]),
@@ -197,9 +196,9 @@ fn bad_shapes_are_typed_errors() {
         composite(&CompositeInput::new(3, &s, &c, &d).with_t(&d[..3])),
         Err(Error::Length { name: "t", .. })
     ));
-    let bg = Background::PerRay(&[0.0; 5]);
+    let bg: &[f32] = &[0.0; 5];
     assert!(matches!(
-        composite(&CompositeInput::new(3, &s, &c, &d).with_background(bg)),
+        composite(&CompositeInput::new(3, &s, &c, &d).with_ray_backgrounds(bg)),
         Err(Error::Length {
             name: "background",
             ..
@@ -313,7 +312,7 @@ fn bad_values_are_typed_errors_naming_the_first_offender() {
             ..
         })
     ));
-    let bg = Background::Constant([0.0, f32::NAN, 0.0]);
+    let bg = [0.0, f32::NAN, 0.0];
     assert!(matches!(
         composite(&CompositeInput::new(3, &s, &c, &d).with_background(bg)),
         Err(Error::Value {

@@ -5,8 +5,7 @@ use gradcheck::{assert_gradients, check, Config, Differentiable, Failure};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use volume::{
-    composite, composite_backward, render_weight_from_density, Background, CompositeGrads,
-    CompositeInput,
+    composite, composite_backward, render_weight_from_density, CompositeGrads, CompositeInput,
 };
 
 /// `composite` as a function of `x = [sigmas (rays*samples), rgbs (rays*samples*3)]`, with
@@ -30,7 +29,7 @@ impl Composite {
         let input =
             CompositeInput::new(self.samples, &x[..n], &x[n..], &self.deltas).with_t(&self.t);
         match self.background {
-            Some(b) => input.with_background(Background::Constant(b)),
+            Some(b) => input.with_background(b),
             None => input,
         }
     }

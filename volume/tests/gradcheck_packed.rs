@@ -5,9 +5,7 @@
 use gradcheck::{assert_gradients, check, Config, Differentiable, Failure};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use volume::{
-    composite_packed, composite_packed_backward, Background, CompositeGrads, PackedInput,
-};
+use volume::{composite_packed, composite_packed_backward, CompositeGrads, PackedInput};
 
 /// `composite_packed` as a function of `x = [sigmas (total), rgbs (total*3)]`, with outputs
 /// `[rgb (rays*3), depth (rays), opacity (rays)]`.
@@ -35,7 +33,7 @@ impl Packed {
         let n = self.n();
         PackedInput::new(&self.offsets, &x[..n], &x[n..], &self.deltas)
             .with_t(&self.t)
-            .with_background(Background::PerRay(&self.background))
+            .with_ray_backgrounds(&self.background)
             .with_early_stop(self.early_stop)
     }
 }

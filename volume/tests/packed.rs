@@ -5,7 +5,7 @@ use proptest::prelude::*;
 use volume::{
     composite, composite_backward, composite_packed, composite_packed_backward,
     composite_packed_backward_into, composite_packed_into, packed_samples_used, transmittance,
-    Background, CompositeGrads, CompositeInput, Error, InputGrads, PackedInput, Rendered,
+    CompositeGrads, CompositeInput, Error, InputGrads, PackedInput, Rendered,
 };
 
 /// A random batch of packed rays with per-ray backgrounds and output gradients.
@@ -32,7 +32,7 @@ impl Packed {
     fn input(&self) -> PackedInput<'_> {
         PackedInput::new(&self.offsets, &self.sigmas, &self.rgbs, &self.deltas)
             .with_t(&self.t)
-            .with_background(Background::PerRay(&self.background))
+            .with_ray_backgrounds(&self.background)
     }
     fn grads(&self) -> CompositeGrads<'_> {
         CompositeGrads {
@@ -62,7 +62,7 @@ impl Packed {
                 &self.deltas[s.clone()],
             )
             .with_t(&self.t[s])
-            .with_background(Background::Constant(bg)),
+            .with_background(bg),
         )
     }
     fn ray_grads(&self, r: usize) -> CompositeGrads<'_> {
@@ -159,7 +159,7 @@ proptest! {
         let packed = p.input().with_early_stop(eps);
         let dense = CompositeInput::new(s, &p.sigmas, &p.rgbs, &p.deltas)
             .with_t(&p.t)
-            .with_background(Background::PerRay(&p.background))
+            .with_ray_backgrounds(&p.background)
             .with_early_stop(eps);
         let (a, b) = (composite_packed(&packed).unwrap(), composite(&dense).unwrap());
         prop_assert!(same_rendered(&a, &b), "{a:?}\n{b:?}");
@@ -167,8 +167,8 @@ proptest! {
         let gb = composite_backward(&dense, &p.grads()).unwrap();
         prop_assert!(same_grads(&ga, &gb));
         // without depth and with a constant background, too
-        let packed = PackedInput { t: None, background: Background::Constant([0.3, 0.6, 0.9]), ..packed };
-        let dense = CompositeInput { t: None, background: Background::Constant([0.3, 0.6, 0.9]), ..dense };
+        let packed = PackedInput { t: None, background: [0.3, 0.6, 0.9], ray_backgrounds: None, ..packed };
+        let dense = CompositeInput { t: None, background: [0.3, 0.6, 0.9], ray_backgrounds: None, ..dense };
         let (a, b) = (composite_packed(&packed).unwrap(), composite(&dense).unwrap());
         prop_assert!(a.depth.is_none());
         prop_assert!(same_rendered(&a, &b));
@@ -312,7 +312,7 @@ fn a_hand_worked_packed_batch() {
     let t = [1.0, 2.0, 5.0];
     let input = PackedInput::new(&offsets, &sigmas, &rgbs, &deltas)
         .with_t(&t)
-        .with_background(Background::Constant([1.0; 3]));
+        .with_background([1.0; 3]);
     let out = composite_packed(&input).unwrap();
     let e = (-1.5f32).exp();
     let want_rgb = [0.393469 + e, 0.383401 + e, e, 1.0, 1.0, 1.0, 0.0, 0.0, 1.0];
@@ -354,7 +354,7 @@ fn no_rays_and_only_empty_rays() {
     let bg: Vec<f32> = (0..300).map(|i| i as f32 / 300.0).collect();
     let input = PackedInput::new(&offsets, &[], &[], &[])
         .with_t(&[])
-        .with_background(Background::PerRay(&bg))
+        .with_ray_backgrounds(&bg)
         .with_early_stop(1e-4);
     let out = composite_packed(&input).unwrap();
     assert_eq!(out.rgb, bg);
@@ -417,7 +417,7 @@ fn bad_offsets_and_shapes_are_errors_naming_the_array() {
         Error::Length { name: "t", .. }
     ));
     assert!(matches!(
-        composite_packed(&good.with_background(Background::PerRay(&[0.0; 3]))).unwrap_err(),
+        composite_packed(&good.with_ray_backgrounds(&[0.0; 3])).unwrap_err(),
         Error::Length {
             name: "background",
             ..

@@ -3,7 +3,7 @@
 use proptest::prelude::*;
 use volume::{
     composite, composite_backward, composite_into, reference, render_weight_from_density,
-    Background, CompositeGrads, CompositeInput,
+    CompositeGrads, CompositeInput,
 };
 
 /// A random batch of rays: samples per ray and the per-sample arrays.
@@ -25,8 +25,7 @@ impl Batch {
         CompositeInput::new(self.samples, &self.sigmas, &self.rgbs, &self.deltas).with_t(&self.t)
     }
     fn input_bg(&self) -> CompositeInput<'_> {
-        self.input()
-            .with_background(Background::Constant(self.background))
+        self.input().with_background(self.background)
     }
     fn grads(&self) -> CompositeGrads<'_> {
         CompositeGrads {
@@ -184,7 +183,7 @@ proptest! {
         }
         // A per-ray background equal to the constant one gives the same bits.
         let per_ray: Vec<f32> = (0..plain.opacity.len()).flat_map(|_| b.background).collect();
-        let same = composite(&b.input().with_background(Background::PerRay(&per_ray))).unwrap();
+        let same = composite(&b.input().with_ray_backgrounds(&per_ray)).unwrap();
         prop_assert_eq!(same, with_bg);
     }
 

@@ -17,8 +17,8 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use volume::{
-    composite, composite_backward, reference, render_weight_from_density, Background,
-    CompositeGrads, CompositeInput,
+    composite, composite_backward, reference, render_weight_from_density, CompositeGrads,
+    CompositeInput,
 };
 
 /// One ray of `n` samples with per-sample optical thickness `tau * f_i` (`f_i` uniform in
@@ -63,7 +63,7 @@ impl Ray {
     fn input(&self) -> CompositeInput<'_> {
         CompositeInput::new(self.n, &self.sigmas, &self.rgbs, &self.deltas)
             .with_t(&self.t)
-            .with_background(Background::Constant([0.2, 0.5, 0.9]))
+            .with_background([0.2, 0.5, 0.9])
     }
 }
 
@@ -156,8 +156,8 @@ fn overflowing_and_huge_densities_stay_finite() {
         let n = 16;
         let (sigmas, deltas) = (vec![sigma; n], vec![delta; n]);
         let rgbs: Vec<f32> = (0..3 * n).map(|i| (i % 5) as f32 / 4.0).collect();
-        let input = CompositeInput::new(n, &sigmas, &rgbs, &deltas)
-            .with_background(Background::Constant([0.2, 0.5, 0.9]));
+        let input =
+            CompositeInput::new(n, &sigmas, &rgbs, &deltas).with_background([0.2, 0.5, 0.9]);
         let out = composite(&input).unwrap();
         let gi = composite_backward(&input, &CompositeGrads::rgb(&[1.0, -1.0, 0.5])).unwrap();
         assert!(gi.sigmas.iter().chain(&gi.rgbs).all(|v| v.is_finite()));
@@ -183,8 +183,7 @@ fn zero_spacing_shows_the_background_and_has_zero_gradient() {
     let bg = [0.2f32, 0.5, 0.9];
     for sigma in [0.0f32, 1.0, 1e30] {
         let (sigmas, deltas, rgbs) = (vec![sigma; n], vec![0.0f32; n], vec![0.6f32; 3 * n]);
-        let input = CompositeInput::new(n, &sigmas, &rgbs, &deltas)
-            .with_background(Background::Constant(bg));
+        let input = CompositeInput::new(n, &sigmas, &rgbs, &deltas).with_background(bg);
         let out = composite(&input).unwrap();
         assert_eq!(out.rgb, bg.to_vec());
         assert_eq!(out.opacity, vec![0.0]);

@@ -35,6 +35,15 @@ mod neon;
 /// (measured on Zen 3 with 2^10-row tables: the prefetching scatter ran at 0.91x scalar).
 pub(super) const PREFETCH_MIN_ROWS: usize = 1 << 15;
 
+/// How many points ahead of the one being processed the vector families (AVX2, NEON) prefetch
+/// its corners' table rows. Measured on Zen 3 (AVX2, fast-preset grids, one thread): with the
+/// first version (all 8 corners, no prefetch into the next level) 16 and 24 were best and 4
+/// left misses exposed; with the present one (corners 0, 2, 4, 6, the next level's head
+/// included) 8, 16, 24 and 32 are within 1% of each other, in the same run. NEON takes the
+/// same (not measured on an ARM machine).
+#[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
+const PREFETCH_AHEAD: usize = 16;
+
 /// The level a block kernel goes on to next, for prefetching only: its table (or gradient
 /// table) `[entries, F]` as a pointer that is never read through, and its corners. `head`
 /// says whether the current level's first rows were prefetched by the previous call.
@@ -50,6 +59,155 @@ impl Ahead<'_> {
     pub(super) const NONE: Ahead<'static> = Ahead {
         next: None,
         head: false,
+    };
+}
+
+/// How a vector family prefetches the table rows of point `i`'s corners (`table` the level's
+/// table for `k`): for reading (the gather) or for writing (the scatter), with the family's
+/// instruction. Only a prefetch, which never faults.
+#[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
+trait PrefetchPoint {
+    fn point(table: *const [f32; 2], k: &Corners, i: usize);
+}
+
+/// The table rows one call of a vector gather or scatter (`F = 2`) prefetches with `P`, as one
+/// stream of points: the `m` points of this level (when its table has at least
+/// [`PREFETCH_MIN_ROWS`] rows), then those of the next level (likewise).
+#[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
+#[derive(Clone, Copy)]
+struct Prefetches<'a, P> {
+    table: *const [f32; 2],
+    k: &'a Corners,
+    m: usize,
+    here: bool,
+    next: Option<(*const f32, &'a Corners)>,
+    /// Whether the stream prefetches anything at all.
+    any: bool,
+    prefetch: std::marker::PhantomData<P>,
+}
+
+#[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
+impl<'a, P: PrefetchPoint> Prefetches<'a, P> {
+    /// The stream of a call on the level of `k` (its table at `table`, `m` points), whose head
+    /// (the first [`PREFETCH_AHEAD`] points) is prefetched here unless the previous call did
+    /// (`ahead.head`).
+    #[inline(always)]
+    fn start(table: *const [f32; 2], k: &'a Corners, m: usize, ahead: &Ahead<'a>) -> Self {
+        let here = k.bound >= PREFETCH_MIN_ROWS;
+        let next = ahead.next.filter(|(_, nk)| nk.bound >= PREFETCH_MIN_ROWS);
+        if here && !ahead.head {
+            for p in 0..PREFETCH_AHEAD.min(m) {
+                P::point(table, k, p);
+            }
+        }
+        Prefetches {
+            table,
+            k,
+            m,
+            here,
+            next,
+            any: here || next.is_some(),
+            prefetch: std::marker::PhantomData,
+        }
+    }
+
+    /// Prefetches the point [`PREFETCH_AHEAD`] ahead of point `i` of the stream, if the stream
+    /// prefetches anything.
+    #[inline(always)]
+    fn ahead_of(&self, i: usize) {
+        if self.any {
+            self.at(i + PREFETCH_AHEAD);
+        }
+    }
+
+    /// Prefetches the points [`PREFETCH_AHEAD`] ahead of the 8 points from `i` (a gather's
+    /// step), if the stream prefetches anything.
+    #[inline(always)]
+    fn ahead_of_8(&self, i: usize) {
+        if self.any {
+            for p in i + PREFETCH_AHEAD..i + 8 + PREFETCH_AHEAD {
+                self.at(p);
+            }
+        }
+    }
+
+    /// Prefetches point `p` of the stream: point `p` of this level when `p < m`, else point
+    /// `p - m` of the next level.
+    #[inline(always)]
+    fn at(&self, p: usize) {
+        let m = self.m;
+        if p < m {
+            if self.here {
+                P::point(self.table, self.k, p);
+            }
+        } else if let Some((nt, nk)) = self.next {
+            if p - m < m {
+                P::point(nt.cast(), nk, p - m);
+            }
+        }
+    }
+}
+
+/// The parameter scatter of the vector families for `F = 2`: [`scatter`]'s adds in its order
+/// (points in order, corners in order, `row += w g` multiply then add, points whose two output
+/// gradients are zero skipped), with the rows of the point [`PREFETCH_AHEAD`] ahead prefetched
+/// by `P` (the family's prefetch for writing; see [`Prefetches`]). The loop itself needs no
+/// vector instructions: the families differ only in their prefetch.
+///
+/// # Safety
+/// Every index in `k` must be `< k.bound <= grad.len()`; `g` must hold `m` rows of
+/// `od >= col + 2` values.
+#[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
+#[inline(always)]
+unsafe fn scatter2<P: PrefetchPoint>(
+    grad: &mut [[f32; 2]],
+    k: &Corners,
+    m: usize,
+    g: &[f32],
+    od: usize,
+    col: usize,
+    ahead: Ahead<'_>,
+) {
+    debug_assert!(grad.len() >= k.bound && g.len() >= m * od && col + 2 <= od);
+    let t = grad.as_mut_ptr();
+    let pf = Prefetches::<P>::start(t.cast_const(), k, m, &ahead);
+    for i in 0..m {
+        pf.ahead_of(i);
+        let (g0, g1) = (g[i * od + col], g[i * od + col + 1]);
+        if g0 == 0.0 && g1 == 0.0 {
+            continue;
+        }
+        for c in 0..8 {
+            let w = k.w[c][i];
+            // SAFETY: the index is < k.bound <= grad.len() (caller's contract); no other
+            // reference to the row is live.
+            let e = unsafe { &mut *t.add(k.idx[c][i] as usize) };
+            e[0] += w * g0;
+            e[1] += w * g1;
+        }
+    }
+}
+
+/// `$e` on the vector family of the Isa `$isa` when `F == 2`, with `$fam` naming that family's
+/// module (`avx2`: AVX2 + FMA, `neon`: NEON), else `$other`. The Isa says this CPU has the
+/// family's instructions; the caller has checked the bounds that `$e` relies on.
+macro_rules! on_vector_family {
+    ($isa:expr, $fam:ident => $e:expr, else $other:expr) => {
+        match $isa.0 {
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx2 if F == 2 => {
+                use avx2 as $fam;
+                // SAFETY: the Isa says AVX2 and FMA are there; bounds checked by the caller.
+                unsafe { $e }
+            }
+            #[cfg(target_arch = "aarch64")]
+            Path::Neon if F == 2 => {
+                use neon as $fam;
+                // SAFETY: the Isa says NEON is there; bounds checked by the caller.
+                unsafe { $e }
+            }
+            _ => $other,
+        }
     };
 }
 
@@ -213,20 +371,14 @@ pub(super) fn gather<const F: usize>(
             unsafe { gather2_avx512(table.as_ptr().cast(), k, m, out, od, col) };
             let _ = ahead;
         }
-        #[cfg(target_arch = "x86_64")]
-        Path::Avx2 if F == 2 => {
-            // SAFETY: the Isa says AVX2 and FMA are there; bounds checked above.
-            unsafe { avx2::gather2(as_pairs(table), k, m, out, od, col, ahead) }
-        }
-        #[cfg(target_arch = "aarch64")]
-        Path::Neon if F == 2 => {
-            // SAFETY: the Isa says NEON is there; bounds checked above.
-            unsafe { neon::gather2(as_pairs(table), k, m, out, od, col, ahead) }
-        }
-        _ => {
-            let _ = ahead;
-            gather_scalar::<F>(table, k, m, out, od, col)
-        }
+        _ => on_vector_family!(
+            isa,
+            fam => fam::gather2(as_pairs(table), k, m, out, od, col, ahead),
+            else {
+                let _ = ahead;
+                gather_scalar::<F>(table, k, m, out, od, col)
+            }
+        ),
     }
 }
 
@@ -333,22 +485,14 @@ pub(super) fn scatter_on<const F: usize>(
     ahead: Ahead<'_>,
 ) {
     assert!(k.bound <= grad.len() && m <= BLOCK && g.len() >= m * od && col + F <= od);
-    match isa.0 {
-        #[cfg(target_arch = "x86_64")]
-        Path::Avx2 if F == 2 => {
-            // SAFETY: the Isa says AVX2 and FMA are there; bounds checked above.
-            unsafe { avx2::scatter2(as_pairs_mut(grad), k, m, g, od, col, ahead) }
-        }
-        #[cfg(target_arch = "aarch64")]
-        Path::Neon if F == 2 => {
-            // SAFETY: the Isa says NEON is there; bounds checked above.
-            unsafe { neon::scatter2(as_pairs_mut(grad), k, m, g, od, col, ahead) }
-        }
-        _ => {
+    on_vector_family!(
+        isa,
+        fam => scatter2::<fam::Prefetch<true>>(as_pairs_mut(grad), k, m, g, od, col, ahead),
+        else {
             let _ = ahead;
             scatter::<F>(grad, k, m, g, od, col)
         }
-    }
+    )
 }
 
 /// Backward of one level for the first `m` points of a block: `grad[idx[c][i]][k] +=
@@ -382,6 +526,20 @@ pub(super) fn scatter<const F: usize>(
 mod tests {
     use super::*;
     use crate::{Encoding, HashGrid, HashGridConfig};
+    use camera::Aabb;
+
+    /// A grid of two levels, the first dense, the second hashed, over the unit box.
+    fn two_level_grid() -> HashGrid {
+        let cfg = HashGridConfig {
+            levels: 2,
+            log2_table_size: 10,
+            features_per_level: 2,
+            base_resolution: 5,
+            finest_resolution: 60,
+            seed: 4,
+        };
+        HashGrid::new(cfg, Aabb::new([0.0; 3], [1.0; 3]).unwrap()).unwrap()
+    }
 
     /// Every supported path's corners, gather and scatter give the same bits as the scalar
     /// ones, on a dense and a hashed level, for a full and a partial block (points on cell
@@ -391,15 +549,7 @@ mod tests {
         for p in simd::unsupported() {
             println!("kernel paths: {p} not testable on this CPU");
         }
-        let cfg = HashGridConfig {
-            levels: 2,
-            log2_table_size: 10,
-            features_per_level: 2,
-            base_resolution: 5,
-            finest_resolution: 60,
-            seed: 4,
-        };
-        let mut g = HashGrid::new(cfg, [[0.0; 3], [1.0; 3]]).unwrap();
+        let mut g = two_level_grid();
         for (i, p) in g.params_mut().iter_mut().enumerate() {
             *p = ((i * 7919 + 13) % 2001) as f32 / 1000.0 - 1.0;
         }
@@ -418,7 +568,7 @@ mod tests {
             let isa = Isa::new(path).unwrap();
             for m in [BLOCK, 13] {
                 let mut coords = Coords::new();
-                coords.load(&x[..3 * m], &g.aabb[0], &g.inv_extent);
+                coords.load(&x[..3 * m], &g.aabb.min(), &g.inv_extent);
                 let (mut k, mut ks) = (Corners::new(), Corners::new());
                 for (l, lv) in g.levels.iter().enumerate() {
                     k.compute_on(isa, lv, &coords);
@@ -474,17 +624,9 @@ mod tests {
     #[test]
     #[should_panic(expected = "k.bound <= table.len()")]
     fn corners_of_a_bigger_level_are_refused() {
-        let cfg = HashGridConfig {
-            levels: 2,
-            log2_table_size: 10,
-            features_per_level: 2,
-            base_resolution: 5,
-            finest_resolution: 60,
-            seed: 4,
-        };
-        let g = HashGrid::new(cfg, [[0.0; 3], [1.0; 3]]).unwrap();
+        let g = two_level_grid();
         let mut coords = Coords::new();
-        coords.load(&[1.0; 3], &g.aabb[0], &g.inv_extent);
+        coords.load(&[1.0; 3], &g.aabb.min(), &g.inv_extent);
         let mut k = Corners::new();
         k.compute_on(Isa::new(simd::best()).unwrap(), &g.levels[1], &coords);
         let small = super::super::level_table::<2>(&g.params, &g.levels[0]);

@@ -15,7 +15,7 @@ pub fn corners(g: &HashGrid, l: usize, xr: &[f32]) -> [(usize, f32); 8] {
     let mut cell = [0u32; 3];
     let mut frac = [0.0f32; 3];
     for a in 0..3 {
-        let u = ((xr[a] - b[0][a]) * (1.0 / (b[1][a] - b[0][a]))).clamp(0.0, 1.0);
+        let u = ((xr[a] - b.min()[a]) * (1.0 / (b.max()[a] - b.min()[a]))).clamp(0.0, 1.0);
         let p = u * n as f32;
         cell[a] = (p.floor() as u32).min(n - 1);
         frac[a] = p - cell[a] as f32;

@@ -3,10 +3,12 @@
 //! near-valid variants). The `checkpoint` seeds are real checkpoints, written by
 //! `fuzz/gen_seeds.sh` with the `nerf` binary. Nothing here is copied from a data folder.
 
-use std::io::{Cursor, Write};
 use std::path::Path;
 
 use image::{DynamicImage, ImageBuffer, ImageFormat, Luma, LumaA, Rgb, Rgba};
+use test_support::npy::npy;
+use test_support::npz::{npz, npz_deflated, pose_at, tiny_npz_members};
+use test_support::png::{encode, palette_png};
 
 fn main() {
     let out = std::env::args().nth(1).unwrap_or_else(|| "corpus".into());
@@ -23,73 +25,16 @@ fn write(dir: &Path, name: &str, bytes: &[u8]) {
     std::fs::write(dir.join(name), bytes).unwrap();
 }
 
-/// A version-1 `.npy` of `descr` and `shape` holding `body`.
-fn npy(descr: &str, shape: &[usize], body: &[u8]) -> Vec<u8> {
-    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
-    let tuple = match dims.len() {
-        1 => format!("({},)", dims[0]),
-        _ => format!("({})", dims.join(", ")),
-    };
-    let mut h = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {tuple}, }}");
-    while (10 + h.len() + 1) % 64 != 0 {
-        h.push(' ');
-    }
-    h.push('\n');
-    let mut out = b"\x93NUMPY\x01\x00".to_vec();
-    out.extend_from_slice(&(h.len() as u16).to_le_bytes());
-    out.extend_from_slice(h.as_bytes());
-    out.extend_from_slice(body);
-    out
-}
-
-fn f64s(v: &[f64]) -> Vec<u8> {
-    v.iter().flat_map(|x| x.to_le_bytes()).collect()
-}
-
 fn f32s_be(v: &[f64]) -> Vec<u8> {
     v.iter().flat_map(|&x| (x as f32).to_be_bytes()).collect()
 }
 
-fn pose_at(z: f64) -> [f64; 16] {
-    [
-        1., 0., 0., 0., 0., 1., 0., 0., 0., 0., 1., z, 0., 0., 0., 1.,
-    ]
-}
-
-fn zip_of(members: &[(&str, Vec<u8>)], deflate: bool) -> Vec<u8> {
-    let mut buf = Cursor::new(Vec::new());
-    {
-        let mut zip = zip::ZipWriter::new(&mut buf);
-        let method = if deflate {
-            zip::CompressionMethod::Deflated
-        } else {
-            zip::CompressionMethod::Stored
-        };
-        let opts = zip::write::SimpleFileOptions::default().compression_method(method);
-        for (name, bytes) in members {
-            zip.start_file(format!("{name}.npy"), opts).unwrap();
-            zip.write_all(bytes).unwrap();
-        }
-        zip.finish().unwrap();
-    }
-    buf.into_inner()
-}
-
 fn npz_seeds(dir: &Path) {
     let n = 2;
-    let poses = |k: usize| -> Vec<f64> { (0..k).flat_map(|i| pose_at(4.0 + i as f64)).collect() };
-    let images =
-        |k: usize| -> Vec<u8> { (0..k * 2 * 2 * 3).map(|i| (i * 10 % 256) as u8).collect() };
-    let full = vec![
-        ("images_train", npy("|u1", &[n, 2, 2, 3], &images(n))),
-        ("c2ws_train", npy("<f8", &[n, 4, 4], &f64s(&poses(n)))),
-        ("images_val", npy("|u1", &[1, 2, 2, 3], &images(1))),
-        ("c2ws_val", npy("<f8", &[1, 4, 4], &f64s(&poses(1)))),
-        ("c2ws_test", npy("<f8", &[2, 4, 4], &f64s(&poses(2)))),
-        ("focal", npy("<f8", &[], &f64s(&[2.0]))),
-    ];
-    write(dir, "course_stored.npz", &zip_of(&full, false));
-    write(dir, "course_deflated.npz", &zip_of(&full, true));
+    // 2x2 views, cameras at z = 4 + i, one val view, two test poses, focal 2.
+    let full = tiny_npz_members(n);
+    write(dir, "course_stored.npz", &npz(&full));
+    write(dir, "course_deflated.npz", &npz_deflated(&full));
     // f32 big-endian poses and focal, f32 images in [0, 1], 3x4 poses, no val split.
     let p34: Vec<f64> = (0..n)
         .flat_map(|i| pose_at(4.0 + i as f64)[..12].to_vec())
@@ -102,7 +47,7 @@ fn npz_seeds(dir: &Path) {
         ("c2ws_train", npy(">f4", &[n, 3, 4], &f32s_be(&p34))),
         ("focal", npy(">f4", &[1], &f32s_be(&[2.5]))),
     ];
-    write(dir, "course_f32.npz", &zip_of(&other, false));
+    write(dir, "course_f32.npz", &npz(&other));
 }
 
 fn frames_json(paths: &[&str], extra: &str) -> String {
@@ -159,56 +104,6 @@ fn ngp_seeds(dir: &Path) {
     );
 }
 
-fn encode(img: &DynamicImage, format: ImageFormat) -> Vec<u8> {
-    let mut bytes = Vec::new();
-    img.write_to(&mut Cursor::new(&mut bytes), format).unwrap();
-    bytes
-}
-
-/// A 4-colour palette PNG of `w x h` (colour type 3, 8-bit indices), written by hand.
-pub fn palette_png(w: u32, h: u32) -> Vec<u8> {
-    let mut raw = Vec::new();
-    for y in 0..h {
-        raw.push(0u8); // filter: none
-        for x in 0..w {
-            raw.push(((x + y) % 4) as u8);
-        }
-    }
-    let mut enc = zlib(&raw);
-    let mut out = b"\x89PNG\r\n\x1a\n".to_vec();
-    let mut ihdr = Vec::new();
-    ihdr.extend_from_slice(&w.to_be_bytes());
-    ihdr.extend_from_slice(&h.to_be_bytes());
-    ihdr.extend_from_slice(&[8, 3, 0, 0, 0]);
-    chunk(&mut out, b"IHDR", &ihdr);
-    chunk(
-        &mut out,
-        b"PLTE",
-        &[255, 0, 0, 0, 255, 0, 0, 0, 255, 255, 255, 255],
-    );
-    chunk(&mut out, b"IDAT", &std::mem::take(&mut enc));
-    chunk(&mut out, b"IEND", &[]);
-    out
-}
-
-/// A zlib stream of `data` (flate2).
-fn zlib(data: &[u8]) -> Vec<u8> {
-    use std::io::Write;
-    let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
-    z.write_all(data).unwrap();
-    z.finish().unwrap()
-}
-
-fn chunk(out: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
-    out.extend_from_slice(&(data.len() as u32).to_be_bytes());
-    let start = out.len();
-    out.extend_from_slice(kind);
-    out.extend_from_slice(data);
-    let crc = crc32fast::hash(&out[start..]);
-    out.extend_from_slice(&crc.to_be_bytes());
-}
-
-
 fn image_seeds(dir: &Path) {
     let (w, h) = (5u32, 3u32);
     let g = |x: u32, y: u32| (40 * x + 60 * y) as u8;
@@ -255,5 +150,11 @@ fn image_seeds(dir: &Path) {
     }
     write(dir, "rgb8.jpg", &encode(&imgs[0].1, ImageFormat::Jpeg));
     write(dir, "l8.jpg", &encode(&imgs[2].1, ImageFormat::Jpeg));
-    write(dir, "palette.png", &palette_png(w, h));
+    // A 4-colour palette PNG (colour type 3, 8-bit indices), written by hand.
+    let colours = [[255, 0, 0], [0, 255, 0], [0, 0, 255], [255, 255, 255]];
+    write(
+        dir,
+        "palette.png",
+        &palette_png(w, h, &colours, |x, y| ((x + y) % 4) as u8),
+    );
 }

@@ -138,181 +138,147 @@ unsafe fn run<const MR: usize, const NV: usize>(
     }
 }
 
-/// The 6 x 16 inner loop: accumulators in ymm0-11 (row r in ymm 2r, 2r + 1), B in ymm12-13,
-/// the broadcasts in ymm14-15. Strides in bytes.
-///
-/// # Safety
-/// AVX2 and FMA must be available; rows `a + r * rs` (r < 6) valid for `kc` steps of `astep`
-/// bytes, B for `kc` rows of 16 values `bstep` bytes apart.
-#[target_feature(enable = "avx2,fma")]
-unsafe fn loop_6x16(
-    kc: usize,
-    a: *const f32,
-    rs: usize,
-    astep: usize,
-    b: *const f32,
-    bstep: usize,
-    acc: &mut [__m256; 12],
-) {
-    let [mut c0, mut c1, mut c2, mut c3, mut c4, mut c5, mut c6, mut c7, mut c8, mut c9, mut c10, mut c11] =
-        *acc;
-    let a3 = a.wrapping_byte_add(3 * rs);
-    // SAFETY: reads only what the caller vouches for; writes only the named registers.
-    unsafe {
-        std::arch::asm!(
-            "test {k}, {k}",
-            "jz 3f",
-            ".p2align 5",
-            "2:",
-            "vmovups ymm12, [{b}]",
-            "vmovups ymm13, [{b} + 32]",
-            "vbroadcastss ymm14, dword ptr [{a0}]",
-            "vfmadd231ps ymm0, ymm14, ymm12",
-            "vfmadd231ps ymm1, ymm14, ymm13",
-            "vbroadcastss ymm15, dword ptr [{a0} + {rs}]",
-            "vfmadd231ps ymm2, ymm15, ymm12",
-            "vfmadd231ps ymm3, ymm15, ymm13",
-            "vbroadcastss ymm14, dword ptr [{a0} + {rs} * 2]",
-            "vfmadd231ps ymm4, ymm14, ymm12",
-            "vfmadd231ps ymm5, ymm14, ymm13",
-            "vbroadcastss ymm15, dword ptr [{a3}]",
-            "vfmadd231ps ymm6, ymm15, ymm12",
-            "vfmadd231ps ymm7, ymm15, ymm13",
-            "vbroadcastss ymm14, dword ptr [{a3} + {rs}]",
-            "vfmadd231ps ymm8, ymm14, ymm12",
-            "vfmadd231ps ymm9, ymm14, ymm13",
-            "vbroadcastss ymm15, dword ptr [{a3} + {rs} * 2]",
-            "vfmadd231ps ymm10, ymm15, ymm12",
-            "vfmadd231ps ymm11, ymm15, ymm13",
-            "add {a0}, {astep}",
-            "add {a3}, {astep}",
-            "add {b}, {bstep}",
-            "dec {k}",
-            "jnz 2b",
-            "3:",
-            k = inout(reg) kc => _,
-            a0 = inout(reg) a => _,
-            a3 = inout(reg) a3 => _,
-            b = inout(reg) b => _,
-            rs = in(reg) rs,
-            astep = in(reg) astep,
-            bstep = in(reg) bstep,
-            inout("ymm0") c0,
-            inout("ymm1") c1,
-            inout("ymm2") c2,
-            inout("ymm3") c3,
-            inout("ymm4") c4,
-            inout("ymm5") c5,
-            inout("ymm6") c6,
-            inout("ymm7") c7,
-            inout("ymm8") c8,
-            inout("ymm9") c9,
-            inout("ymm10") c10,
-            inout("ymm11") c11,
-            out("ymm12") _,
-            out("ymm13") _,
-            out("ymm14") _,
-            out("ymm15") _,
-            options(nostack, readonly),
-        );
-    }
-    *acc = [c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11];
+/// Defines an inner loop `unsafe fn name(kc, a, rs, astep, b, bstep, acc)`: `kc` steps (none
+/// when `kc == 0`) of the instructions `step`, with the 12 accumulators of `acc` pinned to
+/// ymm0-11 and ymm12-15 left to B and the broadcasts. The rows of A are reached from the
+/// pointers `row = r` (`{row}` is `a + r * rs`, and `{row} + {rs}`, `{row} + {rs} * 2` the two
+/// rows after it), which advance by `astep` bytes a step, B (`{b}`) by `bstep`. Strides in
+/// bytes.
+macro_rules! inner_loop {
+    (
+        $(#[$doc:meta])*
+        fn $name:ident, rows [$($row:ident = $r:literal),+], step [$($step:literal),+ $(,)?]
+    ) => {
+        $(#[$doc])*
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn $name(
+            kc: usize,
+            a: *const f32,
+            rs: usize,
+            astep: usize,
+            b: *const f32,
+            bstep: usize,
+            acc: &mut [__m256; 12],
+        ) {
+            let [mut c0, mut c1, mut c2, mut c3, mut c4, mut c5, mut c6, mut c7, mut c8, mut c9, mut c10, mut c11] =
+                *acc;
+            $(let $row = a.wrapping_byte_add($r * rs);)+
+            // SAFETY: reads only what the caller vouches for; writes only the named registers.
+            unsafe {
+                std::arch::asm!(
+                    "test {k}, {k}",
+                    "jz 3f",
+                    ".p2align 5",
+                    "2:",
+                    $($step,)+
+                    $(concat!("add {", stringify!($row), "}, {astep}"),)+
+                    "add {b}, {bstep}",
+                    "dec {k}",
+                    "jnz 2b",
+                    "3:",
+                    k = inout(reg) kc => _,
+                    $($row = inout(reg) $row => _,)+
+                    b = inout(reg) b => _,
+                    rs = in(reg) rs,
+                    astep = in(reg) astep,
+                    bstep = in(reg) bstep,
+                    inout("ymm0") c0,
+                    inout("ymm1") c1,
+                    inout("ymm2") c2,
+                    inout("ymm3") c3,
+                    inout("ymm4") c4,
+                    inout("ymm5") c5,
+                    inout("ymm6") c6,
+                    inout("ymm7") c7,
+                    inout("ymm8") c8,
+                    inout("ymm9") c9,
+                    inout("ymm10") c10,
+                    inout("ymm11") c11,
+                    out("ymm12") _,
+                    out("ymm13") _,
+                    out("ymm14") _,
+                    out("ymm15") _,
+                    options(nostack, readonly),
+                );
+            }
+            *acc = [c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11];
+        }
+    };
 }
 
-/// The 12 x 8 inner loop: accumulators in ymm0-11 (row r in ymm r), B in ymm12, the
-/// broadcasts in ymm13-15. Strides in bytes.
-///
-/// # Safety
-/// AVX2 and FMA must be available; rows `a + r * rs` (r < 12) valid for `kc` steps of `astep`
-/// bytes, B for `kc` rows of 8 values `bstep` bytes apart.
-#[target_feature(enable = "avx2,fma")]
-unsafe fn loop_12x8(
-    kc: usize,
-    a: *const f32,
-    rs: usize,
-    astep: usize,
-    b: *const f32,
-    bstep: usize,
-    acc: &mut [__m256; 12],
-) {
-    let [mut c0, mut c1, mut c2, mut c3, mut c4, mut c5, mut c6, mut c7, mut c8, mut c9, mut c10, mut c11] =
-        *acc;
-    let a3 = a.wrapping_byte_add(3 * rs);
-    let a6 = a.wrapping_byte_add(6 * rs);
-    let a9 = a.wrapping_byte_add(9 * rs);
-    // SAFETY: reads only what the caller vouches for; writes only the named registers.
-    unsafe {
-        std::arch::asm!(
-            "test {k}, {k}",
-            "jz 3f",
-            ".p2align 5",
-            "2:",
-            "vmovups ymm12, [{b}]",
-            "vbroadcastss ymm13, dword ptr [{a0}]",
-            "vfmadd231ps ymm0, ymm13, ymm12",
-            "vbroadcastss ymm14, dword ptr [{a0} + {rs}]",
-            "vfmadd231ps ymm1, ymm14, ymm12",
-            "vbroadcastss ymm15, dword ptr [{a0} + {rs} * 2]",
-            "vfmadd231ps ymm2, ymm15, ymm12",
-            "vbroadcastss ymm13, dword ptr [{a3}]",
-            "vfmadd231ps ymm3, ymm13, ymm12",
-            "vbroadcastss ymm14, dword ptr [{a3} + {rs}]",
-            "vfmadd231ps ymm4, ymm14, ymm12",
-            "vbroadcastss ymm15, dword ptr [{a3} + {rs} * 2]",
-            "vfmadd231ps ymm5, ymm15, ymm12",
-            "vbroadcastss ymm13, dword ptr [{a6}]",
-            "vfmadd231ps ymm6, ymm13, ymm12",
-            "vbroadcastss ymm14, dword ptr [{a6} + {rs}]",
-            "vfmadd231ps ymm7, ymm14, ymm12",
-            "vbroadcastss ymm15, dword ptr [{a6} + {rs} * 2]",
-            "vfmadd231ps ymm8, ymm15, ymm12",
-            "vbroadcastss ymm13, dword ptr [{a9}]",
-            "vfmadd231ps ymm9, ymm13, ymm12",
-            "vbroadcastss ymm14, dword ptr [{a9} + {rs}]",
-            "vfmadd231ps ymm10, ymm14, ymm12",
-            "vbroadcastss ymm15, dword ptr [{a9} + {rs} * 2]",
-            "vfmadd231ps ymm11, ymm15, ymm12",
-            "add {a0}, {astep}",
-            "add {a3}, {astep}",
-            "add {a6}, {astep}",
-            "add {a9}, {astep}",
-            "add {b}, {bstep}",
-            "dec {k}",
-            "jnz 2b",
-            "3:",
-            k = inout(reg) kc => _,
-            a0 = inout(reg) a => _,
-            a3 = inout(reg) a3 => _,
-            a6 = inout(reg) a6 => _,
-            a9 = inout(reg) a9 => _,
-            b = inout(reg) b => _,
-            rs = in(reg) rs,
-            astep = in(reg) astep,
-            bstep = in(reg) bstep,
-            inout("ymm0") c0,
-            inout("ymm1") c1,
-            inout("ymm2") c2,
-            inout("ymm3") c3,
-            inout("ymm4") c4,
-            inout("ymm5") c5,
-            inout("ymm6") c6,
-            inout("ymm7") c7,
-            inout("ymm8") c8,
-            inout("ymm9") c9,
-            inout("ymm10") c10,
-            inout("ymm11") c11,
-            out("ymm12") _,
-            out("ymm13") _,
-            out("ymm14") _,
-            out("ymm15") _,
-            options(nostack, readonly),
-        );
-    }
-    *acc = [c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11];
+inner_loop! {
+    /// The 6 x 16 inner loop: accumulators in ymm0-11 (row r in ymm 2r, 2r + 1), B in ymm12-13,
+    /// the broadcasts in ymm14-15. Strides in bytes.
+    ///
+    /// # Safety
+    /// AVX2 and FMA must be available; rows `a + r * rs` (r < 6) valid for `kc` steps of `astep`
+    /// bytes, B for `kc` rows of 16 values `bstep` bytes apart.
+    fn loop_6x16,
+    rows [a0 = 0, a3 = 3],
+    step [
+        "vmovups ymm12, [{b}]",
+        "vmovups ymm13, [{b} + 32]",
+        "vbroadcastss ymm14, dword ptr [{a0}]",
+        "vfmadd231ps ymm0, ymm14, ymm12",
+        "vfmadd231ps ymm1, ymm14, ymm13",
+        "vbroadcastss ymm15, dword ptr [{a0} + {rs}]",
+        "vfmadd231ps ymm2, ymm15, ymm12",
+        "vfmadd231ps ymm3, ymm15, ymm13",
+        "vbroadcastss ymm14, dword ptr [{a0} + {rs} * 2]",
+        "vfmadd231ps ymm4, ymm14, ymm12",
+        "vfmadd231ps ymm5, ymm14, ymm13",
+        "vbroadcastss ymm15, dword ptr [{a3}]",
+        "vfmadd231ps ymm6, ymm15, ymm12",
+        "vfmadd231ps ymm7, ymm15, ymm13",
+        "vbroadcastss ymm14, dword ptr [{a3} + {rs}]",
+        "vfmadd231ps ymm8, ymm14, ymm12",
+        "vfmadd231ps ymm9, ymm14, ymm13",
+        "vbroadcastss ymm15, dword ptr [{a3} + {rs} * 2]",
+        "vfmadd231ps ymm10, ymm15, ymm12",
+        "vfmadd231ps ymm11, ymm15, ymm13",
+    ]
+}
+
+inner_loop! {
+    /// The 12 x 8 inner loop: accumulators in ymm0-11 (row r in ymm r), B in ymm12, the
+    /// broadcasts in ymm13-15. Strides in bytes.
+    ///
+    /// # Safety
+    /// AVX2 and FMA must be available; rows `a + r * rs` (r < 12) valid for `kc` steps of `astep`
+    /// bytes, B for `kc` rows of 8 values `bstep` bytes apart.
+    fn loop_12x8,
+    rows [a0 = 0, a3 = 3, a6 = 6, a9 = 9],
+    step [
+        "vmovups ymm12, [{b}]",
+        "vbroadcastss ymm13, dword ptr [{a0}]",
+        "vfmadd231ps ymm0, ymm13, ymm12",
+        "vbroadcastss ymm14, dword ptr [{a0} + {rs}]",
+        "vfmadd231ps ymm1, ymm14, ymm12",
+        "vbroadcastss ymm15, dword ptr [{a0} + {rs} * 2]",
+        "vfmadd231ps ymm2, ymm15, ymm12",
+        "vbroadcastss ymm13, dword ptr [{a3}]",
+        "vfmadd231ps ymm3, ymm13, ymm12",
+        "vbroadcastss ymm14, dword ptr [{a3} + {rs}]",
+        "vfmadd231ps ymm4, ymm14, ymm12",
+        "vbroadcastss ymm15, dword ptr [{a3} + {rs} * 2]",
+        "vfmadd231ps ymm5, ymm15, ymm12",
+        "vbroadcastss ymm13, dword ptr [{a6}]",
+        "vfmadd231ps ymm6, ymm13, ymm12",
+        "vbroadcastss ymm14, dword ptr [{a6} + {rs}]",
+        "vfmadd231ps ymm7, ymm14, ymm12",
+        "vbroadcastss ymm15, dword ptr [{a6} + {rs} * 2]",
+        "vfmadd231ps ymm8, ymm15, ymm12",
+        "vbroadcastss ymm13, dword ptr [{a9}]",
+        "vfmadd231ps ymm9, ymm13, ymm12",
+        "vbroadcastss ymm14, dword ptr [{a9} + {rs}]",
+        "vfmadd231ps ymm10, ymm14, ymm12",
+        "vbroadcastss ymm15, dword ptr [{a9} + {rs} * 2]",
+        "vfmadd231ps ymm11, ymm15, ymm12",
+    ]
 }
 
 /// The write-back of [`kernel`]: row-major tiles with vector loads and stores, transposed ones
-/// (`c_cs != 1`) element by element with the same arithmetic ([`super::finish`]).
+/// (`c_cs != 1`) element by element with the same arithmetic ([`super::write_back_elements`]).
 ///
 /// # Safety
 /// AVX2 and FMA must be available; the `rows x cols` tile must lie within C.
@@ -327,25 +293,10 @@ unsafe fn write_back<const MR: usize, const NV: usize>(
         for (r, row) in acc.iter().enumerate().take(rows) {
             for (v, x) in row.iter().enumerate() {
                 let mut lanes = [0.0f32; 8];
-                // SAFETY: `lanes` holds 8 values.
-                unsafe { _mm256_storeu_ps(lanes.as_mut_ptr(), *x) };
-                for (l, &s) in lanes.iter().enumerate() {
-                    let j = 8 * v + l;
-                    if j >= cols {
-                        break;
-                    }
-                    let p = t.c.wrapping_add(r * t.c_rs + j * t.c_cs);
-                    // SAFETY: (r, j) lies inside the tile.
-                    unsafe {
-                        *p = super::finish(
-                            s,
-                            || *p,
-                            t.alpha,
-                            t.beta,
-                            epi.bias.map(|b| b[j]),
-                            epi.relu,
-                        )
-                    };
+                // SAFETY: `lanes` holds 8 values; row r < rows of the tile lies within C.
+                unsafe {
+                    _mm256_storeu_ps(lanes.as_mut_ptr(), *x);
+                    super::write_back_elements(t, r, 8 * v, &lanes);
                 }
             }
         }

@@ -70,25 +70,10 @@ pub(super) unsafe fn kernel<const MR: usize, const NV: usize>(t: &Tile<'_>) {
         for (r, row) in acc.iter().enumerate().take(rows) {
             for (v, x) in row.iter().enumerate() {
                 let mut lanes = [0.0f32; 4];
-                // SAFETY: `lanes` holds 4 values.
-                unsafe { vst1q_f32(lanes.as_mut_ptr(), *x) };
-                for (l, &s) in lanes.iter().enumerate() {
-                    let j = 4 * v + l;
-                    if j >= cols {
-                        break;
-                    }
-                    let p = t.c.wrapping_add(r * t.c_rs + j * t.c_cs);
-                    // SAFETY: (r, j) lies inside the tile.
-                    unsafe {
-                        *p = super::finish(
-                            s,
-                            || *p,
-                            t.alpha,
-                            t.beta,
-                            epi.bias.map(|b| b[j]),
-                            epi.relu,
-                        )
-                    };
+                // SAFETY: `lanes` holds 4 values; row r < rows of the tile lies within C.
+                unsafe {
+                    vst1q_f32(lanes.as_mut_ptr(), *x);
+                    super::write_back_elements(t, r, 4 * v, &lanes);
                 }
             }
         }

@@ -1,7 +1,8 @@
 //! The portable micro-kernel: plain Rust, no intrinsics, an `MR x NR` tile of C in an array of
 //! accumulators. Each element is summed over k in order from zero with `f32::mul_add` (one
 //! rounding per step, as the FMA instructions of the vector paths), then written back by
-//! [`super::finish`]: the results are bit-identical to every other path's.
+//! [`super::finish`] (through [`super::write_back_elements`]): the results are bit-identical
+//! to every other path's.
 //!
 //! (The compiler may vectorise the inner loop over the `NR` columns; that changes no bit, each
 //! lane doing the same fused multiply-adds.)
@@ -42,19 +43,7 @@ pub(super) unsafe fn kernel<const MR: usize, const NR: usize>(t: &Tile<'_>) {
         pb = pb.wrapping_add(t.b_ps);
     }
     for (r, row) in acc.iter().enumerate().take(rows) {
-        for (j, &s) in row.iter().enumerate().take(cols) {
-            let p = t.c.wrapping_add(r * t.c_rs + j * t.c_cs);
-            // SAFETY: (r, j) lies inside the tile, within C.
-            unsafe {
-                *p = super::finish(
-                    s,
-                    || *p,
-                    t.alpha,
-                    t.beta,
-                    t.epi.bias.map(|b| b[j]),
-                    t.epi.relu,
-                )
-            };
-        }
+        // SAFETY: row r < rows of the tile lies within C.
+        unsafe { super::write_back_elements(t, r, 0, row) };
     }
 }

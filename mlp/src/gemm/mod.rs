@@ -384,6 +384,43 @@ struct Tile<'e> {
     epi: Epilogue<'e>,
 }
 
+/// The operands of a tiny-width `nn` product (`tiles::nn`, AVX-512 `small::nn`): `C[..m, ..n] =
+/// epi(alpha A B + beta C)`, A: [m, k] at `a` (row stride `lda`, unit column stride), B the
+/// dense zero-padded `[k, ldb]` copy at `b` (from a 64-byte boundary), C: [m, n] at `c` (row
+/// stride `ldc`); `epi.bias` (when used) holds `n` values.
+#[derive(Clone, Copy)]
+struct NnArgs<'e> {
+    m: usize,
+    k: usize,
+    n: usize,
+    alpha: f32,
+    a: *const f32,
+    lda: usize,
+    b: *const f32,
+    ldb: usize,
+    beta: f32,
+    c: *mut f32,
+    ldc: usize,
+    epi: Epilogue<'e>,
+}
+
+/// The operands of a tiny-width `tn` product (`tiles::tn`, AVX-512 `small::tn`): `C = alpha
+/// H^T G + beta C`, H: [k, m] at `h` (row stride `ldh`), G: [k, n] at `g` (row stride `ldg`),
+/// C: [m, n] row-major at `c`.
+#[derive(Clone, Copy)]
+struct TnArgs {
+    m: usize,
+    k: usize,
+    n: usize,
+    alpha: f32,
+    h: *const f32,
+    ldh: usize,
+    g: *const f32,
+    ldg: usize,
+    beta: f32,
+    c: *mut f32,
+}
+
 /// A micro-kernel of one family: computes one [`Tile`].
 ///
 /// # Safety (of calling one)
@@ -415,6 +452,31 @@ fn finish(
         y = if y > 0.0 { y } else { 0.0 };
     }
     y
+}
+
+/// The write-back of one row of a tile element by element, by [`finish`] (the scalar kernel's,
+/// and the vector kernels' for a transposed C, `c_cs != 1`): `lanes` are the tile's row `r`
+/// from column `j0` on, of which those inside the tile (`j < cols`) are written.
+///
+/// # Safety
+/// Row `r` (`< rows`) of the tile must lie within C, as [`Tile`] documents.
+#[inline(always)]
+unsafe fn write_back_elements(t: &Tile<'_>, r: usize, j0: usize, lanes: &[f32]) {
+    for (l, &s) in lanes.iter().enumerate().take(t.cols.saturating_sub(j0)) {
+        let j = j0 + l;
+        let p = t.c.wrapping_add(r * t.c_rs + j * t.c_cs);
+        // SAFETY: (r, j) lies inside the tile, within C (the caller's guarantee).
+        unsafe {
+            *p = finish(
+                s,
+                || *p,
+                t.alpha,
+                t.beta,
+                t.epi.bias.map(|b| b[j]),
+                t.epi.relu,
+            )
+        };
+    }
 }
 
 /// The blocked tiling of one family for a C of a given width: which micro-kernel, with which
@@ -524,66 +586,54 @@ pub fn sgemm_on(path: Path, alpha: f32, a: MatRef<'_>, b: MatRef<'_>, beta: f32,
     sgemm_with_on(path, alpha, a, b, beta, c, Epilogue::default());
 }
 
-/// `C = epilogue(alpha * A B + beta * C)`, with A: [m, k], B: [k, n], C: [m, n] row-major, on
-/// the kernel path [`simd::active`].
-///
-/// The fused form of a linear layer: `sgemm_with(1.0, x, w, 0.0, y, Epilogue { bias:
-/// Some(b), relu: true })` computes `y = relu(x W + b)` in one pass over `y`.
-pub fn sgemm_with(
-    alpha: f32,
-    a: MatRef<'_>,
-    b: MatRef<'_>,
-    beta: f32,
-    c: &mut [f32],
-    epi: Epilogue<'_>,
-) {
-    gemm(simd::active(), alpha, a, b, beta, c, epi, true);
+/// Defines the public products that only choose the kernel path (the active one, or the
+/// caller's `path`) and whether the product may run in parallel: `name(path)?, B's type =>
+/// imp(path)?, parallel FLAG;` makes `pub fn name([path: Path,] alpha, a, b, beta, c, epi)`
+/// calling `imp([path,] alpha, a, b, beta, c, epi, FLAG)`, with the documentation above it.
+macro_rules! products {
+    ($(
+        $(#[$doc:meta])*
+        $name:ident $(($path:ident))?, $b:ty => $imp:ident($($on:expr),*), parallel $par:literal;
+    )*) => {$(
+        $(#[$doc])*
+        pub fn $name(
+            $($path: Path,)?
+            alpha: f32,
+            a: MatRef<'_>,
+            b: $b,
+            beta: f32,
+            c: &mut [f32],
+            epi: Epilogue<'_>,
+        ) {
+            $imp($($on,)* alpha, a, b, beta, c, epi, $par);
+        }
+    )*};
 }
 
-/// [`sgemm_with`] on a given kernel path (bit-identical on every path).
-///
-/// # Panics
-/// When this CPU cannot run `path`, besides [`sgemm_with`]'s panics.
-pub fn sgemm_with_on(
-    path: Path,
-    alpha: f32,
-    a: MatRef<'_>,
-    b: MatRef<'_>,
-    beta: f32,
-    c: &mut [f32],
-    epi: Epilogue<'_>,
-) {
-    gemm(path, alpha, a, b, beta, c, epi, true);
-}
+products! {
+    /// `C = epilogue(alpha * A B + beta * C)`, with A: [m, k], B: [k, n], C: [m, n] row-major, on
+    /// the kernel path [`simd::active`].
+    ///
+    /// The fused form of a linear layer: `sgemm_with(1.0, x, w, 0.0, y, Epilogue { bias:
+    /// Some(b), relu: true })` computes `y = relu(x W + b)` in one pass over `y`.
+    sgemm_with, MatRef<'_> => gemm(simd::active()), parallel true;
 
-/// [`sgemm_with`] on the calling thread only: it never touches rayon, so it can run inside
-/// parallel tasks (one product per task, e.g. per row chunk) without nested synchronisation.
-/// Bit-identical to [`sgemm_with`] (the blocking, hence every sum's order, is the same).
-pub fn sgemm_with_serial(
-    alpha: f32,
-    a: MatRef<'_>,
-    b: MatRef<'_>,
-    beta: f32,
-    c: &mut [f32],
-    epi: Epilogue<'_>,
-) {
-    gemm(simd::active(), alpha, a, b, beta, c, epi, false);
-}
+    /// [`sgemm_with`] on a given kernel path (bit-identical on every path).
+    ///
+    /// # Panics
+    /// When this CPU cannot run `path`, besides [`sgemm_with`]'s panics.
+    sgemm_with_on(path), MatRef<'_> => gemm(path), parallel true;
 
-/// [`sgemm_with_serial`] on a given kernel path.
-///
-/// # Panics
-/// When this CPU cannot run `path`, besides [`sgemm_with`]'s panics.
-pub fn sgemm_with_serial_on(
-    path: Path,
-    alpha: f32,
-    a: MatRef<'_>,
-    b: MatRef<'_>,
-    beta: f32,
-    c: &mut [f32],
-    epi: Epilogue<'_>,
-) {
-    gemm(path, alpha, a, b, beta, c, epi, false);
+    /// [`sgemm_with`] on the calling thread only: it never touches rayon, so it can run inside
+    /// parallel tasks (one product per task, e.g. per row chunk) without nested synchronisation.
+    /// Bit-identical to [`sgemm_with`] (the blocking, hence every sum's order, is the same).
+    sgemm_with_serial, MatRef<'_> => gemm(simd::active()), parallel false;
+
+    /// [`sgemm_with_serial`] on a given kernel path.
+    ///
+    /// # Panics
+    /// When this CPU cannot run `path`, besides [`sgemm_with`]'s panics.
+    sgemm_with_serial_on(path), MatRef<'_> => gemm(path), parallel false;
 }
 
 /// Whether a product of `m x n` with a long inner dimension (`k >= 2 KCHUNK`) is split along
@@ -592,6 +642,35 @@ pub fn sgemm_with_serial_on(
 fn splits_k(m: usize, n: usize) -> bool {
     let mr = if n <= 16 { 28 } else { 14 };
     m.div_ceil(8 * mr) < 8
+}
+
+/// The checks and the trivial cases every product starts with (`what` names the entry point in
+/// the panics; B is `k_b x n`, and `b_ok` says whether its view lies within its slice): C cut
+/// to its `m x n` values, or `None` when nothing is left to multiply (C empty; or `k == 0` or
+/// `alpha == 0`: C only scaled by beta, then given the epilogue).
+fn start<'c>(
+    what: &str,
+    a: &MatRef<'_>,
+    (k_b, n, b_ok): (usize, usize, bool),
+    c: &'c mut [f32],
+    (alpha, beta, epi): (f32, f32, Epilogue<'_>),
+) -> Option<&'c mut [f32]> {
+    assert_eq!(a.cols, k_b, "{what}: inner dimensions differ");
+    let (m, k) = (a.rows, a.cols);
+    assert!(c.len() >= m * n, "{what}: output too short");
+    assert!(a.in_bounds() && b_ok, "{what}: view outside its slice");
+    if let Some(bias) = epi.bias {
+        assert!(bias.len() >= n, "{what}: bias shorter than n");
+    }
+    if m == 0 || n == 0 {
+        return None;
+    }
+    let c = &mut c[..m * n];
+    if k == 0 || alpha == 0.0 {
+        scale_rows(c, n, beta, 0.0, None, epi);
+        return None;
+    }
+    Some(c)
 }
 
 /// The product on `path`, in parallel over rayon's threads only if `allow_parallel`.
@@ -607,24 +686,11 @@ fn gemm(
     allow_parallel: bool,
 ) {
     check_path(path);
-    assert_eq!(a.cols, b.rows, "sgemm: inner dimensions differ");
+    let b_shape = (b.rows, b.cols, b.in_bounds());
+    let Some(c) = start("sgemm", &a, b_shape, c, (alpha, beta, epi)) else {
+        return;
+    };
     let (m, k, n) = (a.rows, a.cols, b.cols);
-    assert!(c.len() >= m * n, "sgemm: output too short");
-    assert!(
-        a.in_bounds() && b.in_bounds(),
-        "sgemm: view outside its slice"
-    );
-    if let Some(bias) = epi.bias {
-        assert!(bias.len() >= n, "sgemm: bias shorter than n");
-    }
-    if m == 0 || n == 0 {
-        return;
-    }
-    let c = &mut c[..m * n];
-    if k == 0 || alpha == 0.0 {
-        scale_rows(c, n, beta, 0.0, None, epi);
-        return;
-    }
     let parallel = allow_parallel && rayon::current_num_threads() > 1 && m * n * k >= PAR_MIN;
     if !parallel
         && k < 2 * KCHUNK
@@ -638,16 +704,18 @@ fn gemm(
         unsafe {
             small_tn(
                 path,
-                m,
-                k,
-                n,
-                alpha,
-                a.data.as_ptr(),
-                a.col_stride,
-                b.data.as_ptr(),
-                b.row_stride,
-                beta,
-                c.as_mut_ptr(),
+                &TnArgs {
+                    m,
+                    k,
+                    n,
+                    alpha,
+                    h: a.data.as_ptr(),
+                    ldh: a.col_stride,
+                    g: b.data.as_ptr(),
+                    ldg: b.row_stride,
+                    beta,
+                    c: c.as_mut_ptr(),
+                },
             )
         };
         return;
@@ -822,32 +890,16 @@ impl PackedB {
     }
 }
 
-/// `C = epi(alpha * A B + beta * C)` with B packed by [`PackedB::new`]; A: [m, k], C: [m, n]
-/// row-major. Runs on the path B was packed for; same results as [`sgemm_with`] on the
-/// unpacked B (on any path).
-pub fn sgemm_packed(
-    alpha: f32,
-    a: MatRef<'_>,
-    b: &PackedB,
-    beta: f32,
-    c: &mut [f32],
-    epi: Epilogue<'_>,
-) {
-    sgemm_packed_impl(alpha, a, b, beta, c, epi, true);
-}
+products! {
+    /// `C = epi(alpha * A B + beta * C)` with B packed by [`PackedB::new`]; A: [m, k], C: [m, n]
+    /// row-major. Runs on the path B was packed for; same results as [`sgemm_with`] on the
+    /// unpacked B (on any path).
+    sgemm_packed, &PackedB => sgemm_packed_impl(), parallel true;
 
-/// [`sgemm_packed`] on the calling thread only (never touches rayon): for parallel tasks that
-/// each multiply their own rows by the same [`PackedB`], shared read-only. Bit-identical to
-/// [`sgemm_packed`].
-pub fn sgemm_packed_serial(
-    alpha: f32,
-    a: MatRef<'_>,
-    b: &PackedB,
-    beta: f32,
-    c: &mut [f32],
-    epi: Epilogue<'_>,
-) {
-    sgemm_packed_impl(alpha, a, b, beta, c, epi, false);
+    /// [`sgemm_packed`] on the calling thread only (never touches rayon): for parallel tasks that
+    /// each multiply their own rows by the same [`PackedB`], shared read-only. Bit-identical to
+    /// [`sgemm_packed`].
+    sgemm_packed_serial, &PackedB => sgemm_packed_impl(), parallel false;
 }
 
 /// [`sgemm_packed`], in parallel over rayon's threads only if `allow_parallel`.
@@ -862,21 +914,11 @@ fn sgemm_packed_impl(
 ) {
     let path = b.path;
     check_path(path);
-    assert_eq!(a.cols, b.k, "sgemm_packed: inner dimensions differ");
+    let b_shape = (b.k, b.n, true);
+    let Some(c) = start("sgemm_packed", &a, b_shape, c, (alpha, beta, epi)) else {
+        return;
+    };
     let (m, k, n) = (a.rows, a.cols, b.n);
-    assert!(c.len() >= m * n, "sgemm_packed: output too short");
-    assert!(a.in_bounds(), "sgemm_packed: view outside its slice");
-    if let Some(bias) = epi.bias {
-        assert!(bias.len() >= n, "sgemm_packed: bias shorter than n");
-    }
-    if m == 0 || n == 0 {
-        return;
-    }
-    let c = &mut c[..m * n];
-    if k == 0 || alpha == 0.0 {
-        scale_rows(c, n, beta, 0.0, None, epi);
-        return;
-    }
     let parallel = allow_parallel && rayon::current_num_threads() > 1 && m * n * k >= PAR_MIN;
     if !b.dense.is_empty() && small_allowed() && tiles::nn_applies(&a, n) {
         let off = b.dense.as_ptr().align_offset(64).min(16);
@@ -1234,15 +1276,7 @@ fn driver_k_outer<const MR: usize, const NR: usize>(
                     };
                     for i0 in (0..m).step_by(mc) {
                         let rows = mc.min(m - i0);
-                        let pa = if direct {
-                            APanels::Rows {
-                                ptr: a.data[i0 * a.row_stride + k0..].as_ptr(),
-                                lda: a.row_stride,
-                            }
-                        } else {
-                            pack::pack_a::<MR>(a, i0, rows, k0, kc, abuf, false);
-                            APanels::Packed(abuf)
-                        };
+                        let pa = APanels::block::<MR>(a, i0, rows, k0, kc, direct, false, abuf);
                         // SAFETY: rows i0 .. i0 + rows of C (m x n) and of A (columns k0 .. k0 +
                         // kc; the view was checked) are valid; `kern` runs on this CPU (checked by
                         // the caller).
@@ -1335,15 +1369,7 @@ fn driver_packed<const MR: usize, const NR: usize>(
             for k0 in (0..k).step_by(KC) {
                 let kc = KC.min(k - k0);
                 let last = k0 + kc == k;
-                let pa = if direct {
-                    APanels::Rows {
-                        ptr: a.data[i0 * a.row_stride + k0..].as_ptr(),
-                        lda: a.row_stride,
-                    }
-                } else {
-                    pack::pack_a::<MR>(a, i0, rows, k0, kc, abuf, gather);
-                    APanels::Packed(abuf)
-                };
+                let pa = APanels::block::<MR>(a, i0, rows, k0, kc, direct, gather, abuf);
                 // SAFETY: rows i0.. i0 + rows and the task's column panels lie within C
                 // (m x n); no other task writes them; rows i0 .. i0 + rows, columns k0 .. k0 +
                 // kc of A lie within its slice (the view was checked); `kern` runs on this CPU
@@ -1406,27 +1432,36 @@ fn small_nn(
     let tiling = Tiling::of(path, n);
     run_tasks(tasks, parallel, |t| {
         let (i0, rows) = (t * per, per.min(m - t * per));
-        let (ap, cp) = (a.data[i0 * a.row_stride..].as_ptr(), out.get());
-        let (lda, pbp) = (a.row_stride, pb.as_ptr());
+        let args = NnArgs {
+            m: rows,
+            k,
+            n,
+            alpha,
+            a: a.data[i0 * a.row_stride..].as_ptr(),
+            lda: a.row_stride,
+            b: pb.as_ptr(),
+            ldb,
+            beta,
+            // The task's rows of C (m x n): the corner lies within C.
+            c: out.get().wrapping_add(i0 * n),
+            ldc: n,
+            epi,
+        };
         // SAFETY: `path` runs on this CPU (checked by the caller); rows i0 .. i0 + rows of A
         // lie within its slice (the view was checked) and of C (m x n), which no other task
         // writes; the dense B holds k rows of ldb values.
         unsafe {
-            let cp = cp.add(i0 * n);
             #[cfg(target_arch = "x86_64")]
             if is_avx512(path) {
                 match small::nv_for(n) {
-                    1 => small::nn::<1>(rows, k, n, alpha, ap, lda, pbp, beta, cp, n, epi),
-                    2 => small::nn::<2>(rows, k, n, alpha, ap, lda, pbp, beta, cp, n, epi),
-                    3 => small::nn::<3>(rows, k, n, alpha, ap, lda, pbp, beta, cp, n, epi),
-                    _ => small::nn::<4>(rows, k, n, alpha, ap, lda, pbp, beta, cp, n, epi),
+                    1 => small::nn::<1>(&args),
+                    2 => small::nn::<2>(&args),
+                    3 => small::nn::<3>(&args),
+                    _ => small::nn::<4>(&args),
                 }
                 return;
             }
-            with_tiling!(
-                tiling,
-                tiles::nn(rows, k, n, alpha, ap, lda, pbp, ldb, beta, cp, n, epi)
-            );
+            with_tiling!(tiling, tiles::nn(&args));
         }
     });
 }
@@ -1435,34 +1470,22 @@ fn small_nn(
 /// others: [`tiles::tn`]).
 ///
 /// # Safety
-/// `path` must run on this CPU; H: [k, m] at `h` (row stride `ldh`), G: [k, n] at `g` (row
-/// stride `ldg`) and C: [m, n] at `c` must be valid; `m, n <= 64`.
-#[allow(clippy::too_many_arguments)]
-unsafe fn small_tn(
-    path: Path,
-    m: usize,
-    k: usize,
-    n: usize,
-    alpha: f32,
-    h: *const f32,
-    ldh: usize,
-    g: *const f32,
-    ldg: usize,
-    beta: f32,
-    c: *mut f32,
-) {
+/// `path` must run on this CPU; the operands must be valid as [`TnArgs`] describes them, `m, n
+/// <= 64`.
+unsafe fn small_tn(path: Path, args: &TnArgs) {
     // SAFETY: the caller's guarantees.
     unsafe {
         #[cfg(target_arch = "x86_64")]
         if is_avx512(path) {
-            small::tn(m, k, n, alpha, h, ldh, g, ldg, beta, c);
+            small::tn(args);
             return;
         }
-        let wide = if tiles::tn_transposed(m, n) { m } else { n };
-        with_tiling!(
-            Tiling::of(path, wide),
-            tiles::tn(m, k, n, alpha, h, ldh, g, ldg, beta, c)
-        );
+        let wide = if tiles::tn_transposed(args.m, args.n) {
+            args.m
+        } else {
+            args.n
+        };
+        with_tiling!(Tiling::of(path, wide), tiles::tn(args));
     }
 }
 
@@ -1604,6 +1627,34 @@ enum APanels<'a> {
     Rows { ptr: *const f32, lda: usize },
 }
 
+impl<'a> APanels<'a> {
+    /// Rows `i0 .. i0 + rows`, columns `k0 .. k0 + kc` of A as [`macro_kernel`] reads them:
+    /// where they lie when `direct` (A row-major), else packed into `buf` (`gather`: the
+    /// AVX-512 family, whose packing may use gathers).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn block<const MR: usize>(
+        a: &MatRef<'_>,
+        i0: usize,
+        rows: usize,
+        k0: usize,
+        kc: usize,
+        direct: bool,
+        gather: bool,
+        buf: &'a mut [f32],
+    ) -> APanels<'a> {
+        if direct {
+            APanels::Rows {
+                ptr: a.data[i0 * a.row_stride + k0..].as_ptr(),
+                lda: a.row_stride,
+            }
+        } else {
+            pack::pack_a::<MR>(a, i0, rows, k0, kc, buf, gather);
+            APanels::Packed(buf)
+        }
+    }
+}
+
 /// The B operand of [`macro_kernel`]: a packed K block (column panels of NR), or the rows of a
 /// row-major B where they lie (`ldb` apart, the block's first row at `ptr`).
 #[derive(Clone, Copy)]
@@ -1686,8 +1737,14 @@ unsafe fn macro_kernel<const MR: usize, const NR: usize>(
     }
 }
 
+/// `values` and `in_pool`, shared with `tests/paths.rs`.
+#[cfg(test)]
+#[path = "../../tests/common/gemm.rs"]
+mod test_support;
+
 #[cfg(test)]
 mod tests {
+    use super::test_support::{in_pool, values};
     use super::*;
 
     thread_local! {
@@ -1713,17 +1770,7 @@ mod tests {
                 let ad = values(m * k, 51 + m as u64);
                 let bd = values(k * n, 52 + n as u64);
                 let bias = values(n, 53);
-                let epi = match epi_kind {
-                    0 => Epilogue::default(),
-                    1 => Epilogue {
-                        bias: Some(&bias),
-                        relu: false,
-                    },
-                    _ => Epilogue {
-                        bias: Some(&bias),
-                        relu: true,
-                    },
-                };
+                let epi = epilogue(epi_kind, &bias);
                 let a = MatRef::row_major(&ad, m, k);
                 let b = MatRef::row_major(&bd, k, n);
                 let bt = MatRef::row_major(&bd, n, k).t();
@@ -1778,6 +1825,21 @@ mod tests {
         }
     }
 
+    /// The epilogue of kind `kind`: 0 none, 1 `bias`, otherwise `bias` then ReLU.
+    fn epilogue(kind: u8, bias: &[f32]) -> Epilogue<'_> {
+        match kind {
+            0 => Epilogue::default(),
+            1 => Epilogue {
+                bias: Some(bias),
+                relu: false,
+            },
+            _ => Epilogue {
+                bias: Some(bias),
+                relu: true,
+            },
+        }
+    }
+
     /// `C = alpha A B + beta C` by the definition, accumulated in f64.
     fn naive(
         alpha: f32,
@@ -1813,21 +1875,6 @@ mod tests {
         out
     }
 
-    /// Deterministic values in [-1, 1) from a seed (a small LCG; no rand dependency needed).
-    fn values(len: usize, seed: u64) -> Vec<f32> {
-        let mut s = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (0..len)
-            .map(|_| {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                ((s >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
-            })
-            .collect()
-    }
-
     fn check(
         m: usize,
         k: usize,
@@ -1851,17 +1898,7 @@ mod tests {
         } else {
             MatRef::row_major(&bd, k, n)
         };
-        let epi = match epi_kind {
-            0 => Epilogue::default(),
-            1 => Epilogue {
-                bias: Some(&bias),
-                relu: false,
-            },
-            _ => Epilogue {
-                bias: Some(&bias),
-                relu: true,
-            },
-        };
+        let epi = epilogue(epi_kind, &bias);
         let mut c = values(m * n, 4);
         if beta == 0.0 {
             c.iter_mut().step_by(3).for_each(|x| *x = f32::NAN);
@@ -1923,15 +1960,6 @@ mod tests {
     fn large_parallel_product_matches_naive() {
         check(1000, 70, 80, false, false, 1.0, 0.0, 2);
         check(700, 256, 64, false, true, 1.0, 1.0, 0);
-    }
-
-    /// Runs `f` in a rayon pool of `threads` threads.
-    fn in_pool<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .expect("thread pool")
-            .install(f)
     }
 
     #[test]

@@ -20,7 +20,7 @@
 //!   the blocked kernel does (`C = fma(beta, C, acc)`, `beta = 1` after the first): bit-identical
 //!   to it without split-K.
 
-use super::Epilogue;
+use super::{NnArgs, TnArgs};
 use std::arch::x86_64::*;
 
 /// Rows per block of [`tn`]'s sum (the blocked path's K block).
@@ -45,54 +45,42 @@ fn masks<const NV: usize>(cols: usize) -> [__mmask16; NV] {
     })
 }
 
-/// `C[..m, ..n] = epi(alpha A B + beta C)`: A: [m, k] at `a` with row stride `lda` (unit column
-/// stride), B the dense `[k, 16 NV]` copy at `b` (64-byte aligned), C: [m, n] row-major at `c`
-/// (row stride `ldc`).
+/// `C[..m, ..n] = epi(alpha A B + beta C)` as [`NnArgs`] describes it, B the dense `[k, 16 NV]`
+/// copy (`ldb == 16 NV`, 64-byte aligned).
 ///
 /// # Safety
 /// AVX-512F and FMA must be available; the regions must be valid as described, `b` 64-byte
 /// aligned, `n <= 16 NV`, the bias (if any) `n` long.
 #[target_feature(enable = "avx512f,fma")]
-#[allow(clippy::too_many_arguments)]
-pub(super) unsafe fn nn<const NV: usize>(
-    m: usize,
-    k: usize,
-    n: usize,
-    alpha: f32,
-    a: *const f32,
-    lda: usize,
-    b: *const f32,
-    beta: f32,
-    c: *mut f32,
-    ldc: usize,
-    epi: Epilogue<'_>,
-) {
+pub(super) unsafe fn nn<const NV: usize>(args: &NnArgs<'_>) {
     // SAFETY (all calls): the caller's guarantees, passed on tile by tile.
     unsafe {
         match NV {
-            4 => nn_rows::<6, NV>(m, k, n, alpha, a, lda, b, beta, c, ldc, epi),
-            3 => nn_rows::<8, NV>(m, k, n, alpha, a, lda, b, beta, c, ldc, epi),
-            _ => nn_rows::<12, NV>(m, k, n, alpha, a, lda, b, beta, c, ldc, epi),
+            4 => nn_rows::<6, NV>(args),
+            3 => nn_rows::<8, NV>(args),
+            _ => nn_rows::<12, NV>(args),
         }
     }
 }
 
 /// [`nn`] with tiles of `MR` rows.
 #[target_feature(enable = "avx512f,fma")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn nn_rows<const MR: usize, const NV: usize>(
-    m: usize,
-    k: usize,
-    n: usize,
-    alpha: f32,
-    a: *const f32,
-    lda: usize,
-    b: *const f32,
-    beta: f32,
-    c: *mut f32,
-    ldc: usize,
-    epi: Epilogue<'_>,
-) {
+unsafe fn nn_rows<const MR: usize, const NV: usize>(args: &NnArgs<'_>) {
+    let NnArgs {
+        m,
+        k,
+        n,
+        alpha,
+        a,
+        lda,
+        b,
+        ldb,
+        beta,
+        c,
+        ldc,
+        epi,
+    } = *args;
+    debug_assert_eq!(ldb, 16 * NV);
     let mk = masks::<NV>(n);
     let mut vbias = [_mm512_setzero_ps(); NV];
     if let Some(bias) = epi.bias {
@@ -151,54 +139,42 @@ unsafe fn nn_rows<const MR: usize, const NV: usize>(
     }
 }
 
-/// `C = alpha H^T G + beta C`: H: [k, m] at `h` (row stride `ldh`), G: [k, n] at `g` (row
-/// stride `ldg`), C: [m, n] row-major at `c`.
+/// `C = alpha H^T G + beta C` as [`TnArgs`] describes it.
 ///
 /// # Safety
 /// AVX-512F and FMA must be available; the regions must be valid as described, `m, n <= 64`.
 #[target_feature(enable = "avx512f,fma")]
-#[allow(clippy::too_many_arguments)]
-pub(super) unsafe fn tn(
-    m: usize,
-    k: usize,
-    n: usize,
-    alpha: f32,
-    h: *const f32,
-    ldh: usize,
-    g: *const f32,
-    ldg: usize,
-    beta: f32,
-    c: *mut f32,
-) {
+pub(super) unsafe fn tn(args: &TnArgs) {
+    let (m, n) = (args.m, args.n);
     // The wider side in vectors (C^T = G^T H when that is H).
     let (wide_h, wv) = if m > n { (true, m) } else { (false, n) };
     // SAFETY: the caller's guarantees.
     unsafe {
         match nv_for(wv) {
-            1 => tn_nv::<4, 1>(m, k, n, alpha, h, ldh, g, ldg, beta, c, wide_h),
-            2 => tn_nv::<4, 2>(m, k, n, alpha, h, ldh, g, ldg, beta, c, wide_h),
-            3 => tn_nv::<4, 3>(m, k, n, alpha, h, ldh, g, ldg, beta, c, wide_h),
-            _ if m.min(n) >= 24 => tn_nv::<6, 4>(m, k, n, alpha, h, ldh, g, ldg, beta, c, wide_h),
-            _ => tn_nv::<4, 4>(m, k, n, alpha, h, ldh, g, ldg, beta, c, wide_h),
+            1 => tn_nv::<4, 1>(args, wide_h),
+            2 => tn_nv::<4, 2>(args, wide_h),
+            3 => tn_nv::<4, 3>(args, wide_h),
+            _ if m.min(n) >= 24 => tn_nv::<6, 4>(args, wide_h),
+            _ => tn_nv::<4, 4>(args, wide_h),
         }
     }
 }
 
+/// [`tn`] with the side in vectors `NV` vectors wide, the other broadcast `TN_MR` at a time.
 #[target_feature(enable = "avx512f,fma")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn tn_nv<const TN_MR: usize, const NV: usize>(
-    m: usize,
-    k: usize,
-    n: usize,
-    alpha: f32,
-    h: *const f32,
-    ldh: usize,
-    g: *const f32,
-    ldg: usize,
-    beta: f32,
-    c: *mut f32,
-    wide_h: bool,
-) {
+unsafe fn tn_nv<const TN_MR: usize, const NV: usize>(args: &TnArgs, wide_h: bool) {
+    let TnArgs {
+        m,
+        k,
+        n,
+        alpha,
+        h,
+        ldh,
+        g,
+        ldg,
+        beta,
+        c,
+    } = *args;
     // V: the side in vectors (width wv, row stride ldv); S: the side broadcast (width ws).
     let (v_ptr, ldv, wv, s_ptr, lds, ws) = if wide_h {
         (h, ldh, m, g, ldg, n)

@@ -17,7 +17,7 @@
 //! Every element is summed as on the blocked path (over k in order from zero within a K block
 //! of 256, then `fma(beta, C, sum)`): bit-identical to it, and to the other families.
 
-use super::{Epilogue, Kern, MatRef, Tile, KC};
+use super::{Epilogue, Kern, MatRef, NnArgs, Tile, TnArgs, KC};
 
 /// The widest C (columns) handled by the tiny-width kernels.
 pub(super) const SMALL_N: usize = 64;
@@ -57,50 +57,35 @@ pub(super) fn pack_dense(b: &MatRef<'_>, ldb: usize, dst: &mut [f32]) {
     }
 }
 
-/// `C[..m, ..n] = epi(alpha A B + beta C)`: A: [m, k] at `a` (row stride `lda`, unit column
-/// stride), B the dense `[k, ldb]` copy at `b`, C: [m, n] at `c` (row stride `ldc`).
+/// `C[..m, ..n] = epi(alpha A B + beta C)` as [`NnArgs`] describes it.
 ///
 /// # Safety
 /// `kern` must be runnable on this CPU and take tiles of `MR x NR`; the regions must be valid
 /// as described, `ldb` a multiple of NR at least n, the bias (if any) n long.
-#[allow(clippy::too_many_arguments)]
-pub(super) unsafe fn nn<const MR: usize, const NR: usize>(
-    kern: Kern,
-    m: usize,
-    k: usize,
-    n: usize,
-    alpha: f32,
-    a: *const f32,
-    lda: usize,
-    b: *const f32,
-    ldb: usize,
-    beta: f32,
-    c: *mut f32,
-    ldc: usize,
-    epi: Epilogue<'_>,
-) {
+pub(super) unsafe fn nn<const MR: usize, const NR: usize>(kern: Kern, args: &NnArgs<'_>) {
+    let (m, n) = (args.m, args.n);
     let block = NN_BLOCK.next_multiple_of(MR);
     for ib in (0..m).step_by(block) {
         let rows_b = block.min(m - ib);
         for j0 in (0..n).step_by(NR) {
-            let e = epi.offset(j0);
+            let e = args.epi.offset(j0);
             for i0 in (ib..ib + rows_b).step_by(MR) {
                 let t = Tile {
-                    kc: k,
-                    a: a.wrapping_add(i0 * lda),
-                    a_rs: lda,
+                    kc: args.k,
+                    a: args.a.wrapping_add(i0 * args.lda),
+                    a_rs: args.lda,
                     a_ps: 1,
                     packed_a: false,
-                    b: b.wrapping_add(j0),
-                    b_ps: ldb,
+                    b: args.b.wrapping_add(j0),
+                    b_ps: args.ldb,
                     b_full: true,
-                    c: c.wrapping_add(i0 * ldc + j0),
-                    c_rs: ldc,
+                    c: args.c.wrapping_add(i0 * args.ldc + j0),
+                    c_rs: args.ldc,
                     c_cs: 1,
                     rows: MR.min(ib + rows_b - i0),
                     cols: NR.min(n - j0),
-                    alpha,
-                    beta,
+                    alpha: args.alpha,
+                    beta: args.beta,
                     epi: e,
                 };
                 // SAFETY: the tile's rows of A, its columns of the padded B (ldb >= j0 + NR) and
@@ -111,28 +96,16 @@ pub(super) unsafe fn nn<const MR: usize, const NR: usize>(
     }
 }
 
-/// `C = alpha H^T G + beta C`: H: [k, m] at `h` (row stride `ldh`), G: [k, n] at `g` (row
-/// stride `ldg`), C: [m, n] row-major at `c`. `MR x NR` must be the tiles of `kern`, chosen for
-/// the side in vectors (n, or m when [`tn_transposed`]).
+/// `C = alpha H^T G + beta C` as [`TnArgs`] describes it. `MR x NR` must be the tiles of
+/// `kern`, chosen for the side in vectors (n, or m when [`tn_transposed`]).
 ///
 /// # Safety
 /// `kern` must be runnable on this CPU; the regions must be valid as described.
-#[allow(clippy::too_many_arguments)]
-pub(super) unsafe fn tn<const MR: usize, const NR: usize>(
-    kern: Kern,
-    m: usize,
-    k: usize,
-    n: usize,
-    alpha: f32,
-    h: *const f32,
-    ldh: usize,
-    g: *const f32,
-    ldg: usize,
-    beta: f32,
-    c: *mut f32,
-) {
+pub(super) unsafe fn tn<const MR: usize, const NR: usize>(kern: Kern, args: &TnArgs) {
+    let (m, k, n) = (args.m, args.k, args.n);
     let transposed = tn_transposed(m, n);
     // S: the side broadcast (rows of the kernel's tile), V: the side in vectors.
+    let (h, ldh, g, ldg) = (args.h, args.ldh, args.g, args.ldg);
     let (s_ptr, lds, ws, v_ptr, ldv, wv) = if transposed {
         (g, ldg, n, h, ldh, m)
     } else {
@@ -142,7 +115,7 @@ pub(super) unsafe fn tn<const MR: usize, const NR: usize>(
     let (cs_s, cs_v) = if transposed { (1, n) } else { (n, 1) };
     for k0 in (0..k).step_by(KC) {
         let kc = KC.min(k - k0);
-        let beta_blk = if k0 == 0 { beta } else { 1.0 };
+        let beta_blk = if k0 == 0 { args.beta } else { 1.0 };
         for s0 in (0..ws).step_by(MR) {
             for v0 in (0..wv).step_by(NR) {
                 let t = Tile {
@@ -154,12 +127,12 @@ pub(super) unsafe fn tn<const MR: usize, const NR: usize>(
                     b: v_ptr.wrapping_add(k0 * ldv + v0),
                     b_ps: ldv,
                     b_full: v0 + NR <= wv,
-                    c: c.wrapping_add(s0 * cs_s + v0 * cs_v),
+                    c: args.c.wrapping_add(s0 * cs_s + v0 * cs_v),
                     c_rs: cs_s,
                     c_cs: cs_v,
                     rows: MR.min(ws - s0),
                     cols: NR.min(wv - v0),
-                    alpha,
+                    alpha: args.alpha,
                     beta: beta_blk,
                     epi: Epilogue::default(),
                 };

@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use artifacts::{load_checkpoint, save_checkpoint, write_json_atomic, TensorRef, CONFIG_KEY};
+use formats::{load_checkpoint, save_checkpoint, write_json_atomic, TensorRef, CONFIG_KEY};
 use mlp::Adam;
 use sampling::OccupancyGrid;
 
@@ -16,7 +16,7 @@ use crate::fast::field::FastField;
 use crate::fast::train::{adam_configs, density_threshold, new_occupancy_grid, FastTrainer};
 
 /// The `format` metadata value of fast checkpoints.
-pub const FAST_FORMAT: &str = "nerf-rs/fast-field/1";
+pub const FORMAT: &str = "nerf-rs/fast-field/1";
 
 const PARTS: [&str; 3] = ["grid", "density", "colour"];
 const OCCUPANCY: &str = "occupancy.density";
@@ -24,7 +24,7 @@ const RENDER_OCCUPANCY: &str = "render_occupancy.density";
 
 /// A fast checkpoint read back.
 #[derive(Debug, Clone)]
-pub struct LoadedFast {
+pub struct Loaded {
     /// The configuration it was trained with.
     pub config: FastConfig,
     /// The field with its trained parameters.
@@ -46,7 +46,7 @@ pub struct LoadedFast {
 /// Writes `dir/checkpoint.safetensors` (everything, the [`FastConfig`] in its metadata, and
 /// `render_grid`, the trainer's [`render_grid`](FastTrainer::render_grid)) and
 /// `dir/config.json` (`config_file`: any value describing the run).
-pub fn save_fast(
+pub fn save(
     dir: impl AsRef<Path>,
     trainer: &FastTrainer,
     render_grid: &OccupancyGrid,
@@ -109,7 +109,7 @@ pub fn save_fast(
     let batch_rays = trainer.batch_rays().to_string();
     let t: Vec<String> = adams.iter().map(|a| a.t.to_string()).collect();
     let metadata = [
-        ("format", FAST_FORMAT),
+        ("format", FORMAT),
         (CONFIG_KEY, config_json.as_str()),
         ("step", step.as_str()),
         ("batch_rays", batch_rays.as_str()),
@@ -124,10 +124,9 @@ pub fn save_fast(
 
 /// Reads a fast checkpoint (a run directory or the file); every tensor's name, shape and
 /// finiteness is checked against its configuration.
-pub fn load_fast(dir_or_file: impl AsRef<Path>) -> Result<LoadedFast> {
+pub fn load(dir_or_file: impl AsRef<Path>) -> Result<Loaded> {
     let path = checkpoint_path(dir_or_file.as_ref());
-    let header: Header<FastConfig> =
-        read_header(&path, FAST_FORMAT, |c: &FastConfig| c.validate())?;
+    let header: Header<FastConfig> = read_header(&path, FORMAT, |c: &FastConfig| c.validate())?;
     let config = header.config.clone();
     // Before anything is allocated: a configuration the file cannot hold is refused.
     header.check_capacity(fast_min_values(&config))?;
@@ -194,7 +193,7 @@ pub fn load_fast(dir_or_file: impl AsRef<Path>) -> Result<LoadedFast> {
     grid.refresh_occupancy(density_threshold(&config))?;
     render_grid.refresh_occupancy(config.render_grid_margin * density_threshold(&config))?;
     render_grid.dilate(config.render_grid_dilation);
-    Ok(LoadedFast {
+    Ok(Loaded {
         config,
         field,
         adams: adams.try_into().expect("three optimisers"),
@@ -224,8 +223,8 @@ fn fast_min_values(c: &FastConfig) -> u128 {
 }
 
 /// Resumes a fast run from its directory on the given training split.
-pub fn resume_fast(dir: impl AsRef<Path>, train: &scene::Split) -> Result<FastTrainer> {
-    let l = load_fast(dir)?;
+pub fn resume(dir: impl AsRef<Path>, train: &scene::Split) -> Result<FastTrainer> {
+    let l = load(dir)?;
     let mut t = FastTrainer::from_parts(l.config, l.field, Some(l.adams), l.grid, l.step, train)?;
     t.set_batch_rays(l.batch_rays)?;
     Ok(t)

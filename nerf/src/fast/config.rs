@@ -1,8 +1,11 @@
 //! The fast preset's settings and how they are chosen for a scene.
 
+use camera::Aabb;
 use encoding::HashGridConfig;
+use scene::Background;
 use serde::{Deserialize, Serialize};
 
+use crate::config::background_json;
 use crate::error::{Error, Result};
 
 /// Everything that defines a fast (hash-grid) model and its training.
@@ -32,14 +35,26 @@ pub struct FastConfig {
     pub hidden: usize,
     /// Hidden layers of the colour network (the density network has one).
     pub colour_layers: usize,
-    /// The scene box `[min, max]` (world units): the hash grid and the occupancy grid cover it.
-    pub aabb: [[f32; 3]; 2],
+    /// The scene box (world units): the hash grid and the occupancy grid cover it. Written
+    /// as `[min, max]`.
+    #[serde(with = "aabb_json")]
+    pub aabb: Aabb,
     /// Near bound of every ray.
     pub near: f32,
     /// Far bound of every ray.
     pub far: f32,
-    /// The colour behind the last sample, RGB in `[0, 1]`.
-    pub background: [f32; 3],
+    /// What shows behind the last sample ([`Background::rgb`]; evaluation and rendering draw
+    /// on it). [`Background::Random`] trains on a random background: each training ray draws
+    /// a colour uniformly in `[0, 1]^3`, the target pixel is composited on it with the pixel's
+    /// transparency
+    /// ([`FastTrainer::set_transparency`](crate::fast::FastTrainer::set_transparency), the
+    /// split's [`scene::Split::transparency`]) and the render on it too, so that a transparent
+    /// pixel cannot be explained by any colour but "nothing there" (no background colour
+    /// learnt into the object, no fog of it; instant-ngp and nerfstudio train so); its
+    /// evaluations and renders are on black. Written as `background: [r, g, b]` and
+    /// `random_background: bool`, as `config.json` and checkpoints have always held it.
+    #[serde(flatten, with = "background_json::with_random_flag")]
+    pub background: Background,
     /// Distance between samples along a ray (world units).
     pub step_size: f32,
     /// At most this many samples a ray.
@@ -79,16 +94,6 @@ pub struct FastConfig {
     pub weight_decay: f32,
     /// Seed of the initialisation and of every random draw.
     pub seed: u64,
-    /// Train on a random background: each training ray draws a colour uniformly in
-    /// `[0, 1]^3`, the target pixel is composited on it with the pixel's transparency
-    /// ([`FastTrainer::set_transparency`](crate::fast::FastTrainer::set_transparency)) and the
-    /// render on it too, so that a transparent pixel cannot be explained by any colour but
-    /// "nothing there" (no background colour learnt into the object, no fog of it; instant-ngp
-    /// and nerfstudio train so). Evaluation and rendering use `background`. Random
-    /// backgrounds need the pixels' alpha: [`crate::split_transparency`] recovers it from a
-    /// dataset loaded on black and on white (`nerf train --background random` does this).
-    #[serde(default)]
-    pub random_background: bool,
 }
 
 impl FastConfig {
@@ -112,7 +117,7 @@ impl FastConfig {
     /// - Early termination below transmittance 1e-4 (nerfacc's).
     /// - The learning rate falls 10x every 20,000 steps: a ten-minute run (about 5,000 steps)
     ///   ends at about 0.56 of the start.
-    pub fn new(aabb: [[f32; 3]; 2], near: f32, far: f32, background: [f32; 3]) -> Self {
+    pub fn new(aabb: Aabb, near: f32, far: f32, background: Background) -> Self {
         let diag = diagonal(&aabb);
         FastConfig {
             levels: 16,
@@ -144,7 +149,6 @@ impl FastConfig {
             lr_decay_steps: 20_000,
             weight_decay: 1e-6,
             seed: 0,
-            random_background: false,
         }
     }
 
@@ -158,10 +162,10 @@ impl FastConfig {
     ///   and over 512 (so a ray crossing the box has 512 to 1024 candidate samples);
     /// - the occupancy grid has 128 cells per axis (64 for images under 128 pixels).
     pub fn for_scene(
-        aabb: [[f32; 3]; 2],
+        aabb: Aabb,
         near: f32,
         far: f32,
-        background: [f32; 3],
+        background: Background,
         split: &scene::Split,
         distance: f32,
     ) -> Self {
@@ -169,7 +173,7 @@ impl FastConfig {
         let (focal, width, height) = (k.fx().min(k.fy()), k.width(), k.height());
         let mut c = FastConfig::new(aabb, near, far, background);
         let extent = (0..3)
-            .map(|a| aabb[1][a] - aabb[0][a])
+            .map(|a| aabb.max()[a] - aabb.min()[a])
             .fold(0.0f32, f32::max);
         let footprint = (distance / focal.max(1e-6)).max(1e-6);
         let cells = (2.0 * extent / footprint).clamp(64.0, 2048.0);
@@ -188,7 +192,7 @@ impl FastConfig {
     pub fn for_dataset(data: &scene::Dataset) -> Result<Self> {
         let (aabb, distance) = match data.aabb {
             Some(b) => {
-                let c: Vec<f32> = (0..3).map(|a| 0.5 * (b.min[a] + b.max[a])).collect();
+                let c = b.centre();
                 let d = data
                     .train
                     .poses()
@@ -198,7 +202,7 @@ impl FastConfig {
                         ((0..3).map(|a| (o[a] - c[a]).powi(2)).sum::<f32>()).sqrt()
                     })
                     .fold(f32::INFINITY, f32::min);
-                ([b.min, b.max], d)
+                (b, d)
             }
             None => scene_box(&data.train)?,
         };
@@ -206,7 +210,7 @@ impl FastConfig {
             aabb,
             data.near,
             data.far,
-            data.background.rgb(),
+            data.background,
             &data.train,
             distance,
         ))
@@ -239,7 +243,7 @@ impl FastConfig {
             return bad("hidden", ">= 1", 0.0);
         }
         for a in 0..3 {
-            let (lo, hi) = (self.aabb[0][a], self.aabb[1][a]);
+            let (lo, hi) = (self.aabb.min()[a], self.aabb.max()[a]);
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
                 return bad(
                     "aabb",
@@ -254,8 +258,9 @@ impl FastConfig {
         if !(self.far.is_finite() && self.far > self.near) {
             return bad("far", "finite and > near", self.far as f64);
         }
-        if !self.background.iter().all(|c| (0.0..=1.0).contains(c)) {
-            return bad("background", "in [0, 1]", self.background[0] as f64);
+        let rgb = self.background.rgb();
+        if !rgb.iter().all(|c| (0.0..=1.0).contains(c)) {
+            return bad("background", "in [0, 1]", rgb[0] as f64);
         }
         if !(self.step_size.is_finite() && self.step_size > 0.0) {
             return bad("step_size", "finite and > 0", self.step_size as f64);
@@ -322,9 +327,9 @@ impl FastConfig {
     }
 }
 
-fn diagonal(aabb: &[[f32; 3]; 2]) -> f32 {
+fn diagonal(aabb: &Aabb) -> f32 {
     (0..3)
-        .map(|a| (aabb[1][a] - aabb[0][a]).powi(2))
+        .map(|a| (aabb.max()[a] - aabb.min()[a]).powi(2))
         .sum::<f32>()
         .sqrt()
 }
@@ -338,7 +343,7 @@ fn diagonal(aabb: &[[f32; 3]; 2]) -> f32 {
 ///
 /// Also returns `d`. Errors when the optical axes are (nearly) parallel, so that no point is
 /// nearest to all of them.
-pub fn scene_box(split: &scene::Split) -> Result<([[f32; 3]; 2], f32)> {
+pub fn scene_box(split: &scene::Split) -> Result<(Aabb, f32)> {
     // sum (I - a a^T) c = sum (I - a a^T) o
     let mut m = [[0.0f64; 3]; 3];
     let mut b = [0.0f64; 3];
@@ -379,7 +384,7 @@ pub fn scene_box(split: &scene::Split) -> Result<([[f32; 3]; 2], f32)> {
     let h = 1.1 * d * theta.sin();
     let lo = [(c[0] - h) as f32, (c[1] - h) as f32, (c[2] - h) as f32];
     let hi = [(c[0] + h) as f32, (c[1] + h) as f32, (c[2] + h) as f32];
-    Ok(([lo, hi], d as f32))
+    Ok((Aabb::new(lo, hi)?, d as f32))
 }
 
 /// Solves the 3x3 system by Cramer's rule; `None` when it is (nearly) singular.
@@ -405,9 +410,29 @@ fn solve3(m: [[f64; 3]; 3], b: [f64; 3]) -> Option<[f64; 3]> {
     Some(x)
 }
 
+/// A box written as `[min, max]` (as `config.json` and checkpoints have always held it),
+/// checked on reading ([`Aabb::new`]).
+mod aabb_json {
+    use camera::Aabb;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(aabb: &Aabb, s: S) -> Result<S::Ok, S::Error> {
+        [aabb.min(), aabb.max()].serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Aabb, D::Error> {
+        let [min, max] = <[[f32; 3]; 2]>::deserialize(d)?;
+        Aabb::new(min, max).map_err(serde::de::Error::custom)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn cube() -> Aabb {
+        Aabb::new([-1.0; 3], [1.0; 3]).unwrap()
+    }
 
     #[test]
     fn solve3_solves_a_known_system() {
@@ -429,7 +454,7 @@ mod tests {
 
     #[test]
     fn lr_falls_tenfold_per_decay_period() {
-        let c = FastConfig::new([[-1.0; 3], [1.0; 3]], 0.1, 5.0, [0.0; 3]);
+        let c = FastConfig::new(cube(), 0.1, 5.0, Background::Black);
         assert_eq!(c.lr_at(0), c.lr);
         assert!((c.lr_at(c.lr_decay_steps) - 0.1 * c.lr).abs() < 1e-9);
         c.validate().unwrap();
@@ -437,9 +462,10 @@ mod tests {
 
     #[test]
     fn bad_settings_are_refused() {
-        let base = FastConfig::new([[-1.0; 3], [1.0; 3]], 0.1, 5.0, [0.0; 3]);
+        let base = FastConfig::new(cube(), 0.1, 5.0, Background::Black);
         let mut c = base.clone();
-        c.aabb = [[1.0; 3], [-1.0; 3]];
+        // A flat box (the grids need a volume).
+        c.aabb = Aabb::new([1.0; 3], [1.0; 3]).unwrap();
         assert!(c.validate().is_err());
         let mut c = base.clone();
         c.far = 0.0;

@@ -9,14 +9,13 @@
 //!   forward/backward on the samples before early termination, Adam.
 //! - [`render_rays_fast`]: rendering through the occupancy grid.
 
-mod checkpoint;
+pub mod checkpoint;
 mod config;
 mod field;
 mod render;
 mod stages;
 mod train;
 
-pub use checkpoint::{load_fast, resume_fast, save_fast, LoadedFast, FAST_FORMAT};
 pub use config::{scene_box, FastConfig};
 pub use field::{
     density_activation, FastCache, FastField, FastGrads, GEO, INFERENCE_BLOCK, MAX_LOG_DENSITY, SH,
@@ -24,6 +23,6 @@ pub use field::{
 pub use render::{render_rays_fast, render_rays_fast_timed};
 pub use stages::StageTimes;
 pub use train::{
-    adam_configs, background, density_threshold, keep_used, march_config, new_occupancy_grid,
-    render_occupancy, FastStepStats, FastTrainer, Kept,
+    adam_configs, density_threshold, keep_used, march_config, new_occupancy_grid, render_occupancy,
+    FastStepStats, FastTrainer, Kept,
 };

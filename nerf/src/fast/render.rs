@@ -13,7 +13,7 @@ use crate::error::Result;
 use crate::fast::config::FastConfig;
 use crate::fast::field::{FastField, GEO};
 use crate::fast::stages::StageTimes;
-use crate::fast::train::{background, keep_used, march_config};
+use crate::fast::train::{keep_used, march_config};
 use crate::render::RenderedRays;
 
 /// The first wave of [`densities_in_waves`] evaluates this many samples a ray; each next
@@ -207,7 +207,7 @@ pub fn render_rays_fast_timed(
         stages.lap("directions + colour network", &mut t);
         let input = PackedInput::new(&kept.offsets, &sigma, &rgbs, &kept.deltas)
             .with_t(&kept.t)
-            .with_background(background(config));
+            .with_background(config.background.rgb());
         composite_packed_into(
             &input,
             &mut out.rgb[3 * r0..3 * r1],

@@ -4,10 +4,10 @@
 use mlp::{Adam, AdamConfig};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use sampling::{march, points_packed, Aabb, MarchConfig, OccupancyGrid, PackedSamples};
+use sampling::{march, points_packed, MarchConfig, OccupancyGrid, PackedSamples};
 use volume::{
-    composite_packed_backward_into, composite_packed_into, packed_samples_used, Background,
-    CompositeGrads, PackedInput,
+    composite_packed_backward_into, composite_packed_into, packed_samples_used, CompositeGrads,
+    PackedInput,
 };
 
 use crate::error::{Error, Result};
@@ -54,9 +54,8 @@ pub struct FastTrainer {
 /// The occupancy grid a config describes, empty (a fresh run fills it from the model's
 /// densities before its first step).
 pub fn new_occupancy_grid(config: &FastConfig) -> Result<OccupancyGrid> {
-    let aabb = Aabb::new(config.aabb[0], config.aabb[1])?;
     Ok(OccupancyGrid::new(
-        aabb,
+        config.aabb,
         config.grid_resolution,
         density_threshold(config),
     )?)
@@ -93,11 +92,6 @@ pub fn adam_configs(config: &FastConfig) -> [AdamConfig; 3] {
         ..table
     };
     [table, net, net]
-}
-
-/// The background of a config as `volume` takes it.
-pub fn background(config: &FastConfig) -> Background<'static> {
-    crate::render::background_of_colour(config.background)
 }
 
 /// Samples kept after the density pass: the first `used[r]` of each ray, with their points.
@@ -335,8 +329,8 @@ impl FastTrainer {
         self.control.inject_nan_loss_at(steps);
     }
 
-    /// Sets the transparency `1 - alpha` of every training pixel (needed by
-    /// [`FastConfig::random_background`]; see [`crate::split_transparency`]).
+    /// Sets the transparency `1 - alpha` of every training pixel (needed by a random
+    /// [`FastConfig::background`]; the split's own is [`scene::Split::transparency`]).
     pub fn set_transparency(&mut self, transparency: Vec<f32>) -> Result<()> {
         self.rays.set_transparency(transparency)
     }
@@ -427,7 +421,7 @@ impl FastTrainer {
         let mut origins = vec![0.0f32; 3 * b];
         let mut dirs = vec![0.0f32; 3 * b];
         let mut target = vec![0.0f32; 3 * b];
-        let transparency = match (self.config.random_background, self.rays.transparency()) {
+        let transparency = match (self.config.background.is_random(), self.rays.transparency()) {
             (false, _) => None,
             (true, Some(t)) => Some(t),
             (true, None) => {
@@ -497,18 +491,16 @@ impl FastTrainer {
         self.field
             .forward_train(&kept.points, &ray_sh, &kept.ray_of, &mut self.cache)?;
         self.stages.lap("field forward", &mut t);
-        let bg = if transparency.is_some() {
-            Background::PerRay(&ray_bg[..3 * b])
-        } else {
-            background(&self.config)
-        };
-        let input = PackedInput::new(
+        let mut input = PackedInput::new(
             &kept.offsets,
             self.cache.sigma(),
             self.cache.rgb(),
             &kept.deltas,
         )
-        .with_background(bg);
+        .with_background(self.config.background.rgb());
+        if transparency.is_some() {
+            input = input.with_ray_backgrounds(&ray_bg[..3 * b]);
+        }
         let mut rgb = vec![0.0f32; 3 * b];
         let mut opacity = vec![0.0f32; b];
         composite_packed_into(&input, &mut rgb, None, &mut opacity, None)?;
@@ -557,7 +549,7 @@ impl FastTrainer {
         Ok(FastStepStats {
             step: self.step,
             loss,
-            psnr: -10.0 * loss.log10(),
+            psnr: metrics::psnr_from_mse(loss).unwrap_or(f64::NAN),
             rays: b,
             marched: marched.total(),
             samples: m,

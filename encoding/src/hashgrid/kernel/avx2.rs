@@ -12,18 +12,14 @@
 //! many more misses overlap than the out-of-order window finds on its own. The backward
 //! scatter keeps its order (points in order, corners in order; it is a read-modify-write of
 //! table rows that may repeat) and gains from the same prefetches, issued as writes.
+//!
+//! [`PREFETCH_AHEAD`]: super::PREFETCH_AHEAD
+//! [`PREFETCH_MIN_ROWS`]: super::PREFETCH_MIN_ROWS
 
 use std::arch::x86_64::*;
 
-use super::{Ahead, Coords, Corners, BLOCK, PREFETCH_MIN_ROWS};
+use super::{Ahead, Coords, Corners, PrefetchPoint, Prefetches, BLOCK};
 use crate::hashgrid::{Level, PRIME_Y, PRIME_Z};
-
-/// How many points ahead of the one being interpolated its corners' table rows are
-/// prefetched. Measured on Zen 3 (fast-preset grids, one thread): with the first version
-/// (all 8 corners, no prefetch into the next level) 16 and 24 were best and 4 left misses
-/// exposed; with the present one (corners 0, 2, 4, 6, the next level's head included) 8,
-/// 16, 24 and 32 are within 1% of each other, in the same run.
-pub(super) const PREFETCH_AHEAD: usize = 16;
 
 /// [`Corners::compute`] on 8 lanes at a time: the same cell, fraction, weights and indices.
 ///
@@ -106,51 +102,32 @@ pub(super) unsafe fn compute<const DENSE: bool>(k: &mut Corners, lv: &Level, c: 
     k.bound = lv.entries;
 }
 
-/// Prefetches the table rows of point `i`'s corners 0, 2, 4, 6 (`i < BLOCK`); `table` is the
-/// level's table for `k` (a prefetch never faults, and these addresses are table rows
-/// anyway). Corner `c + 1` is the `x + 1` neighbour of corner `c`: its row is the next one
-/// (dense) or differs in the low bits of the hash (`x ^ h` and `(x + 1) ^ h`), so it is
-/// mostly in the same 64-byte line. Measured on Zen 3, prefetching these 4 rows instead of
-/// all 8 is 5-8% faster (fewer instructions, the same misses covered).
+/// Prefetches the table rows of point `i`'s corners 0, 2, 4, 6 (`i < BLOCK`) with the hint
+/// `HINT`; `table` is the level's table for `k` (a prefetch never faults, and these addresses
+/// are table rows anyway). Corner `c + 1` is the `x + 1` neighbour of corner `c`: its row is
+/// the next one (dense) or differs in the low bits of the hash (`x ^ h` and `(x + 1) ^ h`), so
+/// it is mostly in the same 64-byte line. Measured on Zen 3, prefetching these 4 rows instead
+/// of all 8 is 5-8% faster (fewer instructions, the same misses covered).
 #[inline(always)]
-fn prefetch_point<const HINT: i32>(table: *const u64, k: &Corners, i: usize) {
+fn prefetch_hint<const HINT: i32>(table: *const [f32; 2], k: &Corners, i: usize) {
     for c in [0, 2, 4, 6] {
         // SAFETY: SSE is part of x86-64; a prefetch is a hint that never faults.
         unsafe { _mm_prefetch::<HINT>(table.wrapping_add(k.idx[c][i] as usize).cast()) };
     }
 }
 
-/// Prefetches point `p` of the stream "this level's `m` points (when `here`), then the next
-/// level's (when `next`)": point `p` here when `p < m`, else point `p - m` of the next level.
-#[inline(always)]
-fn prefetch_stream<const HINT: i32>(
-    t: *const u64,
-    k: &Corners,
-    m: usize,
-    here: bool,
-    next: Option<(*const f32, &Corners)>,
-    p: usize,
-) {
-    if p < m {
-        if here {
-            prefetch_point::<HINT>(t, k, p);
-        }
-    } else if let Some((nt, nk)) = next {
-        if p - m < m {
-            prefetch_point::<HINT>(nt.cast(), nk, p - m);
+/// [`prefetch_hint`] for reading (`WRITE = false`: `prefetcht0`) or writing (`prefetchw`).
+pub(super) struct Prefetch<const WRITE: bool>;
+
+impl<const WRITE: bool> PrefetchPoint for Prefetch<WRITE> {
+    #[inline(always)]
+    fn point(table: *const [f32; 2], k: &Corners, i: usize) {
+        if WRITE {
+            prefetch_hint::<_MM_HINT_ET0>(table, k, i)
+        } else {
+            prefetch_hint::<_MM_HINT_T0>(table, k, i)
         }
     }
-}
-
-/// Which of the current and the next level of a call are prefetched: those of
-/// [`PREFETCH_MIN_ROWS`] rows or more.
-#[inline(always)]
-fn prefetched<'a>(k: &Corners, ahead: &Ahead<'a>) -> (bool, Option<(*const f32, &'a Corners)>) {
-    let here = k.bound >= PREFETCH_MIN_ROWS;
-    (
-        here,
-        ahead.next.filter(|(_, nk)| nk.bound >= PREFETCH_MIN_ROWS),
-    )
 }
 
 /// The forward gather for `F = 2` (see [`super::gather`]): 8 points at a time, each corner's
@@ -175,20 +152,10 @@ pub(super) unsafe fn gather2(
     let t = table.as_ptr().cast::<u64>();
     let lo = _mm256_setr_epi32(0, 0, 1, 1, 2, 2, 3, 3);
     let hi = _mm256_setr_epi32(4, 4, 5, 5, 6, 6, 7, 7);
-    let (here, next) = prefetched(k, &ahead);
-    if here && !ahead.head {
-        for p in 0..PREFETCH_AHEAD.min(m) {
-            prefetch_point::<_MM_HINT_T0>(t, k, p);
-        }
-    }
-    let any = here || next.is_some();
+    let pf = Prefetches::<Prefetch<false>>::start(table.as_ptr(), k, m, &ahead);
     let mut i = 0;
     while i < m {
-        if any {
-            for p in i + PREFETCH_AHEAD..i + 8 + PREFETCH_AHEAD {
-                prefetch_stream::<_MM_HINT_T0>(t, k, m, here, next, p);
-            }
-        }
+        pf.ahead_of_8(i);
         let mut acc0 = _mm256_setzero_ps();
         let mut acc1 = _mm256_setzero_ps();
         for c in 0..8 {
@@ -240,51 +207,5 @@ pub(super) unsafe fn gather2(
             }
         }
         i += 8;
-    }
-}
-
-/// The parameter scatter for `F = 2` (see [`super::scatter`]): the same adds in the same
-/// order (points in order, corners in order, `row += w g` multiply then add, points whose
-/// two output gradients are zero skipped), with the rows of the point
-/// [`PREFETCH_AHEAD`] ahead prefetched for writing.
-///
-/// # Safety
-/// AVX2 and FMA must be available; every index in `k` must be `< k.bound <= grad.len()`; `g`
-/// must hold `m` rows of `od >= col + 2` values.
-#[target_feature(enable = "avx2,fma")]
-pub(super) unsafe fn scatter2(
-    grad: &mut [[f32; 2]],
-    k: &Corners,
-    m: usize,
-    g: &[f32],
-    od: usize,
-    col: usize,
-    ahead: Ahead<'_>,
-) {
-    debug_assert!(grad.len() >= k.bound && g.len() >= m * od && col + 2 <= od);
-    let t = grad.as_mut_ptr().cast::<u64>();
-    let (here, next) = prefetched(k, &ahead);
-    if here && !ahead.head {
-        for p in 0..PREFETCH_AHEAD.min(m) {
-            prefetch_point::<_MM_HINT_ET0>(t.cast_const(), k, p);
-        }
-    }
-    let any = here || next.is_some();
-    for i in 0..m {
-        if any {
-            prefetch_stream::<_MM_HINT_ET0>(t.cast_const(), k, m, here, next, i + PREFETCH_AHEAD);
-        }
-        let (g0, g1) = (g[i * od + col], g[i * od + col + 1]);
-        if g0 == 0.0 && g1 == 0.0 {
-            continue;
-        }
-        for c in 0..8 {
-            let w = k.w[c][i];
-            // SAFETY: the index is < k.bound <= grad.len() (caller's contract); no other
-            // reference to the row is live.
-            let e = unsafe { &mut *t.add(k.idx[c][i] as usize).cast::<[f32; 2]>() };
-            e[0] += w * g0;
-            e[1] += w * g1;
-        }
     }
 }

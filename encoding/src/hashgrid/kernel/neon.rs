@@ -5,16 +5,14 @@
 //! the results are bit-identical to the scalar path. As on AVX2, the table rows are read
 //! with 64-bit loads and the rows of the points [`PREFETCH_AHEAD`] ahead are prefetched
 //! (`prfm`), in the forward gather and in the (ordered) backward scatter.
+//!
+//! [`PREFETCH_AHEAD`]: super::PREFETCH_AHEAD
 
 use std::arch::aarch64::*;
 use std::arch::asm;
 
-use super::{Ahead, Coords, Corners, BLOCK, PREFETCH_MIN_ROWS};
+use super::{Ahead, Coords, Corners, PrefetchPoint, Prefetches, BLOCK};
 use crate::hashgrid::{Level, PRIME_Y, PRIME_Z};
-
-/// How many points ahead the corners' table rows are prefetched (as on AVX2; not measured
-/// on an ARM machine).
-const PREFETCH_AHEAD: usize = 16;
 
 /// [`Corners::compute`] on 4 lanes at a time: the same cell, fraction, weights and indices.
 ///
@@ -119,37 +117,14 @@ fn prefetch_point<const WRITE: bool>(table: *const [f32; 2], k: &Corners, i: usi
     }
 }
 
-/// Prefetches point `p` of the stream "this level's `m` points (when `here`), then the next
-/// level's (when `next`)": point `p` here when `p < m`, else point `p - m` of the next level.
-#[inline(always)]
-fn prefetch_stream<const WRITE: bool>(
-    t: *const [f32; 2],
-    k: &Corners,
-    m: usize,
-    here: bool,
-    next: Option<(*const f32, &Corners)>,
-    p: usize,
-) {
-    if p < m {
-        if here {
-            prefetch_point::<WRITE>(t, k, p);
-        }
-    } else if let Some((nt, nk)) = next {
-        if p - m < m {
-            prefetch_point::<WRITE>(nt.cast(), nk, p - m);
-        }
-    }
-}
+/// [`prefetch_point`] for reading (`WRITE = false`) or writing.
+pub(super) struct Prefetch<const WRITE: bool>;
 
-/// Which of the current and the next level of a call are prefetched: those of
-/// [`PREFETCH_MIN_ROWS`] rows or more.
-#[inline(always)]
-fn prefetched<'a>(k: &Corners, ahead: &Ahead<'a>) -> (bool, Option<(*const f32, &'a Corners)>) {
-    let here = k.bound >= PREFETCH_MIN_ROWS;
-    (
-        here,
-        ahead.next.filter(|(_, nk)| nk.bound >= PREFETCH_MIN_ROWS),
-    )
+impl<const WRITE: bool> PrefetchPoint for Prefetch<WRITE> {
+    #[inline(always)]
+    fn point(table: *const [f32; 2], k: &Corners, i: usize) {
+        prefetch_point::<WRITE>(table, k, i)
+    }
 }
 
 /// The forward gather for `F = 2` (see [`super::gather`]): 8 points at a time as 4 vectors
@@ -171,20 +146,10 @@ pub(super) unsafe fn gather2(
 ) {
     debug_assert!(table.len() >= k.bound && out.len() >= m * od && col + 2 <= od);
     let t = table.as_ptr();
-    let (here, next) = prefetched(k, &ahead);
-    if here && !ahead.head {
-        for p in 0..PREFETCH_AHEAD.min(m) {
-            prefetch_point::<false>(t, k, p);
-        }
-    }
-    let any = here || next.is_some();
+    let pf = Prefetches::<Prefetch<false>>::start(t, k, m, &ahead);
     let mut i = 0;
     while i < m {
-        if any {
-            for p in i + PREFETCH_AHEAD..i + 8 + PREFETCH_AHEAD {
-                prefetch_stream::<false>(t, k, m, here, next, p);
-            }
-        }
+        pf.ahead_of_8(i);
         let mut acc = [vdupq_n_f32(0.0); 4];
         for c in 0..8 {
             let ix = &k.idx[c];
@@ -226,49 +191,5 @@ pub(super) unsafe fn gather2(
             out[o..o + 2].copy_from_slice(&tmp[2 * j..2 * j + 2]);
         }
         i += 8;
-    }
-}
-
-/// The parameter scatter for `F = 2` (see [`super::scatter`]): the same adds in the same
-/// order, with the rows of the point [`PREFETCH_AHEAD`] ahead prefetched for writing.
-///
-/// # Safety
-/// NEON must be available; every index in `k` must be `< k.bound <= grad.len()`; `g` must
-/// hold `m` rows of `od >= col + 2` values.
-#[target_feature(enable = "neon")]
-pub(super) unsafe fn scatter2(
-    grad: &mut [[f32; 2]],
-    k: &Corners,
-    m: usize,
-    g: &[f32],
-    od: usize,
-    col: usize,
-    ahead: Ahead<'_>,
-) {
-    debug_assert!(grad.len() >= k.bound && g.len() >= m * od && col + 2 <= od);
-    let t = grad.as_mut_ptr();
-    let (here, next) = prefetched(k, &ahead);
-    if here && !ahead.head {
-        for p in 0..PREFETCH_AHEAD.min(m) {
-            prefetch_point::<true>(t.cast_const(), k, p);
-        }
-    }
-    let any = here || next.is_some();
-    for i in 0..m {
-        if any {
-            prefetch_stream::<true>(t.cast_const(), k, m, here, next, i + PREFETCH_AHEAD);
-        }
-        let (g0, g1) = (g[i * od + col], g[i * od + col + 1]);
-        if g0 == 0.0 && g1 == 0.0 {
-            continue;
-        }
-        for c in 0..8 {
-            let w = k.w[c][i];
-            // SAFETY: the index is < k.bound <= grad.len() (caller's contract); no other
-            // reference to the row is live.
-            let e = unsafe { &mut *t.add(k.idx[c][i] as usize) };
-            e[0] += w * g0;
-            e[1] += w * g1;
-        }
     }
 }

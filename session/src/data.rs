@@ -1,0 +1,184 @@
+//! The data a NeRF run trains on, as its `config.json` records it: where it came from and how
+//! it was read, the built-in scene, loading, and a trained run read back from its directory.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use nerf::RenderConfig;
+use serde::{Deserialize, Serialize};
+
+/// How to read a dataset.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DataOptions {
+    /// Background for RGBA images (Blender and instant-ngp layouts; the npz is black).
+    pub background: scene::Background,
+    /// Integer downscale factor of the images (area-averaged).
+    pub downscale: u32,
+    /// Without a validation split, every N-th frame is held out for validation (0: none).
+    pub holdout_every: usize,
+}
+
+impl DataOptions {
+    /// How `scene` reads a dataset with these options (every frame).
+    pub fn load_options(&self) -> scene::LoadOptions {
+        scene::LoadOptions {
+            background: self.background,
+            downscale: self.downscale,
+            max_frames: None,
+            holdout_every: self.holdout_every,
+        }
+    }
+}
+
+impl Default for DataOptions {
+    fn default() -> Self {
+        DataOptions {
+            background: scene::Background::Black,
+            downscale: 1,
+            holdout_every: 8,
+        }
+    }
+}
+
+/// Where a dataset came from, for `config.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct DataInfo {
+    /// The path as given.
+    pub path: PathBuf,
+    /// How it was read.
+    pub options: DataOptions,
+}
+
+/// The DATA name of the built-in procedural scene at its default size; `builtin:procedural:N`
+/// gives it at N x N pixels.
+pub const BUILTIN: &str = "builtin:procedural";
+
+/// The built-in scene named by a DATA argument (`builtin:procedural[:N]`), if it names it.
+pub fn builtin(path: &Path) -> Result<Option<scene::ProceduralScene>> {
+    let Some(name) = path.to_str().filter(|s| s.starts_with(BUILTIN)) else {
+        return Ok(None);
+    };
+    let mut options = scene::ProceduralOptions::default();
+    match &name[BUILTIN.len()..] {
+        "" => {}
+        rest => {
+            let size: u32 = rest
+                .strip_prefix(':')
+                .and_then(|n| n.parse().ok())
+                .filter(|n| (16..=512).contains(n))
+                .with_context(|| {
+                    format!("{name}: expected {BUILTIN} or {BUILTIN}:N with N in 16..=512")
+                })?;
+            options.width = size;
+            options.height = size;
+        }
+    }
+    Ok(Some(scene::procedural_scene(&options)?))
+}
+
+/// Loads DATA: a `.npz` in the course layout, a folder with `transforms_train.json`
+/// (Blender) or `transforms.json` (instant-ngp / nerfstudio), such a JSON file itself, or the
+/// built-in scene ([`BUILTIN`]). What the loader converted (grayscale, 16-bit, palette or
+/// RGBA frames) is in [`scene::Dataset::notes`], one line per kind.
+pub fn load(path: &Path, options: &DataOptions) -> Result<scene::Dataset> {
+    if let Some(b) = builtin(path)? {
+        return Ok(b.dataset);
+    }
+    Ok(scene::load(path, &options.load_options())?)
+}
+
+/// With `--background random`, the transparency `1 - alpha` of every training pixel of `data`
+/// (loaded on black by [`load`]): DATA loaded again on white, the difference of the two.
+/// `None` for the other backgrounds.
+///
+/// The built-in scene gives its coverage instead.
+///
+/// Errors: DATA without alpha (an npz), and the loader's.
+pub fn train_transparency(
+    path: &Path,
+    options: &DataOptions,
+    data: &scene::Dataset,
+) -> Result<Option<Vec<f32>>> {
+    if !options.background.is_random() {
+        return Ok(None);
+    }
+    if let Some(t) = data.train.transparency() {
+        return Ok(Some(t.to_vec()));
+    }
+    let images = path.is_dir() || path.extension().is_some_and(|e| e == "json");
+    if !images {
+        anyhow::bail!(
+            "--background random needs RGBA images (a Blender or instant-ngp folder); {} has \
+             no alpha",
+            path.display()
+        );
+    }
+    // Image files without an alpha channel: every pixel is opaque.
+    Ok(Some(vec![
+        0.0;
+        data.train.len() * data.train.pixels_per_image()
+    ]))
+}
+
+/// The render settings for a dataset: its bounds and background.
+pub fn render_for(data: &scene::Dataset, mut render: RenderConfig) -> RenderConfig {
+    render.near = data.near;
+    render.far = data.far;
+    render.background = data.background;
+    render
+}
+
+/// A trained run read back from its directory: the dataset named in `config.json` and the
+/// checkpoint (the model of either preset with its render settings, and its step).
+pub struct Run {
+    /// The run directory as given.
+    pub dir: PathBuf,
+    /// The dataset of its `config.json`.
+    pub data: DataInfo,
+    /// Its `checkpoint.safetensors`.
+    pub checkpoint: nerf::LoadedModel,
+}
+
+/// The part of a run's `config.json` that rendering needs.
+#[derive(serde::Deserialize)]
+struct RunHeader {
+    data: DataInfo,
+}
+
+/// Reads a run directory written by `nerf train` (or the checkpoint file itself): a missing
+/// directory, a directory without `checkpoint.safetensors` or `config.json`, and a truncated or
+/// corrupt checkpoint are errors naming the file.
+pub fn load_run(dir_or_file: &Path) -> Result<Run> {
+    use nerf::checkpoint;
+    if !dir_or_file.exists() {
+        anyhow::bail!("{}: no such run directory", dir_or_file.display());
+    }
+    let ck = checkpoint::checkpoint_path(dir_or_file);
+    let dir = if dir_or_file.is_file() {
+        dir_or_file
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."))
+            .to_path_buf()
+    } else {
+        dir_or_file.to_path_buf()
+    };
+    if !ck.is_file() {
+        anyhow::bail!(
+            "{} holds no checkpoint ({} does not exist); expected the directory of a `nerf train` run",
+            dir.display(),
+            ck.display()
+        );
+    }
+    let cfg_path = dir.join(checkpoint::CONFIG_FILE);
+    let text = std::fs::read_to_string(&cfg_path)
+        .with_context(|| format!("cannot read {}", cfg_path.display()))?;
+    let header: RunHeader = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not a `nerf train` config", cfg_path.display()))?;
+    let checkpoint = nerf::load_model(&ck)?;
+    Ok(Run {
+        dir,
+        data: header.data,
+        checkpoint,
+    })
+}

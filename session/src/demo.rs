@@ -1,0 +1,129 @@
+//! The demo on the built-in procedural scene (`nerf demo`): a trained model scored on the
+//! held-out views (PSNR, and the rendered depth against the scene's exact depth maps), and the
+//! test orbit rendered as `rgb.gif` and `depth.gif`.
+
+use std::path::Path;
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use nerf::{Model, RenderedImage};
+use serde::Serialize;
+
+use crate::engine::Progress;
+use crate::views;
+
+/// How long each GIF frame shows.
+const GIF_DELAY: Duration = Duration::from_millis(80);
+
+/// What `demo.json` records.
+#[derive(Serialize, Debug, Clone)]
+pub struct DemoSummary {
+    /// Mean validation PSNR over the held-out views, dB.
+    pub val_psnr: f64,
+    /// Held-out views.
+    pub val_views: usize,
+    /// Mean absolute error of the rendered depth against the exact depth, over pixels of opacity > 0.9.
+    pub depth_mae: f64,
+    /// The range of the exact depth over those pixels.
+    pub depth_range: f64,
+    /// `depth_mae / depth_range`.
+    pub depth_mae_fraction: f64,
+    /// Pixels the depth error is taken over.
+    pub depth_pixels: usize,
+    /// Training seconds.
+    pub training_seconds: f64,
+    /// Steps trained.
+    pub steps: u64,
+    /// Parameters of the model.
+    pub params: usize,
+}
+
+/// Scores `model` on the held-out views of the built-in scene `built`: PSNR, and depth against
+/// the exact depth maps; with the training's `training_seconds` and `steps`, `demo.json`'s
+/// record.
+pub fn evaluate(
+    model: &Model,
+    built: &scene::ProceduralScene,
+    training_seconds: f64,
+    steps: u64,
+) -> Result<DemoSummary> {
+    // Depth of the held-out views against the exact depth maps.
+    let val = built
+        .dataset
+        .val
+        .as_ref()
+        .context("the built-in scene has val views")?;
+    let (mut abs_sum, mut count, mut lo, mut hi) = (0.0f64, 0usize, f32::INFINITY, 0.0f32);
+    let mut psnr_sum = 0.0;
+    let pixels = val.pixels_per_image();
+    for i in 0..val.len() {
+        let v = views::eval_view(model, val, i)?;
+        psnr_sum += v.psnr;
+        let exact = &built.val_depth[i * pixels..(i + 1) * pixels];
+        let depth = v.image.rays.normalized_depth();
+        for ((&d, &e), &a) in depth.iter().zip(exact).zip(&v.image.rays.opacity) {
+            if a > 0.9 && e.is_finite() {
+                abs_sum += (d as f64 - e as f64).abs();
+                count += 1;
+                lo = lo.min(e);
+                hi = hi.max(e);
+            }
+        }
+    }
+    let mae = if count > 0 {
+        abs_sum / count as f64
+    } else {
+        f64::NAN
+    };
+    let range = (hi - lo) as f64;
+    let summary = DemoSummary {
+        val_psnr: psnr_sum / val.len() as f64,
+        val_views: val.len(),
+        depth_mae: mae,
+        depth_range: range,
+        depth_mae_fraction: mae / range,
+        depth_pixels: count,
+        training_seconds,
+        steps,
+        params: model.num_params(),
+    };
+    Ok(summary)
+}
+
+/// Renders the test orbit of the built-in scene (`progress` hears each frame).
+pub fn render_orbit(
+    model: &Model,
+    built: &scene::ProceduralScene,
+    progress: &dyn Progress,
+) -> Result<Vec<RenderedImage>> {
+    let val = built
+        .dataset
+        .val
+        .as_ref()
+        .context("the built-in scene has val views")?;
+    let k = *val.intrinsics();
+    let poses = &built.dataset.test_poses;
+    let mut frames: Vec<RenderedImage> = Vec::with_capacity(poses.len());
+    for (i, pose) in poses.iter().enumerate() {
+        let rays = val.pose_rays(pose)?;
+        frames.push(model.render_image_rays(k.width(), k.height(), &rays)?);
+        progress.stepped(i as u64 + 1, None);
+    }
+    Ok(frames)
+}
+
+/// `rgb.gif` and `depth.gif` (one depth range over the whole video: near = dark, far = light).
+pub fn write_orbit(out: &Path, frames: &[RenderedImage]) -> Result<()> {
+    let rgb: Vec<formats::RgbImage> = frames
+        .iter()
+        .map(|f| formats::rgb_f32_to_image(&f.rays.rgb, f.width as usize, f.height as usize))
+        .collect::<std::result::Result<_, _>>()?;
+    pictures::write_gif(out.join("rgb.gif"), &rgb, GIF_DELAY)?;
+    let range = views::depth_range(frames);
+    let depth: Vec<formats::RgbImage> = frames
+        .iter()
+        .map(|f| views::depth_image(f, range))
+        .collect::<Result<_>>()?;
+    pictures::write_gif(out.join("depth.gif"), &depth, GIF_DELAY)?;
+    Ok(())
+}
