@@ -345,6 +345,34 @@ impl NerfConfig {
         c
     }
 
+    /// The spec architecture narrowed to 64 (8 layers of 64 with the skip after the 4th, PE
+    /// 10 / 4, a 64-wide feature and a 32-wide colour layer) on the built-in scene between
+    /// `scene::PROCEDURAL_NEAR` and `scene::PROCEDURAL_FAR`, `samples` a ray and `batch_rays`
+    /// a step: the small spec model of the density-stability study (`cargo run -p stability`)
+    /// and of this crate's stability tests, cheap enough to train many seeds of.
+    pub fn small_spec_on_builtin(
+        density: DensityActivation,
+        seed: u64,
+        samples: usize,
+        batch_rays: usize,
+    ) -> Self {
+        let mut c = NerfConfig::spec();
+        c.model = ModelConfig {
+            width: 64,
+            feature: 64,
+            colour_width: 32,
+            density,
+            seed,
+            ..ModelConfig::spec()
+        };
+        c.render.samples = samples;
+        c.render.near = scene::PROCEDURAL_NEAR;
+        c.render.far = scene::PROCEDURAL_FAR;
+        c.train.batch_rays = batch_rays;
+        c.train.seed = seed;
+        c
+    }
+
     /// Checks all three parts.
     pub fn validate(&self) -> Result<()> {
         self.model.validate()?;

@@ -84,4 +84,4 @@ pub use render::{
     render_image, render_image_rays, render_rays, render_rays_with_progress, RenderedImage,
     RenderedRays,
 };
-pub use train::{view_rays, Snapshot, StepStats, TrainRays, Trainer};
+pub use train::{Snapshot, StepStats, TrainRays, Trainer};

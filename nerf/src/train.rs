@@ -34,7 +34,7 @@ impl TrainRays {
         let mut origins = Vec::with_capacity(3 * split.len());
         let mut directions = Vec::with_capacity(3 * pixels * split.len());
         for view in 0..split.len() {
-            let rays = view_rays(split, view)?;
+            let rays = split.image_rays(view)?;
             origins.extend_from_slice(&rays.origins[..3]);
             directions.extend_from_slice(&rays.directions);
         }
@@ -176,6 +176,47 @@ pub(crate) fn all_finite(params: &[&[f32]]) -> bool {
     params.iter().all(|p| p.par_iter().all(|v| v.is_finite()))
 }
 
+/// The methods both trainers have over their `adams: [Adam; 3]`, `step: u64` and
+/// `control: StepControl` fields: the optimisers, the step count, the learning-rate factor a
+/// guard sets, and the NaN-injection test hook. `$adams` documents `adams()`.
+macro_rules! step_control_methods {
+    ($adams:literal) => {
+        #[doc = $adams]
+        pub fn adams(&self) -> &[Adam; 3] {
+            &self.adams
+        }
+
+        /// Steps taken so far.
+        pub fn step_count(&self) -> u64 {
+            self.step
+        }
+
+        /// Passes over the next step without training (after it failed: the parameters are as
+        /// they were; the step after draws a new batch).
+        pub fn skip_step(&mut self) {
+            self.step += 1;
+        }
+
+        /// The factor on the configured learning rate (1 unless a guard lowered it).
+        pub fn lr_scale(&self) -> f64 {
+            self.control.lr_scale()
+        }
+
+        /// Sets the factor on the configured learning rate, in (0, 1].
+        pub fn set_lr_scale(&mut self, scale: f64) -> Result<()> {
+            self.control.set_lr_scale(scale)
+        }
+
+        /// Test hook: the loss of these 1-based steps is taken as NaN (to exercise the guards
+        /// of the training loops; the CLI's hidden `--inject-nan-steps`).
+        #[doc(hidden)]
+        pub fn inject_nan_loss_at(&mut self, steps: Vec<u64>) {
+            self.control.inject_nan_loss_at(steps);
+        }
+    };
+}
+pub(crate) use step_control_methods;
+
 /// What a training loop's guard sets on a trainer, shared by both trainers: the factor on
 /// the configured learning rate, and the fault-injection hook for tests of the loops' guards
 /// (the loss of the listed 1-based steps is replaced by NaN before the pre-update check).
@@ -225,11 +266,6 @@ impl StepControl {
     pub(crate) fn inject_nan_loss_at(&mut self, steps: Vec<u64>) {
         self.nan_steps = steps;
     }
-}
-
-/// The rays of every pixel of view `view` of a split, in image order.
-pub fn view_rays(split: &scene::Split, view: usize) -> Result<camera::Rays> {
-    Ok(split.image_rays(view)?)
 }
 
 /// What one step measured.
@@ -326,31 +362,7 @@ impl Trainer {
         &self.field
     }
 
-    /// The optimisers of the trunk, head and colour networks.
-    pub fn adams(&self) -> &[Adam; 3] {
-        &self.adams
-    }
-
-    /// Steps taken so far.
-    pub fn step_count(&self) -> u64 {
-        self.step
-    }
-
-    /// Passes over the next step without training (after it failed: the parameters are as
-    /// they were; the step after draws a new batch).
-    pub fn skip_step(&mut self) {
-        self.step += 1;
-    }
-
-    /// The factor on the configured learning rate (1 unless a guard lowered it).
-    pub fn lr_scale(&self) -> f64 {
-        self.control.lr_scale()
-    }
-
-    /// Sets the factor on the configured learning rate, in (0, 1].
-    pub fn set_lr_scale(&mut self, scale: f64) -> Result<()> {
-        self.control.set_lr_scale(scale)
-    }
+    step_control_methods!("The optimisers of the trunk, head and colour networks.");
 
     /// Whether every parameter is finite (checked before a checkpoint is written).
     pub fn params_finite(&self) -> bool {
@@ -368,13 +380,6 @@ impl Trainer {
     /// and the learning-rate scale.
     pub fn restore(&mut self, snapshot: &Snapshot) -> Result<()> {
         snapshot.put_back(&mut self.field.params_mut(), &mut self.adams)
-    }
-
-    /// Test hook: the loss of these 1-based steps is taken as NaN (to exercise the guards of
-    /// the training loops; the CLI's hidden `--inject-nan-steps`).
-    #[doc(hidden)]
-    pub fn inject_nan_loss_at(&mut self, steps: Vec<u64>) {
-        self.control.inject_nan_loss_at(steps);
     }
 
     /// Bytes of the chunk workspace (the forward caches and gradient buffers of one chunk).

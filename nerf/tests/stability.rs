@@ -8,7 +8,7 @@
 //! initialisation on the built-in scene.
 
 use mlp::Activation;
-use nerf::{DensityActivation, ModelConfig, NerfConfig, RadianceField, Trainer};
+use nerf::{DensityActivation, NerfConfig, RadianceField, Trainer};
 use volume::{composite, composite_backward, CompositeGrads, CompositeInput};
 
 #[test]
@@ -56,21 +56,7 @@ fn scene() -> scene::Split {
 
 /// The study's small spec model: 8 x 64 with the skip after the 4th layer, PE 10 / 4.
 fn config(density: DensityActivation, seed: u64) -> NerfConfig {
-    let mut c = NerfConfig::spec();
-    c.model = ModelConfig {
-        width: 64,
-        feature: 64,
-        colour_width: 32,
-        density,
-        seed,
-        ..ModelConfig::spec()
-    };
-    c.render.samples = 16;
-    c.render.near = scene::PROCEDURAL_NEAR;
-    c.render.far = scene::PROCEDURAL_FAR;
-    c.train.batch_rays = 64;
-    c.train.seed = seed;
-    c
+    NerfConfig::small_spec_on_builtin(density, seed, 16, 64)
 }
 
 /// Densities at 16 midpoints of every 4th pixel ray of view 0, and the gradient of the

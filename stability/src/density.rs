@@ -287,20 +287,7 @@ fn trained(ctx: &Ctx, split: &scene::Split) -> Res<Vec<Vec<String>>> {
     for act in ACTS {
         for init in inits {
             for seed in 0..seeds {
-                let mut cfg = NerfConfig::spec();
-                cfg.model = ModelConfig {
-                    width: 64,
-                    feature: 64,
-                    colour_width: 32,
-                    density: act,
-                    seed,
-                    ..ModelConfig::spec()
-                };
-                cfg.render.samples = 32;
-                cfg.render.near = scene::PROCEDURAL_NEAR;
-                cfg.render.far = scene::PROCEDURAL_FAR;
-                cfg.train.batch_rays = 128;
-                cfg.train.seed = seed;
+                let cfg = NerfConfig::small_spec_on_builtin(act, seed, 32, 128);
                 let mut field = RadianceField::new(&cfg.model)?;
                 init.apply(&mut field);
                 let d0 = diagnose(&field, &cfg, &probe, true)?;

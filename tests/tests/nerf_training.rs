@@ -5,7 +5,7 @@
 use nerf::{ModelConfig, NerfConfig, RenderedImage, Trainer};
 
 fn render_view(t: &Trainer, split: &scene::Split, i: usize) -> RenderedImage {
-    let rays = nerf::view_rays(split, i).unwrap();
+    let rays = split.image_rays(i).unwrap();
     nerf::render_image_rays(
         t.field(),
         split.width(),

@@ -14,7 +14,9 @@ use crate::error::{Error, Result};
 use crate::fast::config::FastConfig;
 use crate::fast::field::{FastCache, FastField, FastGrads};
 use crate::fast::stages::StageTimes;
-use crate::train::{all_finite, check_step, Snapshot, StepControl, TrainRays};
+use crate::train::{
+    all_finite, check_step, step_control_methods, Snapshot, StepControl, TrainRays,
+};
 
 /// What one step of the fast trainer measured.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -271,31 +273,9 @@ impl FastTrainer {
         &self.grid
     }
 
-    /// The optimisers of the tables, the density network and the colour network.
-    pub fn adams(&self) -> &[Adam; 3] {
-        &self.adams
-    }
-
-    /// Steps taken.
-    pub fn step_count(&self) -> u64 {
-        self.step
-    }
-
-    /// Passes over the next step without training (after it failed: the parameters are as
-    /// they were; the step after draws a new batch).
-    pub fn skip_step(&mut self) {
-        self.step += 1;
-    }
-
-    /// The factor on the configured learning rate (1 unless a guard lowered it).
-    pub fn lr_scale(&self) -> f64 {
-        self.control.lr_scale()
-    }
-
-    /// Sets the factor on the configured learning rate, in (0, 1].
-    pub fn set_lr_scale(&mut self, scale: f64) -> Result<()> {
-        self.control.set_lr_scale(scale)
-    }
+    step_control_methods!(
+        "The optimisers of the tables, the density network and the colour network."
+    );
 
     /// Whether every parameter is finite (checked before a checkpoint is written).
     pub fn params_finite(&self) -> bool {
@@ -320,13 +300,6 @@ impl FastTrainer {
             self.grid = g.clone();
         }
         Ok(())
-    }
-
-    /// Test hook: the loss of these 1-based steps is taken as NaN (to exercise the guards of
-    /// the training loops; the CLI's hidden `--inject-nan-steps`).
-    #[doc(hidden)]
-    pub fn inject_nan_loss_at(&mut self, steps: Vec<u64>) {
-        self.control.inject_nan_loss_at(steps);
     }
 
     /// Sets the transparency `1 - alpha` of every training pixel (needed by a random
