@@ -207,7 +207,6 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         .clone()
         .unwrap_or_else(|| run_dir::default_for(&args.data, "train", ""));
     nerf_run::check_eval_seconds(&args.eval_seconds)?;
-    let dataset = data::load(&args.data, &args.data_args.options())?;
     let options = LoopOptions {
         resume: args.resume,
         checkpoint_every: args.checkpoint_every,
@@ -221,6 +220,10 @@ pub fn run(args: &TrainArgs) -> Result<()> {
             args.minutes,
             &args.eval_seconds,
         )?;
+        let dataset = data::load(
+            &args.data,
+            &rc.resume_data_options(&args.data_args.options(), &out)?,
+        )?;
         return match rc.preset {
             Preset::Spec => {
                 let mut t = checkpoint::resume(&out, &dataset.train)?;
@@ -232,6 +235,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
             }
         };
     }
+    let dataset = data::load(&args.data, &args.data_args.options())?;
     // The run directory is checked before the model is built (whose checks may print), and
     // removed again if the build fails.
     let val_len = dataset.val.as_ref().map_or(0, |v| v.len());

@@ -211,6 +211,24 @@ impl RunConfig {
         rc.eval_seconds = eval_seconds.to_vec();
         Ok(rc)
     }
+
+    /// The data options a resumed run in `out` reads its data with: the run's own. `given`
+    /// (the command line's) must be the defaults or the same, since other training targets
+    /// (another background, downscale or holdout) would change the task halfway.
+    pub fn resume_data_options(&self, given: &DataOptions, out: &Path) -> Result<DataOptions> {
+        let run = &self.data.options;
+        if *given != DataOptions::default() && given != run {
+            bail!(
+                "--resume: {} was trained with --background {} --downscale {} \
+                 --holdout-every {}; resume it with those data options or none",
+                out.display(),
+                run.background,
+                run.downscale,
+                run.holdout_every
+            );
+        }
+        Ok(run.clone())
+    }
 }
 
 /// Checks `--eval-seconds`: each finite, > 0, and increasing.
