@@ -1,8 +1,10 @@
 //! The analytic backward of [`composite`](crate::composite), one pass per ray.
 
+use std::ops::Range;
+
 use rayon::prelude::*;
 
-use crate::composite::{CompositeInput, BLOCK};
+use crate::composite::{CompositeInput, RayBatch, BLOCK};
 use crate::kernel::{backward_ray, Scratch};
 use crate::validate::{check_len, check_values, finite, FINITE};
 use crate::Error;
@@ -120,39 +122,69 @@ pub fn composite_backward_into(
         rays * s * 3,
         "[rays, samples, 3]",
     )?;
-    if rays == 0 {
-        return Ok(());
+    backward_into(input, rays, grads, grad_sigmas, grad_rgbs)
+}
+
+/// The backward of `rays` checked rays (incoming gradients and buffers checked too) into
+/// `grad_sigmas` `[total]` and `grad_rgbs` `[total, 3]`: splits them at the boundaries of
+/// blocks of [`BLOCK`] rays, runs the blocks in parallel, then finds the first bad value if a
+/// kernel saw one. Shared by the dense and the packed backward.
+pub(crate) fn backward_into<'a>(
+    input: &impl RayBatch<'a>,
+    rays: usize,
+    grads: &CompositeGrads,
+    grad_sigmas: &mut [f32],
+    grad_rgbs: &mut [f32],
+) -> Result<(), Error> {
+    let blocks = rays.div_ceil(BLOCK);
+    let mut parts = Vec::with_capacity(blocks);
+    let (mut gs, mut gr) = (grad_sigmas, grad_rgbs);
+    for b in 0..blocks {
+        let (r0, r1) = (b * BLOCK, ((b + 1) * BLOCK).min(rays));
+        let n = input.span(r1 - 1).1 - input.span(r0).0;
+        let (head, tail) = std::mem::take(&mut gs).split_at_mut(n);
+        let (head_rgb, tail_rgb) = std::mem::take(&mut gr).split_at_mut(3 * n);
+        parts.push((r0..r1, head, head_rgb));
+        (gs, gr) = (tail, tail_rgb);
     }
-    let with_depth = grads.depth.is_some();
-    let ok = grad_sigmas
-        .par_chunks_mut(s * BLOCK)
-        .zip(grad_rgbs.par_chunks_mut(3 * s * BLOCK))
-        .enumerate()
-        .map(|(b, (gs, gr))| {
-            let r0 = b * BLOCK;
-            let mut ok = true;
-            let mut ch = Scratch::new();
-            for j in 0..gs.len() / s {
-                let r = r0 + j;
-                let ray = input.ray(r);
-                let g = [grads.rgb[3 * r], grads.rgb[3 * r + 1], grads.rgb[3 * r + 2]];
-                let ga = grads.opacity.map_or(0.0, |a| a[r]);
-                let (gs, gr) = (
-                    &mut gs[j * s..(j + 1) * s],
-                    &mut gr[3 * j * s..3 * (j + 1) * s],
-                );
-                ok &= if with_depth {
-                    let gd = grads.depth.map_or(0.0, |d| d[r]);
-                    backward_ray::<true>(&ray, g, gd, ga, gs, gr, &mut ch)
-                } else {
-                    backward_ray::<false>(&ray, g, 0.0, ga, gs, gr, &mut ch)
-                };
-            }
-            ok
-        })
+    let ok = parts
+        .into_par_iter()
+        .map(|(rays, gs, gr)| backward_block(input, grads, rays, gs, gr))
         .reduce(|| true, |a, b| a & b);
     if !ok {
         input.check_sample_values()?;
     }
     Ok(())
+}
+
+/// The backward of the rays `rays`, whose samples' gradients are `gs` and `gr`; `false` when
+/// a kernel saw a value out of its domain.
+fn backward_block<'a>(
+    input: &impl RayBatch<'a>,
+    grads: &CompositeGrads,
+    rays: Range<usize>,
+    gs: &mut [f32],
+    gr: &mut [f32],
+) -> bool {
+    let base = input.span(rays.start).0;
+    let with_depth = grads.depth.is_some();
+    let mut ok = true;
+    let mut ch = Scratch::new();
+    for r in rays {
+        let (a, e) = input.span(r);
+        let ray = input.ray(r);
+        let g = [grads.rgb[3 * r], grads.rgb[3 * r + 1], grads.rgb[3 * r + 2]];
+        let ga = grads.opacity.map_or(0.0, |o| o[r]);
+        let (gs, gr) = (
+            &mut gs[a - base..e - base],
+            &mut gr[3 * (a - base)..3 * (e - base)],
+        );
+        ok &= if with_depth {
+            let gd = grads.depth.map_or(0.0, |d| d[r]);
+            backward_ray::<true>(&ray, g, gd, ga, gs, gr, &mut ch)
+        } else {
+            backward_ray::<false>(&ray, g, 0.0, ga, gs, gr, &mut ch)
+        };
+    }
+    ok
 }

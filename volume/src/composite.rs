@@ -1,14 +1,124 @@
 //! Compositing a batch of rays: colour, expected depth and opacity.
 
+use rayon::iter::Either;
 use rayon::prelude::*;
 
 use crate::kernel::{forward_ray, RayIn, Scratch};
-use crate::validate::{check_len, check_values, finite, non_neg, rays_of, FINITE, NON_NEG};
+use crate::validate::{check_len, check_values, finite, rays_of, FINITE};
 use crate::Error;
 
 /// Rays are processed in blocks of this many per parallel task. Each ray's result depends only
 /// on that ray, so the output is the same for any thread count.
 pub(crate) const BLOCK: usize = 64;
+
+/// A checked batch of rays as the per-ray kernels see it: the dense [`CompositeInput`] and the
+/// packed [`PackedInput`](crate::PackedInput), which differ only in where each ray's samples
+/// lie.
+pub(crate) trait RayBatch<'a>: Sync {
+    /// The sample range `a..b` of ray `r` (shapes already checked); the rays' samples lie
+    /// back to back.
+    fn span(&self, r: usize) -> (usize, usize);
+    /// The slices of ray `r` (shapes already checked).
+    fn ray(&self, r: usize) -> RayIn<'a>;
+    /// Whether the input has sample distances `t` (so that depth can be rendered).
+    fn has_t(&self) -> bool;
+    /// Scans every per-sample value; the first one out of its domain (flat sample index) is
+    /// the error.
+    fn check_sample_values(&self) -> Result<(), Error>;
+}
+
+/// For an input type with the fields `sigmas`, `rgbs`, `deltas`, `t`, `background`,
+/// `ray_backgrounds` and `early_stop` (laid out as in [`CompositeInput`]) and one more field
+/// that says where each ray's samples lie (`layout`): `new`, the builder methods `with_*` and
+/// [`RayBatch`], given the type's `span` (the one method that depends on the layout).
+macro_rules! batch_input {
+    ($input:ident, $layout:ident: $layout_ty:ty, $($span:tt)+) => {
+        impl<'a> $input<'a> {
+            /// Input without depth, background or early termination.
+            pub fn new(
+                $layout: $layout_ty,
+                sigmas: &'a [f32],
+                rgbs: &'a [f32],
+                deltas: &'a [f32],
+            ) -> Self {
+                $input {
+                    $layout,
+                    sigmas,
+                    rgbs,
+                    deltas,
+                    t: None,
+                    background: [0.0; 3],
+                    ray_backgrounds: None,
+                    early_stop: 0.0,
+                }
+            }
+
+            /// The same input with sample distances, so that depth is rendered.
+            pub fn with_t(mut self, t: &'a [f32]) -> Self {
+                self.t = Some(t);
+                self
+            }
+
+            /// The same input with one background colour for every ray.
+            pub fn with_background(mut self, colour: [f32; 3]) -> Self {
+                self.background = colour;
+                self
+            }
+
+            /// The same input with a background colour per ray, `[rays, 3]`.
+            pub fn with_ray_backgrounds(mut self, colours: &'a [f32]) -> Self {
+                self.ray_backgrounds = Some(colours);
+                self
+            }
+
+            /// The same input with early termination below transmittance `eps`.
+            pub fn with_early_stop(mut self, eps: f32) -> Self {
+                self.early_stop = eps;
+                self
+            }
+        }
+
+        impl<'a> $crate::composite::RayBatch<'a> for $input<'a> {
+            $($span)+
+
+            #[inline]
+            fn ray(&self, r: usize) -> $crate::kernel::RayIn<'a> {
+                let (a, b) = self.span(r);
+                $crate::kernel::RayIn {
+                    sigmas: &self.sigmas[a..b],
+                    deltas: &self.deltas[a..b],
+                    rgbs: &self.rgbs[3 * a..3 * b],
+                    t: match self.t {
+                        Some(t) => &t[a..b],
+                        None => &[],
+                    },
+                    background: $crate::composite::ray_background(
+                        self.background,
+                        self.ray_backgrounds,
+                        r,
+                    ),
+                    stop: self.early_stop,
+                }
+            }
+
+            fn has_t(&self) -> bool {
+                self.t.is_some()
+            }
+
+            fn check_sample_values(&self) -> Result<(), $crate::Error> {
+                use $crate::validate::{check_values, finite, non_neg, FINITE, NON_NEG};
+                check_values("sigmas", self.sigmas, non_neg, NON_NEG)?;
+                check_values("deltas", self.deltas, non_neg, NON_NEG)?;
+                check_values("rgbs", self.rgbs, finite, FINITE)?;
+                if let Some(t) = self.t {
+                    check_values("t", t, finite, FINITE)?;
+                }
+                Ok(())
+            }
+        }
+    };
+}
+pub(crate) use batch_input;
 
 /// The samples of a batch of rays with the same number of samples each, and how to composite
 /// them.
@@ -45,45 +155,16 @@ pub struct CompositeInput<'a> {
     pub early_stop: f32,
 }
 
-impl<'a> CompositeInput<'a> {
-    /// Input without depth, background or early termination.
-    pub fn new(samples: usize, sigmas: &'a [f32], rgbs: &'a [f32], deltas: &'a [f32]) -> Self {
-        CompositeInput {
-            samples,
-            sigmas,
-            rgbs,
-            deltas,
-            t: None,
-            background: [0.0; 3],
-            ray_backgrounds: None,
-            early_stop: 0.0,
-        }
+batch_input! {
+    CompositeInput,
+    samples: usize,
+    #[inline]
+    fn span(&self, r: usize) -> (usize, usize) {
+        (r * self.samples, (r + 1) * self.samples)
     }
+}
 
-    /// The same input with sample distances, so that depth is rendered.
-    pub fn with_t(mut self, t: &'a [f32]) -> Self {
-        self.t = Some(t);
-        self
-    }
-
-    /// The same input with one background colour for every ray.
-    pub fn with_background(mut self, colour: [f32; 3]) -> Self {
-        self.background = colour;
-        self
-    }
-
-    /// The same input with a background colour per ray, `[rays, 3]`.
-    pub fn with_ray_backgrounds(mut self, colours: &'a [f32]) -> Self {
-        self.ray_backgrounds = Some(colours);
-        self
-    }
-
-    /// The same input with early termination below transmittance `eps`.
-    pub fn with_early_stop(mut self, eps: f32) -> Self {
-        self.early_stop = eps;
-        self
-    }
-
+impl CompositeInput<'_> {
     /// Checks every shape, the background and `early_stop`; returns the number of rays.
     /// Does not scan the per-sample values (the kernels do that on the fly).
     pub fn rays(&self) -> Result<usize, Error> {
@@ -101,35 +182,6 @@ impl<'a> CompositeInput<'a> {
             rays,
         )?;
         Ok(rays)
-    }
-
-    /// Scans every per-sample value; the first one out of its domain is the error.
-    pub(crate) fn check_sample_values(&self) -> Result<(), Error> {
-        check_values("sigmas", self.sigmas, non_neg, NON_NEG)?;
-        check_values("deltas", self.deltas, non_neg, NON_NEG)?;
-        check_values("rgbs", self.rgbs, finite, FINITE)?;
-        if let Some(t) = self.t {
-            check_values("t", t, finite, FINITE)?;
-        }
-        Ok(())
-    }
-
-    /// The slices of ray `r` (shapes already checked).
-    #[inline]
-    pub(crate) fn ray(&self, r: usize) -> RayIn<'a> {
-        let s = self.samples;
-        let background = ray_background(self.background, self.ray_backgrounds, r);
-        RayIn {
-            sigmas: &self.sigmas[r * s..(r + 1) * s],
-            deltas: &self.deltas[r * s..(r + 1) * s],
-            rgbs: &self.rgbs[3 * r * s..3 * (r + 1) * s],
-            t: match self.t {
-                Some(t) => &t[r * s..(r + 1) * s],
-                None => &[],
-            },
-            background,
-            stop: self.early_stop,
-        }
     }
 }
 
@@ -180,6 +232,15 @@ pub struct Rendered {
 }
 
 impl Rendered {
+    /// Zeros for `rays` rays, with depth when `with_depth`.
+    pub(crate) fn zeros(rays: usize, with_depth: bool) -> Self {
+        Rendered {
+            rgb: vec![0.0; rays * 3],
+            depth: with_depth.then(|| vec![0.0; rays]),
+            opacity: vec![0.0; rays],
+        }
+    }
+
     /// The depth normalised by opacity, `D / A` (the expected depth of the ray's termination
     /// point given that it terminates), 0 where `A = 0`; `None` without depth. Not
     /// differentiated by [`composite_backward`](crate::composite_backward).
@@ -222,16 +283,14 @@ impl Rendered {
 /// assert!((out.opacity[0] - 1.0).abs() < 1e-6);
 /// ```
 pub fn composite(input: &CompositeInput) -> Result<Rendered, Error> {
-    let rays = input.rays()?;
-    let mut rgb = vec![0.0; rays * 3];
-    let mut opacity = vec![0.0; rays];
-    let mut depth = input.t.map(|_| vec![0.0; rays]);
-    composite_into(input, &mut rgb, depth.as_deref_mut(), &mut opacity)?;
-    Ok(Rendered {
-        rgb,
-        depth,
-        opacity,
-    })
+    let mut out = Rendered::zeros(input.rays()?, input.t.is_some());
+    composite_into(
+        input,
+        &mut out.rgb,
+        out.depth.as_deref_mut(),
+        &mut out.opacity,
+    )?;
+    Ok(out)
 }
 
 /// [`composite`] into caller-provided buffers: `rgb` `[rays, 3]`, `depth` `[rays]` (optional; only
@@ -244,56 +303,90 @@ pub fn composite_into(
     opacity: &mut [f32],
 ) -> Result<(), Error> {
     let rays = input.rays()?;
+    forward_into(input, rays, rgb, depth, opacity, None)
+}
+
+/// The forward of `rays` checked rays into `rgb` `[rays, 3]`, `depth` `[rays]` (optional; only
+/// with `t`), `opacity` `[rays]` and `samples_used` `[rays]` (optional): checks the buffers,
+/// runs the rays in parallel blocks of [`BLOCK`], then finds the first bad value if a kernel
+/// saw one. Shared by the dense and the packed forward.
+pub(crate) fn forward_into<'a>(
+    input: &impl RayBatch<'a>,
+    rays: usize,
+    rgb: &mut [f32],
+    depth: Option<&mut [f32]>,
+    opacity: &mut [f32],
+    samples_used: Option<&mut [u32]>,
+) -> Result<(), Error> {
     check_len("rgb", rgb.len(), rays * 3, "[rays, 3]")?;
     check_len("opacity", opacity.len(), rays, "[rays]")?;
     if let Some(d) = &depth {
-        if input.t.is_none() {
+        if !input.has_t() {
             return Err(Error::DepthWithoutT);
         }
         check_len("depth", d.len(), rays, "[rays]")?;
     }
-    let block = |b: usize, rgb: &mut [f32], opacity: &mut [f32], depth: Option<&mut [f32]>| {
-        let r0 = b * BLOCK;
-        let mut ok = true;
-        let mut ch = Scratch::new();
-        match depth {
-            Some(depth) => {
-                for j in 0..opacity.len() {
-                    let o = forward_ray::<true>(&input.ray(r0 + j), &mut ch);
-                    rgb[3 * j..3 * j + 3].copy_from_slice(&o.rgb);
-                    depth[j] = o.depth;
-                    opacity[j] = o.opacity;
-                    ok &= o.ok;
-                }
+    if let Some(u) = &samples_used {
+        check_len("samples_used", u.len(), rays, "[rays]")?;
+    }
+    let blocks = rays.div_ceil(BLOCK);
+    let with_depth = depth.is_some();
+    let ok = rgb
+        .par_chunks_mut(3 * BLOCK)
+        .zip(opacity.par_chunks_mut(BLOCK))
+        .zip(blocks_of(depth, blocks))
+        .zip(blocks_of(samples_used, blocks))
+        .enumerate()
+        .map(|(b, (((rgb, opacity), depth), used))| {
+            let r0 = b * BLOCK;
+            if with_depth {
+                forward_block::<true>(input, r0, rgb, opacity, depth, used)
+            } else {
+                forward_block::<false>(input, r0, rgb, opacity, depth, used)
             }
-            None => {
-                for j in 0..opacity.len() {
-                    let o = forward_ray::<false>(&input.ray(r0 + j), &mut ch);
-                    rgb[3 * j..3 * j + 3].copy_from_slice(&o.rgb);
-                    opacity[j] = o.opacity;
-                    ok &= o.ok;
-                }
-            }
-        }
-        ok
-    };
-    let rgb_blocks = rgb.par_chunks_mut(3 * BLOCK);
-    let op_blocks = opacity.par_chunks_mut(BLOCK);
-    let ok = match depth {
-        Some(depth) => rgb_blocks
-            .zip(op_blocks)
-            .zip(depth.par_chunks_mut(BLOCK))
-            .enumerate()
-            .map(|(b, ((rgb, op), d))| block(b, rgb, op, Some(d)))
-            .reduce(|| true, |a, b| a & b),
-        None => rgb_blocks
-            .zip(op_blocks)
-            .enumerate()
-            .map(|(b, (rgb, op))| block(b, rgb, op, None))
-            .reduce(|| true, |a, b| a & b),
-    };
+        })
+        .reduce(|| true, |a, b| a & b);
     if !ok {
         input.check_sample_values()?;
     }
     Ok(())
+}
+
+/// `out` in blocks of [`BLOCK`], or `blocks` empty blocks without it (so that one zip serves
+/// every combination of optional outputs).
+fn blocks_of<T: Send>(
+    out: Option<&mut [T]>,
+    blocks: usize,
+) -> impl IndexedParallelIterator<Item = &mut [T]> {
+    match out {
+        Some(out) => Either::Left(out.par_chunks_mut(BLOCK)),
+        None => Either::Right((0..blocks).into_par_iter().map(|_| <&mut [T]>::default())),
+    }
+}
+
+/// Composites the rays `r0..r0 + opacity.len()` (with depth when `DEPTH`; `depth` and `used`
+/// are empty when not wanted); `false` when a kernel saw a value out of its domain.
+fn forward_block<'a, const DEPTH: bool>(
+    input: &impl RayBatch<'a>,
+    r0: usize,
+    rgb: &mut [f32],
+    opacity: &mut [f32],
+    depth: &mut [f32],
+    used: &mut [u32],
+) -> bool {
+    let mut ok = true;
+    let mut ch = Scratch::new();
+    for j in 0..opacity.len() {
+        let o = forward_ray::<DEPTH>(&input.ray(r0 + j), &mut ch);
+        rgb[3 * j..3 * j + 3].copy_from_slice(&o.rgb);
+        opacity[j] = o.opacity;
+        if DEPTH {
+            depth[j] = o.depth;
+        }
+        if let Some(u) = used.get_mut(j) {
+            *u = o.used as u32;
+        }
+        ok &= o.ok;
+    }
+    ok
 }

@@ -7,15 +7,13 @@
 
 use rayon::prelude::*;
 
-use crate::backward::{CompositeGrads, InputGrads};
-use crate::composite::{check_background_and_early_stop, ray_background, Rendered};
-use crate::kernel::{backward_ray, forward_ray, used_ray, RayIn, Scratch};
-use crate::validate::{check_len, check_values, finite, non_neg, FINITE, NON_NEG};
+use crate::backward::{backward_into, CompositeGrads, InputGrads};
+use crate::composite::{
+    batch_input, check_background_and_early_stop, forward_into, RayBatch, Rendered, BLOCK,
+};
+use crate::kernel::{used_ray, Scratch};
+use crate::validate::{check_len, check_values, non_neg, NON_NEG};
 use crate::Error;
-
-/// Rays per parallel task. Each ray's result depends only on that ray, so the output is the
-/// same for any thread count.
-const BLOCK: usize = 64;
 
 /// The samples of a batch of packed rays (any number of samples per ray, 0 included), and how
 /// to composite them.
@@ -49,50 +47,19 @@ pub struct PackedInput<'a> {
     pub early_stop: f32,
 }
 
-impl<'a> PackedInput<'a> {
-    /// Input without depth, background or early termination.
-    pub fn new(
-        ray_offsets: &'a [u32],
-        sigmas: &'a [f32],
-        rgbs: &'a [f32],
-        deltas: &'a [f32],
-    ) -> Self {
-        PackedInput {
-            ray_offsets,
-            sigmas,
-            rgbs,
-            deltas,
-            t: None,
-            background: [0.0; 3],
-            ray_backgrounds: None,
-            early_stop: 0.0,
-        }
+batch_input! {
+    PackedInput,
+    ray_offsets: &'a [u32],
+    #[inline]
+    fn span(&self, r: usize) -> (usize, usize) {
+        (
+            self.ray_offsets[r] as usize,
+            self.ray_offsets[r + 1] as usize,
+        )
     }
+}
 
-    /// The same input with sample distances, so that depth is rendered.
-    pub fn with_t(mut self, t: &'a [f32]) -> Self {
-        self.t = Some(t);
-        self
-    }
-
-    /// The same input with one background colour for every ray.
-    pub fn with_background(mut self, colour: [f32; 3]) -> Self {
-        self.background = colour;
-        self
-    }
-
-    /// The same input with a background colour per ray, `[rays, 3]`.
-    pub fn with_ray_backgrounds(mut self, colours: &'a [f32]) -> Self {
-        self.ray_backgrounds = Some(colours);
-        self
-    }
-
-    /// The same input with early termination below transmittance `eps`.
-    pub fn with_early_stop(mut self, eps: f32) -> Self {
-        self.early_stop = eps;
-        self
-    }
-
+impl PackedInput<'_> {
     /// Checks `ray_offsets` (non-empty, starts at 0, non-decreasing, ends at `sigmas.len()`),
     /// every other shape, the background and `early_stop`; returns the number of rays.
     /// One pass over the offsets; does not scan the per-sample values (the kernels do that).
@@ -131,45 +98,6 @@ impl<'a> PackedInput<'a> {
     pub fn total(&self) -> usize {
         self.ray_offsets.last().map_or(0, |&o| o as usize)
     }
-
-    /// Scans every per-sample value; the first one out of its domain (flat sample index) is
-    /// the error.
-    fn check_sample_values(&self) -> Result<(), Error> {
-        check_values("sigmas", self.sigmas, non_neg, NON_NEG)?;
-        check_values("deltas", self.deltas, non_neg, NON_NEG)?;
-        check_values("rgbs", self.rgbs, finite, FINITE)?;
-        if let Some(t) = self.t {
-            check_values("t", t, finite, FINITE)?;
-        }
-        Ok(())
-    }
-
-    /// The sample range of ray `r` (offsets already checked).
-    #[inline]
-    fn span(&self, r: usize) -> (usize, usize) {
-        (
-            self.ray_offsets[r] as usize,
-            self.ray_offsets[r + 1] as usize,
-        )
-    }
-
-    /// The slices of ray `r` (shapes already checked).
-    #[inline]
-    fn ray(&self, r: usize) -> RayIn<'a> {
-        let (a, b) = self.span(r);
-        let background = ray_background(self.background, self.ray_backgrounds, r);
-        RayIn {
-            sigmas: &self.sigmas[a..b],
-            deltas: &self.deltas[a..b],
-            rgbs: &self.rgbs[3 * a..3 * b],
-            t: match self.t {
-                Some(t) => &t[a..b],
-                None => &[],
-            },
-            background,
-            stop: self.early_stop,
-        }
-    }
 }
 
 /// Composites packed rays: per ray `r` with samples `ray_offsets[r]..ray_offsets[r + 1]`, the
@@ -196,16 +124,15 @@ impl<'a> PackedInput<'a> {
 /// # Ok::<(), volume::Error>(())
 /// ```
 pub fn composite_packed(input: &PackedInput) -> Result<Rendered, Error> {
-    let rays = input.rays()?;
-    let mut rgb = vec![0.0; rays * 3];
-    let mut opacity = vec![0.0; rays];
-    let mut depth = input.t.map(|_| vec![0.0; rays]);
-    composite_packed_into(input, &mut rgb, depth.as_deref_mut(), &mut opacity, None)?;
-    Ok(Rendered {
-        rgb,
-        depth,
-        opacity,
-    })
+    let mut out = Rendered::zeros(input.rays()?, input.t.is_some());
+    composite_packed_into(
+        input,
+        &mut out.rgb,
+        out.depth.as_deref_mut(),
+        &mut out.opacity,
+        None,
+    )?;
+    Ok(out)
 }
 
 /// [`composite_packed`] into caller-provided buffers: `rgb` `[rays, 3]`, `depth` `[rays]`
@@ -222,68 +149,7 @@ pub fn composite_packed_into(
     samples_used: Option<&mut [u32]>,
 ) -> Result<(), Error> {
     let rays = input.rays()?;
-    check_len("rgb", rgb.len(), rays * 3, "[rays, 3]")?;
-    check_len("opacity", opacity.len(), rays, "[rays]")?;
-    if let Some(d) = &depth {
-        if input.t.is_none() {
-            return Err(Error::DepthWithoutT);
-        }
-        check_len("depth", d.len(), rays, "[rays]")?;
-    }
-    if let Some(u) = &samples_used {
-        check_len("samples_used", u.len(), rays, "[rays]")?;
-    }
-    // Per-ray outputs split into blocks of BLOCK rays; the optional ones are empty slices when
-    // absent (so one zip serves every combination).
-    let blocks = rays.div_ceil(BLOCK);
-    let with_depth = depth.is_some();
-    let depth_blocks: Vec<&mut [f32]> = match depth {
-        Some(d) => d.chunks_mut(BLOCK).collect(),
-        None => std::iter::repeat_with(|| &mut [][..])
-            .take(blocks)
-            .collect(),
-    };
-    let used_blocks: Vec<&mut [u32]> = match samples_used {
-        Some(u) => u.chunks_mut(BLOCK).collect(),
-        None => std::iter::repeat_with(|| &mut [][..])
-            .take(blocks)
-            .collect(),
-    };
-    let rgb_blocks = rgb.par_chunks_mut(3 * BLOCK);
-    let op_blocks = opacity.par_chunks_mut(BLOCK);
-    let ok = rgb_blocks
-        .zip(op_blocks)
-        .zip(depth_blocks)
-        .zip(used_blocks)
-        .enumerate()
-        .map(|(b, (((rgb, opacity), depth), used))| {
-            let r0 = b * BLOCK;
-            let mut ok = true;
-            let mut ch = Scratch::new();
-            for j in 0..opacity.len() {
-                let ray = input.ray(r0 + j);
-                let o = if with_depth {
-                    forward_ray::<true>(&ray, &mut ch)
-                } else {
-                    forward_ray::<false>(&ray, &mut ch)
-                };
-                rgb[3 * j..3 * j + 3].copy_from_slice(&o.rgb);
-                opacity[j] = o.opacity;
-                if with_depth {
-                    depth[j] = o.depth;
-                }
-                if let Some(u) = used.get_mut(j) {
-                    *u = o.used as u32;
-                }
-                ok &= o.ok;
-            }
-            ok
-        })
-        .reduce(|| true, |a, b| a & b);
-    if !ok {
-        input.check_sample_values()?;
-    }
-    Ok(())
+    forward_into(input, rays, rgb, depth, opacity, samples_used)
 }
 
 /// The number of samples of each packed ray that compositing uses, `[rays]`: a ray's sample
@@ -361,49 +227,5 @@ pub fn composite_packed_backward_into(
         3 * total,
         "[ray_offsets[rays], 3]",
     )?;
-    // Split the per-sample outputs at block boundaries (BLOCK rays each, variable samples).
-    let blocks = rays.div_ceil(BLOCK);
-    let mut parts = Vec::with_capacity(blocks);
-    let (mut gs, mut gr) = (grad_sigmas, grad_rgbs);
-    for b in 0..blocks {
-        let (a, e) = (
-            input.ray_offsets[b * BLOCK] as usize,
-            input.ray_offsets[((b + 1) * BLOCK).min(rays)] as usize,
-        );
-        let (head, tail) = std::mem::take(&mut gs).split_at_mut(e - a);
-        let (head_rgb, tail_rgb) = std::mem::take(&mut gr).split_at_mut(3 * (e - a));
-        parts.push((b, head, head_rgb));
-        (gs, gr) = (tail, tail_rgb);
-    }
-    let with_depth = grads.depth.is_some();
-    let ok = parts
-        .into_par_iter()
-        .map(|(b, gs, gr)| {
-            let r0 = b * BLOCK;
-            let base = input.ray_offsets[r0] as usize;
-            let mut ok = true;
-            let mut ch = Scratch::new();
-            for r in r0..((b + 1) * BLOCK).min(rays) {
-                let (a, e) = input.span(r);
-                let ray = input.ray(r);
-                let g = [grads.rgb[3 * r], grads.rgb[3 * r + 1], grads.rgb[3 * r + 2]];
-                let ga = grads.opacity.map_or(0.0, |o| o[r]);
-                let (gs, gr) = (
-                    &mut gs[a - base..e - base],
-                    &mut gr[3 * (a - base)..3 * (e - base)],
-                );
-                ok &= if with_depth {
-                    let gd = grads.depth.map_or(0.0, |d| d[r]);
-                    backward_ray::<true>(&ray, g, gd, ga, gs, gr, &mut ch)
-                } else {
-                    backward_ray::<false>(&ray, g, 0.0, ga, gs, gr, &mut ch)
-                };
-            }
-            ok
-        })
-        .reduce(|| true, |a, b| a & b);
-    if !ok {
-        input.check_sample_values()?;
-    }
-    Ok(())
+    backward_into(input, rays, grads, grad_sigmas, grad_rgbs)
 }

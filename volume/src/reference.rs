@@ -5,7 +5,7 @@
 //! suffix `sum_{i>k}` anew for every `k` (`O(samples^2)` per ray). The inputs are the same
 //! `f32` arrays as the fast path (validated the same way); results are `f64`.
 
-use crate::composite::{ray_background, CompositeInput};
+use crate::composite::{ray_background, CompositeInput, RayBatch};
 use crate::validate::{check_len, check_values, finite, FINITE};
 use crate::{CompositeGrads, Error};
 
