@@ -1,12 +1,16 @@
 //! The shared finite-difference harness over `composite` (colour, depth, opacity; with and
 //! without background) with respect to sigmas and rgbs, at ordinary and extreme inputs.
 
-use gradcheck::{assert_gradients, check, Config, Differentiable, Failure};
+mod common;
+
+use common::{
+    every_other_delta_zero, flat_input_grads, flat_outputs, huge_sigma, opaque_first_sigma,
+    ordinary_delta, ordinary_sigma, output_grads, surface_sigma, thick_sigma,
+};
+use gradcheck::{assert_gradients, Config, Differentiable};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use volume::{
-    composite, composite_backward, render_weight_from_density, CompositeGrads, CompositeInput,
-};
+use volume::{composite, composite_backward, render_weight_from_density, CompositeInput};
 
 /// `composite` as a function of `x = [sigmas (rays*samples), rgbs (rays*samples*3)]`, with
 /// outputs `[rgb (rays*3), depth (rays), opacity (rays)]`.
@@ -43,18 +47,11 @@ impl Differentiable for Composite {
         [self.sigmas.clone(), self.rgbs.clone()].concat()
     }
     fn forward(&self, x: &[f32]) -> Vec<f32> {
-        let out = composite(&self.input(x)).expect("valid input");
-        [out.rgb, out.depth.unwrap(), out.opacity].concat()
+        flat_outputs(composite(&self.input(x)).expect("valid input"))
     }
     fn vjp(&self, x: &[f32], g: &[f32]) -> Vec<f32> {
-        let rays = self.n() / self.samples;
-        let grads = CompositeGrads {
-            rgb: &g[..3 * rays],
-            depth: Some(&g[3 * rays..4 * rays]),
-            opacity: Some(&g[4 * rays..]),
-        };
-        let gi = composite_backward(&self.input(x), &grads).expect("valid input");
-        [gi.sigmas, gi.rgbs].concat()
+        let grads = output_grads(g, self.n() / self.samples);
+        flat_input_grads(composite_backward(&self.input(x), &grads).expect("valid input"))
     }
 }
 
@@ -87,96 +84,55 @@ fn batch(
     }
 }
 
-fn both_backgrounds(mut c: Composite, cfg: &Config) {
-    assert_gradients(&c, cfg, 0.0);
-    c.background = Some([0.9, 0.4, 0.1]);
-    assert_gradients(&c, cfg, 0.0);
+/// The background of the runs with one.
+const BACKGROUND: [f32; 3] = [0.9, 0.4, 0.1];
+
+/// sigma in [0.05, 1], delta in [0.1, 0.4]: total optical depth about 2 per ray, so every
+/// weight and the background (T_N ~ 0.1) matter.
+fn ordinary() -> Composite {
+    batch("ordinary", 3, 16, 1, ordinary_sigma, ordinary_delta)
 }
 
-#[test]
-fn composite_gradients_at_ordinary_inputs() {
-    // sigma in [0.05, 1], delta in [0.1, 0.4]: total optical depth about 2 per ray, so every
-    // weight and the background (T_N ~ 0.1) matter. The default step h = 1e-2 max(1, |x|) is
-    // fine: outputs are O(1) and smooth in x.
-    let c = batch(
-        "ordinary",
-        3,
-        16,
-        1,
-        |r, _| r.gen_range(0.05..1.0),
-        |r, _| r.gen_range(0.1..0.4),
-    );
-    both_backgrounds(c, &Config::default());
+/// Empty space, then a sharp surface (sigma 40 over delta 0.25: alpha = 1 - e^-10), then
+/// stuff behind it. Sigma = 0 sits on the domain boundary (a step would go negative), so the
+/// empty samples have a small positive density 0.05 instead (h = 1e-2 stays >= 0).
+fn surface() -> Composite {
+    batch("surface", 2, 12, 2, surface_sigma(5, 40.0), |_, _| 0.25)
 }
 
-#[test]
-fn composite_gradients_with_zero_and_large_densities_mixed() {
-    // Empty space, then a sharp surface (sigma 40 over delta 0.25: alpha = 1 - e^-10), then
-    // stuff behind it. Sigma = 0 sits on the domain boundary (a step would go negative), so the
-    // empty samples have a small positive density 0.05 instead (h = 1e-2 stays >= 0).
-    let c = batch(
-        "surface",
-        2,
-        12,
-        2,
-        |r, i| match i {
-            0..=4 => 0.05,
-            5 => 40.0,
-            _ => r.gen_range(0.5..5.0),
-        },
-        |_, _| 0.25,
-    );
-    both_backgrounds(c, &Config::default());
-}
-
-#[test]
-fn composite_gradients_when_the_first_sample_absorbs_everything() {
-    // sigma_0 = 1e8 (and 1e30 with delta 1e3): T_1 = 0 exactly, so every sigma gradient is 0
-    // and dC/dc_0 = g. The relative step (h = 1e-2 sigma) keeps tau saturated on both sides, so
-    // the finite differences are exact zeros too; the rgb coordinates are the live ones.
-    let c = batch(
+/// sigma_0 = 1e8 with delta 0.1: T_1 = 0 exactly.
+fn opaque_first_sample() -> Composite {
+    batch(
         "opaque first sample",
         2,
         8,
         3,
-        |r, i| if i == 0 { 1e8 } else { r.gen_range(0.5..5.0) },
+        opaque_first_sigma,
         |_, _| 0.1,
-    );
-    both_backgrounds(c, &Config::default());
-    let c = batch(
-        "sigma 1e30, delta 1e3",
-        2,
-        8,
-        4,
-        |r, i| if i == 0 { 1e30 } else { r.gen_range(0.0..1e30) },
-        |_, _| 1e3,
-    );
-    both_backgrounds(c, &Config::default());
+    )
 }
 
-#[test]
-fn composite_gradients_at_tiny_densities() {
-    // sigma ~ 1e-6, delta 0.25: tau ~ 2.5e-7, everything is nearly transparent. Sigma must stay
-    // >= 0, so the step must be below sigma: h = 1e-7 (step 1e-7 with |x| < 1). Without a
-    // background the outputs themselves are O(tau) ~ 1e-6, so their f32 rounding (~1e-13) over
-    // 2h gives ~1e-6 error on gradients of O(delta) = 0.25: accurate. The rgbs get the same tiny
-    // step, which is fine since the outputs are linear in them with O(1e-6) weights.
-    let mut c = batch(
+/// sigma ~ 1e-6, delta 0.25: tau ~ 2.5e-7, everything is nearly transparent.
+fn tiny_sigma() -> Composite {
+    batch(
         "tiny sigma",
         2,
         16,
         5,
         |r, _| r.gen_range(1e-6..2e-6),
         |_, _| 0.25,
-    );
-    let tiny = Config::default().with_step(1e-7).with_tolerance(1e-5, 1e-2);
-    assert_gradients(&c, &tiny, 0.0);
-    // With a background the colour is O(1) (T_N b), and its f32 rounding (6e-8) over 2h would
-    // swamp the estimate at h = 1e-7; use sigma ~ 1e-4 with h = 1e-5 and delta 10 (tau ~ 1e-3):
-    // the sigma gradients are O(delta) = 10 and the rounding error 3 * 6e-8 / 2e-5 ~ 1e-2 is
-    // within rtol. The rgb gradients are O(1e-3) and linear, so their estimates are exact
-    // enough at the same step (errors ~ 6e-8 / 2e-5 * |g| ~ 3e-3 <= atol).
-    c = batch(
+    )
+}
+
+/// The step and tolerance for [`tiny_sigma`]: sigma must stay >= 0, so the step must be below
+/// sigma: h = 1e-7 (step 1e-7 with |x| < 1).
+fn tiny_config() -> Config {
+    Config::default().with_step(1e-7).with_tolerance(1e-5, 1e-2)
+}
+
+/// sigma ~ 1e-4 with delta 10 (tau ~ 1e-3), with a background.
+fn small_sigma_background() -> Composite {
+    let mut c = batch(
         "small sigma, background",
         2,
         16,
@@ -184,29 +140,62 @@ fn composite_gradients_at_tiny_densities() {
         |r, _| r.gen_range(1e-4..2e-4),
         |_, _| 10.0,
     );
-    c.background = Some([0.9, 0.4, 0.1]);
-    let small = Config::default().with_step(1e-5).with_tolerance(5e-3, 1e-2);
-    assert_gradients(&c, &small, 0.0);
+    c.background = Some(BACKGROUND);
+    c
+}
+
+/// The step and tolerance for [`small_sigma_background`]: h = 1e-5.
+fn small_config() -> Config {
+    Config::default().with_step(1e-5).with_tolerance(5e-3, 1e-2)
+}
+
+fn both_backgrounds(mut c: Composite, cfg: &Config) {
+    assert_gradients(&c, cfg, 0.0);
+    c.background = Some(BACKGROUND);
+    assert_gradients(&c, cfg, 0.0);
+}
+
+#[test]
+fn composite_gradients_at_ordinary_inputs() {
+    // The default step h = 1e-2 max(1, |x|) is fine: outputs are O(1) and smooth in x.
+    both_backgrounds(ordinary(), &Config::default());
+}
+
+#[test]
+fn composite_gradients_with_zero_and_large_densities_mixed() {
+    both_backgrounds(surface(), &Config::default());
+}
+
+#[test]
+fn composite_gradients_when_the_first_sample_absorbs_everything() {
+    // sigma_0 = 1e8 (and 1e30 with delta 1e3): T_1 = 0 exactly, so every sigma gradient is 0
+    // and dC/dc_0 = g. The relative step (h = 1e-2 sigma) keeps tau saturated on both sides, so
+    // the finite differences are exact zeros too; the rgb coordinates are the live ones.
+    both_backgrounds(opaque_first_sample(), &Config::default());
+    let c = batch("sigma 1e30, delta 1e3", 2, 8, 4, huge_sigma, |_, _| 1e3);
+    both_backgrounds(c, &Config::default());
+}
+
+#[test]
+fn composite_gradients_at_tiny_densities() {
+    // Without a background the outputs themselves are O(tau) ~ 1e-6, so their f32 rounding
+    // (~1e-13) over 2h gives ~1e-6 error on gradients of O(delta) = 0.25: accurate. The rgbs get
+    // the same tiny step, which is fine since the outputs are linear in them with O(1e-6)
+    // weights.
+    assert_gradients(&tiny_sigma(), &tiny_config(), 0.0);
+    // With a background the colour is O(1) (T_N b), and its f32 rounding (6e-8) over 2h would
+    // swamp the estimate at h = 1e-7; use sigma ~ 1e-4 with h = 1e-5 and delta 10 (tau ~ 1e-3):
+    // the sigma gradients are O(delta) = 10 and the rounding error 3 * 6e-8 / 2e-5 ~ 1e-2 is
+    // within rtol. The rgb gradients are O(1e-3) and linear, so their estimates are exact
+    // enough at the same step (errors ~ 6e-8 / 2e-5 * |g| ~ 3e-3 <= atol).
+    assert_gradients(&small_sigma_background(), &small_config(), 0.0);
 }
 
 #[test]
 fn composite_gradients_with_zero_deltas() {
     // Every other delta is 0: those samples have alpha = 0, weight 0, and gradients exactly 0
     // (sigma moves nothing when delta = 0); the others behave as an ordinary ray.
-    let c = batch(
-        "delta 0",
-        2,
-        10,
-        7,
-        |r, _| r.gen_range(0.5..5.0),
-        |r, i| {
-            if i % 2 == 0 {
-                0.0
-            } else {
-                r.gen_range(0.1..0.4)
-            }
-        },
-    );
+    let c = batch("delta 0", 2, 10, 7, thick_sigma, every_other_delta_zero);
     both_backgrounds(c, &Config::default());
 }
 
@@ -251,16 +240,7 @@ impl Differentiable for Planted<'_> {
 /// Asserts that `check` fails on the planted piece, only at coordinates in `caught`, while it
 /// passes on the true one (so the failure is the plant's doing).
 fn assert_caught(c: &Composite, cfg: &Config, plant: Plant, caught: std::ops::Range<usize>) {
-    assert!(check(c, cfg).is_ok(), "the true gradient must pass");
-    match check(&Planted { inner: c, plant }, cfg) {
-        Err(Failure::Mismatch { worst, .. }) => {
-            assert!(!worst.is_empty());
-            for m in &worst {
-                assert!(caught.contains(&m.index), "{plant:?} flagged {m:?}");
-            }
-        }
-        other => panic!("{plant:?} not caught: {other:?}"),
-    }
+    common::assert_caught(c, &Planted { inner: c, plant }, cfg, caught);
 }
 
 /// The flat index of the sample with the largest weight in ray 0 (whose rgb gradient,
@@ -280,87 +260,23 @@ fn a_two_percent_sigma_gradient_error_is_caught_at_every_tolerance_used() {
     // 0.02 |g| > atol + 0.0102 |g|, i.e. |g| > ~0.1 for the default atol = 1e-3: the sigma
     // gradients here are O(delta) = O(0.1-10).
     let plant = Plant::ScaleSigmas(1.02);
-    let mut ordinary = batch(
-        "ordinary",
-        3,
-        16,
-        1,
-        |r, _| r.gen_range(0.05..1.0),
-        |r, _| r.gen_range(0.1..0.4),
-    );
+    let mut ordinary = ordinary();
     let n = ordinary.n();
     assert_caught(&ordinary, &Config::default(), plant, 0..n);
-    ordinary.background = Some([0.9, 0.4, 0.1]);
+    ordinary.background = Some(BACKGROUND);
     assert_caught(&ordinary, &Config::default(), plant, 0..n);
-    let surface = batch(
-        "surface",
-        2,
-        12,
-        2,
-        |r, i| match i {
-            0..=4 => 0.05,
-            5 => 40.0,
-            _ => r.gen_range(0.5..5.0),
-        },
-        |_, _| 0.25,
-    );
+    let surface = surface();
     assert_caught(&surface, &Config::default(), plant, 0..surface.n());
     // the tight configs of `composite_gradients_at_tiny_densities`, on their own batches
-    let tiny = batch(
-        "tiny sigma",
-        2,
-        16,
-        5,
-        |r, _| r.gen_range(1e-6..2e-6),
-        |_, _| 0.25,
-    );
-    let tiny_cfg = Config::default().with_step(1e-7).with_tolerance(1e-5, 1e-2);
-    assert_caught(&tiny, &tiny_cfg, plant, 0..tiny.n());
-    let mut small = batch(
-        "small sigma, background",
-        2,
-        16,
-        6,
-        |r, _| r.gen_range(1e-4..2e-4),
-        |_, _| 10.0,
-    );
-    small.background = Some([0.9, 0.4, 0.1]);
-    let small_cfg = Config::default().with_step(1e-5).with_tolerance(5e-3, 1e-2);
-    assert_caught(&small, &small_cfg, plant, 0..small.n());
+    let tiny = tiny_sigma();
+    assert_caught(&tiny, &tiny_config(), plant, 0..tiny.n());
+    let small = small_sigma_background();
+    assert_caught(&small, &small_config(), plant, 0..small.n());
 }
 
 #[test]
 fn a_zeroed_rgb_gradient_of_one_sample_is_caught() {
-    for mut c in [
-        batch(
-            "ordinary",
-            3,
-            16,
-            1,
-            |r, _| r.gen_range(0.05..1.0),
-            |r, _| r.gen_range(0.1..0.4),
-        ),
-        batch(
-            "surface",
-            2,
-            12,
-            2,
-            |r, i| match i {
-                0..=4 => 0.05,
-                5 => 40.0,
-                _ => r.gen_range(0.5..5.0),
-            },
-            |_, _| 0.25,
-        ),
-        batch(
-            "opaque first sample",
-            2,
-            8,
-            3,
-            |r, i| if i == 0 { 1e8 } else { r.gen_range(0.5..5.0) },
-            |_, _| 0.1,
-        ),
-    ] {
+    for mut c in [ordinary(), surface(), opaque_first_sample()] {
         let i = heaviest_sample_of_ray_0(&c);
         let n = c.n();
         let rgb_of_i = n + 3 * i..n + 3 * i + 3;
@@ -370,7 +286,7 @@ fn a_zeroed_rgb_gradient_of_one_sample_is_caught() {
             Plant::ZeroRgbOf(i),
             rgb_of_i.clone(),
         );
-        c.background = Some([0.9, 0.4, 0.1]);
+        c.background = Some(BACKGROUND);
         assert_caught(&c, &Config::default(), Plant::ZeroRgbOf(i), rgb_of_i);
     }
 }

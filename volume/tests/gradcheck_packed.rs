@@ -2,21 +2,23 @@
 //! backgrounds) with respect to sigmas and rgbs: variable samples per ray with empty rays mixed
 //! in, at ordinary and extreme inputs, and with early termination.
 
-use gradcheck::{assert_gradients, check, Config, Differentiable, Failure};
+mod common;
+
+use common::{
+    assert_caught, every_other_delta_zero, flat_input_grads, flat_outputs, huge_sigma,
+    opaque_first_sigma, ordinary_delta, ordinary_sigma, output_grads, surface_sigma, thick_sigma,
+    PackedRays,
+};
+use gradcheck::{assert_gradients, Config, Differentiable};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use volume::{composite_packed, composite_packed_backward, CompositeGrads, PackedInput};
+use volume::{composite_packed, composite_packed_backward, PackedInput};
 
 /// `composite_packed` as a function of `x = [sigmas (total), rgbs (total*3)]`, with outputs
 /// `[rgb (rays*3), depth (rays), opacity (rays)]`.
 struct Packed {
     name: &'static str,
-    offsets: Vec<u32>,
-    sigmas: Vec<f32>,
-    rgbs: Vec<f32>,
-    deltas: Vec<f32>,
-    t: Vec<f32>,
-    background: Vec<f32>,
+    batch: PackedRays,
     early_stop: f32,
     /// Multiplies the sigma gradients of this ray (1 for the true vjp): a planted error.
     plant: Option<(usize, f32)>,
@@ -24,16 +26,12 @@ struct Packed {
 
 impl Packed {
     fn n(&self) -> usize {
-        self.sigmas.len()
-    }
-    fn rays(&self) -> usize {
-        self.offsets.len() - 1
+        self.batch.sigmas.len()
     }
     fn input<'a>(&'a self, x: &'a [f32]) -> PackedInput<'a> {
         let n = self.n();
-        PackedInput::new(&self.offsets, &x[..n], &x[n..], &self.deltas)
-            .with_t(&self.t)
-            .with_ray_backgrounds(&self.background)
+        self.batch
+            .input_with(&x[..n], &x[n..])
             .with_early_stop(self.early_stop)
     }
 }
@@ -43,7 +41,8 @@ impl Differentiable for Packed {
         format!(
             "composite_packed {} (lengths {:?}, early stop {}, plant {:?})",
             self.name,
-            self.offsets
+            self.batch
+                .offsets
                 .windows(2)
                 .map(|w| w[1] - w[0])
                 .collect::<Vec<_>>(),
@@ -52,25 +51,20 @@ impl Differentiable for Packed {
         )
     }
     fn point(&self) -> Vec<f32> {
-        [self.sigmas.clone(), self.rgbs.clone()].concat()
+        [self.batch.sigmas.clone(), self.batch.rgbs.clone()].concat()
     }
     fn forward(&self, x: &[f32]) -> Vec<f32> {
-        let out = composite_packed(&self.input(x)).expect("valid input");
-        [out.rgb, out.depth.unwrap(), out.opacity].concat()
+        flat_outputs(composite_packed(&self.input(x)).expect("valid input"))
     }
     fn vjp(&self, x: &[f32], g: &[f32]) -> Vec<f32> {
-        let rays = self.rays();
-        let grads = CompositeGrads {
-            rgb: &g[..3 * rays],
-            depth: Some(&g[3 * rays..4 * rays]),
-            opacity: Some(&g[4 * rays..]),
-        };
+        let grads = output_grads(g, self.batch.rays());
         let mut gi = composite_packed_backward(&self.input(x), &grads).expect("valid input");
         if let Some((r, f)) = self.plant {
-            let span = self.offsets[r] as usize..self.offsets[r + 1] as usize;
-            gi.sigmas[span].iter_mut().for_each(|d| *d *= f);
+            gi.sigmas[self.batch.span(r)]
+                .iter_mut()
+                .for_each(|d| *d *= f);
         }
-        [gi.sigmas, gi.rgbs].concat()
+        flat_input_grads(gi)
     }
 }
 
@@ -102,12 +96,14 @@ fn packed(
         .collect();
     Packed {
         name,
-        offsets,
-        sigmas,
-        rgbs,
-        deltas,
-        t,
-        background,
+        batch: PackedRays {
+            offsets,
+            sigmas,
+            rgbs,
+            deltas,
+            t,
+            background,
+        },
         early_stop: 0.0,
         plant: None,
     }
@@ -119,13 +115,7 @@ const LENS: [u32; 7] = [0, 5, 12, 0, 0, 1, 8];
 fn ordinary() -> Packed {
     // sigma in [0.05, 1], delta in [0.1, 0.4]: optical depth about 0.1-2.5 per ray, so every
     // weight and the background matter.
-    packed(
-        "ordinary",
-        &LENS,
-        11,
-        |r, _| r.gen_range(0.05..1.0),
-        |r, _| r.gen_range(0.1..0.4),
-    )
+    packed("ordinary", &LENS, 11, ordinary_sigma, ordinary_delta)
 }
 
 #[test]
@@ -143,11 +133,7 @@ fn packed_gradients_with_a_surface_and_early_termination() {
         "surface",
         &[0, 9, 3, 0, 7],
         12,
-        |r, i| match i {
-            0..=2 => 0.05,
-            3 => 80.0,
-            _ => r.gen_range(0.5..5.0),
-        },
+        surface_sigma(3, 80.0),
         |_, _| 0.25,
     );
     assert_gradients(&c, &Config::default(), 0.0);
@@ -160,35 +146,17 @@ fn packed_gradients_at_extreme_densities_and_zero_deltas() {
     // sigma 1e30 with delta 1e3 (tau overflows to +inf: alpha 1, T behind 0 exactly): sigma
     // gradients are exact zeros on both sides of the relative step; rgbs are the live
     // coordinates. Empty rays in between.
-    let c = packed(
-        "sigma 1e30, delta 1e3",
-        &LENS,
-        13,
-        |r, i| if i == 0 { 1e30 } else { r.gen_range(0.0..1e30) },
-        |_, _| 1e3,
-    );
+    let c = packed("sigma 1e30, delta 1e3", &LENS, 13, huge_sigma, |_, _| 1e3);
     assert_gradients(&c, &Config::default(), 0.0);
     // Every other delta is 0: those samples have weight 0 and gradient exactly 0.
-    let c = packed(
-        "delta 0",
-        &LENS,
-        14,
-        |r, _| r.gen_range(0.5..5.0),
-        |r, i| {
-            if i % 2 == 0 {
-                0.0
-            } else {
-                r.gen_range(0.1..0.4)
-            }
-        },
-    );
+    let c = packed("delta 0", &LENS, 14, thick_sigma, every_other_delta_zero);
     assert_gradients(&c, &Config::default(), 0.0);
     // The first sample absorbs everything (sigma 1e8, delta 0.1), with early termination on.
     let mut c = packed(
         "opaque first sample",
         &LENS,
         15,
-        |r, i| if i == 0 { 1e8 } else { r.gen_range(0.5..5.0) },
+        opaque_first_sigma,
         |_, _| 0.1,
     );
     c.early_stop = 1e-4;
@@ -202,19 +170,9 @@ fn a_two_percent_sigma_gradient_error_on_one_packed_ray_is_caught() {
     // ray's coordinates may be flagged, which also checks that the gradients land on the
     // right samples of the packed layout.
     let c = ordinary();
-    assert!(check(&c, &Config::default()).is_ok());
     let planted = Packed {
         plant: Some((2, 1.02)),
         ..ordinary()
     };
-    let span = c.offsets[2] as usize..c.offsets[3] as usize;
-    match check(&planted, &Config::default()) {
-        Err(Failure::Mismatch { worst, .. }) => {
-            assert!(!worst.is_empty());
-            for m in &worst {
-                assert!(span.contains(&m.index), "flagged {m:?} outside {span:?}");
-            }
-        }
-        other => panic!("planted error not caught: {other:?}"),
-    }
+    assert_caught(&c, &planted, &Config::default(), c.batch.span(2));
 }

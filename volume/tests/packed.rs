@@ -1,6 +1,9 @@
 //! Laws of packed compositing (`composite_packed` and its backward): it is the dense kernel
 //! applied to each ray's slice, so the comparisons here are bit for bit.
 
+mod common;
+
+use common::{flat_grads, output_grads, sample_arrays, PackedRays};
 use proptest::prelude::*;
 use volume::{
     composite, composite_backward, composite_packed, composite_packed_backward,
@@ -11,66 +14,42 @@ use volume::{
 /// A random batch of packed rays with per-ray backgrounds and output gradients.
 #[derive(Clone, Debug)]
 struct Packed {
-    offsets: Vec<u32>,
-    sigmas: Vec<f32>,
-    rgbs: Vec<f32>,
-    deltas: Vec<f32>,
-    t: Vec<f32>,
-    background: Vec<f32>,
-    grad_rgb: Vec<f32>,
-    grad_depth: Vec<f32>,
-    grad_opacity: Vec<f32>,
+    batch: PackedRays,
+    /// The output gradients, in the layout of [`output_grads`].
+    g: Vec<f32>,
 }
 
 impl Packed {
-    fn rays(&self) -> usize {
-        self.offsets.len() - 1
-    }
-    fn span(&self, r: usize) -> std::ops::Range<usize> {
-        self.offsets[r] as usize..self.offsets[r + 1] as usize
-    }
-    fn input(&self) -> PackedInput<'_> {
-        PackedInput::new(&self.offsets, &self.sigmas, &self.rgbs, &self.deltas)
-            .with_t(&self.t)
-            .with_ray_backgrounds(&self.background)
-    }
     fn grads(&self) -> CompositeGrads<'_> {
-        CompositeGrads {
-            rgb: &self.grad_rgb,
-            depth: Some(&self.grad_depth),
-            opacity: Some(&self.grad_opacity),
-        }
+        output_grads(&self.g, self.batch.rays())
     }
     /// Ray `r` alone, as a dense batch of one ray (`None` for an empty ray, which the dense
     /// API does not accept), truncated to its first `keep` samples.
     fn ray_alone(&self, r: usize, keep: usize) -> Option<CompositeInput<'_>> {
-        let s = self.span(r);
+        let b = &self.batch;
+        let s = b.span(r);
         let s = s.start..s.start + keep.min(s.len());
         if s.is_empty() {
             return None;
         }
         let bg = [
-            self.background[3 * r],
-            self.background[3 * r + 1],
-            self.background[3 * r + 2],
+            b.background[3 * r],
+            b.background[3 * r + 1],
+            b.background[3 * r + 2],
         ];
         Some(
             CompositeInput::new(
                 s.len(),
-                &self.sigmas[s.clone()],
-                &self.rgbs[3 * s.start..3 * s.end],
-                &self.deltas[s.clone()],
+                &b.sigmas[s.clone()],
+                &b.rgbs[3 * s.start..3 * s.end],
+                &b.deltas[s.clone()],
             )
-            .with_t(&self.t[s])
+            .with_t(&b.t[s])
             .with_background(bg),
         )
     }
     fn ray_grads(&self, r: usize) -> CompositeGrads<'_> {
-        CompositeGrads {
-            rgb: &self.grad_rgb[3 * r..3 * r + 3],
-            depth: Some(&self.grad_depth[r..r + 1]),
-            opacity: Some(&self.grad_opacity[r..r + 1]),
-        }
+        common::ray_grads(&self.grads(), r)
     }
 }
 
@@ -115,23 +94,20 @@ fn packed_with(lens: Vec<usize>) -> impl Strategy<Value = Packed> {
     }
     let n = *offsets.last().unwrap() as usize;
     (
-        proptest::collection::vec(sigma(), n),
-        proptest::collection::vec(0.0f32..1.0, 3 * n),
-        proptest::collection::vec(delta(), n),
-        proptest::collection::vec(0.0f32..6.0, n),
+        sample_arrays(sigma(), delta(), n),
         proptest::collection::vec(0.0f32..1.0, 3 * rays),
-        proptest::collection::vec(-1.0f32..1.0, 5 * rays),
+        flat_grads(rays),
     )
-        .prop_map(move |(sigmas, rgbs, deltas, t, background, g)| Packed {
-            offsets: offsets.clone(),
-            sigmas,
-            rgbs,
-            deltas,
-            t,
-            background,
-            grad_rgb: g[..3 * rays].to_vec(),
-            grad_depth: g[3 * rays..4 * rays].to_vec(),
-            grad_opacity: g[4 * rays..].to_vec(),
+        .prop_map(move |((sigmas, rgbs, deltas, t), background, g)| Packed {
+            batch: PackedRays {
+                offsets: offsets.clone(),
+                sigmas,
+                rgbs,
+                deltas,
+                t,
+                background,
+            },
+            g,
         })
 }
 
@@ -156,10 +132,10 @@ proptest! {
 
     #[test]
     fn equal_lengths_give_the_dense_bits((s, p) in equal(), eps in prop_oneof![Just(0.0f32), Just(1e-4f32), 1e-4f32..0.5]) {
-        let packed = p.input().with_early_stop(eps);
-        let dense = CompositeInput::new(s, &p.sigmas, &p.rgbs, &p.deltas)
-            .with_t(&p.t)
-            .with_ray_backgrounds(&p.background)
+        let packed = p.batch.input().with_early_stop(eps);
+        let dense = CompositeInput::new(s, &p.batch.sigmas, &p.batch.rgbs, &p.batch.deltas)
+            .with_t(&p.batch.t)
+            .with_ray_backgrounds(&p.batch.background)
             .with_early_stop(eps);
         let (a, b) = (composite_packed(&packed).unwrap(), composite(&dense).unwrap());
         prop_assert!(same_rendered(&a, &b), "{a:?}\n{b:?}");
@@ -172,23 +148,23 @@ proptest! {
         let (a, b) = (composite_packed(&packed).unwrap(), composite(&dense).unwrap());
         prop_assert!(a.depth.is_none());
         prop_assert!(same_rendered(&a, &b));
-        let g = CompositeGrads::rgb(&p.grad_rgb);
+        let g = CompositeGrads::rgb(p.grads().rgb);
         let (ga, gb) = (composite_packed_backward(&packed, &g).unwrap(), composite_backward(&dense, &g).unwrap());
         prop_assert!(same_grads(&ga, &gb));
     }
 
     #[test]
     fn each_ray_composites_as_if_alone(p in variable(), eps in prop_oneof![Just(0.0f32), 1e-4f32..0.5]) {
-        let input = p.input().with_early_stop(eps);
+        let input = p.batch.input().with_early_stop(eps);
         let out = composite_packed(&input).unwrap();
         let g = composite_packed_backward(&input, &p.grads()).unwrap();
         let depth = out.depth.as_ref().unwrap();
-        for r in 0..p.rays() {
-            let span = p.span(r);
+        for r in 0..p.batch.rays() {
+            let span = p.batch.span(r);
             match p.ray_alone(r, usize::MAX) {
                 None => {
                     // An empty ray shows its background, with opacity and depth 0.
-                    prop_assert_eq!(bits(&out.rgb[3 * r..3 * r + 3]), bits(&p.background[3 * r..3 * r + 3]));
+                    prop_assert_eq!(bits(&out.rgb[3 * r..3 * r + 3]), bits(&p.batch.background[3 * r..3 * r + 3]));
                     prop_assert_eq!(out.opacity[r].to_bits(), 0f32.to_bits());
                     prop_assert_eq!(depth[r].to_bits(), 0f32.to_bits());
                 }
@@ -208,20 +184,20 @@ proptest! {
 
     #[test]
     fn early_termination_equals_truncating_the_ray(p in variable(), eps in prop_oneof![Just(1e-4f32), 1e-4f32..0.5]) {
-        let input = p.input().with_early_stop(eps);
-        let rays = p.rays();
+        let input = p.batch.input().with_early_stop(eps);
+        let rays = p.batch.rays();
         let (mut rgb, mut depth, mut opacity, mut used) =
             (vec![9.0; 3 * rays], vec![9.0; rays], vec![9.0; rays], vec![999u32; rays]);
         composite_packed_into(&input, &mut rgb, Some(&mut depth), &mut opacity, Some(&mut used)).unwrap();
         prop_assert_eq!(&packed_samples_used(&input).unwrap(), &used);
         let g = composite_packed_backward(&input, &p.grads()).unwrap();
         for r in 0..rays {
-            let span = p.span(r);
+            let span = p.batch.span(r);
             let m = used[r] as usize;
             prop_assert!(m <= span.len());
             // `m` is the first sample with T_i < eps (or the ray's length).
             if !span.is_empty() {
-                let trans = transmittance(&p.sigmas[span.clone()], &p.deltas[span.clone()], span.len()).unwrap();
+                let trans = transmittance(&p.batch.sigmas[span.clone()], &p.batch.deltas[span.clone()], span.len()).unwrap();
                 prop_assert!(trans[..m].iter().all(|&t| t >= eps));
                 if m < span.len() {
                     prop_assert!(trans[m] < eps);
@@ -233,7 +209,7 @@ proptest! {
             // The ray truncated to `m` samples, without early termination, gives the same bits.
             match p.ray_alone(r, m) {
                 None => {
-                    prop_assert_eq!(bits(&rgb[3 * r..3 * r + 3]), bits(&p.background[3 * r..3 * r + 3]));
+                    prop_assert_eq!(bits(&rgb[3 * r..3 * r + 3]), bits(&p.batch.background[3 * r..3 * r + 3]));
                     prop_assert_eq!(opacity[r].to_bits(), 0);
                     prop_assert_eq!(depth[r].to_bits(), 0);
                 }
@@ -252,17 +228,17 @@ proptest! {
 
     #[test]
     fn without_early_termination_every_sample_is_used(p in variable()) {
-        let used = packed_samples_used(&p.input()).unwrap();
-        let lens: Vec<u32> = p.offsets.windows(2).map(|w| w[1] - w[0]).collect();
+        let used = packed_samples_used(&p.batch.input()).unwrap();
+        let lens: Vec<u32> = p.batch.offsets.windows(2).map(|w| w[1] - w[0]).collect();
         prop_assert_eq!(used, lens);
     }
 
     #[test]
     fn into_variants_and_thread_counts_give_the_same_bits(p in variable(), eps in prop_oneof![Just(0.0f32), 1e-4f32..0.5]) {
-        let input = p.input().with_early_stop(eps);
+        let input = p.batch.input().with_early_stop(eps);
         let out = composite_packed(&input).unwrap();
         let g = composite_packed_backward(&input, &p.grads()).unwrap();
-        let (rays, n) = (p.rays(), p.sigmas.len());
+        let (rays, n) = (p.batch.rays(), p.batch.sigmas.len());
         let (mut rgb, mut depth, mut op) = (vec![9.0; 3 * rays], vec![9.0; rays], vec![9.0; rays]);
         composite_packed_into(&input, &mut rgb, Some(&mut depth), &mut op, None).unwrap();
         let into = Rendered { rgb, depth: Some(depth), opacity: op };
@@ -287,7 +263,7 @@ proptest! {
     #[test]
     fn extreme_inputs_give_finite_forward_and_backward(p in variable()) {
         for eps in [0.0, 1e-4] {
-            let input = p.input().with_early_stop(eps);
+            let input = p.batch.input().with_early_stop(eps);
             let out = composite_packed(&input).unwrap();
             prop_assert!(out.rgb.iter().chain(&out.opacity).chain(out.depth.as_ref().unwrap()).all(|x| x.is_finite()));
             prop_assert!(out.opacity.iter().all(|&a| (0.0..=1.0).contains(&a)));

@@ -1,5 +1,8 @@
 //! Laws of compositing, checked on random batches against the `f64` reference.
 
+mod common;
+
+use common::{flat_grads, output_grads, sample_arrays};
 use proptest::prelude::*;
 use volume::{
     composite, composite_backward, composite_into, reference, render_weight_from_density,
@@ -15,9 +18,8 @@ struct Batch {
     deltas: Vec<f32>,
     t: Vec<f32>,
     background: [f32; 3],
-    grad_rgb: Vec<f32>,
-    grad_depth: Vec<f32>,
-    grad_opacity: Vec<f32>,
+    /// The output gradients, in the layout of [`output_grads`].
+    g: Vec<f32>,
 }
 
 impl Batch {
@@ -28,11 +30,7 @@ impl Batch {
         self.input().with_background(self.background)
     }
     fn grads(&self) -> CompositeGrads<'_> {
-        CompositeGrads {
-            rgb: &self.grad_rgb,
-            depth: Some(&self.grad_depth),
-            opacity: Some(&self.grad_opacity),
-        }
+        output_grads(&self.g, self.sigmas.len() / self.samples)
     }
 }
 
@@ -59,23 +57,18 @@ fn batch_with(
     (1usize..6, 1usize..40).prop_flat_map(move |(rays, samples)| {
         let n = rays * samples;
         (
-            proptest::collection::vec(sigma.clone(), n),
-            proptest::collection::vec(0.0f32..1.0, 3 * n),
-            proptest::collection::vec(delta.clone(), n),
-            proptest::collection::vec(0.0f32..6.0, n),
+            sample_arrays(sigma.clone(), delta.clone(), n),
             prop::array::uniform3(0.0f32..1.0),
-            proptest::collection::vec(-1.0f32..1.0, 5 * rays),
+            flat_grads(rays),
         )
-            .prop_map(move |(sigmas, rgbs, deltas, t, background, g)| Batch {
+            .prop_map(move |((sigmas, rgbs, deltas, t), background, g)| Batch {
                 samples,
                 sigmas,
                 rgbs,
                 deltas,
                 t,
                 background,
-                grad_rgb: g[..3 * rays].to_vec(),
-                grad_depth: g[3 * rays..4 * rays].to_vec(),
-                grad_opacity: g[4 * rays..].to_vec(),
+                g,
             })
     })
 }
