@@ -10,9 +10,9 @@ use scene::{load_blender, load_blender_split, load_npz, Background, BlenderOptio
 #[test]
 fn blender_at_half_size_gives_the_npz_rays_and_pixels() {
     let name = "blender_at_half_size_gives_the_npz_rays_and_pixels";
-    let (Some(dir), Some(_)) = (
+    let (Some(dir), Some(lego)) = (
         data_dir(name, "lego_200x200.npz"),
-        data_dir(name, "nerf_synthetic/lego/transforms_train.json"),
+        lego_dir(name, "transforms_train.json"),
     ) else {
         return;
     };
@@ -22,7 +22,7 @@ fn blender_at_half_size_gives_the_npz_rays_and_pixels() {
         max_frames: Some(2),
         background: Background::Black,
     };
-    let bl = load_blender_split(dir.join("nerf_synthetic/lego"), "train", &opts).unwrap();
+    let bl = load_blender_split(lego, "train", &opts).unwrap();
     assert_eq!((bl.len(), bl.width(), bl.height()), (2, 200, 200));
 
     let (ka, kb) = (npz.train.intrinsics(), bl.intrinsics());
@@ -66,11 +66,7 @@ fn blender_at_half_size_gives_the_npz_rays_and_pixels() {
         .map(|(a, b)| (a - b).abs() as f64)
         .sum::<f64>()
         / ia.len() as f64;
-    let max_abs = ia
-        .iter()
-        .zip(ib)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0f32, f32::max);
+    let max_abs = max_abs_diff(ia, ib);
     println!("view 0 pixels: mean |npz - blender| = {mean_abs:.5}, max = {max_abs:.4}");
     // Measured: mean 0.00024, max 0.0020 (= 0.5 / 255, the npz's u8 rounding).
     assert!(mean_abs < 0.002, "mean abs pixel difference {mean_abs}");
@@ -80,10 +76,9 @@ fn blender_at_half_size_gives_the_npz_rays_and_pixels() {
 #[test]
 fn blender_dataset_has_val_and_background_option() {
     let name = "blender_dataset_has_val_and_background_option";
-    let Some(dir) = data_dir(name, "nerf_synthetic/lego/transforms_val.json") else {
+    let Some(lego) = lego_dir(name, "transforms_val.json") else {
         return;
     };
-    let lego = dir.join("nerf_synthetic/lego");
     let black = BlenderOptions {
         downscale: 4,
         max_frames: Some(1),
@@ -199,33 +194,16 @@ fn frame_with_missing_image_is_named() {
 fn indivisible_size_and_zero_factor_are_refused() {
     let tmp = tempfile::tempdir().unwrap();
     tiny_blender(tmp.path());
-    let err = load_blender(
-        tmp.path(),
-        &BlenderOptions {
-            downscale: 3,
+    let err_at = |downscale| {
+        let opts = BlenderOptions {
+            downscale,
             ..Default::default()
-        },
-    )
-    .unwrap_err();
-    assert!(
-        matches!(
-            err,
-            Error::ImageSize {
-                width: 4,
-                height: 2,
-                ..
-            }
-        ),
-        "{err:?}"
-    );
-    let err = load_blender(
-        tmp.path(),
-        &BlenderOptions {
-            downscale: 0,
-            ..Default::default()
-        },
-    )
-    .unwrap_err();
+        };
+        load_blender(tmp.path(), &opts).unwrap_err()
+    };
+    let err = err_at(3);
+    assert!(is_image_size(&err, 4, 2), "{err:?}");
+    let err = err_at(0);
     assert!(matches!(err, Error::InvalidDownscale(0)), "{err:?}");
 }
 

@@ -41,47 +41,48 @@ fn assert_close(got: &[f32], want: &[f32]) {
     }
 }
 
+/// Asserts that the first of `d`'s notes passes `ok`.
+fn assert_first_note(d: &scene::Dataset, ok: impl Fn(&str) -> bool) {
+    assert!(ok(&d.notes[0]), "{:?}", d.notes);
+}
+
+/// Loads the one frame `bytes` on `background` ([`load_on`]), checks its colours against
+/// `want` within 1e-6 and returns the dataset (for its notes).
+fn load_close(bytes: &[u8], background: Background, want: &[f32]) -> scene::Dataset {
+    let d = load_on(bytes, background);
+    assert_close(d.train.image(0), want);
+    d
+}
+
 #[test]
 fn sixteen_bit_samples_are_divided_by_65535() {
     let img = D::ImageRgb16(B::from_fn(2, 2, |x, _| Rgb([9000 * x as u16, 65535, 0])));
-    let d = load_on(&png_of(&img), Background::Black);
     // 9000 / 65535 = 0.137331...
     let v = 9000.0 / 65535.0;
-    assert_close(
-        d.train.image(0),
-        &[0., 1., 0., v, 1., 0., 0., 1., 0., v, 1., 0.],
-    );
+    let want = [0., 1., 0., v, 1., 0., 0., 1., 0., v, 1., 0.];
+    let d = load_close(&png_of(&img), Background::Black, &want);
     assert_eq!(d.notes.len(), 1);
-    assert!(
-        d.notes[0].ends_with("f.png: converted 16-bit RGB to RGB (samples / 65535)"),
-        "{:?}",
-        d.notes
-    );
+    assert_first_note(&d, |n| {
+        n.ends_with("f.png: converted 16-bit RGB to RGB (samples / 65535)")
+    });
 }
 
 #[test]
 fn palette_indices_are_expanded_to_their_colours() {
-    let d = load_on(&palette_png(), Background::Black);
     let (r, b) = ([1., 0., 0.], [0., 0., 1.]);
-    assert_close(d.train.image(0), &[r, b, b, r].concat());
-    assert!(
-        d.notes[0].ends_with("converted 8-bit palette RGB to RGB (palette expanded)"),
-        "{:?}",
-        d.notes
-    );
+    let d = load_close(&palette_png(), Background::Black, &[r, b, b, r].concat());
+    assert_first_note(&d, |n| {
+        n.ends_with("converted 8-bit palette RGB to RGB (palette expanded)")
+    });
 }
 
 #[test]
 fn gray_is_copied_to_the_three_channels() {
     let img = D::ImageLuma8(B::from_fn(2, 2, |x, y| Luma([60 * (x + 2 * y) as u8])));
-    let d = load_on(&png_of(&img), Background::Black);
     let g = |k: f32| [60.0 * k / 255.0; 3];
-    assert_close(d.train.image(0), &[g(0.), g(1.), g(2.), g(3.)].concat());
-    assert!(
-        d.notes[0].contains("gray copied to R, G and B"),
-        "{:?}",
-        d.notes
-    );
+    let want = [g(0.), g(1.), g(2.), g(3.)].concat();
+    let d = load_close(&png_of(&img), Background::Black, &want);
+    assert_first_note(&d, |n| n.contains("gray copied to R, G and B"));
 }
 
 #[test]
@@ -89,32 +90,21 @@ fn alpha_is_composited_on_the_chosen_background() {
     // gray 60, alpha 128: on black 60/255 * 128/255; on white that + (1 - 128/255).
     let img = D::ImageLumaA8(B::from_fn(2, 2, |_, _| LumaA([60, 128])));
     let (c, a) = (60.0 / 255.0, 128.0 / 255.0);
-    let black = load_on(&png_of(&img), Background::Black);
-    assert_close(black.train.image(0), &[c * a; 12]);
-    let white = load_on(&png_of(&img), Background::White);
-    assert_close(white.train.image(0), &[c * a + 1.0 - a; 12]);
-    assert!(
-        white.notes[0].ends_with(
-            "converted 8-bit grayscale+alpha to RGB (gray copied to R, G and B, alpha composited on white)"
-        ),
-        "{:?}",
-        white.notes
-    );
+    load_close(&png_of(&img), Background::Black, &[c * a; 12]);
+    let white = load_close(&png_of(&img), Background::White, &[c * a + 1.0 - a; 12]);
+    assert_first_note(&white, |n| {
+        n.ends_with("converted 8-bit grayscale+alpha to RGB (gray copied to R, G and B, alpha composited on white)")
+    });
     // RGBA: (200, 0, 100) at alpha 51 = 0.2 on white: 0.2 * 200/255 + 0.8 = 0.95686...
     let img = D::ImageRgba8(B::from_fn(2, 2, |_, _| Rgba([200, 0, 100, 51])));
-    let d = load_on(&png_of(&img), Background::White);
     let a = 51.0 / 255.0;
     let px = [
         a * 200.0 / 255.0 + 1.0 - a,
         1.0 - a,
         a * 100.0 / 255.0 + 1.0 - a,
     ];
-    assert_close(d.train.image(0), &[px; 4].concat());
-    assert!(
-        d.notes[0].contains("converted 8-bit RGBA to RGB"),
-        "{:?}",
-        d.notes
-    );
+    let d = load_close(&png_of(&img), Background::White, &[px; 4].concat());
+    assert_first_note(&d, |n| n.contains("converted 8-bit RGBA to RGB"));
 }
 
 #[test]

@@ -273,17 +273,7 @@ fn camera_angles_and_frame_intrinsics_are_accepted() {
         },
     )
     .unwrap_err();
-    assert!(
-        matches!(
-            err,
-            Error::ImageSize {
-                width: 4,
-                height: 3,
-                ..
-            }
-        ),
-        "{err:?}"
-    );
+    assert!(is_image_size(&err, 4, 3), "{err:?}");
 }
 
 #[test]
@@ -402,17 +392,7 @@ fn bad_poses_counts_and_images_are_errors() {
     let mut t = good.clone();
     t["w"] = json!(5);
     let err = load_err(&t, &opts);
-    assert!(
-        matches!(
-            err,
-            Error::ImageSize {
-                width: 4,
-                height: 3,
-                ..
-            }
-        ),
-        "{err:?}"
-    );
+    assert!(is_image_size(&err, 4, 3), "{err:?}");
     assert!(err.to_string().contains("f0.png"), "{err}");
     // A missing image (no file with any of the tried extensions).
     let mut t = good.clone();
@@ -593,10 +573,9 @@ fn load_dispatches_the_real_data() {
     };
     let d = load(dir.join("lego_200x200.npz"), &LoadOptions::default()).unwrap();
     assert_eq!((d.train.len(), d.train.width()), (100, 200));
-    let Some(_) = data_dir(name, "nerf_synthetic/lego/transforms_train.json") else {
+    let Some(lego) = lego_dir(name, "transforms_train.json") else {
         return;
     };
-    let lego = dir.join("nerf_synthetic/lego");
     let opts = LoadOptions {
         downscale: 8,
         max_frames: Some(2),
@@ -625,12 +604,7 @@ fn load_dispatches_the_real_data() {
         let val = d.val.as_ref().unwrap();
         assert_eq!(val.poses()[1], all.poses()[8]);
         assert_eq!(d.train.poses()[0], all.poses()[1]);
-        let diff = val
-            .image(1)
-            .iter()
-            .zip(all.image(8))
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0f32, f32::max);
+        let diff = max_abs_diff(val.image(1), all.image(8));
         assert!(diff < 1e-6, "{diff}");
     }
 }
@@ -646,17 +620,7 @@ fn size_from_the_first_frame_names_both_files_and_a_text_first_frame_is_not_an_i
     png(&d.join("images/f0.png"), 8, 3, 0, false);
     let json = write(d, &t);
     let err = load_ngp(&json, &no_holdout()).unwrap_err();
-    assert!(
-        matches!(
-            err,
-            Error::ImageSize {
-                width: 4,
-                height: 3,
-                ..
-            }
-        ),
-        "{err}"
-    );
+    assert!(is_image_size(&err, 4, 3), "{err}");
     let msg = err.to_string();
     assert!(
         msg.contains("f1.png: image is 4x3, but the first train frame"),

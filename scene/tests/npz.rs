@@ -5,7 +5,28 @@ mod common;
 use common::*;
 use scene::{load_npz, Error};
 use test_support::npy::{npy, npy_f64};
-use test_support::npz::{pose_at, tiny_npz_members, with_member, write_npz};
+use test_support::npz::{
+    pose_at, tiny_npz_members, with_member, without_member, write_npz, Member,
+};
+
+/// The members of a tiny npz of `n` train views ([`tiny_npz_members`]) with member `key`
+/// replaced by `bytes`.
+fn tiny_with(n: usize, key: &str, bytes: Vec<u8>) -> Vec<Member> {
+    with_member(tiny_npz_members(n), key, bytes)
+}
+
+/// The camera-to-worlds of `n` views, [`pose_at`]`(i)` for view `i`, concatenated.
+fn poses(n: usize) -> Vec<f64> {
+    (0..n).flat_map(|i| pose_at(i as f64)).collect()
+}
+
+/// Writes `members` as the npz `name` in a fresh folder and returns the error of loading it.
+fn load_err(name: &str, members: &[Member]) -> Error {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = tmp.path().join(name);
+    write_npz(&p, members);
+    load_npz(&p).unwrap_err()
+}
 
 #[test]
 fn real_npz_has_the_course_shapes_and_values() {
@@ -68,15 +89,11 @@ fn tiny_npz_loads_with_values_divided_by_255() {
 fn f32_poses_and_focal_are_accepted() {
     let tmp = tempfile::tempdir().unwrap();
     let p = tmp.path().join("f32.npz");
-    let poses: Vec<u8> = (0..3)
-        .flat_map(|i| pose_at(i as f64))
+    let poses: Vec<u8> = poses(3)
+        .into_iter()
         .flat_map(|x| (x as f32).to_le_bytes())
         .collect();
-    let m = with_member(
-        tiny_npz_members(3),
-        "c2ws_train",
-        npy("<f4", &[3, 4, 4], &poses),
-    );
+    let m = tiny_with(3, "c2ws_train", npy("<f4", &[3, 4, 4], &poses));
     let m = with_member(m, "focal", npy("<f4", &[], &3.5f32.to_le_bytes()));
     write_npz(&p, &m);
     let d = load_npz(&p).unwrap();
@@ -105,12 +122,7 @@ fn missing_file_is_an_io_error() {
 
 #[test]
 fn missing_key_is_named() {
-    let tmp = tempfile::tempdir().unwrap();
-    let p = tmp.path().join("nofocal.npz");
-    let mut m = tiny_npz_members(3);
-    m.retain(|(n, _)| *n != "focal");
-    write_npz(&p, &m);
-    let err = load_npz(&p).unwrap_err();
+    let err = load_err("nofocal.npz", &without_member(tiny_npz_members(3), "focal"));
     assert!(
         matches!(&err, Error::MissingKey { key, .. } if key == "focal"),
         "{err:?}"
@@ -123,15 +135,8 @@ fn missing_key_is_named() {
 
 #[test]
 fn wrong_dtype_is_refused_by_name() {
-    let tmp = tempfile::tempdir().unwrap();
-    let p = tmp.path().join("int_poses.npz");
-    let m = with_member(
-        tiny_npz_members(3),
-        "c2ws_train",
-        npy("<i8", &[3, 4, 4], &[0u8; 3 * 16 * 8]),
-    );
-    write_npz(&p, &m);
-    let err = load_npz(&p).unwrap_err();
+    let poses = npy("<i8", &[3, 4, 4], &[0u8; 3 * 16 * 8]);
+    let err = load_err("int_poses.npz", &tiny_with(3, "c2ws_train", poses));
     assert!(
         matches!(&err, Error::Dtype { key, found, .. } if key == "c2ws_train" && found == "<i8"),
         "{err:?}"
@@ -140,15 +145,8 @@ fn wrong_dtype_is_refused_by_name() {
 
 #[test]
 fn wrong_image_shape_is_refused() {
-    let tmp = tempfile::tempdir().unwrap();
-    let p = tmp.path().join("rgba.npz");
-    let m = with_member(
-        tiny_npz_members(3),
-        "images_train",
-        npy("|u1", &[3, 2, 2, 4], &[0u8; 48]),
-    );
-    write_npz(&p, &m);
-    let err = load_npz(&p).unwrap_err();
+    let images = npy("|u1", &[3, 2, 2, 4], &[0u8; 48]);
+    let err = load_err("rgba.npz", &tiny_with(3, "images_train", images));
     assert!(
         matches!(&err, Error::Shape { key, found, .. } if key == "images_train" && found == &[3, 2, 2, 4]),
         "{err:?}"
@@ -157,16 +155,8 @@ fn wrong_image_shape_is_refused() {
 
 #[test]
 fn image_and_pose_counts_must_agree() {
-    let tmp = tempfile::tempdir().unwrap();
-    let p = tmp.path().join("count.npz");
-    let poses: Vec<f64> = (0..4).flat_map(|i| pose_at(i as f64)).collect();
-    let m = with_member(
-        tiny_npz_members(3),
-        "c2ws_train",
-        npy_f64(&[4, 4, 4], &poses),
-    );
-    write_npz(&p, &m);
-    let err = load_npz(&p).unwrap_err();
+    let poses = npy_f64(&[4, 4, 4], &poses(4));
+    let err = load_err("count.npz", &tiny_with(3, "c2ws_train", poses));
     assert!(
         matches!(&err, Error::CountMismatch { split, images: 3, poses: 4, .. } if split == "train"),
         "{err:?}"
@@ -175,17 +165,10 @@ fn image_and_pose_counts_must_agree() {
 
 #[test]
 fn nan_pose_is_refused_with_its_index() {
-    let tmp = tempfile::tempdir().unwrap();
-    let p = tmp.path().join("nan.npz");
-    let mut poses: Vec<f64> = (0..3).flat_map(|i| pose_at(i as f64)).collect();
+    let mut poses = poses(3);
     poses[16 + 5] = f64::NAN; // pose 1, R[1][1]
-    let m = with_member(
-        tiny_npz_members(3),
-        "c2ws_train",
-        npy_f64(&[3, 4, 4], &poses),
-    );
-    write_npz(&p, &m);
-    let err = load_npz(&p).unwrap_err();
+    let poses = npy_f64(&[3, 4, 4], &poses);
+    let err = load_err("nan.npz", &tiny_with(3, "c2ws_train", poses));
     assert!(
         matches!(&err, Error::Pose { index: 1, what, .. } if what == "c2ws_train"),
         "{err:?}"
@@ -194,40 +177,25 @@ fn nan_pose_is_refused_with_its_index() {
 
 #[test]
 fn non_rigid_pose_is_refused_with_its_index() {
-    let tmp = tempfile::tempdir().unwrap();
-    let p = tmp.path().join("scaled.npz");
-    let mut poses: Vec<f64> = (0..3).flat_map(|i| pose_at(i as f64)).collect();
+    let mut poses = poses(3);
     poses[32] = 2.0; // pose 2, R[0][0]: a scale, not a rotation
-    let m = with_member(
-        tiny_npz_members(3),
-        "c2ws_train",
-        npy_f64(&[3, 4, 4], &poses),
-    );
-    write_npz(&p, &m);
-    let err = load_npz(&p).unwrap_err();
+    let poses = npy_f64(&[3, 4, 4], &poses);
+    let err = load_err("scaled.npz", &tiny_with(3, "c2ws_train", poses));
     assert!(matches!(&err, Error::Pose { index: 2, .. }), "{err:?}");
 }
 
 #[test]
 fn non_positive_focal_is_refused() {
-    let tmp = tempfile::tempdir().unwrap();
-    let p = tmp.path().join("focal.npz");
-    let m = with_member(tiny_npz_members(3), "focal", npy_f64(&[], &[-1.0]));
-    write_npz(&p, &m);
-    let err = load_npz(&p).unwrap_err();
+    let err = load_err("focal.npz", &tiny_with(3, "focal", npy_f64(&[], &[-1.0])));
     assert!(matches!(&err, Error::Intrinsics { .. }), "{err:?}");
     assert!(err.to_string().contains("-1"), "{err}");
 }
 
 #[test]
 fn truncated_array_data_is_an_npy_error() {
-    let tmp = tempfile::tempdir().unwrap();
-    let p = tmp.path().join("short.npz");
     let mut bytes = npy_f64(&[3, 4, 4], &[0.0; 48]);
     bytes.truncate(bytes.len() - 8);
-    let m = with_member(tiny_npz_members(3), "c2ws_train", bytes);
-    write_npz(&p, &m);
-    let err = load_npz(&p).unwrap_err();
+    let err = load_err("short.npz", &tiny_with(3, "c2ws_train", bytes));
     assert!(
         matches!(&err, Error::Npy { key, .. } if key == "c2ws_train"),
         "{err:?}"
@@ -237,15 +205,8 @@ fn truncated_array_data_is_an_npy_error() {
 #[test]
 fn absurd_shape_is_refused_from_the_header_before_allocating() {
     // A header claiming 10^6 x 10^6 x 3 bytes (3 TB) over 48 bytes of data.
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("absurd.npz");
-    let members = with_member(
-        tiny_npz_members(1),
-        "images_train",
-        npy("|u1", &[1, 1_000_000, 1_000_000, 3], &[0; 48]),
-    );
-    write_npz(&path, &members);
-    let err = load_npz(&path).unwrap_err();
+    let images = npy("|u1", &[1, 1_000_000, 1_000_000, 3], &[0; 48]);
+    let err = load_err("absurd.npz", &tiny_with(1, "images_train", images));
     assert!(matches!(err, Error::Npy { .. }), "{err}");
     assert!(
         err.to_string()
@@ -256,15 +217,8 @@ fn absurd_shape_is_refused_from_the_header_before_allocating() {
 
 #[test]
 fn shape_whose_element_count_overflows_is_refused() {
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("overflow.npz");
     let big = 1usize << 32;
-    let members = with_member(
-        tiny_npz_members(1),
-        "images_train",
-        npy("|u1", &[big, big, big, 3], &[0; 48]),
-    );
-    write_npz(&path, &members);
-    let err = load_npz(&path).unwrap_err().to_string();
+    let images = npy("|u1", &[big, big, big, 3], &[0; 48]);
+    let err = load_err("overflow.npz", &tiny_with(1, "images_train", images)).to_string();
     assert!(err.contains("more elements than memory can hold"), "{err}");
 }

@@ -1,7 +1,10 @@
-//! Shared helpers: locating the real data (the npz / PNG fixture writers are `test_support`'s).
+//! Shared helpers: locating the real data, comparing pixels, matching errors (the npz / PNG
+//! fixture writers are `test_support`'s).
 #![allow(dead_code)]
 
 use std::path::PathBuf;
+
+use scene::Error;
 
 /// The shared data folder (`NERF_DATA_DIR`, default the workspace's `../shared/data`) if it
 /// holds `needed`; otherwise prints "SKIPPED ..." and returns `None`, or panics when
@@ -21,4 +24,23 @@ pub fn data_dir(test: &str, needed: &str) -> Option<PathBuf> {
     }
     println!("SKIPPED {msg}");
     None
+}
+
+/// The real Blender lego scene, `nerf_synthetic/lego` of the [`data_dir`], if it holds
+/// `file`; otherwise as [`data_dir`] (skipped or a panic).
+pub fn lego_dir(test: &str, file: &str) -> Option<PathBuf> {
+    data_dir(test, &format!("nerf_synthetic/lego/{file}")).map(|d| d.join("nerf_synthetic/lego"))
+}
+
+/// The largest `|a_i - b_i|` over the pairs of `a` and `b` (0 when empty).
+pub fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0f32, f32::max)
+}
+
+/// Whether `err` is an [`Error::ImageSize`] refusing an image of `width` x `height` pixels.
+pub fn is_image_size(err: &Error, width: u32, height: u32) -> bool {
+    matches!(err, Error::ImageSize { width: w, height: h, .. } if (*w, *h) == (width, height))
 }
