@@ -61,38 +61,26 @@ pub fn importance<R: Rng + ?Sized>(
     coarse.validate()?;
     let s = coarse.n_samples;
     check_weights(weights, coarse.n_rays * s)?;
-    let mut edges = vec![0.0f32; s + 1];
-    let mut scratch = Scratch::new(s);
-    let len = coarse
-        .n_rays
-        .checked_mul(n_fine)
-        .ok_or(Error::ShapeTooLarge {
+    if coarse.n_rays.checked_mul(n_fine).is_none() {
+        return Err(Error::ShapeTooLarge {
             n_rays: coarse.n_rays,
             n_samples: n_fine,
-        })?;
-    let mut t = vec![0.0f32; len];
-    let mut deltas = vec![0.0f32; len];
-    for ray in 0..coarse.n_rays {
-        let ct = coarse.ray_t(ray)?;
-        edges[..s].copy_from_slice(ct);
-        edges[s] = ct[s - 1] + coarse.ray_deltas(ray)?[s - 1];
-        let out = ray * n_fine..(ray + 1) * n_fine;
-        sample_ray(
-            &edges,
-            &weights[ray * s..(ray + 1) * s],
-            &mut scratch,
-            mode,
-            rng,
-            &mut t[out.clone()],
-            &mut deltas[out],
-        );
+        });
     }
-    Ok(Samples {
-        n_rays: coarse.n_rays,
-        n_samples: n_fine,
-        t,
-        deltas,
-    })
+    sample_rays(
+        coarse.n_rays,
+        s,
+        n_fine,
+        weights,
+        mode,
+        rng,
+        |ray, edges| {
+            let ct = coarse.ray_t(ray)?;
+            edges[..s].copy_from_slice(ct);
+            edges[s] = ct[s - 1] + coarse.ray_deltas(ray)?[s - 1];
+            Ok(())
+        },
+    )
 }
 
 /// Inverse-CDF sampling of a piecewise-constant pdf given by bin edges and weights.
@@ -148,13 +136,35 @@ pub fn sample_pdf<R: Rng + ?Sized>(
     check_finite("edges", edges)?;
     check_sorted_rows("edges", edges, n_bins + 1)?;
     check_weights(weights, n * n_bins)?;
+    sample_rays(n, n_bins, n_new, weights, mode, rng, |ray, ray_edges| {
+        ray_edges.copy_from_slice(&edges[ray * (n_bins + 1)..(ray + 1) * (n_bins + 1)]);
+        Ok(())
+    })
+}
+
+/// [`sample_ray`] over `n_rays` rays of `n_bins` bins (validated input): `n_new` samples per
+/// ray, ray `r`'s bin edges ([n_bins + 1]) written by `ray_edges(r, edges)`, its weights
+/// `weights[r * n_bins..(r + 1) * n_bins]`. Returns [`Samples`] [n_rays, n_new].
+///
+/// Errors: those of `ray_edges`.
+fn sample_rays<R: Rng + ?Sized>(
+    n_rays: usize,
+    n_bins: usize,
+    n_new: usize,
+    weights: &[f32],
+    mode: Mode,
+    rng: &mut R,
+    mut ray_edges: impl FnMut(usize, &mut [f32]) -> Result<(), Error>,
+) -> Result<Samples, Error> {
+    let mut edges = vec![0.0f32; n_bins + 1];
     let mut scratch = Scratch::new(n_bins);
-    let mut t = vec![0.0f32; n * n_new];
-    let mut deltas = vec![0.0f32; n * n_new];
-    for ray in 0..n {
+    let mut t = vec![0.0f32; n_rays * n_new];
+    let mut deltas = vec![0.0f32; n_rays * n_new];
+    for ray in 0..n_rays {
+        ray_edges(ray, &mut edges)?;
         let out = ray * n_new..(ray + 1) * n_new;
         sample_ray(
-            &edges[ray * (n_bins + 1)..(ray + 1) * (n_bins + 1)],
+            &edges,
             &weights[ray * n_bins..(ray + 1) * n_bins],
             &mut scratch,
             mode,
@@ -164,7 +174,7 @@ pub fn sample_pdf<R: Rng + ?Sized>(
         );
     }
     Ok(Samples {
-        n_rays: n,
+        n_rays,
         n_samples: n_new,
         t,
         deltas,
