@@ -2,22 +2,15 @@
 //! candidate, its independence of the thread count; packed points and directions; the grid's
 //! dilation, multi-point queries and the guarantee that a thin dense structure is not culled.
 
+mod common;
 #[path = "old_march/mod.rs"]
 mod old_march;
 
 use camera::Aabb;
+use common::{cube, jittered, occupied_candidates, rng};
 use old_march::march_serial;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use rand::Rng;
 use sampling::{march, points_packed, Error, MarchConfig, OccupancyGrid, PackedSamples};
-
-fn rng(seed: u64) -> ChaCha8Rng {
-    ChaCha8Rng::seed_from_u64(seed)
-}
-
-fn cube() -> Aabb {
-    Aabb::new([-1.0; 3], [1.0; 3]).unwrap()
-}
 
 /// Bitwise equality of two packed sample sets (f32 `==` would take -0 for 0).
 fn assert_same(a: &PackedSamples, b: &PackedSamples, what: &str) {
@@ -58,13 +51,9 @@ fn rays(n: usize, dist: f32, faces: usize, seed: u64) -> (Vec<f32>, Vec<f32>) {
     (o, d)
 }
 
-/// Each cell dense with probability `p`.
+/// Each cell dense (density 1) with probability `p`.
 fn random_grid(r: usize, p: f64, seed: u64) -> OccupancyGrid {
-    let mut g = rng(seed);
-    let d = (0..r * r * r)
-        .map(|_| if g.gen_bool(p) { 1.0 } else { 0.0 })
-        .collect();
-    OccupancyGrid::from_densities(cube(), r, d, 0.1).unwrap()
+    common::random_grid(r, p, seed, |_| 1.0)
 }
 
 /// Testing every candidate `t_k` with the grid's own cell rule (no skipping at all).
@@ -86,14 +75,7 @@ fn march_every_candidate(
     {
         let (o, d) = ([o[0], o[1], o[2]], [d[0], d[1], d[2]]);
         if let Ok(Some(hit)) = grid.aabb().intersect(o, d) {
-            let (t_lo, t_hi) = (hit.t_near.max(cfg.near), hit.t_far.min(cfg.far));
-            let mut k = 0u64;
-            let mut kept = 0;
-            while t_lo < t_hi && kept < cfg.max_samples_per_ray {
-                let t = t_lo + (k as f32 + us[ray]) * cfg.step;
-                if t >= t_hi {
-                    break;
-                }
+            let kept = occupied_candidates(hit.t_near, hit.t_far, us[ray], cfg, |t| {
                 let ijk: [usize; 3] = std::array::from_fn(|a| {
                     let f = (o[a] + t * d[a] - min[a]) * inv[a];
                     if f > 0.0 {
@@ -103,14 +85,12 @@ fn march_every_candidate(
                     }
                 });
                 let cell = ((ijk[0] * r + ijk[1]) * r + ijk[2]) as u32;
-                if grid.is_cell_occupied(cell).unwrap() {
-                    out.t.push(t);
-                    out.deltas.push(cfg.step);
-                    out.ray_indices.push(ray as u32);
-                    kept += 1;
-                }
-                k += 1;
-            }
+                grid.is_cell_occupied(cell).unwrap()
+            });
+            out.deltas.extend(std::iter::repeat_n(cfg.step, kept.len()));
+            out.ray_indices
+                .extend(std::iter::repeat_n(ray as u32, kept.len()));
+            out.t.extend(kept);
         }
         out.ray_offsets.push(out.t.len() as u32);
     }
@@ -179,10 +159,7 @@ fn march_equals_testing_every_candidate_even_from_far_origins() {
     for (case, dist) in [3.0f32, 40.0, 900.0].into_iter().enumerate() {
         let grid = random_grid(13, 0.4, case as u64);
         let (o, d) = rays(400, dist, 13, 7 + case as u64);
-        let cfg = MarchConfig {
-            jitter: true,
-            ..MarchConfig::new(0.0, 2.0 * dist + 4.0, 0.01)
-        };
+        let cfg = jittered(0.0, 2.0 * dist + 4.0, 0.01);
         let n = o.len() / 3;
         let new = march(&o, &d, &grid, &cfg, &mut rng(3)).unwrap();
         let every = march_every_candidate(&o, &d, &grid, &cfg, &jitter_draws(n, 3, true));
@@ -277,10 +254,7 @@ fn march_equals_testing_every_candidate_when_candidates_fall_within_rounding_of_
 fn march_does_not_depend_on_the_thread_count() {
     let grid = random_grid(20, 0.2, 4);
     let (o, d) = rays(2000, 3.0, 20, 8);
-    let cfg = MarchConfig {
-        jitter: true,
-        ..MarchConfig::new(0.0, 6.0, 0.01)
-    };
+    let cfg = jittered(0.0, 6.0, 0.01);
     let run = |threads: usize| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -299,10 +273,7 @@ fn march_does_not_depend_on_the_thread_count() {
 fn march_draws_one_offset_per_ray_from_the_rng() {
     let grid = random_grid(4, 0.5, 0);
     let (o, d) = rays(37, 3.0, 4, 1);
-    let cfg = MarchConfig {
-        jitter: true,
-        ..MarchConfig::new(0.0, 6.0, 0.1)
-    };
+    let cfg = jittered(0.0, 6.0, 0.1);
     let mut a = rng(5);
     march(&o, &d, &grid, &cfg, &mut a).unwrap();
     let mut b = rng(5);

@@ -2,24 +2,18 @@
 //! rays through one occupied cell, uniform marching on an all-occupied grid, the empty-cell
 //! skipping against a brute-force reference, and seeded determinism.
 
+mod common;
+
 use approx::assert_abs_diff_eq;
 use camera::Aabb;
+use common::{cube, jittered, occupied_candidates, rng};
 use proptest::prelude::*;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use rand::Rng;
 use sampling::{
     march, ray_aabb, stratified, Bounds, Error, MarchConfig, Mode, OccupancyGrid, PackedSamples,
 };
 
 // ---------------------------------------------------------------- helpers and generators
-
-fn rng(seed: u64) -> ChaCha8Rng {
-    ChaCha8Rng::seed_from_u64(seed)
-}
-
-fn cube() -> Aabb {
-    Aabb::new([-1.0; 3], [1.0; 3]).unwrap()
-}
 
 /// Flat index of cell (ix, iy, iz), x slowest (the grid's documented order).
 fn flat(r: usize, [i, j, k]: [usize; 3]) -> usize {
@@ -51,22 +45,11 @@ fn march_reference(
     for (r, hit) in hits.iter().enumerate() {
         let u = if cfg.jitter { rng.gen::<f32>() } else { 0.5 };
         if let Some(h) = hit {
-            let (t_lo, t_hi) = (h.t_near.max(cfg.near), h.t_far.min(cfg.far));
             let (o, d) = (&rays_o[3 * r..3 * r + 3], &rays_d[3 * r..3 * r + 3]);
-            let mut kept = 0;
-            let mut k = 0u64;
-            while t_lo < t_hi && kept < cfg.max_samples_per_ray {
-                let t = t_lo + (k as f32 + u) * cfg.step;
-                if t >= t_hi {
-                    break;
-                }
+            t_all.extend(occupied_candidates(h.t_near, h.t_far, u, cfg, |t| {
                 let p: [f32; 3] = std::array::from_fn(|a| (o[a] + t * d[a]).clamp(min[a], max[a]));
-                if grid.is_occupied(p) {
-                    t_all.push(t);
-                    kept += 1;
-                }
-                k += 1;
-            }
+                grid.is_occupied(p)
+            }));
         }
         offsets.push(t_all.len() as u32);
     }
@@ -94,19 +77,23 @@ fn rays(n: usize, seed: u64) -> (Vec<f32>, Vec<f32>) {
     (o, d)
 }
 
-/// A random grid over the cube: resolution 1..10, each cell dense with probability `p`.
+/// A random grid over the cube: resolution 1..10, each cell dense with probability `p`, of
+/// density in [0.5, 2).
 fn random_grid(r: usize, p: f64, seed: u64) -> OccupancyGrid {
-    let mut g = rng(seed);
-    let d = (0..r * r * r)
-        .map(|_| {
-            if g.gen_bool(p) {
-                g.gen_range(0.5..2.0)
-            } else {
-                0.0
-            }
-        })
-        .collect();
-    OccupancyGrid::from_densities(cube(), r, d, 0.1).unwrap()
+    common::random_grid(r, p, seed, |g| g.gen_range(0.5..2.0))
+}
+
+/// `march` and [`march_reference`] of the same rays, each with [`rng`]`(seed)`.
+fn march_and_reference(
+    o: &[f32],
+    d: &[f32],
+    grid: &OccupancyGrid,
+    cfg: &MarchConfig,
+    seed: u64,
+) -> (PackedSamples, PackedSamples) {
+    let fast = march(o, d, grid, cfg, &mut rng(seed)).unwrap();
+    let slow = march_reference(o, d, grid, cfg, &mut rng(seed));
+    (fast, slow)
 }
 
 // ---------------------------------------------------------------- marching by hand
@@ -276,10 +263,7 @@ fn march_rejects_bad_arguments() {
 fn march_is_deterministic_for_a_seed() {
     let grid = random_grid(8, 0.3, 1);
     let (o, d) = rays(200, 2);
-    let cfg = MarchConfig {
-        jitter: true,
-        ..MarchConfig::new(0.0, 10.0, 0.02)
-    };
+    let cfg = jittered(0.0, 10.0, 0.02);
     let a = march(&o, &d, &grid, &cfg, &mut rng(7)).unwrap();
     let b = march(&o, &d, &grid, &cfg, &mut rng(7)).unwrap();
     let c = march(&o, &d, &grid, &cfg, &mut rng(8)).unwrap();
@@ -425,8 +409,7 @@ proptest! {
         let grid = random_grid(r, p, seed);
         let (o, d) = rays(20, seed ^ 1);
         let cfg = MarchConfig { near: 0.0, far: 10.0, step, max_samples_per_ray: cap, jitter };
-        let fast = march(&o, &d, &grid, &cfg, &mut rng(seed)).unwrap();
-        let slow = march_reference(&o, &d, &grid, &cfg, &mut rng(seed));
+        let (fast, slow) = march_and_reference(&o, &d, &grid, &cfg, seed);
         prop_assert_eq!(fast, slow);
     }
 
@@ -460,8 +443,7 @@ proptest! {
         grid.dilate(radius);
         let d = dirs;
         let cfg = MarchConfig { near: 0.0, far: 10.0, step, max_samples_per_ray: 4096, jitter };
-        let fast = march(&o, &d, &grid, &cfg, &mut rng(seed)).unwrap();
-        let slow = march_reference(&o, &d, &grid, &cfg, &mut rng(seed));
+        let (fast, slow) = march_and_reference(&o, &d, &grid, &cfg, seed);
         prop_assert_eq!(fast, slow);
     }
 

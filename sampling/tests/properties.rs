@@ -1,10 +1,11 @@
 //! Property and statistical tests of `sampling`: stratified samples, deltas, points,
 //! importance sampling, merging and ray-box intersection.
 
+mod common;
+
 use camera::Aabb;
+use common::{cube, rng};
 use proptest::prelude::*;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use sampling::{
     deltas_from_t, importance, merge, midpoints, points, ray_aabb, repeat_directions, sample_pdf,
     stratified, Bounds, Mode, Samples,
@@ -24,10 +25,6 @@ fn mode() -> impl Strategy<Value = Mode> {
 /// Per-ray ranges for 1..6 rays.
 fn ranges() -> impl Strategy<Value = Vec<(f32, f32)>> {
     prop::collection::vec(range(), 1..6)
-}
-
-fn rng(seed: u64) -> ChaCha8Rng {
-    ChaCha8Rng::seed_from_u64(seed)
 }
 
 /// Bin edge `e_i` as the crate defines it: `near + i (far - near) / N`, `e_N = far`.
@@ -459,10 +456,6 @@ proptest! {
 }
 
 // ---------------------------------------------------------------- ray / box
-
-fn cube() -> Aabb {
-    Aabb::new([-1.0; 3], [1.0; 3]).unwrap()
-}
 
 #[test]
 fn ray_through_the_centre_hits_at_hand_worked_distances() {
