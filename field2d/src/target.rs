@@ -191,15 +191,7 @@ impl Target {
     ///
     /// Errors: no pixels, a length other than `width * height * 3`, a value outside [0, 1].
     pub fn from_data(width: u32, height: u32, data: Vec<f32>) -> Result<Target, Error> {
-        check_size(width, height)?;
-        let expected = width as usize * height as usize * 3;
-        if data.len() != expected {
-            return Err(Error::Length {
-                what: "target colours",
-                expected,
-                got: data.len(),
-            });
-        }
+        check_colors("target colours", width, height, &data)?;
         if let Some(v) = data.iter().find(|v| !(0.0..=1.0).contains(*v)) {
             return Err(Error::config("a target colour", "in [0, 1]", v));
         }
@@ -281,15 +273,7 @@ impl Target {
 ///
 /// Errors: no pixels, or a length other than `width * height * 3`.
 pub fn rgb8_from_colors(width: u32, height: u32, data: &[f32]) -> Result<RgbImage, Error> {
-    check_size(width, height)?;
-    let expected = width as usize * height as usize * 3;
-    if data.len() != expected {
-        return Err(Error::Length {
-            what: "colours",
-            expected,
-            got: data.len(),
-        });
-    }
+    check_colors("colours", width, height, data)?;
     Ok(to_rgb8_unchecked(width, height, data))
 }
 
@@ -310,6 +294,22 @@ pub(crate) fn sum_sq_diff(a: &[f32], b: &[f32]) -> f64 {
             d * d
         })
         .sum()
+}
+
+/// Checks that `data` (named `what` in the error) holds the colours of a `width` x `height`
+/// image, `[height, width, 3]`: at least one pixel ([`check_size`]) and
+/// `width * height * 3` values.
+fn check_colors(what: &'static str, width: u32, height: u32, data: &[f32]) -> Result<(), Error> {
+    check_size(width, height)?;
+    let expected = width as usize * height as usize * 3;
+    if data.len() != expected {
+        return Err(Error::Length {
+            what,
+            expected,
+            got: data.len(),
+        });
+    }
+    Ok(())
 }
 
 fn check_size(width: u32, height: u32) -> Result<(), Error> {
