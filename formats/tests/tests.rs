@@ -4,16 +4,7 @@ use std::fs;
 use std::path::Path;
 
 use formats::*;
-
-/// Names of the entries of a directory, sorted.
-fn entries(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
-}
+use test_support::fs::entries;
 
 /// Whether this process can create files in a directory whose mode is 0555 (root can).
 #[cfg(unix)]

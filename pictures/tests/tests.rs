@@ -6,16 +6,7 @@ use std::time::Duration;
 
 use formats::*;
 use pictures::*;
-
-/// Names of the entries of a directory, sorted.
-fn entries(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
-}
+use test_support::fs::entries;
 
 // Image strips: tiles laid out with gaps, captions drawn, bad input refused.
 mod strips {

@@ -8,6 +8,7 @@
 //! - [`png`]: PNGs through the `image` encoder (every pixel format it writes), and by hand: a
 //!   palette PNG, any IHDR over any pixel rows, and a header that claims an absurd size.
 //! - [`flags`]: the tiny-model flag lists of the command-line tests.
+//! - [`fs`]: what a test wrote (the sorted entries of a directory).
 //!
 //! Test code only: every function panics on an I/O or encoder error. It is a dev-dependency of
 //! the crates whose tests use it and is never published.
@@ -22,6 +23,7 @@
 //! ```
 
 pub mod flags;
+pub mod fs;
 pub mod npy;
 pub mod npz;
 pub mod png;
