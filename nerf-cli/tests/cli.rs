@@ -8,7 +8,7 @@ use field2d::FieldConfig;
 use image::{ImageBuffer, Luma, Rgb, RgbImage, Rgba};
 
 mod common;
-use common::{nerf, stderr, stdout};
+use common::{argv, assert_files, assert_non_empty, nerf, stderr, stdout};
 use test_support::flags::SMALL_FIT;
 
 /// A smooth test picture with some structure: gradients and a bright disc.
@@ -61,19 +61,19 @@ fn fit_writes_every_file_of_the_run_directory() {
     let o = nerf(dir.path(), &args);
     assert!(o.status.success(), "{}", stderr(&o));
     let run = dir.path().join("run");
-    for f in [
-        "config.json",
-        "metrics.csv",
-        "final.png",
-        "progress.png",
-        "progress.gif",
-        "psnr.svg",
-        "psnr.png",
-        "checkpoint.safetensors",
-    ] {
-        let len = std::fs::metadata(run.join(f)).map(|m| m.len()).unwrap_or(0);
-        assert!(len > 0, "{f} missing or empty");
-    }
+    assert_non_empty(
+        &run,
+        &[
+            "config.json",
+            "metrics.csv",
+            "final.png",
+            "progress.png",
+            "progress.gif",
+            "psnr.svg",
+            "psnr.png",
+            "checkpoint.safetensors",
+        ],
+    );
 
     // metrics: a row every 10 steps and at the snapshots 1, 2, 5, 10, 20, 50; full PSNR only
     // at the snapshots; training seconds never decrease.
@@ -157,30 +157,21 @@ fn same_seed_gives_the_same_fit_and_another_seed_does_not() {
 fn sweep_writes_one_row_per_config_and_both_charts() {
     let dir = tempfile::tempdir().unwrap();
     picture(16, 12).save(dir.path().join("tiny.png")).unwrap();
-    let args = [
-        "fit-image",
-        "tiny.png",
-        "--sweep",
-        "--iters",
-        "2",
-        "--batch",
-        "64",
-        "--out",
-        "sw",
-    ];
+    let args = argv("fit-image tiny.png --sweep --iters 2 --batch 64 --out sw");
     let o = nerf(dir.path(), &args);
     assert!(o.status.success(), "{}", stderr(&o));
     let sw = dir.path().join("sw");
-    for f in [
-        "config.json",
-        "sweep.csv",
-        "sweep_seconds.svg",
-        "sweep_seconds.png",
-        "sweep_params.svg",
-        "sweep_params.png",
-    ] {
-        assert!(sw.join(f).is_file(), "{f} missing");
-    }
+    assert_files(
+        &sw,
+        &[
+            "config.json",
+            "sweep.csv",
+            "sweep_seconds.svg",
+            "sweep_seconds.png",
+            "sweep_params.svg",
+            "sweep_params.png",
+        ],
+    );
     let (header, rows) = read_csv(&sw.join("sweep.csv"));
     assert_eq!(
         header,
@@ -244,16 +235,7 @@ fn grayscale_rgba_and_16_bit_images_are_converted_with_a_note() {
         ),
     ] {
         // No --out: the default run directory runs/fit-image-<stem>.
-        let args = [
-            "fit-image",
-            file,
-            "--iters",
-            "3",
-            "--batch",
-            "32",
-            "--width",
-            "8",
-        ];
+        let args = argv(&format!("fit-image {file} --iters 3 --batch 32 --width 8"));
         let o = nerf(p, &args);
         assert!(o.status.success(), "{file}: {}", stderr(&o));
         assert!(stderr(&o).contains(note), "{file}: {}", stderr(&o));

@@ -13,13 +13,11 @@ use std::path::Path;
 use std::process::Output;
 use std::sync::OnceLock;
 
-// (The shared helpers include some this file does not use.)
-#[allow(dead_code)]
 mod common;
 #[path = "common/fixtures.rs"]
 mod fixtures;
 
-use common::{nerf, stderr};
+use common::{argv, nerf, stderr};
 use fixtures::*;
 use test_support::flags::{TINY_FAST, TINY_SPEC};
 use test_support::npy::{npy, npy_f64, npy_header_text, npy_raw};
@@ -33,9 +31,9 @@ struct Case<'a> {
     problem: &'a str,
 }
 
-fn case<'a>(args: &[&str], file: &'a str, problem: &'a str) -> Case<'a> {
+fn case<'a>(args: &[impl AsRef<str>], file: &'a str, problem: &'a str) -> Case<'a> {
     Case {
-        args: args.iter().map(|s| s.to_string()).collect(),
+        args: args.iter().map(|s| s.as_ref().to_string()).collect(),
         file,
         problem,
     }
@@ -98,6 +96,13 @@ fn check_refusals(dir: &Path, cases: &[Case]) {
 fn ok(o: Output, what: &str) -> Output {
     assert!(o.status.success(), "{what} failed: {}", stderr(&o));
     o
+}
+
+/// `nerf fit-image IMG --out OUT` with the smallest field: 1 step, width 8, depth 2.
+fn tiny_fit(img: &str, out: &str) -> Vec<String> {
+    argv(&format!(
+        "fit-image {img} --iters 1 --width 8 --depth 2 --out {out}"
+    ))
 }
 
 // ---------------------------------------------------------------------------------------
@@ -616,21 +621,7 @@ fn other_pixel_formats_are_converted_with_a_note() {
         }
         put(d, file, &bytes);
         let o = ok(
-            nerf(
-                d,
-                &[
-                    "fit-image",
-                    file,
-                    "--iters",
-                    "1",
-                    "--width",
-                    "8",
-                    "--depth",
-                    "2",
-                    "--out",
-                    "fit",
-                ],
-            ),
+            nerf(d, &tiny_fit(file, "fit")),
             &format!("fit-image {file}"),
         );
         let err = stderr(&o);
@@ -656,26 +647,12 @@ fn broken_fit_image_inputs_are_refused() {
     put(d, "words.png", "plain text pretending to be a picture\n");
     put(d, "good.png", &png);
     put(d, "blocker", "a regular file");
-    fn fit<'a>(img: &'a str, out: &'a str) -> Vec<&'a str> {
-        vec![
-            "fit-image",
-            img,
-            "--iters",
-            "1",
-            "--width",
-            "8",
-            "--depth",
-            "2",
-            "--out",
-            out,
-        ]
-    }
     let cases = vec![
-        case(&fit("huge.png", "o"), "huge.png", "limit"),
-        case(&fit("cut.png", "o"), "cut.png", "cannot decode"),
-        case(&fit("words.png", "o"), "words.png", "cannot decode"),
+        case(&tiny_fit("huge.png", "o"), "huge.png", "limit"),
+        case(&tiny_fit("cut.png", "o"), "cut.png", "cannot decode"),
+        case(&tiny_fit("words.png", "o"), "words.png", "cannot decode"),
         case(
-            &fit("good.png", "blocker/run"),
+            &tiny_fit("good.png", "blocker/run"),
             "blocker",
             "not a directory",
         ),
@@ -923,14 +900,7 @@ fn unwritable_outputs_are_refused() {
             "not a directory",
         ),
         case(
-            &[
-                "fit-image",
-                "good.png",
-                "--iters",
-                "1",
-                "--out",
-                "blocker/fit",
-            ],
+            &argv("fit-image good.png --iters 1 --out blocker/fit"),
             "blocker",
             "not a directory",
         ),
@@ -959,41 +929,18 @@ fn refusals_and_notes_in_the_commands_own_code() {
     let mut fast_as_spec = vec!["train", "builtin:procedural:16", "--out", "fast_flags"];
     fast_as_spec.extend_from_slice(&["--resume", "--preset", "spec"]);
     fast_as_spec.extend_from_slice(&TINY_SPEC[2..]);
-    let mut spec_as_fast = vec![
-        "train",
-        "builtin:procedural:16",
-        "--out",
-        "spec_flags",
-        "--resume",
-    ];
-    spec_as_fast.extend_from_slice(TINY_FAST);
+    let mut spec_as_fast = argv("train builtin:procedural:16 --out spec_flags --resume");
+    spec_as_fast.extend(TINY_FAST.iter().map(|s| s.to_string()));
     // train.rs: an unwritable --out is refused before the model's checks can print (the
-    // default density is ReLU here, whose dead-start check may warn).
-    let relu = [
-        "train",
-        "builtin:procedural:16",
-        "--out",
-        "blocker/run",
-        "--iters",
-        "2",
-        "--width",
-        "16",
-        "--depth",
-        "2",
-        "--feature",
-        "8",
-        "--colour-width",
-        "8",
-        "--pos-freqs",
-        "2",
-        "--dir-freqs",
-        "1",
-        "--batch-rays",
-        "16",
-        "--samples",
-        "4",
-        "--no-eval",
-    ];
+    // default density is ReLU here, whose dead-start check may warn): TINY_SPEC without its
+    // `--density softplus`.
+    let softplus = TINY_SPEC
+        .windows(2)
+        .position(|w| w == ["--density", "softplus"])
+        .unwrap();
+    let mut relu = vec!["train", "builtin:procedural:16", "--out", "blocker/run"];
+    relu.extend_from_slice(&TINY_SPEC[..softplus]);
+    relu.extend_from_slice(&TINY_SPEC[softplus + 2..]);
     let cases = vec![
         case(&fast_as_spec, "fast_flags", "preset"),
         case(&spec_as_fast, "spec_flags", "preset"),
@@ -1001,22 +948,7 @@ fn refusals_and_notes_in_the_commands_own_code() {
         // fit_image.rs: a 483-byte JPEG claiming 31237 x 11523 pixels (found by the `image`
         // fuzz target) is refused from its header (`field2d::Target::decode`), not decoded
         // (360 MB) and converted (4.3 GB).
-        case(
-            &[
-                "fit-image",
-                "huge.jpg",
-                "--iters",
-                "1",
-                "--width",
-                "8",
-                "--depth",
-                "2",
-                "--out",
-                "fit",
-            ],
-            "huge.jpg",
-            "limit",
-        ),
+        case(&tiny_fit("huge.jpg", "fit"), "huge.jpg", "limit"),
         // eval.rs: the outputs are checked before "evaluating step ..." and the renders.
         case(
             &["eval", "blocked", "builtin:procedural:16"],
@@ -1028,24 +960,7 @@ fn refusals_and_notes_in_the_commands_own_code() {
     // fit_image.rs: a palette PNG is expanded with a note (`field2d::Target::decode`).
     let (file, bytes, _) = formats().pop().unwrap();
     put(d, file, &bytes);
-    let o = ok(
-        nerf(
-            d,
-            &[
-                "fit-image",
-                file,
-                "--iters",
-                "1",
-                "--width",
-                "8",
-                "--depth",
-                "2",
-                "--out",
-                "fit",
-            ],
-        ),
-        "fit-image palette.png",
-    );
+    let o = ok(nerf(d, &tiny_fit(file, "fit")), "fit-image palette.png");
     assert!(stderr(&o).contains("palette"), "{}", stderr(&o));
 }
 

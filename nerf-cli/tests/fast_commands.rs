@@ -5,7 +5,7 @@
 use std::process::Output;
 
 mod common;
-use common::{nerf, stderr, stdout};
+use common::{argv, assert_files, builtin_train, nerf, stderr, stdout};
 
 fn ok(o: Output) -> Output {
     assert!(o.status.success(), "failed: {}", stderr(&o));
@@ -17,35 +17,23 @@ fn fast_train_render_eval_and_resume_on_the_builtin_scene() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let train = |out: &str, iters: &str, resume: bool| {
-        let mut args = vec![
-            "train",
-            "builtin:procedural",
-            "--preset",
-            "fast",
-            "--iters",
-            iters,
-            "--eval-every",
-            "0",
-            "--eval-views",
-            "2",
-            "--out",
-            out,
-        ];
+        let mut args = builtin_train("--preset fast", iters, 2, out);
         if resume {
-            args.push("--resume");
+            args.push("--resume".into());
         }
         ok(nerf(d, &args))
     };
     train("a", "60", false);
-    for f in [
-        "config.json",
-        "metrics.csv",
-        "checkpoint.safetensors",
-        "summary.json",
-        "psnr_steps.png",
-    ] {
-        assert!(d.join("a").join(f).is_file(), "missing {f}");
-    }
+    assert_files(
+        &d.join("a"),
+        &[
+            "config.json",
+            "metrics.csv",
+            "checkpoint.safetensors",
+            "summary.json",
+            "psnr_steps.png",
+        ],
+    );
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("a/summary.json")).unwrap()).unwrap();
     assert_eq!(summary["preset"], "fast");
@@ -78,14 +66,15 @@ fn fast_train_render_eval_and_resume_on_the_builtin_scene() {
 
     let o = ok(nerf(d, &["render", "a", "--depth"]));
     assert!(stderr(&o).contains("occupancy grid"), "{}", stderr(&o));
-    for f in [
-        "rgb.gif",
-        "depth.gif",
-        "frames/rgb_000.png",
-        "frames/depth_002.png",
-    ] {
-        assert!(d.join("a/render").join(f).is_file(), "missing render/{f}");
-    }
+    assert_files(
+        &d.join("a/render"),
+        &[
+            "rgb.gif",
+            "depth.gif",
+            "frames/rgb_000.png",
+            "frames/depth_002.png",
+        ],
+    );
     let o = ok(nerf(
         d,
         &["eval", "a", "builtin:procedural", "--views", "2"],
@@ -96,34 +85,32 @@ fn fast_train_render_eval_and_resume_on_the_builtin_scene() {
 #[test]
 fn flags_of_the_other_preset_are_refused_in_one_line() {
     let dir = tempfile::tempdir().unwrap();
-    for (args, want) in [
+    for (flags, want) in [
         (
-            vec!["--preset", "fast", "--samples", "32"],
+            "--preset fast --samples 32",
             "error: --samples applies to --preset spec only",
         ),
         (
-            vec!["--preset", "fast", "--batch-rays", "512"],
+            "--preset fast --batch-rays 512",
             "error: --batch-rays applies to --preset spec only",
         ),
         (
-            vec!["--log2-table-size", "15"],
+            "--log2-table-size 15",
             "error: --log2-table-size applies to --preset fast only",
         ),
         (
-            vec!["--preset", "fast", "--eval-seconds", "3,2"],
+            "--preset fast --eval-seconds 3,2",
             "error: --eval-seconds must be finite, > 0 and increasing, got 3,2",
         ),
+        ("--preset fast --log2-table-size 40", "error: "),
         (
-            vec!["--preset", "fast", "--log2-table-size", "40"],
-            "error: ",
-        ),
-        (
-            vec!["--background", "random"],
+            "--background random",
             "error: --background random trains with --preset fast only",
         ),
     ] {
-        let mut all = vec!["train", "builtin:procedural", "--iters", "1", "--out", "x"];
-        all.extend(args.iter());
+        let all = argv(&format!(
+            "train builtin:procedural --iters 1 --out x {flags}"
+        ));
         let o = nerf(dir.path(), &all);
         assert_eq!(o.status.code(), Some(2), "{all:?}: {}", stderr(&o));
         let err = stderr(&o);
@@ -141,24 +128,9 @@ fn random_background_trains_records_itself_and_resumes() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let train = |iters: &str, resume: bool| {
-        let mut args = vec![
-            "train",
-            "builtin:procedural",
-            "--preset",
-            "fast",
-            "--background",
-            "random",
-            "--iters",
-            iters,
-            "--eval-every",
-            "0",
-            "--eval-views",
-            "1",
-            "--out",
-            "r",
-        ];
+        let mut args = builtin_train("--preset fast --background random", iters, 1, "r");
         if resume {
-            args.push("--resume");
+            args.push("--resume".into());
         }
         ok(nerf(d, &args))
     };

@@ -9,65 +9,35 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{nerf, stderr, stdout};
+use common::{argv, assert_files, builtin_train, nerf, stderr, stdout};
 
 /// `nerf train` on the built-in scene with the fast preset, no evaluation during training.
 fn fast_train(out: &str, iters: &str) -> Vec<String> {
-    [
-        "train",
-        "builtin:procedural",
-        "--preset",
-        "fast",
-        "--iters",
-        iters,
-        "--eval-every",
-        "0",
-        "--eval-views",
-        "1",
-        "--out",
-        out,
-    ]
-    .map(String::from)
-    .to_vec()
+    builtin_train("--preset fast", iters, 1, out)
 }
 
 /// A small spec model on the built-in scene (about 0.03 s a step).
 fn small_spec(out: &str, iters: &str, extra: &[&str]) -> Vec<String> {
-    let mut a: Vec<String> = [
-        "train",
-        "builtin:procedural",
-        "--width",
-        "64",
-        "--depth",
-        "4",
-        "--skip",
-        "none",
-        "--feature",
-        "32",
-        "--colour-width",
-        "32",
-        "--batch-rays",
-        "512",
-        "--samples",
-        "32",
-        "--iters",
-        iters,
-        "--eval-every",
-        "0",
-        "--eval-views",
-        "1",
-        "--out",
-        out,
-    ]
-    .map(String::from)
-    .to_vec();
+    let model = "--width 64 --depth 4 --skip none --feature 32 --colour-width 32 \
+        --batch-rays 512 --samples 32";
+    let mut a = builtin_train(model, iters, 1, out);
     a.extend(extra.iter().map(|s| s.to_string()));
     a
 }
 
-fn run(dir: &Path, args: &[String]) -> std::process::Output {
-    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
-    nerf(dir, &refs)
+/// Writes the 32x24 picture `dir/g.png` that the `fit-image` tests fit.
+fn gradient_png(dir: &Path) {
+    let img = image::RgbImage::from_fn(32, 24, |x, y| {
+        image::Rgb([(x * 8) as u8, (y * 10) as u8, ((x + y) * 4) as u8])
+    });
+    img.save(dir.join("g.png")).unwrap();
+}
+
+/// `nerf fit-image g.png` for `iters` steps of 256 pixels, width 32, into `out`.
+fn fit_g(iters: &str, out: &str) -> Vec<String> {
+    argv(&format!(
+        "fit-image g.png --iters {iters} --batch 256 --width 32 --out {out}"
+    ))
 }
 
 fn json(path: PathBuf) -> serde_json::Value {
@@ -100,16 +70,8 @@ fn non_finite_steps_are_skipped_backed_off_restored_and_never_saved() {
     // Step 5 fails alone; 12, 13, 14 fail in a row: the third restores the state of the
     // checkpoint of step 10.
     let mut args = fast_train("a", "30");
-    args.extend(
-        [
-            "--checkpoint-every",
-            "10",
-            "--inject-nan-steps",
-            "5,12,13,14",
-        ]
-        .map(String::from),
-    );
-    let o = run(d, &args);
+    args.extend(argv("--checkpoint-every 10 --inject-nan-steps 5,12,13,14"));
+    let o = nerf(d, &args);
     let err = stderr(&o);
     assert!(o.status.success(), "{err}");
     assert!(
@@ -139,7 +101,7 @@ fn non_finite_steps_are_skipped_backed_off_restored_and_never_saved() {
     let mut args = small_spec("b", "200", &["--checkpoint-every", "3"]);
     let failing: Vec<String> = (7..=40).map(|s| s.to_string()).collect();
     args.extend(["--inject-nan-steps".to_string(), failing.join(",")]);
-    let o = run(d, &args);
+    let o = nerf(d, &args);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{err}");
     let last = err.trim_end().lines().last().unwrap();
@@ -155,24 +117,10 @@ fn non_finite_steps_are_skipped_backed_off_restored_and_never_saved() {
 fn fit_image_skips_non_finite_steps_and_names_a_saturated_output() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let img = image::RgbImage::from_fn(32, 24, |x, y| {
-        image::Rgb([(x * 8) as u8, (y * 10) as u8, ((x + y) * 4) as u8])
-    });
-    img.save(d.join("g.png")).unwrap();
+    gradient_png(d);
     let fit = |out: &str, extra: &[&str]| {
-        let mut a = vec![
-            "fit-image",
-            "g.png",
-            "--iters",
-            "40",
-            "--batch",
-            "256",
-            "--width",
-            "32",
-            "--out",
-            out,
-        ];
-        a.extend(extra);
+        let mut a = fit_g("40", out);
+        a.extend(extra.iter().map(|s| s.to_string()));
         nerf(d, &a)
     };
     let o = fit("a", &["--inject-nan-steps", "3,10,11,12"]);
@@ -210,7 +158,7 @@ fn dead_starts_are_refused_and_collapses_are_named_with_the_fix() {
     let d = dir.path();
     // Seed 1 of this small ReLU model starts with every probe density 0: nothing could ever
     // change (the gradient is exactly 0), so the run is refused before it writes anything.
-    let o = run(d, &small_spec("dead", "100", &["--seed", "1"]));
+    let o = nerf(d, &small_spec("dead", "100", &["--seed", "1"]));
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
@@ -227,7 +175,7 @@ fn dead_starts_are_refused_and_collapses_are_named_with_the_fix() {
     let mut args = small_spec("reseed", "1", &[]);
     let w = args.iter().position(|a| a == "--width").unwrap();
     args[w + 1] = "128".into();
-    let o = run(d, &args);
+    let o = nerf(d, &args);
     let err = stderr(&o);
     assert!(o.status.success(), "{err}");
     assert!(
@@ -239,7 +187,7 @@ fn dead_starts_are_refused_and_collapses_are_named_with_the_fix() {
     assert_eq!(config["model"]["seed"], 1);
     assert_eq!(config["train"]["seed"], 1);
     // The same seed with softplus trains.
-    let o = run(
+    let o = nerf(
         d,
         &small_spec("soft", "20", &["--seed", "1", "--density", "softplus"]),
     );
@@ -247,8 +195,8 @@ fn dead_starts_are_refused_and_collapses_are_named_with_the_fix() {
 
     // The fast preset at lr 0.5 kills every density during training: the all-black NeRF.
     let mut args = fast_train("black", "100");
-    args.extend(["--lr", "0.5", "--checkpoint-every", "100"].map(String::from));
-    let o = run(d, &args);
+    args.extend(argv("--lr 0.5 --checkpoint-every 100"));
+    let o = nerf(d, &args);
     let err = stderr(&o);
     assert!(o.status.success(), "{err}");
     assert!(
@@ -260,7 +208,7 @@ fn dead_starts_are_refused_and_collapses_are_named_with_the_fix() {
     assert!(summary["collapse"].as_str().unwrap().contains("collapsed"));
 
     // A learning rate of 0.5 fills the spec model's volume with fog: every ray opaque.
-    let o = run(
+    let o = nerf(
         d,
         &small_spec("fog", "100", &["--lr", "0.5", "--checkpoint-every", "100"]),
     );
@@ -272,7 +220,7 @@ fn dead_starts_are_refused_and_collapses_are_named_with_the_fix() {
     );
 
     // The same model with seed 0 and the default rate trains: no warning.
-    let o = run(d, &small_spec("ok", "100", &["--checkpoint-every", "100"]));
+    let o = nerf(d, &small_spec("ok", "100", &["--checkpoint-every", "100"]));
     let err = stderr(&o);
     assert!(o.status.success(), "{err}");
     assert!(
@@ -342,7 +290,7 @@ fn sigint_and_sigterm_write_a_checkpoint_exit_130_and_resume() {
 
         // --resume continues from that step, to 10 more.
         let target = (step + 10).to_string();
-        let o = run(d, &small_spec(name, &target, &["--resume"]));
+        let o = nerf(d, &small_spec(name, &target, &["--resume"]));
         assert!(o.status.success(), "{}", stderr(&o));
         assert!(
             stdout(&o).contains(&format!("trained 10 steps ({step} to {target})")),
@@ -372,7 +320,7 @@ fn kill_9_in_the_middle_of_a_checkpoint_write_leaves_the_previous_one_intact() {
     let run_dir = d.join("k");
     // A checkpoint (37 MB with the fast preset's tables) after every step.
     let mut args = fast_train("k", "1000000");
-    args.extend(["--checkpoint-every", "1"].map(String::from));
+    args.extend(argv("--checkpoint-every 1"));
     let mut resume = args.clone();
     resume.push("--resume".into());
     let mut last_step = 0;
@@ -415,7 +363,7 @@ fn kill_9_in_the_middle_of_a_checkpoint_write_leaves_the_previous_one_intact() {
     let target = (last_step + 3).to_string();
     let mut fin = fast_train("k", &target);
     fin.push("--resume".into());
-    let o = run(d, &fin);
+    let o = nerf(d, &fin);
     let err = stderr(&o);
     assert!(o.status.success(), "{err}");
     if left > 0 {
@@ -437,25 +385,8 @@ fn checkpoint_step_quiet(run: &Path) -> u64 {
 fn sigint_stops_fit_image_with_the_files_of_that_step() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let img = image::RgbImage::from_fn(32, 24, |x, y| {
-        image::Rgb([(x * 8) as u8, (y * 10) as u8, ((x + y) * 4) as u8])
-    });
-    img.save(d.join("g.png")).unwrap();
-    let args: Vec<String> = [
-        "fit-image",
-        "g.png",
-        "--iters",
-        "10000000",
-        "--batch",
-        "256",
-        "--width",
-        "32",
-        "--out",
-        "fit",
-    ]
-    .map(String::from)
-    .to_vec();
-    let child = spawn(d, &args);
+    gradient_png(d);
+    let child = spawn(d, &fit_g("10000000", "fit"));
     // Rows at steps 1, 2, 5, 10, 20, ...
     wait_for("fit rows", || metric_rows(&d.join("fit")) >= 5);
     signal(&child, libc::SIGINT);
@@ -474,12 +405,13 @@ fn sigint_stops_fit_image_with_the_files_of_that_step() {
         "{}",
         stdout(&o)
     );
-    for f in [
-        "final.png",
-        "checkpoint.safetensors",
-        "progress.gif",
-        "psnr.svg",
-    ] {
-        assert!(d.join("fit").join(f).is_file(), "missing {f}");
-    }
+    assert_files(
+        &d.join("fit"),
+        &[
+            "final.png",
+            "checkpoint.safetensors",
+            "progress.gif",
+            "psnr.svg",
+        ],
+    );
 }

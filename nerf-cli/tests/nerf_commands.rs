@@ -8,7 +8,7 @@ use std::process::Output;
 use camera::Pose;
 
 mod common;
-use common::{nerf, stderr, stdout};
+use common::{argv, assert_files, assert_non_empty, nerf, stderr, stdout, write_blender_split};
 use test_support::flags::TINY_SPEC_EVAL;
 use test_support::npy::{npy, npy_f64};
 use test_support::npz::zip_stored;
@@ -21,41 +21,6 @@ fn ok(o: Output) -> Output {
 
 /// Image side of the fixture.
 const SIDE: u32 = 16;
-
-/// Writes `dir/transforms_{name}.json` and `dir/{name}/r_{i}.png` in the Blender layout
-/// (OpenGL poses, `camera_angle_x`, file paths without extension).
-fn write_split(
-    dir: &Path,
-    name: &str,
-    fov_x: f32,
-    poses: &[Pose],
-    image: impl Fn(usize) -> Vec<f32>,
-) {
-    std::fs::create_dir_all(dir.join(name)).unwrap();
-    let mut frames = Vec::new();
-    for (i, pose) in poses.iter().enumerate() {
-        let rgb = image(i);
-        let bytes: Vec<u8> = rgb
-            .iter()
-            .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
-            .collect();
-        image::RgbImage::from_raw(SIDE, SIDE, bytes)
-            .unwrap()
-            .save(dir.join(name).join(format!("r_{i}.png")))
-            .unwrap();
-        let m = pose.opencv_to_opengl().to_matrix();
-        frames.push(serde_json::json!({
-            "file_path": format!("./{name}/r_{i}"),
-            "transform_matrix": m,
-        }));
-    }
-    let json = serde_json::json!({ "camera_angle_x": fov_x, "frames": frames });
-    std::fs::write(
-        dir.join(format!("transforms_{name}.json")),
-        serde_json::to_string_pretty(&json).unwrap(),
-    )
-    .unwrap();
-}
 
 /// The procedural scene at 16x16 written as a Blender folder `root/data`, with test images.
 fn dataset(root: &Path) -> PathBuf {
@@ -71,14 +36,14 @@ fn dataset(root: &Path) -> PathBuf {
     let s = scene::procedural_scene(&opts).unwrap();
     let dir = root.join("data");
     let d = &s.dataset;
-    write_split(&dir, "train", opts.fov_x, d.train.poses(), |i| {
+    write_blender_split(&dir, "train", opts.fov_x, SIDE, d.train.poses(), |i| {
         d.train.image(i).to_vec()
     });
     let val = d.val.as_ref().unwrap();
-    write_split(&dir, "val", opts.fov_x, val.poses(), |i| {
+    write_blender_split(&dir, "val", opts.fov_x, SIDE, val.poses(), |i| {
         val.image(i).to_vec()
     });
-    write_split(&dir, "test", opts.fov_x, &d.test_poses, |i| {
+    write_blender_split(&dir, "test", opts.fov_x, SIDE, &d.test_poses, |i| {
         s.render(&d.test_poses[i]).unwrap().rgb
     });
     dir
@@ -173,20 +138,20 @@ fn ply_counts(path: &Path) -> (usize, usize) {
 fn train_writes_the_run_directory() {
     let root = tempfile::tempdir().unwrap();
     let run = trained(root.path());
-    for f in [
-        "config.json",
-        "metrics.csv",
-        "psnr_steps.svg",
-        "psnr_steps.png",
-        "psnr_seconds.svg",
-        "psnr_seconds.png",
-        "val/step_000010.png",
-        "val/step_000020.png",
-        "checkpoint.safetensors",
-    ] {
-        let len = std::fs::metadata(run.join(f)).map(|m| m.len()).unwrap_or(0);
-        assert!(len > 0, "{f} missing or empty");
-    }
+    assert_non_empty(
+        &run,
+        &[
+            "config.json",
+            "metrics.csv",
+            "psnr_steps.svg",
+            "psnr_steps.png",
+            "psnr_seconds.svg",
+            "psnr_seconds.png",
+            "val/step_000010.png",
+            "val/step_000020.png",
+            "checkpoint.safetensors",
+        ],
+    );
     let config: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap()).unwrap();
     assert_eq!(config["model"]["width"], 16);
@@ -229,38 +194,13 @@ fn resumed_run_matches_an_uninterrupted_one() {
 /// a small model with a higher learning rate for 300 steps (about a second).
 fn learned(root: &Path) -> PathBuf {
     dataset(root);
+    let model = "--width 32 --depth 2 --feature 16 --colour-width 16 --pos-freqs 4 \
+        --dir-freqs 1 --batch-rays 256 --samples 16";
     ok(nerf(
         root,
-        &[
-            "train",
-            "data",
-            "--out",
-            "learned",
-            "--iters",
-            "300",
-            "--lr",
-            "2e-3",
-            "--width",
-            "32",
-            "--depth",
-            "2",
-            "--feature",
-            "16",
-            "--colour-width",
-            "16",
-            "--pos-freqs",
-            "4",
-            "--dir-freqs",
-            "1",
-            "--batch-rays",
-            "256",
-            "--samples",
-            "16",
-            "--eval-every",
-            "0",
-            "--eval-views",
-            "1",
-        ],
+        &argv(&format!(
+            "train data --out learned --iters 300 --lr 2e-3 {model} --eval-every 0 --eval-views 1"
+        )),
     ));
     root.join("learned")
 }
@@ -334,16 +274,7 @@ fn render_takes_cameras_from_an_npz() {
     std::fs::write(root.path().join("cams.npz"), npz).unwrap();
     ok(nerf(
         root.path(),
-        &[
-            "render",
-            "run",
-            "--cameras",
-            "cams.npz",
-            "--key",
-            "my_cams",
-            "--out",
-            "cams",
-        ],
+        &argv("render run --cameras cams.npz --key my_cams --out cams"),
     ));
     assert_eq!(gif_frames(&root.path().join("cams/rgb.gif")), 2);
     // The default key is c2ws_test, which this archive lacks: the error lists what it holds.
@@ -413,19 +344,8 @@ fn eval_writes_psnr_and_ssim_per_view_and_their_means() {
 fn rays_writes_cameras_rays_and_samples() {
     let root = tempfile::tempdir().unwrap();
     dataset(root.path());
-    let o = ok(nerf(
-        root.path(),
-        &[
-            "rays",
-            "data",
-            "--out",
-            "geo",
-            "--rays",
-            "5",
-            "--samples",
-            "4",
-        ],
-    ));
+    let rays = argv("rays data --out geo --rays 5 --samples 4");
+    let o = ok(nerf(root.path(), &rays));
     let text = stdout(&o);
     assert!(text.contains("6 train, 2 val"), "{text}");
     assert!(text.contains("near 2, far 6"), "{text}");
@@ -441,19 +361,7 @@ fn rays_writes_cameras_rays_and_samples() {
     assert_eq!((top.width(), top.height()), (800, 800));
     // Seeded: the same command writes the same file.
     let first = std::fs::read(root.path().join("geo/rays.ply")).unwrap();
-    ok(nerf(
-        root.path(),
-        &[
-            "rays",
-            "data",
-            "--out",
-            "geo",
-            "--rays",
-            "5",
-            "--samples",
-            "4",
-        ],
-    ));
+    ok(nerf(root.path(), &rays));
     assert_eq!(
         first,
         std::fs::read(root.path().join("geo/rays.ply")).unwrap()
@@ -566,32 +474,23 @@ fn demo_writes_both_gifs_and_its_summary() {
     let root = tempfile::tempdir().unwrap();
     let o = ok(nerf(
         root.path(),
-        &[
-            "demo",
-            "--out",
-            "d",
-            "--iters",
-            "20",
-            "--eval-every",
-            "0",
-            "--size",
-            "16",
-        ],
+        &argv("demo --out d --iters 20 --eval-every 0 --size 16"),
     ));
     let out = root.path().join("d");
-    for f in [
-        "rgb.gif",
-        "depth.gif",
-        "demo.json",
-        "config.json",
-        "metrics.csv",
-        "checkpoint.safetensors",
-        "psnr_steps.svg",
-        "psnr_seconds.png",
-        "val/step_000020.png",
-    ] {
-        assert!(out.join(f).is_file(), "{f} missing");
-    }
+    assert_files(
+        &out,
+        &[
+            "rgb.gif",
+            "depth.gif",
+            "demo.json",
+            "config.json",
+            "metrics.csv",
+            "checkpoint.safetensors",
+            "psnr_steps.svg",
+            "psnr_seconds.png",
+            "val/step_000020.png",
+        ],
+    );
     // The built-in scene's test orbit has 40 poses: one frame each.
     assert_eq!(gif_frames(&out.join("rgb.gif")), 40);
     assert_eq!(gif_frames(&out.join("depth.gif")), 40);

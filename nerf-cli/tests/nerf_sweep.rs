@@ -8,7 +8,7 @@ use std::process::Output;
 use formats::MetricsWriter;
 
 mod common;
-use common::{nerf, stderr, stdout};
+use common::{argv, nerf, stderr, stdout, write_blender_split};
 
 /// The built-in scene at 32x32 (quick to build; it has validation views).
 const DATA: &str = "builtin:procedural:32";
@@ -70,27 +70,15 @@ fn data_without_validation_views_is_refused() {
         ..Default::default()
     };
     let s = scene::procedural_scene(&opts).unwrap();
-    let data = dir.path().join("data");
-    std::fs::create_dir_all(data.join("train")).unwrap();
     let train = &s.dataset.train;
-    let mut frames = Vec::new();
-    for (i, pose) in train.poses().iter().enumerate() {
-        let bytes: Vec<u8> = train
-            .image(i)
-            .iter()
-            .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
-            .collect();
-        image::RgbImage::from_raw(16, 16, bytes)
-            .unwrap()
-            .save(data.join(format!("train/r_{i}.png")))
-            .unwrap();
-        frames.push(serde_json::json!({
-            "file_path": format!("./train/r_{i}"),
-            "transform_matrix": pose.opencv_to_opengl().to_matrix(),
-        }));
-    }
-    let json = serde_json::json!({ "camera_angle_x": opts.fov_x, "frames": frames });
-    std::fs::write(data.join("transforms_train.json"), json.to_string()).unwrap();
+    write_blender_split(
+        &dir.path().join("data"),
+        "train",
+        opts.fov_x,
+        16,
+        train.poses(),
+        |i| train.image(i).to_vec(),
+    );
 
     let o = nerf(dir.path(), &["sweep", "data", "--holdout-every", "0"]);
     refused(&o, "data has no validation views");
@@ -124,6 +112,14 @@ fn fake_run(root: &Path, name: &str, preset: &str, params: u64, evals: &[(u64, f
     std::fs::write(dir.join("summary.json"), summary.to_string()).unwrap();
 }
 
+/// `nerf sweep` of the configurations fast-small and fast for budgets 2 and 4 s into `sw`,
+/// reusing its finished runs.
+fn reused_sweep() -> Vec<String> {
+    argv(&format!(
+        "sweep {DATA} --out sw --budgets 2,4 --configs fast-small,fast --reuse-runs"
+    ))
+}
+
 /// Two finished runs for budgets 2 and 4 s (seconds, PSNR at each evaluation):
 /// fast-small (500 parameters): (2.5, 18.0) (5.0, 20.7)
 /// fast (4,000 parameters):     (2.75, 17.0) (4.5, 21.0)
@@ -153,18 +149,7 @@ fn two_runs(sweep: &Path) {
 fn finished_runs_give_the_table_the_csv_and_the_chart() {
     let dir = tempfile::tempdir().unwrap();
     two_runs(&dir.path().join("sw"));
-    let args = [
-        "sweep",
-        DATA,
-        "--out",
-        "sw",
-        "--budgets",
-        "2,4",
-        "--configs",
-        "fast-small,fast",
-        "--reuse-runs",
-    ];
-    let o = nerf(dir.path(), &args);
+    let o = nerf(dir.path(), &reused_sweep());
     assert!(o.status.success(), "{}", stderr(&o));
     let sw = dir.path().join("sw");
 
@@ -249,18 +234,7 @@ fn a_failing_config_is_reported_and_the_others_written() {
     // fast's run directory cannot be made: a file is in its place.
     std::fs::remove_dir_all(sw.join("runs/fast")).unwrap();
     std::fs::write(sw.join("runs/fast"), b"in the way").unwrap();
-    let args = [
-        "sweep",
-        DATA,
-        "--out",
-        "sw",
-        "--budgets",
-        "2,4",
-        "--configs",
-        "fast-small,fast",
-        "--reuse-runs",
-    ];
-    let o = nerf(dir.path(), &args);
+    let o = nerf(dir.path(), &reused_sweep());
     assert_eq!(o.status.code(), Some(2));
     let err = stderr(&o);
     assert!(
@@ -283,16 +257,7 @@ fn a_failing_config_is_reported_and_the_others_written() {
 #[test]
 fn a_small_sweep_on_the_builtin_scene_trains_and_charts_two_configs() {
     let dir = tempfile::tempdir().unwrap();
-    let args = [
-        "sweep",
-        "builtin:procedural",
-        "--out",
-        "sw",
-        "--budgets",
-        "2,4",
-        "--configs",
-        "fast,fast-small",
-    ];
+    let args = argv("sweep builtin:procedural --out sw --budgets 2,4 --configs fast,fast-small");
     let o = nerf(dir.path(), &args);
     assert!(o.status.success(), "{}", stderr(&o));
     let sw = dir.path().join("sw");
