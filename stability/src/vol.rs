@@ -7,8 +7,7 @@
 //! 1, gradients finite, and the error of each against the reference.
 
 use mlp::Activation;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use test_support::rays::ThickRay;
 use volume::{
     composite, composite_backward, reference, render_weight_from_density, CompositeGrads,
     CompositeInput,
@@ -34,24 +33,13 @@ struct RayCheck {
 /// A ray of `n` samples with per-sample thickness `tau * f_i` (`f_i` in [0, 2], every 7th
 /// sample 0), spacing `delta_i` around `4 / n`, random colours; checked against the reference.
 fn check_ray(tau: f64, n: usize, seed: u64) -> Res<RayCheck> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let deltas: Vec<f32> = (0..n)
-        .map(|_| (4.0 / n as f64 * rng.gen_range(0.5..1.5)) as f32)
-        .collect();
-    let sigmas: Vec<f32> = (0..n)
-        .map(|i| {
-            let f = if i % 7 == 3 {
-                0.0
-            } else {
-                rng.gen_range(0.0..2.0)
-            };
-            (tau * f / deltas[i] as f64).min(f32::MAX as f64) as f32
-        })
-        .collect();
-    let rgbs: Vec<f32> = (0..3 * n).map(|_| rng.gen_range(0.0..1.0)).collect();
-    let t: Vec<f32> = (0..n)
-        .map(|i| 2.0 + 4.0 * (i as f32 + 0.5) / n as f32)
-        .collect();
+    let ThickRay {
+        sigmas,
+        deltas,
+        rgbs,
+        t,
+        ..
+    } = ThickRay::new(tau, n, seed);
     let input = CompositeInput::new(n, &sigmas, &rgbs, &deltas)
         .with_t(&t)
         .with_background([0.2, 0.5, 0.9]);

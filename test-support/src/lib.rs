@@ -9,6 +9,7 @@
 //!   palette PNG, any IHDR over any pixel rows, and a header that claims an absurd size.
 //! - [`flags`]: the tiny-model flag lists of the command-line tests.
 //! - [`fs`]: what a test wrote (the sorted entries of a directory).
+//! - [`rays`]: the samples of one ray of the volume stability study.
 //!
 //! Test code only: every function panics on an I/O or encoder error. It is a dev-dependency of
 //! the crates whose tests use it and is never published.
@@ -27,3 +28,4 @@ pub mod fs;
 pub mod npy;
 pub mod npz;
 pub mod png;
+pub mod rays;

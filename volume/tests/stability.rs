@@ -9,55 +9,31 @@
 //! - a backward with no division by `T` and no `exp(+x)` (which give `0 * inf = NaN` once the
 //!   transmittance underflows).
 //!
-//! Figures from `cargo run --release -p benches --bin stability -- --part volume`
+//! Figures from `cargo run --release -p stability -- --part volume`
 //! (`docs/stability/volume_extremes.csv`): 64 samples, worst colour/opacity/weight error
 //! 1.0e-7, worst relative `dL/dsigma` error 5.9e-7; 10,000 samples 3.2e-6 (the colour at
 //! tau = 0.01, f32 sums of thousands of weighted colours) and 1.6e-5.
 
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use test_support::rays::ThickRay;
 use volume::{
     composite, composite_backward, reference, render_weight_from_density, CompositeGrads,
     CompositeInput,
 };
 
-/// One ray of `n` samples with per-sample optical thickness `tau * f_i` (`f_i` uniform in
-/// [0, 2], every 7th exactly 0), spacing about `4 / n`, random colours (the study's rays).
-struct Ray {
-    n: usize,
-    sigmas: Vec<f32>,
-    deltas: Vec<f32>,
-    rgbs: Vec<f32>,
-    t: Vec<f32>,
+/// The study's rays (`test_support::rays::ThickRay`), with stream 5.
+struct Ray(ThickRay);
+
+impl std::ops::Deref for Ray {
+    type Target = ThickRay;
+
+    fn deref(&self) -> &ThickRay {
+        &self.0
+    }
 }
 
 impl Ray {
     fn new(tau: f64, n: usize) -> Self {
-        let mut rng = ChaCha8Rng::seed_from_u64(5);
-        let deltas: Vec<f32> = (0..n)
-            .map(|_| (4.0 / n as f64 * rng.gen_range(0.5..1.5)) as f32)
-            .collect();
-        let sigmas = (0..n)
-            .map(|i| {
-                let f = if i % 7 == 3 {
-                    0.0
-                } else {
-                    rng.gen_range(0.0..2.0)
-                };
-                (tau * f / deltas[i] as f64).min(f32::MAX as f64) as f32
-            })
-            .collect();
-        let rgbs = (0..3 * n).map(|_| rng.gen_range(0.0..1.0)).collect();
-        let t = (0..n)
-            .map(|i| 2.0 + 4.0 * (i as f32 + 0.5) / n as f32)
-            .collect();
-        Ray {
-            n,
-            sigmas,
-            deltas,
-            rgbs,
-            t,
-        }
+        Ray(ThickRay::new(tau, n, 5))
     }
 
     fn input(&self) -> CompositeInput<'_> {
