@@ -25,6 +25,16 @@ pub(crate) trait RayBatch<'a>: Sync {
     /// Scans every per-sample value; the first one out of its domain (flat sample index) is
     /// the error.
     fn check_sample_values(&self) -> Result<(), Error>;
+    /// Checks the lengths of the per-sample arrays for `samples` samples in all (`shape` and
+    /// `rgb_shape` name the expected shapes in the error), the background of `rays` rays and
+    /// `early_stop`.
+    fn check_shapes(
+        &self,
+        rays: usize,
+        samples: usize,
+        shape: &'static str,
+        rgb_shape: &'static str,
+    ) -> Result<(), Error>;
 }
 
 /// For an input type with the fields `sigmas`, `rgbs`, `deltas`, `t`, `background`,
@@ -105,6 +115,28 @@ macro_rules! batch_input {
                 self.t.is_some()
             }
 
+            fn check_shapes(
+                &self,
+                rays: usize,
+                samples: usize,
+                shape: &'static str,
+                rgb_shape: &'static str,
+            ) -> Result<(), $crate::Error> {
+                use $crate::validate::check_len;
+                check_len("sigmas", self.sigmas.len(), samples, shape)?;
+                check_len("rgbs", self.rgbs.len(), 3 * samples, rgb_shape)?;
+                check_len("deltas", self.deltas.len(), samples, shape)?;
+                if let Some(t) = self.t {
+                    check_len("t", t.len(), samples, shape)?;
+                }
+                $crate::composite::check_background_and_early_stop(
+                    &self.background,
+                    self.ray_backgrounds,
+                    self.early_stop,
+                    rays,
+                )
+            }
+
             fn check_sample_values(&self) -> Result<(), $crate::Error> {
                 use $crate::validate::{check_values, finite, non_neg, FINITE, NON_NEG};
                 check_values("sigmas", self.sigmas, non_neg, NON_NEG)?;
@@ -170,17 +202,7 @@ impl CompositeInput<'_> {
     pub fn rays(&self) -> Result<usize, Error> {
         let s = self.samples;
         let rays = rays_of("sigmas", self.sigmas.len(), s)?;
-        check_len("rgbs", self.rgbs.len(), rays * s * 3, "[rays, samples, 3]")?;
-        check_len("deltas", self.deltas.len(), rays * s, "[rays, samples]")?;
-        if let Some(t) = self.t {
-            check_len("t", t.len(), rays * s, "[rays, samples]")?;
-        }
-        check_background_and_early_stop(
-            &self.background,
-            self.ray_backgrounds,
-            self.early_stop,
-            rays,
-        )?;
+        self.check_shapes(rays, rays * s, "[rays, samples]", "[rays, samples, 3]")?;
         Ok(rays)
     }
 }

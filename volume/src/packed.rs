@@ -8,9 +8,7 @@
 use rayon::prelude::*;
 
 use crate::backward::{backward_into, CompositeGrads, InputGrads};
-use crate::composite::{
-    batch_input, check_background_and_early_stop, forward_into, RayBatch, Rendered, BLOCK,
-};
+use crate::composite::{batch_input, forward_into, RayBatch, Rendered, BLOCK};
 use crate::kernel::{used_ray, Scratch};
 use crate::validate::{check_len, check_values, non_neg, NON_NEG};
 use crate::Error;
@@ -78,19 +76,7 @@ impl PackedInput<'_> {
         }
         let rays = offsets.len() - 1;
         let total = offsets[rays] as usize;
-        const TOTAL: &str = "[ray_offsets[rays]]";
-        check_len("sigmas", self.sigmas.len(), total, TOTAL)?;
-        check_len("rgbs", self.rgbs.len(), 3 * total, "[ray_offsets[rays], 3]")?;
-        check_len("deltas", self.deltas.len(), total, TOTAL)?;
-        if let Some(t) = self.t {
-            check_len("t", t.len(), total, TOTAL)?;
-        }
-        check_background_and_early_stop(
-            &self.background,
-            self.ray_backgrounds,
-            self.early_stop,
-            rays,
-        )?;
+        self.check_shapes(rays, total, "[ray_offsets[rays]]", "[ray_offsets[rays], 3]")?;
         Ok(rays)
     }
 
