@@ -25,16 +25,10 @@ pub(crate) trait RayBatch<'a>: Sync {
     /// Scans every per-sample value; the first one out of its domain (flat sample index) is
     /// the error.
     fn check_sample_values(&self) -> Result<(), Error>;
-    /// Checks the lengths of the per-sample arrays for `samples` samples in all (`shape` and
-    /// `rgb_shape` name the expected shapes in the error), the background of `rays` rays and
-    /// `early_stop`.
-    fn check_shapes(
-        &self,
-        rays: usize,
-        samples: usize,
-        shape: &'static str,
-        rgb_shape: &'static str,
-    ) -> Result<(), Error>;
+    /// Checks the lengths of the per-sample arrays for `n` samples in all (`shapes`: the
+    /// expected shapes of a one-value and of a colour array, for the errors), the background
+    /// of `rays` rays and `early_stop`.
+    fn check_shapes(&self, rays: usize, n: usize, shapes: [&'static str; 2]) -> Result<(), Error>;
 }
 
 /// For an input type with the fields `sigmas`, `rgbs`, `deltas`, `t`, `background`,
@@ -118,16 +112,16 @@ macro_rules! batch_input {
             fn check_shapes(
                 &self,
                 rays: usize,
-                samples: usize,
-                shape: &'static str,
-                rgb_shape: &'static str,
+                n: usize,
+                shapes: [&'static str; 2],
             ) -> Result<(), $crate::Error> {
                 use $crate::validate::check_len;
-                check_len("sigmas", self.sigmas.len(), samples, shape)?;
-                check_len("rgbs", self.rgbs.len(), 3 * samples, rgb_shape)?;
-                check_len("deltas", self.deltas.len(), samples, shape)?;
+                let [shape, rgb_shape] = shapes;
+                check_len("sigmas", self.sigmas.len(), n, shape)?;
+                check_len("rgbs", self.rgbs.len(), 3 * n, rgb_shape)?;
+                check_len("deltas", self.deltas.len(), n, shape)?;
                 if let Some(t) = self.t {
-                    check_len("t", t.len(), samples, shape)?;
+                    check_len("t", t.len(), n, shape)?;
                 }
                 $crate::composite::check_background_and_early_stop(
                     &self.background,
@@ -202,7 +196,7 @@ impl CompositeInput<'_> {
     pub fn rays(&self) -> Result<usize, Error> {
         let s = self.samples;
         let rays = rays_of("sigmas", self.sigmas.len(), s)?;
-        self.check_shapes(rays, rays * s, "[rays, samples]", "[rays, samples, 3]")?;
+        self.check_shapes(rays, rays * s, ["[rays, samples]", "[rays, samples, 3]"])?;
         Ok(rays)
     }
 }

@@ -76,7 +76,11 @@ impl PackedInput<'_> {
         }
         let rays = offsets.len() - 1;
         let total = offsets[rays] as usize;
-        self.check_shapes(rays, total, "[ray_offsets[rays]]", "[ray_offsets[rays], 3]")?;
+        self.check_shapes(
+            rays,
+            total,
+            ["[ray_offsets[rays]]", "[ray_offsets[rays], 3]"],
+        )?;
         Ok(rays)
     }
 
