@@ -7,6 +7,7 @@
 //! | `config.json` | [`write_json_atomic`] |
 //! | `metrics.csv` | [`MetricsWriter`] (header once, one unbuffered row per call, append on resume), [`read_metrics`] |
 //! | `final.png`, depth maps | [`save_rgb_png`] (f32 `[h, w, 3]` in `[0, 1]`, NaN refused), [`save_grey_f32_png`], [`save_png`] |
+//! | raw depth and opacity | [`write_npy_f32`] (float32 `.npy`, NaN refused), [`save_grey16_png`] (16-bit grey PNG) |
 //! | `checkpoint.safetensors` | [`save_checkpoint`], [`load_checkpoint`] (validates names, shapes, dtype, finiteness) |
 //! | `rays.ply` | [`Geometry`], [`write_ply`] (camera frustums, rays, sample points) |
 //! | input PNG / JPEG | [`decode_image_bytes`] (size checked from the header against [`MAX_IMAGE_PIXELS`] first; the stored [`PixelFormat`] reported) |
@@ -50,6 +51,7 @@ mod checkpoint;
 mod csv;
 mod decode;
 mod error;
+mod npy;
 mod ply;
 mod png;
 
@@ -63,9 +65,10 @@ pub use crate::decode::{
     decode_image_bytes, image_size, DecodeError, DecodedImage, PixelFormat, MAX_IMAGE_PIXELS,
 };
 pub use crate::error::{Error, Result};
+pub use crate::npy::{npy_f32_bytes, write_npy_f32};
 pub use crate::ply::{ply_bytes, write_ply, Frustum, Geometry, PlyFormat, Point, Segment};
 pub use crate::png::{
-    finite_range, grey_f32_to_image, rgb_f32_to_image, save_grey_f32_png, save_grey_png, save_png,
-    save_rgb_png,
+    finite_range, grey_f32_to_image, rgb_f32_to_image, save_grey16_png, save_grey_f32_png,
+    save_grey_png, save_png, save_rgb_png,
 };
 pub use ::image::{GrayImage, RgbImage};

@@ -130,6 +130,34 @@ pub fn save_grey_png(path: impl AsRef<Path>, img: &GrayImage) -> Result<()> {
     write_atomic(path, &bytes)
 }
 
+/// Write 16-bit grey values, `values: [height, width]`, as a 16-bit grey PNG, atomically (raw
+/// data such as depth, whose scale the caller records beside it).
+///
+/// ```
+/// let dir = tempfile::tempdir().unwrap();
+/// let path = dir.path().join("depth16.png");
+/// formats::save_grey16_png(&path, &[0, 1, 65535], 3, 1).unwrap();
+/// let back = image::open(&path).unwrap().to_luma16();
+/// assert_eq!(back.into_raw(), [0, 1, 65535]);
+/// ```
+pub fn save_grey16_png(
+    path: impl AsRef<Path>,
+    values: &[u16],
+    width: usize,
+    height: usize,
+) -> Result<()> {
+    let path = path.as_ref();
+    check_dims(values.len(), width, height, 1).map_err(|e| e.at(path))?;
+    let img = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(
+        width as u32,
+        height as u32,
+        values.to_vec(),
+    )
+    .expect("size checked");
+    let bytes = encode_png(path, &image::DynamicImage::ImageLuma16(img))?;
+    write_atomic(path, &bytes)
+}
+
 /// Write an f32 RGB image, `rgb: [height, width, 3]` in `[0, 1]`, as an 8-bit PNG, atomically
 /// (see [`rgb_f32_to_image`] for the conversion; NaN/Inf are refused and nothing is written).
 ///

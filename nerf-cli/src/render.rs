@@ -1,6 +1,6 @@
 //! `nerf render CHECKPOINT_DIR`: render novel views of a trained run as PNG frames and an
-//! animated GIF, and with `--depth` its depth as frames and a GIF too (near = dark, far =
-//! light, one range for the whole video so that brightness means the same in every frame).
+//! animated GIF, and with `--depth` its depth: a GIF and pictures (near = dark, far = light,
+//! one range for the video), and each frame's raw depth and opacity (`session::video`).
 //!
 //! The cameras are the poses of `--cameras FILE.npz` (array `--key`, default `c2ws_test`), or
 //! else the training data's test orbit, or else an orbit at the radius and elevation of the
@@ -42,10 +42,10 @@ pub struct Args {
     /// Output directory [default: CHECKPOINT_DIR/render].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Also write depth frames and depth.gif.
+    /// Also write depth: depth.gif; per frame a picture, raw .npy depth and opacity, a 16-bit PNG.
     #[arg(long)]
     pub depth: bool,
-    /// Write the GIFs only (rgb.gif, and depth.gif with --depth), not each frame as a PNG.
+    /// Write the GIFs only (rgb.gif, and depth.gif with --depth), none of the frames' files.
     #[arg(long)]
     pub gif: bool,
     /// The training data, if it is no longer at the path named in config.json (its intrinsics

@@ -205,6 +205,77 @@ fn learned(root: &Path) -> PathBuf {
     root.join("learned")
 }
 
+/// A float32 `.npy` file's shape and values (the layout `formats::write_npy_f32` writes).
+fn read_npy_f32(path: &Path) -> (Vec<usize>, Vec<f32>) {
+    let bytes = std::fs::read(path).unwrap();
+    assert_eq!(&bytes[..8], b"\x93NUMPY\x01\x00", "{}", path.display());
+    let n = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+    let header = std::str::from_utf8(&bytes[10..10 + n]).unwrap();
+    assert!(
+        header.contains("'descr': '<f4', 'fortran_order': False"),
+        "{header}"
+    );
+    let dims = header
+        .split("'shape': (")
+        .nth(1)
+        .unwrap()
+        .split(')')
+        .next()
+        .unwrap();
+    let shape = dims
+        .split(',')
+        .filter_map(|d| d.trim().parse().ok())
+        .collect();
+    let values = bytes[10 + n..]
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
+    (shape, values)
+}
+
+#[test]
+fn render_depth_writes_raw_depth_and_opacity_that_agree_with_the_pictures() {
+    let root = tempfile::tempdir().unwrap();
+    let run = learned(root.path());
+    ok(nerf(root.path(), &["render", "learned", "--depth"]));
+    let out = run.join("render");
+    let text = std::fs::read_to_string(out.join("depth_scale.json")).unwrap();
+    let scale: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let num = |k: &str| scale[k].as_f64().unwrap_or_else(|| panic!("{k} in {text}")) as f32;
+    let (near, far, threshold) = (num("near"), num("far"), num("opacity_threshold"));
+    assert!(2.0 < near && near < far && far < 6.0, "{text}");
+    let (mut lo, mut hi, mut opaque) = (f32::INFINITY, f32::NEG_INFINITY, 0);
+    for i in 0..3 {
+        let (shape, depth) = read_npy_f32(&out.join(format!("frames/depth_{i:03}.npy")));
+        assert_eq!(shape, [SIDE as usize, SIDE as usize]);
+        let (o_shape, opacity) = read_npy_f32(&out.join(format!("frames/opacity_{i:03}.npy")));
+        assert_eq!(o_shape, shape);
+        assert!(opacity.iter().all(|a| (0.0..=1.0).contains(a)));
+        let v16 = match image::open(out.join(format!("frames/depth16_{i:03}.png"))).unwrap() {
+            image::DynamicImage::ImageLuma16(b) => b.into_raw(),
+            other => panic!("depth16_{i:03}.png is {:?}, not 16-bit grey", other.color()),
+        };
+        let grey = image::open(out.join(format!("frames/depth_{i:03}.png")))
+            .unwrap()
+            .to_luma8()
+            .into_raw();
+        for p in 0..depth.len() {
+            if opacity[p] >= threshold {
+                // The 16-bit value decodes to the raw depth within one step of the scale.
+                let back = near + (far - near) * (v16[p] as f32 - 1.0) / 65534.0;
+                assert!((back - depth[p]).abs() <= (far - near) / 65534.0 + 1e-6);
+                assert!(v16[p] >= 1 && grey[p] >= 40, "pixel {p} of frame {i}");
+                (lo, hi, opaque) = (lo.min(depth[p]), hi.max(depth[p]), opaque + 1);
+            } else {
+                assert_eq!((v16[p], grey[p]), (0, 0), "pixel {p} of frame {i}");
+            }
+        }
+    }
+    // One scale for the video: near and far are its nearest and farthest opaque pixels.
+    assert!(opaque > 0);
+    assert_eq!((lo, hi), (near, far));
+}
+
 #[test]
 fn render_writes_frames_and_gifs_with_one_depth_range_per_video() {
     let root = tempfile::tempdir().unwrap();

@@ -37,9 +37,63 @@ pub struct VideoOptions {
     pub fps: f64,
 }
 
+/// The file beside the frames that says how to read `depth16_NNN.png` ([`DepthScale`]).
+pub const DEPTH_SCALE_FILE: &str = "depth_scale.json";
+
+/// How the raw depth frames of a video are stored: `depth_NNN.npy` and `opacity_NNN.npy` are
+/// float32 `[height, width]` (world units; the depth is the expected depth given termination,
+/// `D / A`, 0 where the opacity is 0), and `depth16_NNN.png` holds
+/// `v = 1 + round(65534 (d - near) / (far - near))`, or 0 where the opacity is below
+/// `opacity_threshold`, with one `near`/`far` over the whole video.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct DepthScale {
+    /// The depth of 16-bit value 1: the nearest opaque pixel of the video (None: none is).
+    pub near: Option<f32>,
+    /// The depth of 16-bit value 65535: the farthest opaque pixel of the video.
+    pub far: Option<f32>,
+    /// Pixels of lower opacity are 0 in the 16-bit PNGs (and black in the depth pictures).
+    pub opacity_threshold: f32,
+    /// The formula, in words.
+    pub decode: String,
+}
+
+impl DepthScale {
+    /// The scale of a video whose opaque pixels span `range`.
+    pub fn new(range: Option<(f32, f32)>) -> Self {
+        DepthScale {
+            near: range.map(|r| r.0),
+            far: range.map(|r| r.1),
+            opacity_threshold: views::OPACITY_THRESHOLD,
+            decode: "depth16_NNN.png: 0 = opacity below opacity_threshold, else depth = near + \
+                     (far - near) * (v - 1) / 65534; depth_NNN.npy and opacity_NNN.npy: float32 \
+                     [height, width], depth in world units (0 where opacity is 0)"
+                .into(),
+        }
+    }
+}
+
+/// Frame `i`'s depth and opacity as float32 `.npy` and the depth as a 16-bit PNG over `range`.
+fn write_raw_depth(
+    dir: &Path,
+    i: usize,
+    image: &nerf::RenderedImage,
+    range: Option<(f32, f32)>,
+) -> Result<()> {
+    let (w, h) = (image.width as usize, image.height as usize);
+    let depth = image.rays.normalized_depth();
+    formats::write_npy_f32(dir.join(format!("depth_{i:03}.npy")), &[h, w], &depth)?;
+    let opacity = &image.rays.opacity;
+    formats::write_npy_f32(dir.join(format!("opacity_{i:03}.npy")), &[h, w], opacity)?;
+    let v = views::depth16(image, range);
+    formats::save_grey16_png(dir.join(format!("depth16_{i:03}.png")), &v, w, h)?;
+    Ok(())
+}
+
 /// Renders `model` at every pose in `poses` with the camera of `split` (intrinsics and lens
 /// distortion), writing `out/rgb.gif` and `out/frames/rgb_NNN.png`, and with depth also
-/// `out/depth.gif` and `out/frames/depth_NNN.png`; `progress` hears each frame. `out` exists.
+/// `out/depth.gif`, `out/frames/depth_NNN.png` (a picture), the raw `depth_NNN.npy`,
+/// `opacity_NNN.npy` and `depth16_NNN.png`, and `out/depth_scale.json` ([`DepthScale`]; the
+/// raw files only with `pngs`); `progress` hears each frame. `out` exists.
 pub fn render_video(
     model: &Model,
     split: &scene::Split,
@@ -88,12 +142,17 @@ pub fn render_video(
             let d = views::depth_image(image, range)?;
             if pngs {
                 formats::save_png(frames_dir.join(format!("depth_{i:03}.png")), &d)?;
+                write_raw_depth(&frames_dir, i, image, range)?;
             }
             depth_frames.push(d);
         }
         pictures::write_gif(out.join("depth.gif"), &depth_frames, delay)?;
+        if pngs {
+            formats::write_json_atomic(out.join(DEPTH_SCALE_FILE), &DepthScale::new(range))?;
+        }
         written.push_str(if pngs {
-            " frames/depth_NNN.png depth.gif"
+            " frames/depth_NNN.png frames/depth_NNN.npy frames/opacity_NNN.npy \
+             frames/depth16_NNN.png depth_scale.json depth.gif"
         } else {
             " depth.gif"
         });

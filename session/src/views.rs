@@ -64,14 +64,45 @@ pub fn depth_image(image: &RenderedImage, range: Option<(f32, f32)>) -> Result<f
     )?)
 }
 
-/// Normalised depth where opacity >= 0.5, infinity elsewhere.
+/// The opacity from which a pixel's depth is shown (below it the pixel is mostly background,
+/// and its depth, an average over a few faint samples, is noise).
+pub const OPACITY_THRESHOLD: f32 = 0.5;
+
+/// Normalised depth where opacity >= [`OPACITY_THRESHOLD`], infinity elsewhere.
 pub fn masked_depth(image: &RenderedImage) -> Vec<f32> {
     image
         .rays
         .normalized_depth()
         .iter()
         .zip(&image.rays.opacity)
-        .map(|(&d, &a)| if a >= 0.5 { d } else { f32::INFINITY })
+        .map(|(&d, &a)| {
+            if a >= OPACITY_THRESHOLD {
+                d
+            } else {
+                f32::INFINITY
+            }
+        })
+        .collect()
+}
+
+/// The depth of a render as 16-bit values over `range` (`(near, far)`, world units): 0 where
+/// the opacity is below [`OPACITY_THRESHOLD`] (or there is no range), else
+/// `1 + round(65534 (d - near) / (far - near))` clamped to `[1, 65535]`, so that
+/// `d = near + (far - near) (v - 1) / 65534`.
+pub fn depth16(image: &RenderedImage, range: Option<(f32, f32)>) -> Vec<u16> {
+    let Some((lo, hi)) = range else {
+        return vec![0; image.rays.opacity.len()];
+    };
+    let span = if hi > lo { hi - lo } else { 1.0 };
+    masked_depth(image)
+        .iter()
+        .map(|&d| {
+            if d.is_finite() {
+                (1.0 + (65534.0 * (d - lo) / span).round()).clamp(1.0, 65535.0) as u16
+            } else {
+                0
+            }
+        })
         .collect()
 }
 
@@ -123,5 +154,17 @@ mod tests {
         // Per frame, a's far pixel would be 255 instead.
         assert_eq!(depth_image(&a, None).unwrap().get_pixel(1, 0).0[0], 255);
         assert_eq!(depth_range([&image(&[1.0], &[0.1])]), None);
+    }
+
+    #[test]
+    fn depth16_spans_the_range_and_marks_the_background_zero() {
+        let a = image(&[2.0, 3.0, 4.0, 5.0, 1.0], &[1.0, 0.6, 1.0, 0.2, 1.0]);
+        let v = depth16(&a, Some((2.0, 4.0)));
+        // 2 -> 1, 3 -> 1 + 32767, 4 -> 65535; opacity 0.2 -> 0; below the range clamps to 1.
+        assert_eq!(v, [1, 32768, 65535, 0, 1]);
+        // Decoding gives the depth back within half a step of the range.
+        let back = 2.0 + 2.0 * (v[1] as f32 - 1.0) / 65534.0;
+        assert!((back - 3.0).abs() <= 1.0 / 65534.0, "{back}");
+        assert_eq!(depth16(&a, None), [0; 5]);
     }
 }
