@@ -70,9 +70,13 @@ pub fn ngp_box(aabb_scale: f32) -> Result<Aabb> {
 ///   `PINHOLE`, `SIMPLE_PINHOLE` are refused.
 /// - Poses: `transform_matrix` (4x4 or 3x4, OpenGL camera-to-world) converted to OpenCV with
 ///   [`Pose::opengl_to_opencv`]. Frames are kept in file order.
-/// - `file_path` is relative to the json's folder; without an image extension, `.png`, `.jpg`,
-///   `.jpeg` are tried. Images are RGB or RGBA (composited on `options.background`) and all
-///   `w x h`.
+/// - `file_path` is relative to the json's folder (`\` separators of a file written on Windows
+///   are read as `/`); without an image extension, `.png`, `.jpg`, `.jpeg` are tried. Images are
+///   RGB or RGBA (composited on `options.background`) and all `w x h`.
+/// - Pruned captures: frames that carry `sharpness` and whose image is missing are left out,
+///   as instant-ngp's loader does (its capture script drops blurry photos after solving the
+///   poses), with one note saying how many and naming the first; a missing image of a frame
+///   without `sharpness` is [`Error::MissingImage`].
 /// - Val: every `options.holdout_every`-th frame ([`holdout_split`]); `max_frames` then limits
 ///   each split to its first frames.
 /// - Scene box: [`ngp_box`] of `aabb_scale` (default 1), stored in [`Dataset::aabb`] (and
@@ -174,6 +178,21 @@ pub(crate) fn load_frames(json: &Path, options: &LoadOptions) -> Result<FrameSet
             })
         })
         .collect::<Result<_>>()?;
+    let dir = json.parent().unwrap_or(Path::new("."));
+    let (frames, skipped) = drop_pruned_frames(dir, json, frames)?;
+    let mut notes = Vec::new();
+    if !skipped.is_empty() {
+        let total = frames.len() + skipped.len();
+        let first: Vec<&str> = skipped.iter().take(3).map(String::as_str).collect();
+        let more = if skipped.len() > 3 { ", ..." } else { "" };
+        notes.push(format!(
+            "{}: skipped {} of {total} frames whose image is missing ({}{more}): they carry \
+             `sharpness`, so they were pruned as blurry (instant-ngp skips them too)",
+            json.display(),
+            skipped.len(),
+            first.join(", ")
+        ));
+    }
 
     let params = Params::resolve(json, top, &frames)?;
     let (train_idx, val_idx) = holdout_split(frames.len(), options.holdout_every);
@@ -191,10 +210,9 @@ pub(crate) fn load_frames(json: &Path, options: &LoadOptions) -> Result<FrameSet
         });
     }
 
-    let dir = json.parent().unwrap_or(Path::new("."));
     let mut poses = Vec::with_capacity(frames.len());
     let mut paths = Vec::with_capacity(frames.len());
-    for (i, f) in frames.iter().enumerate() {
+    for &(i, f) in &frames {
         poses.push(frame_pose(json, i, f)?);
         let file_path = match f.get("file_path") {
             Some(Value::String(s)) => s,
@@ -228,7 +246,7 @@ pub(crate) fn load_frames(json: &Path, options: &LoadOptions) -> Result<FrameSet
     let k = params.intrinsics(json, w, h, factor)?;
     let distortion = params.distortion;
 
-    let notes = std::sync::Mutex::new(Vec::new());
+    let notes = std::sync::Mutex::new(notes);
     let load_split = |idx: &[usize]| -> Result<Split> {
         let files = idx
             .iter()
@@ -309,11 +327,7 @@ struct Params {
 }
 
 impl Params {
-    fn resolve(
-        json: &Path,
-        top: &Map<String, Value>,
-        frames: &[&Map<String, Value>],
-    ) -> Result<Self> {
+    fn resolve(json: &Path, top: &Map<String, Value>, frames: &[Frame<'_>]) -> Result<Self> {
         let field = |key: &str, reason: String| Error::Field {
             path: json.to_path_buf(),
             key: key.to_owned(),
@@ -324,7 +338,7 @@ impl Params {
         let mut values = [None; KEYS.len()];
         for (slot, key) in values.iter_mut().zip(KEYS) {
             let mut global = number(json, top, key, key)?;
-            for (i, f) in frames.iter().enumerate() {
+            for &(i, f) in frames {
                 let Some(v) = number(json, f, key, &format!("frames[{i}].{key}"))? else {
                     continue;
                 };
@@ -580,20 +594,58 @@ fn non_finite_token(text: &str) -> Option<(usize, usize)> {
     None
 }
 
-/// `dir / file_path`; when that is not a file and the path has no image extension, the first
-/// of `.png`, `.jpg`, `.jpeg` appended that is.
+/// A frame of a transforms file: its index in `frames` (for messages) and its object.
+type Frame<'a> = (usize, &'a Map<String, Value>);
+
+/// instant-ngp's rule for pruned captures: a frame that carries `sharpness` and whose image is
+/// missing was dropped as blurry after the poses were solved (its loader skips it), so it is
+/// left out; any other missing image is the error it is at load. Returns the frames kept and
+/// the `file_path`s of those left out. When every frame would be left out, the first one's
+/// missing image is the error.
+fn drop_pruned_frames<'a>(
+    dir: &Path,
+    json: &Path,
+    frames: Vec<&'a Map<String, Value>>,
+) -> Result<(Vec<Frame<'a>>, Vec<String>)> {
+    let mut kept = Vec::with_capacity(frames.len());
+    let mut skipped = Vec::new();
+    let mut first_missing = None;
+    for (i, f) in frames.into_iter().enumerate() {
+        if let (true, Some(Value::String(p))) = (f.contains_key("sharpness"), f.get("file_path")) {
+            if let Err(e) = resolve_image(dir, json, i, p) {
+                first_missing.get_or_insert(e);
+                skipped.push(p.clone());
+                continue;
+            }
+        }
+        kept.push((i, f));
+    }
+    match first_missing {
+        Some(e) if kept.is_empty() => Err(e),
+        _ => Ok((kept, skipped)),
+    }
+}
+
+/// The image of frame `frame`: `dir / file_path` as written, else with `\` read as `/` (a file
+/// written on Windows), else, when the path has no image extension, the first of `.png`,
+/// `.jpg`, `.jpeg` appended that is a file.
 fn resolve_image(dir: &Path, json: &Path, frame: usize, file_path: &str) -> Result<PathBuf> {
     let given = dir.join(file_path);
     if given.is_file() {
         return Ok(given);
     }
-    let has_image_ext = Path::new(file_path)
+    let slashed = file_path.replace('\\', "/");
+    let slashed = slashed.as_str();
+    if slashed != file_path && dir.join(slashed).is_file() {
+        return Ok(dir.join(slashed));
+    }
+    let has_image_ext = Path::new(slashed)
         .extension()
         .and_then(|e| e.to_str())
         .is_some_and(|e| EXTENSIONS.iter().any(|x| e.eq_ignore_ascii_case(x)));
     if !has_image_ext {
         for ext in EXTENSIONS {
-            let p = dir.join(format!("{file_path}.{ext}"));
+            let p = dir.join(format!("{slashed}.{ext}"));
             if p.is_file() {
                 return Ok(p);
             }

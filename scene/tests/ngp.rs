@@ -636,3 +636,81 @@ fn size_from_the_first_frame_names_both_files_and_a_text_first_frame_is_not_an_i
         "{err}"
     );
 }
+
+#[test]
+fn frames_with_sharpness_whose_image_is_missing_are_skipped_with_a_note() {
+    // instant-ngp's pruned captures (its fox: 67 frames, 50 photos): frames 1 and 3 carry
+    // `sharpness` and have no image; the others load, in order, with one note.
+    let tmp = tempfile::tempdir().unwrap();
+    let mut t = fixture(tmp.path(), 5);
+    for i in 0..5 {
+        t["frames"][i]["sharpness"] = json!(100.0 + i as f64);
+    }
+    for i in [1, 3] {
+        std::fs::remove_file(tmp.path().join(format!("images/f{i}.png"))).unwrap();
+    }
+    write(tmp.path(), &t);
+    let d = load_ngp(tmp.path(), &no_holdout()).unwrap();
+    let z: Vec<f32> = d.train.poses().iter().map(|p| p.origin()[2]).collect();
+    assert_eq!(z, [5.0, 7.0, 9.0]);
+    let note = d
+        .notes
+        .iter()
+        .find(|n| n.contains("skipped"))
+        .unwrap_or_else(|| panic!("no note of the skipped frames in {:?}", d.notes));
+    assert!(note.contains("transforms.json"), "{note}");
+    assert!(note.contains("skipped 2 of 5 frames") && note.contains("images/f1, images/f3"));
+    assert!(!note.contains('\n'), "{note}");
+    // Holdout counts the frames kept: of the 3, positions 0 and 2 go to val (z = 5 and 9) and
+    // the middle one (z = 7, file frame 2) trains.
+    let held = LoadOptions {
+        holdout_every: 2,
+        ..Default::default()
+    };
+    let d = load_ngp(tmp.path(), &held).unwrap();
+    let val = d.val.unwrap();
+    assert_eq!((d.train.len(), val.len()), (1, 2));
+    assert_eq!(d.train.poses()[0].origin()[2], 7.0);
+
+    // An error in a frame after the skipped ones names that frame's own index.
+    t["frames"][4]["transform_matrix"] = json!([[1, 0], [0, 1]]);
+    write(tmp.path(), &t);
+    let msg = load_ngp(tmp.path(), &no_holdout()).unwrap_err().to_string();
+    assert!(msg.contains("frames[4]"), "{msg}");
+
+    // Without `sharpness` a missing image stays an error, naming the frame.
+    let mut t = fixture(tmp.path(), 5);
+    std::fs::remove_file(tmp.path().join("images/f3.png")).unwrap();
+    t["frames"][1]["sharpness"] = json!(50.0);
+    write(tmp.path(), &t);
+    let err = load_ngp(tmp.path(), &no_holdout()).unwrap_err();
+    assert!(matches!(&err, Error::MissingImage { frame: 3, .. }), "{err}");
+
+    // Every frame pruned: the first missing image is the error, not an empty dataset.
+    let mut t = fixture(tmp.path(), 2);
+    for i in 0..2 {
+        t["frames"][i]["sharpness"] = json!(1.0);
+        std::fs::remove_file(tmp.path().join(format!("images/f{i}.png"))).unwrap();
+    }
+    write(tmp.path(), &t);
+    let err = load_ngp(tmp.path(), &no_holdout()).unwrap_err();
+    assert!(matches!(&err, Error::MissingImage { frame: 0, .. }), "{err}");
+}
+
+#[test]
+fn windows_path_separators_are_read_as_slashes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut t = fixture(tmp.path(), 3);
+    t["frames"][0]["file_path"] = json!("images\\f0");
+    t["frames"][2]["file_path"] = json!(".\\images\\f2.png");
+    write(tmp.path(), &t);
+    let d = load_ngp(tmp.path(), &no_holdout()).unwrap();
+    assert_eq!(d.train.len(), 3);
+    // The images are the ones of the forward-slash paths: frame 2's pixel (3, 0) is (32, 0, 32).
+    assert_abs_diff_eq!(d.train.image(2)[9], 32.0 / 255.0, epsilon = 1e-6);
+    // A backslash path that names nothing is the usual error, naming the frame.
+    t["frames"][1]["file_path"] = json!("images\\nothing");
+    write(tmp.path(), &t);
+    let err = load_ngp(tmp.path(), &no_holdout()).unwrap_err();
+    assert!(matches!(&err, Error::MissingImage { frame: 1, .. }), "{err}");
+}
