@@ -684,7 +684,10 @@ fn frames_with_sharpness_whose_image_is_missing_are_skipped_with_a_note() {
     t["frames"][1]["sharpness"] = json!(50.0);
     write(tmp.path(), &t);
     let err = load_ngp(tmp.path(), &no_holdout()).unwrap_err();
-    assert!(matches!(&err, Error::MissingImage { frame: 3, .. }), "{err}");
+    assert!(
+        matches!(&err, Error::MissingImage { frame: 3, .. }),
+        "{err}"
+    );
 
     // Every frame pruned: the first missing image is the error, not an empty dataset.
     let mut t = fixture(tmp.path(), 2);
@@ -694,7 +697,10 @@ fn frames_with_sharpness_whose_image_is_missing_are_skipped_with_a_note() {
     }
     write(tmp.path(), &t);
     let err = load_ngp(tmp.path(), &no_holdout()).unwrap_err();
-    assert!(matches!(&err, Error::MissingImage { frame: 0, .. }), "{err}");
+    assert!(
+        matches!(&err, Error::MissingImage { frame: 0, .. }),
+        "{err}"
+    );
 }
 
 #[test]
@@ -712,5 +718,8 @@ fn windows_path_separators_are_read_as_slashes() {
     t["frames"][1]["file_path"] = json!("images\\nothing");
     write(tmp.path(), &t);
     let err = load_ngp(tmp.path(), &no_holdout()).unwrap_err();
-    assert!(matches!(&err, Error::MissingImage { frame: 1, .. }), "{err}");
+    assert!(
+        matches!(&err, Error::MissingImage { frame: 1, .. }),
+        "{err}"
+    );
 }
