@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 use crate::data::{DataInfo, DataOptions};
 use crate::engine::Progress;
 use crate::nerf_run::grouped;
-use crate::run_dir::SUMMARY_FILE;
+use crate::run_dir::{CONFIG_FILE, METRICS_FILE, SUMMARY_FILE};
 
 /// Columns of `sweep.csv`. `seconds` is the training time at the evaluation of the budget
 /// (the first step at or past `budget_seconds`), the x of the chart and of the Pareto front;
@@ -324,11 +324,12 @@ pub fn read_run(dir: &Path, name: &str, budgets: &[f64]) -> Result<RunResult> {
         .with_context(|| format!("cannot read {}", path.display()))?;
     let summary: Summary = serde_json::from_str(&text)
         .with_context(|| format!("{}: not a `nerf train` summary", path.display()))?;
-    let metrics = formats::read_metrics(dir.join("metrics.csv"))?;
+    let metrics_path = dir.join(METRICS_FILE);
+    let metrics = formats::read_metrics(&metrics_path)?;
     let column = |c: &str| {
         metrics
             .column(c)
-            .with_context(|| format!("{}: no column {c}", dir.join("metrics.csv").display()))
+            .with_context(|| format!("{}: no column {c}", metrics_path.display()))
     };
     let (steps, seconds, val) = (column("step")?, column("seconds")?, column("val_psnr")?);
     let evals: Vec<(u64, f64, f64)> = (0..steps.len())
@@ -691,7 +692,7 @@ pub fn plan(
         options: options.clone(),
     };
     let config = SweepConfig::new(info, budgets, seed, &candidates, &commands);
-    formats::write_json_atomic(out.join("config.json"), &config)?;
+    formats::write_json_atomic(out.join(CONFIG_FILE), &config)?;
     let name = data_name(data);
     let largest = *budgets.last().expect("checked non-empty");
     let intro = format!(

@@ -81,7 +81,7 @@ pub fn run(
         grid,
         tolerance_db: TOLERANCE_DB,
     };
-    formats::write_json_atomic(out.join("config.json"), &config)?;
+    formats::write_json_atomic(out.join(crate::run_dir::CONFIG_FILE), &config)?;
 
     let points = field2d::sweep(&input.target, grid, base, iters, |i, p| done(i, p))
         .context("the sweep failed")?;
