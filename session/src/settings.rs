@@ -60,49 +60,27 @@ impl Overrides {
         }
         let mut c = NerfConfig::spec();
         let m: &mut ModelConfig = &mut c.model;
-        if let Some(v) = self.pos_freqs {
-            m.pos_freqs = v;
-        }
-        if let Some(v) = self.dir_freqs {
-            m.dir_freqs = v;
-        }
-        if let Some(v) = self.width {
-            m.width = v;
-        }
+        set(&mut m.pos_freqs, self.pos_freqs);
+        set(&mut m.dir_freqs, self.dir_freqs);
+        set(&mut m.width, self.width);
         if let Some(v) = self.depth {
             m.depth = v;
             if m.skip.is_some_and(|s| s >= v) && self.skip.is_none() {
                 m.skip = None;
             }
         }
-        if let Some(v) = self.skip {
-            m.skip = v;
-        }
-        if let Some(v) = self.feature {
-            m.feature = v;
-        }
-        if let Some(v) = self.colour_width {
-            m.colour_width = v;
-        }
-        if let Some(d) = self.density {
-            m.density = d;
-        }
+        set(&mut m.skip, self.skip);
+        set(&mut m.feature, self.feature);
+        set(&mut m.colour_width, self.colour_width);
+        set(&mut m.density, self.density);
         if let Some(s) = self.seed {
             m.seed = s;
             c.train.seed = s;
         }
-        if let Some(v) = self.batch_rays {
-            c.train.batch_rays = v;
-        }
-        if let Some(v) = self.chunk_rays {
-            c.train.chunk_rays = v;
-        }
-        if let Some(v) = self.lr {
-            c.train.lr = v;
-        }
-        if let Some(v) = self.samples {
-            c.render.samples = v;
-        }
+        set(&mut c.train.batch_rays, self.batch_rays);
+        set(&mut c.train.chunk_rays, self.chunk_rays);
+        set(&mut c.train.lr, self.lr);
+        set(&mut c.render.samples, self.samples);
         c.validate().map_err(flag_error)?;
         Ok(c)
     }
@@ -133,29 +111,24 @@ impl Overrides {
             );
         }
         let mut c = FastConfig::for_dataset(data).map_err(flag_error)?;
-        if let Some(v) = self.log2_table_size {
-            c.log2_table_size = v;
-        }
-        if let Some(v) = self.levels {
-            c.levels = v;
-        }
-        if let Some(v) = self.finest {
-            c.finest_resolution = v;
-        }
+        set(&mut c.log2_table_size, self.log2_table_size);
+        set(&mut c.levels, self.levels);
+        set(&mut c.finest_resolution, self.finest);
         if c.finest_resolution < c.base_resolution || c.levels == 1 {
             c.base_resolution = c.finest_resolution;
         }
-        if let Some(v) = self.hidden {
-            c.hidden = v;
-        }
-        if let Some(v) = self.lr {
-            c.lr = v;
-        }
-        if let Some(s) = self.seed {
-            c.seed = s;
-        }
+        set(&mut c.hidden, self.hidden);
+        set(&mut c.lr, self.lr);
+        set(&mut c.seed, self.seed);
         c.validate().map_err(flag_error)?;
         Ok(c)
+    }
+}
+
+/// `*slot = v` when a setting is given.
+fn set<T>(slot: &mut T, v: Option<T>) {
+    if let Some(v) = v {
+        *slot = v;
     }
 }
 
