@@ -92,9 +92,10 @@ pub fn composite_backward(
     grads: &CompositeGrads,
 ) -> Result<InputGrads, Error> {
     let rays = input.rays()?;
+    grads.check(rays, input.t.is_some())?;
     let mut sigmas = vec![0.0; rays * input.samples];
     let mut rgbs = vec![0.0; rays * input.samples * 3];
-    composite_backward_into(input, grads, &mut sigmas, &mut rgbs)?;
+    backward_into(input, rays, grads, &mut sigmas, &mut rgbs)?;
     Ok(InputGrads { sigmas, rgbs })
 }
 

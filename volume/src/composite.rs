@@ -299,13 +299,10 @@ impl Rendered {
 /// assert!((out.opacity[0] - 1.0).abs() < 1e-6);
 /// ```
 pub fn composite(input: &CompositeInput) -> Result<Rendered, Error> {
-    let mut out = Rendered::zeros(input.rays()?, input.t.is_some());
-    composite_into(
-        input,
-        &mut out.rgb,
-        out.depth.as_deref_mut(),
-        &mut out.opacity,
-    )?;
+    let rays = input.rays()?;
+    let mut out = Rendered::zeros(rays, input.t.is_some());
+    let depth = out.depth.as_deref_mut();
+    forward_into(input, rays, &mut out.rgb, depth, &mut out.opacity, None)?;
     Ok(out)
 }
 

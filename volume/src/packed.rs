@@ -114,14 +114,10 @@ impl PackedInput<'_> {
 /// # Ok::<(), volume::Error>(())
 /// ```
 pub fn composite_packed(input: &PackedInput) -> Result<Rendered, Error> {
-    let mut out = Rendered::zeros(input.rays()?, input.t.is_some());
-    composite_packed_into(
-        input,
-        &mut out.rgb,
-        out.depth.as_deref_mut(),
-        &mut out.opacity,
-        None,
-    )?;
+    let rays = input.rays()?;
+    let mut out = Rendered::zeros(rays, input.t.is_some());
+    let depth = out.depth.as_deref_mut();
+    forward_into(input, rays, &mut out.rgb, depth, &mut out.opacity, None)?;
     Ok(out)
 }
 
@@ -185,11 +181,12 @@ pub fn composite_packed_backward(
     input: &PackedInput,
     grads: &CompositeGrads,
 ) -> Result<InputGrads, Error> {
-    input.rays()?;
+    let rays = input.rays()?;
+    grads.check(rays, input.t.is_some())?;
     let total = input.total();
     let mut sigmas = vec![0.0; total];
     let mut rgbs = vec![0.0; 3 * total];
-    composite_packed_backward_into(input, grads, &mut sigmas, &mut rgbs)?;
+    backward_into(input, rays, grads, &mut sigmas, &mut rgbs)?;
     Ok(InputGrads { sigmas, rgbs })
 }
 
