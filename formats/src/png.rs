@@ -136,13 +136,13 @@ pub fn save_grey_png(path: impl AsRef<Path>, img: &GrayImage) -> Result<()> {
 /// ```
 /// let dir = tempfile::tempdir().unwrap();
 /// let path = dir.path().join("depth16.png");
-/// formats::save_grey16_png(&path, &[0, 1, 65535], 3, 1).unwrap();
+/// formats::save_grey16_png(&path, vec![0, 1, 65535], 3, 1).unwrap();
 /// let back = image::open(&path).unwrap().to_luma16();
 /// assert_eq!(back.into_raw(), [0, 1, 65535]);
 /// ```
 pub fn save_grey16_png(
     path: impl AsRef<Path>,
-    values: &[u16],
+    values: Vec<u16>,
     width: usize,
     height: usize,
 ) -> Result<()> {
@@ -151,7 +151,7 @@ pub fn save_grey16_png(
     let img = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(
         width as u32,
         height as u32,
-        values.to_vec(),
+        values,
     )
     .expect("size checked");
     let bytes = encode_png(path, &image::DynamicImage::ImageLuma16(img))?;

@@ -4,7 +4,6 @@
 use std::path::Path;
 
 use anyhow::Result;
-use serde::{Deserialize, Serialize};
 use session::data::DataOptions;
 
 /// `--background`: a [`scene::Background`] by name, one of black, white, random (with clap's
@@ -16,8 +15,7 @@ fn background_parser() -> impl clap::builder::TypedValueParser<Value = scene::Ba
         PossibleValue::new("white").help("White (the usual Blender convention)"),
         PossibleValue::new("random").help(
             "A random colour per training ray (fast preset; the validation views and renders \
-             are on black): the images' alpha is recovered from their composites on black and \
-             white",
+             are on black), composited with each pixel's alpha as the images hold it",
         ),
     ])
     .map(|name| {
@@ -27,7 +25,7 @@ fn background_parser() -> impl clap::builder::TypedValueParser<Value = scene::Ba
 }
 
 /// Flags that say how to read DATA.
-#[derive(clap::Args, Debug, Clone, Serialize, Deserialize)]
+#[derive(clap::Args, Debug, Clone)]
 pub struct DataArgs {
     /// Background for RGBA images (Blender and instant-ngp layouts; the npz is black).
     #[arg(long, default_value = "black", value_parser = background_parser())]
@@ -39,16 +37,6 @@ pub struct DataArgs {
     /// Without a validation split, every N-th frame is held out for validation (0: none).
     #[arg(long, value_name = "N", default_value_t = 8)]
     pub holdout_every: usize,
-}
-
-impl Default for DataArgs {
-    fn default() -> Self {
-        DataArgs {
-            background: scene::Background::Black,
-            downscale: 1,
-            holdout_every: 8,
-        }
-    }
 }
 
 impl DataArgs {

@@ -88,7 +88,7 @@ pub fn load(path: &Path, options: &DataOptions) -> Result<scene::Dataset> {
 }
 
 /// With `--background random`, the transparency `1 - alpha` of every training pixel of `data`
-/// (loaded on black by [`load`]): DATA loaded again on white, the difference of the two.
+/// (loaded by [`load`], which keeps each pixel's alpha; image files without alpha are opaque).
 /// `None` for the other backgrounds.
 ///
 /// The built-in scene gives its coverage instead.

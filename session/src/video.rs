@@ -85,7 +85,7 @@ fn write_raw_depth(
     let opacity = &image.rays.opacity;
     formats::write_npy_f32(dir.join(format!("opacity_{i:03}.npy")), &[h, w], opacity)?;
     let v = views::depth16(image, range);
-    formats::save_grey16_png(dir.join(format!("depth16_{i:03}.png")), &v, w, h)?;
+    formats::save_grey16_png(dir.join(format!("depth16_{i:03}.png")), v, w, h)?;
     Ok(())
 }
 
