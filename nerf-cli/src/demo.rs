@@ -107,9 +107,9 @@ pub fn run(args: &Args) -> Result<()> {
     formats::write_json_atomic(args.out.join("demo.json"), &summary)?;
     let poses = built.dataset.test_poses.len();
     let bar = progress::StepBar(progress::frames(poses as u64));
-    let frames = session::demo::render_orbit(&model, &built, &bar);
+    let orbit = session::demo::write_orbit(&model, &built, &args.out, &bar);
     bar.0.finish_and_clear();
-    session::demo::write_orbit(&args.out, &frames?)?;
+    orbit?;
     println!(
         "demo: validation PSNR {:.2} dB over {} held-out views; depth MAE {:.4} ({:.2}% of the exact depth range {:.2}) on {} pixels with opacity > 0.9",
         summary.val_psnr,

@@ -1,9 +1,9 @@
-//! `nerf sweep DATA`: the speed-vs-accuracy study of NeRF models. Trains each configuration
-//! of a built-in list ([`MODELS`]: `spec`, `fast`, `fast-small`, `fast-large`) once, for the
-//! largest of the `--budgets` (training seconds, evaluation excluded), evaluating on the
-//! validation views when the training time first reaches each budget, so that every budget's
-//! PSNR comes from the same run. Each configuration runs as a child process of this binary
-//! (`nerf train ... --eval-seconds B1,B2,...`), so that its peak memory is its own.
+//! `nerf sweep DATA`: the speed-vs-accuracy study of NeRF models. Trains each configuration of
+//! [`CANDIDATES`](session::budget_sweep::CANDIDATES) (`spec`, `fast`, `fast-small`, `fast-large`)
+//! once, for the largest of the `--budgets` (training seconds, evaluation excluded), evaluating
+//! on the validation views when the training time first reaches each budget, so that every
+//! budget's PSNR comes from the same run. Each configuration runs as a child process of this
+//! binary (`nerf train ... --eval-seconds B1,B2,...`), so that its peak memory is its own.
 //!
 //! Files written into `--out DIR` (each one atomically; see [`session::budget_sweep`]):
 //!
@@ -11,7 +11,7 @@
 //! | --- | --- |
 //! | `config.json` | what was swept: data, budgets, seed, the configurations and their `nerf train` arguments |
 //! | `runs/NAME/` | the run directory of each configuration (`metrics.csv`, `summary.json`, ...) |
-//! | `sweep.csv` | one row per (config, budget): [`SWEEP_COLUMNS`] |
+//! | `sweep.csv` | one row per (config, budget): [`SWEEP_COLUMNS`](session::budget_sweep::SWEEP_COLUMNS) |
 //! | `sweep.md` | the tables: per config, PSNR per budget, and per budget the smallest model within 0.5 dB of the best and the Pareto front |
 //! | `psnr_seconds.{svg,png}` | validation PSNR against training seconds (log x), one line per config, the Pareto front marked |
 //!

@@ -3,17 +3,17 @@
 //! test orbit rendered as `rgb.gif` and `depth.gif`.
 
 use std::path::Path;
-use std::time::Duration;
 
 use anyhow::{Context, Result};
-use nerf::{Model, RenderedImage};
+use nerf::Model;
 use serde::Serialize;
 
 use crate::engine::Progress;
+use crate::video::{self, Video, VideoOptions};
 use crate::views;
 
-/// How long each GIF frame shows.
-const GIF_DELAY: Duration = Duration::from_millis(80);
+/// Frames a second of the orbit GIFs (80 ms a frame).
+const ORBIT_FPS: f64 = 12.5;
 
 /// What `demo.json` records.
 #[derive(Serialize, Debug, Clone)]
@@ -90,40 +90,31 @@ pub fn evaluate(
     Ok(summary)
 }
 
-/// Renders the test orbit of the built-in scene (`progress` hears each frame).
-pub fn render_orbit(
+/// Renders the test orbit of the built-in scene into `out` as `rgb.gif` and `depth.gif` (one
+/// depth range over the whole video: [`video::render_video`] without the frames' files);
+/// `progress` hears each frame.
+pub fn write_orbit(
     model: &Model,
     built: &scene::ProceduralScene,
+    out: &Path,
     progress: &dyn Progress,
-) -> Result<Vec<RenderedImage>> {
+) -> Result<Video> {
     let val = built
         .dataset
         .val
         .as_ref()
         .context("the built-in scene has val views")?;
-    let k = *val.intrinsics();
-    let poses = &built.dataset.test_poses;
-    let mut frames: Vec<RenderedImage> = Vec::with_capacity(poses.len());
-    for (i, pose) in poses.iter().enumerate() {
-        let rays = val.pose_rays(pose)?;
-        frames.push(model.render_image_rays(k.width(), k.height(), &rays)?);
-        progress.stepped(i as u64 + 1, None);
-    }
-    Ok(frames)
-}
-
-/// `rgb.gif` and `depth.gif` (one depth range over the whole video: near = dark, far = light).
-pub fn write_orbit(out: &Path, frames: &[RenderedImage]) -> Result<()> {
-    let rgb: Vec<formats::RgbImage> = frames
-        .iter()
-        .map(|f| formats::rgb_f32_to_image(&f.rays.rgb, f.width as usize, f.height as usize))
-        .collect::<std::result::Result<_, _>>()?;
-    pictures::write_gif(out.join("rgb.gif"), &rgb, GIF_DELAY)?;
-    let range = views::depth_range(frames);
-    let depth: Vec<formats::RgbImage> = frames
-        .iter()
-        .map(|f| views::depth_image(f, range))
-        .collect::<Result<_>>()?;
-    pictures::write_gif(out.join("depth.gif"), &depth, GIF_DELAY)?;
-    Ok(())
+    let options = VideoOptions {
+        depth: true,
+        pngs: false,
+        fps: ORBIT_FPS,
+    };
+    video::render_video(
+        model,
+        val,
+        &built.dataset.test_poses,
+        out,
+        options,
+        progress,
+    )
 }
