@@ -10,7 +10,9 @@ use test_support::png::{png_of, png_raw};
 
 /// A 2x2 palette PNG: red, blue / blue, red.
 fn palette_png() -> Vec<u8> {
-    png_raw(2, 2, 3, &[255, 0, 0, 0, 0, 255], &[0, 0, 1, 0, 1, 0])
+    test_support::png::palette_png(2, 2, &[[255, 0, 0], [0, 0, 255]], |x, y| {
+        ((x + y) % 2) as u8
+    })
 }
 
 /// A Blender folder whose train split is the one 2x2 frame `bytes`.
