@@ -124,6 +124,9 @@ fn load_split_noting(
     let images = paths
         .par_iter()
         .map(|p| load_image(p, options.background, factor))
+        .collect::<Vec<Result<_>>>()
+        .into_iter()
+        // The first bad frame in file order is the error, whichever thread met it first.
         .collect::<Result<Vec<_>>>()?;
     let (w, h) = (images[0].1, images[0].2);
     let mut pixels = Vec::with_capacity(images.len() * w as usize * h as usize * 3);

@@ -255,6 +255,9 @@ pub(crate) fn load_frames(json: &Path, options: &LoadOptions) -> Result<FrameSet
         let images = files
             .par_iter()
             .map(|p| load_image(p, json, size_from, (w, h), options.background, factor))
+            .collect::<Vec<Result<_>>>()
+            .into_iter()
+            // The first bad frame in file order is the error, whichever thread met it first.
             .collect::<Result<Vec<_>>>()?;
         let (images, conversions): (Vec<_>, Vec<_>) = images.into_iter().unzip();
         let (images, transparency): (Vec<_>, Vec<_>) = images.into_iter().unzip();
