@@ -35,11 +35,39 @@ pub(super) unsafe fn kernel<const MR: usize, const NV: usize>(t: &Tile<'_>) {
     let (kc, rows, cols) = (t.kc, t.rows, t.cols);
     debug_assert!((1..=MR).contains(&rows) && (1..=8 * NV).contains(&cols) && kc <= KC);
     debug_assert!(MR * NV == 12);
+    let direct = (t.packed_a || rows == MR) && t.b_full;
+    if NV == 2 && direct && rows == MR && cols == 16 && t.c_cs == 1 && t.alpha == 1.0 {
+        // A whole 6 x 16 tile of a row-major C with alpha 1 (nearly every tile of a wide
+        // product): the loop and the write-back in one block, the accumulators never leaving
+        // their registers (the separate write-back cost about a tenth of a 256-step tile).
+        let flags = usize::from(t.beta != 0.0)
+            | usize::from(t.epi.bias.is_some()) << 1
+            | usize::from(t.epi.relu) << 2;
+        let bias = t.epi.bias.map_or(std::ptr::null(), <[f32]>::as_ptr);
+        // SAFETY: the whole tile lies within C (rows == MR, cols == 16, unit column stride);
+        // A and B as for `run`; `bias` holds 16 values when set (it holds `cols`).
+        unsafe {
+            fused_6x16(
+                kc,
+                t.a,
+                4 * t.a_rs,
+                4 * t.a_ps,
+                t.b,
+                4 * t.b_ps,
+                t.c,
+                4 * t.c_rs,
+                &t.beta,
+                bias,
+                flags,
+            )
+        };
+        return;
+    }
     let masks: [__m256i; NV] = std::array::from_fn(|v| lane_mask(cols, v));
     let mut acc = [[_mm256_setzero_ps(); NV]; MR];
     // SAFETY: the caller guarantees kc steps of A and B behind the pointers.
     unsafe {
-        if (t.packed_a || rows == MR) && t.b_full {
+        if direct {
             run::<MR, NV>(kc, t.a, t.a_rs, t.a_ps, t.b, t.b_ps, &mut acc);
         } else {
             run_staged::<MR, NV>(t, &mut acc);
@@ -147,7 +175,7 @@ unsafe fn run<const MR: usize, const NV: usize>(
 macro_rules! inner_loop {
     (
         $(#[$doc:meta])*
-        fn $name:ident, rows [$($row:ident = $r:literal),+], step [$($step:literal),+ $(,)?]
+        fn $name:ident, rows [$($row:ident = $r:literal),+], step [$($step:expr),+ $(,)?]
     ) => {
         $(#[$doc])*
         #[target_feature(enable = "avx2,fma")]
@@ -206,6 +234,36 @@ macro_rules! inner_loop {
     };
 }
 
+/// One step of k of the 6 x 16 tile (shared by [`loop_6x16`] and [`fused_6x16`]): two vectors
+/// of B into ymm12-13, the six rows' broadcasts alternating in ymm14-15, twelve FMAs into
+/// ymm0-11 (row r in ymm 2r, 2r + 1).
+macro_rules! step_6x16 {
+    () => {
+        concat!(
+            "vmovups ymm12, [{b}]\n",
+            "vmovups ymm13, [{b} + 32]\n",
+            "vbroadcastss ymm14, dword ptr [{a0}]\n",
+            "vfmadd231ps ymm0, ymm14, ymm12\n",
+            "vfmadd231ps ymm1, ymm14, ymm13\n",
+            "vbroadcastss ymm15, dword ptr [{a0} + {rs}]\n",
+            "vfmadd231ps ymm2, ymm15, ymm12\n",
+            "vfmadd231ps ymm3, ymm15, ymm13\n",
+            "vbroadcastss ymm14, dword ptr [{a0} + {rs} * 2]\n",
+            "vfmadd231ps ymm4, ymm14, ymm12\n",
+            "vfmadd231ps ymm5, ymm14, ymm13\n",
+            "vbroadcastss ymm15, dword ptr [{a3}]\n",
+            "vfmadd231ps ymm6, ymm15, ymm12\n",
+            "vfmadd231ps ymm7, ymm15, ymm13\n",
+            "vbroadcastss ymm14, dword ptr [{a3} + {rs}]\n",
+            "vfmadd231ps ymm8, ymm14, ymm12\n",
+            "vfmadd231ps ymm9, ymm14, ymm13\n",
+            "vbroadcastss ymm15, dword ptr [{a3} + {rs} * 2]\n",
+            "vfmadd231ps ymm10, ymm15, ymm12\n",
+            "vfmadd231ps ymm11, ymm15, ymm13\n",
+        )
+    };
+}
+
 inner_loop! {
     /// The 6 x 16 inner loop: accumulators in ymm0-11 (row r in ymm 2r, 2r + 1), B in ymm12-13,
     /// the broadcasts in ymm14-15. Strides in bytes.
@@ -216,27 +274,157 @@ inner_loop! {
     fn loop_6x16,
     rows [a0 = 0, a3 = 3],
     step [
-        "vmovups ymm12, [{b}]",
-        "vmovups ymm13, [{b} + 32]",
-        "vbroadcastss ymm14, dword ptr [{a0}]",
-        "vfmadd231ps ymm0, ymm14, ymm12",
-        "vfmadd231ps ymm1, ymm14, ymm13",
-        "vbroadcastss ymm15, dword ptr [{a0} + {rs}]",
-        "vfmadd231ps ymm2, ymm15, ymm12",
-        "vfmadd231ps ymm3, ymm15, ymm13",
-        "vbroadcastss ymm14, dword ptr [{a0} + {rs} * 2]",
-        "vfmadd231ps ymm4, ymm14, ymm12",
-        "vfmadd231ps ymm5, ymm14, ymm13",
-        "vbroadcastss ymm15, dword ptr [{a3}]",
-        "vfmadd231ps ymm6, ymm15, ymm12",
-        "vfmadd231ps ymm7, ymm15, ymm13",
-        "vbroadcastss ymm14, dword ptr [{a3} + {rs}]",
-        "vfmadd231ps ymm8, ymm14, ymm12",
-        "vfmadd231ps ymm9, ymm14, ymm13",
-        "vbroadcastss ymm15, dword ptr [{a3} + {rs} * 2]",
-        "vfmadd231ps ymm10, ymm15, ymm12",
-        "vfmadd231ps ymm11, ymm15, ymm13",
+        step_6x16!(),
     ]
+}
+
+/// The 6 x 16 tile in one block: accumulators zeroed, [`step_6x16`] `kc` times, then the
+/// write-back of [`write_back`] for a whole tile of a row-major C with alpha 1, in registers:
+/// `y = acc`, `y = fma(beta, C, y)` (`flags & 1`: beta is not 0), `y + bias` (`flags & 2`),
+/// `max(y, 0)` (`flags & 4`), stored to the six rows `c + r * ldc`. The same instructions, in
+/// the same operand order, as [`write_back`]'s intrinsics: the same bits.
+///
+/// # Safety
+/// AVX2 and FMA must be available; A and B as for [`loop_6x16`]; C valid for 6 rows of 16
+/// values `ldc` bytes apart; `beta` readable; `bias` valid for 16 values when `flags & 2`.
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn fused_6x16(
+    kc: usize,
+    a: *const f32,
+    rs: usize,
+    astep: usize,
+    b: *const f32,
+    bstep: usize,
+    c: *mut f32,
+    ldc: usize,
+    beta: *const f32,
+    bias: *const f32,
+    flags: usize,
+) {
+    let a3 = a.wrapping_byte_add(3 * rs);
+    // SAFETY: reads A, B, beta and bias and writes the tile of C as the caller vouches for.
+    unsafe {
+        std::arch::asm!(
+            "vxorps ymm0, ymm0, ymm0",
+            "vxorps ymm1, ymm1, ymm1",
+            "vxorps ymm2, ymm2, ymm2",
+            "vxorps ymm3, ymm3, ymm3",
+            "vxorps ymm4, ymm4, ymm4",
+            "vxorps ymm5, ymm5, ymm5",
+            "vxorps ymm6, ymm6, ymm6",
+            "vxorps ymm7, ymm7, ymm7",
+            "vxorps ymm8, ymm8, ymm8",
+            "vxorps ymm9, ymm9, ymm9",
+            "vxorps ymm10, ymm10, ymm10",
+            "vxorps ymm11, ymm11, ymm11",
+            "test {k}, {k}",
+            "jz 3f",
+            ".p2align 5",
+            "2:",
+            step_6x16!(),
+            "add {a0}, {astep}",
+            "add {a3}, {astep}",
+            "add {b}, {bstep}",
+            "dec {k}",
+            "jnz 2b",
+            "3:",
+            // The rows of C: {a0} = row 0, {a3} = row 3 (A's pointers are done with).
+            "mov {a0}, {c}",
+            "lea {a3}, [{c} + {ldc} * 2]",
+            "add {a3}, {ldc}",
+            "test {flags}, 1",
+            "jz 4f",
+            "vbroadcastss ymm12, dword ptr [{beta}]",
+            "vfmadd231ps ymm0, ymm12, [{a0}]",
+            "vfmadd231ps ymm1, ymm12, [{a0} + 32]",
+            "vfmadd231ps ymm2, ymm12, [{a0} + {ldc}]",
+            "vfmadd231ps ymm3, ymm12, [{a0} + {ldc} + 32]",
+            "vfmadd231ps ymm4, ymm12, [{a0} + {ldc} * 2]",
+            "vfmadd231ps ymm5, ymm12, [{a0} + {ldc} * 2 + 32]",
+            "vfmadd231ps ymm6, ymm12, [{a3}]",
+            "vfmadd231ps ymm7, ymm12, [{a3} + 32]",
+            "vfmadd231ps ymm8, ymm12, [{a3} + {ldc}]",
+            "vfmadd231ps ymm9, ymm12, [{a3} + {ldc} + 32]",
+            "vfmadd231ps ymm10, ymm12, [{a3} + {ldc} * 2]",
+            "vfmadd231ps ymm11, ymm12, [{a3} + {ldc} * 2 + 32]",
+            "4:",
+            "test {flags}, 2",
+            "jz 5f",
+            "vmovups ymm12, [{bias}]",
+            "vmovups ymm13, [{bias} + 32]",
+            "vaddps ymm0, ymm0, ymm12",
+            "vaddps ymm1, ymm1, ymm13",
+            "vaddps ymm2, ymm2, ymm12",
+            "vaddps ymm3, ymm3, ymm13",
+            "vaddps ymm4, ymm4, ymm12",
+            "vaddps ymm5, ymm5, ymm13",
+            "vaddps ymm6, ymm6, ymm12",
+            "vaddps ymm7, ymm7, ymm13",
+            "vaddps ymm8, ymm8, ymm12",
+            "vaddps ymm9, ymm9, ymm13",
+            "vaddps ymm10, ymm10, ymm12",
+            "vaddps ymm11, ymm11, ymm13",
+            "5:",
+            "test {flags}, 4",
+            "jz 6f",
+            "vxorps ymm12, ymm12, ymm12",
+            "vmaxps ymm0, ymm0, ymm12",
+            "vmaxps ymm1, ymm1, ymm12",
+            "vmaxps ymm2, ymm2, ymm12",
+            "vmaxps ymm3, ymm3, ymm12",
+            "vmaxps ymm4, ymm4, ymm12",
+            "vmaxps ymm5, ymm5, ymm12",
+            "vmaxps ymm6, ymm6, ymm12",
+            "vmaxps ymm7, ymm7, ymm12",
+            "vmaxps ymm8, ymm8, ymm12",
+            "vmaxps ymm9, ymm9, ymm12",
+            "vmaxps ymm10, ymm10, ymm12",
+            "vmaxps ymm11, ymm11, ymm12",
+            "6:",
+            "vmovups [{a0}], ymm0",
+            "vmovups [{a0} + 32], ymm1",
+            "vmovups [{a0} + {ldc}], ymm2",
+            "vmovups [{a0} + {ldc} + 32], ymm3",
+            "vmovups [{a0} + {ldc} * 2], ymm4",
+            "vmovups [{a0} + {ldc} * 2 + 32], ymm5",
+            "vmovups [{a3}], ymm6",
+            "vmovups [{a3} + 32], ymm7",
+            "vmovups [{a3} + {ldc}], ymm8",
+            "vmovups [{a3} + {ldc} + 32], ymm9",
+            "vmovups [{a3} + {ldc} * 2], ymm10",
+            "vmovups [{a3} + {ldc} * 2 + 32], ymm11",
+            k = inout(reg) kc => _,
+            a0 = inout(reg) a => _,
+            a3 = inout(reg) a3 => _,
+            b = inout(reg) b => _,
+            rs = in(reg) rs,
+            astep = in(reg) astep,
+            bstep = in(reg) bstep,
+            c = in(reg) c,
+            ldc = in(reg) ldc,
+            beta = in(reg) beta,
+            bias = in(reg) bias,
+            flags = in(reg) flags,
+            out("ymm0") _,
+            out("ymm1") _,
+            out("ymm2") _,
+            out("ymm3") _,
+            out("ymm4") _,
+            out("ymm5") _,
+            out("ymm6") _,
+            out("ymm7") _,
+            out("ymm8") _,
+            out("ymm9") _,
+            out("ymm10") _,
+            out("ymm11") _,
+            out("ymm12") _,
+            out("ymm13") _,
+            out("ymm14") _,
+            out("ymm15") _,
+            options(nostack),
+        );
+    }
 }
 
 inner_loop! {

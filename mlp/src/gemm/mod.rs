@@ -1605,6 +1605,11 @@ impl Prefetch {
         {
             use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T1};
             for &(start, len) in &self.ranges {
+                if len == 0 {
+                    // Nothing to fetch: skip the divisions below (they cost about as much as
+                    // the write-back of a tile, and most products prefetch nothing).
+                    continue;
+                }
                 let lines = len.div_ceil(64);
                 let (l0, l1) = (lines * t / parts, lines * (t + 1) / parts);
                 for l in l0..l1 {
