@@ -9,7 +9,8 @@
 //! | `final.png`, depth maps | [`save_rgb_png`] (f32 `[h, w, 3]` in `[0, 1]`, NaN refused), [`save_grey_f32_png`], [`save_png`] |
 //! | raw depth and opacity | [`write_npy_f32`] (float32 `.npy`, NaN refused), [`save_grey16_png`] (16-bit grey PNG) |
 //! | `checkpoint.safetensors` | [`save_checkpoint`], [`load_checkpoint`] (validates names, shapes, dtype, finiteness) |
-//! | `rays.ply` | [`Geometry`], [`write_ply`] (camera frustums, rays, sample points) |
+//! | `rays.ply`, `points.ply` | [`Geometry`], [`write_ply`] (camera frustums, rays, sample points, point clouds) |
+//! | `mesh.ply`, `mesh.obj` | [`ColouredMesh`], [`write_mesh`] (binary PLY with a face list, or OBJ with vertex colours) |
 //! | input PNG / JPEG | [`decode_image_bytes`] (size checked from the header against [`MAX_IMAGE_PIXELS`] first; the stored [`PixelFormat`] reported) |
 //!
 //! Pictures drawn with fonts (charts, captioned strips, GIFs, top views) are in the
@@ -51,6 +52,7 @@ mod checkpoint;
 mod csv;
 mod decode;
 mod error;
+mod mesh;
 mod npy;
 mod ply;
 mod png;
@@ -65,6 +67,7 @@ pub use crate::decode::{
     decode_image_bytes, image_size, DecodeError, DecodedImage, PixelFormat, MAX_IMAGE_PIXELS,
 };
 pub use crate::error::{Error, Result};
+pub use crate::mesh::{mesh_obj_text, mesh_ply_bytes, write_mesh, ColouredMesh};
 pub use crate::npy::{npy_f32_bytes, write_npy_f32};
 pub use crate::ply::{ply_bytes, write_ply, Frustum, Geometry, PlyFormat, Point, Segment};
 pub use crate::png::{
