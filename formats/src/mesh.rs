@@ -122,17 +122,20 @@ pub fn mesh_obj_text(mesh: &ColouredMesh<'_>) -> Result<String> {
     Ok(s)
 }
 
-/// Writes `mesh` atomically at `path`: OBJ when the name ends in `.obj`, else binary PLY. On
-/// an error nothing is written.
+/// Writes `mesh` atomically at `path`: binary PLY for a name ending in `.ply`, OBJ for `.obj`
+/// (any other name is refused). On an error nothing is written.
 pub fn write_mesh(path: impl AsRef<Path>, mesh: &ColouredMesh<'_>) -> Result<()> {
     let path = path.as_ref();
-    let obj = path
+    let ext = path
         .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("obj"));
-    let bytes = if obj {
-        mesh_obj_text(mesh).map(String::into_bytes)
-    } else {
-        mesh_ply_bytes(mesh)
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    let bytes = match ext.as_deref() {
+        Some("ply") => mesh_ply_bytes(mesh),
+        Some("obj") => mesh_obj_text(mesh).map(String::into_bytes),
+        _ => Err(Error::input(
+            "not a mesh file name: it must end in .ply (binary PLY) or .obj (OBJ)".to_string(),
+        )),
     }
     .map_err(|e| e.at(path))?;
     write_atomic(path, &bytes)

@@ -50,6 +50,19 @@ impl DataArgs {
     }
 }
 
+/// Loads the training data of `run` (from `data` when given, else the path in its
+/// `config.json`) with the options it was trained with.
+pub fn load_for_run(run: &session::data::Run, data: Option<&Path>) -> Result<scene::Dataset> {
+    use anyhow::Context;
+    load(data.unwrap_or(&run.data.path), &run.data.options).with_context(|| match data {
+        None => format!(
+            "reading the training data named in {} (give --data if it has moved)",
+            run.dir.join(nerf::checkpoint::CONFIG_FILE).display()
+        ),
+        Some(_) => "reading --data".to_string(),
+    })
+}
+
 /// Loads DATA ([`session::data::load`]), printing what the loader converted (grayscale,
 /// 16-bit, palette or RGBA frames) as `note:` lines on stderr.
 pub fn load(path: &Path, options: &DataOptions) -> Result<scene::Dataset> {

@@ -1,7 +1,7 @@
 //! `nerf`: the command line over the workspace's libraries.
 //!
 //! The commands (DESIGN.md, "Command line"): `fit-image`, `train`, `render`, `eval`, `rays`,
-//! `demo` and `sweep`.
+//! `export`, `demo` and `sweep`.
 //!
 //! The binary is wiring: it parses and validates arguments, calls the libraries (the training
 //! loop and run directories of `session`, the models of `field2d` and `nerf`, the datasets of
@@ -15,6 +15,7 @@ use std::process::ExitCode;
 mod data;
 mod demo;
 mod eval;
+mod export;
 mod fit_image;
 mod progress;
 mod rays;
@@ -44,6 +45,9 @@ enum Command {
     Eval(eval::Args),
     /// Write cameras, rays and samples as a PLY file and a picture from above.
     Rays(rays::Args),
+    /// Export a trained run as a coloured mesh (isosurface of the density) or point cloud (PLY).
+    #[command(subcommand)]
+    Export(export::What),
     /// Train on the built-in scene and render its orbit and depth GIFs (no download).
     Demo(demo::Args),
     /// Train NeRF configurations for the same seconds and chart PSNR against training time.
@@ -61,6 +65,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Render(args) => render::run(&args),
         Command::Eval(args) => eval::run(&args),
         Command::Rays(args) => rays::run(&args),
+        Command::Export(what) => export::run(&what),
         Command::Demo(args) => demo::run(&args),
         Command::Sweep(args) => sweep::run(&args),
     }

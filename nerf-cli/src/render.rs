@@ -10,7 +10,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use camera::Pose;
 
 use session::data::Run;
@@ -66,17 +66,7 @@ pub fn run(args: &Args) -> Result<()> {
         bail!("--fps must be in (0, 100], got {}", args.fps);
     }
     let run = session::data::load_run(&args.checkpoint_dir)?;
-    let data_path = args.data.clone().unwrap_or(run.data.path.clone());
-    let dataset = data::load(&data_path, &run.data.options).with_context(|| {
-        if args.data.is_none() {
-            format!(
-                "reading the training data named in {} (give --data if it has moved)",
-                run.dir.join(nerf::checkpoint::CONFIG_FILE).display()
-            )
-        } else {
-            "reading --data".to_string()
-        }
-    })?;
+    let dataset = data::load_for_run(&run, args.data.as_deref())?;
     let (poses, source) = match &args.cameras {
         Some(path) => (
             scene::load_poses_npz(path, &args.key)?,
@@ -84,7 +74,10 @@ pub fn run(args: &Args) -> Result<()> {
         ),
         None if !dataset.test_poses.is_empty() => (
             dataset.test_poses.clone(),
-            format!("the test poses of {}", data_path.display()),
+            format!(
+                "the test poses of {}",
+                args.data.as_ref().unwrap_or(&run.data.path).display()
+            ),
         ),
         None => {
             if args.frames == 0 {

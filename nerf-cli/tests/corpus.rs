@@ -835,6 +835,16 @@ fn broken_checkpoints_are_refused_by_render_eval_and_resume() {
         if !run.contains("_as_") {
             cases.push(case(&["render", run, "--out", "renders"], file, problem));
             cases.push(case(&["eval", run, "builtin:procedural:16"], file, problem));
+            cases.push(case(
+                &["export", "mesh", run, "--out", "m.ply"],
+                file,
+                problem,
+            ));
+            cases.push(case(
+                &["export", "points", run, "--out", "p.ply"],
+                file,
+                problem,
+            ));
         }
         let mut resume = vec!["train", "builtin:procedural:16", "--out", run, "--resume"];
         resume.extend_from_slice(&TINY_SPEC[..2]);
@@ -903,6 +913,77 @@ fn unwritable_outputs_are_refused() {
             &argv("fit-image good.png --iters 1 --out blocker/fit"),
             "blocker",
             "not a directory",
+        ),
+        case(
+            &argv("export mesh spec --resolution 8 --out blocker/mesh.ply"),
+            "blocker",
+            "not a directory",
+        ),
+        case(
+            &argv("export points spec --stride 8 --out blocker/points.ply"),
+            "blocker",
+            "not a directory",
+        ),
+    ];
+    check_refusals(d, &cases);
+}
+
+// ---------------------------------------------------------------------------------------
+// `nerf export`: its flags, and a run whose density never reaches the threshold.
+
+#[test]
+fn export_flags_out_of_range_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    copy_run("fast", &d.join("fast"));
+    let cases = vec![
+        case(
+            &argv("export mesh fast --resolution 4"),
+            "--resolution",
+            "8..=1024",
+        ),
+        case(
+            &argv("export mesh fast --resolution 5000"),
+            "--resolution",
+            "8..=1024",
+        ),
+        case(
+            &argv("export mesh fast --threshold -1"),
+            "--threshold",
+            "> 0",
+        ),
+        case(
+            &argv("export mesh fast --threshold nan"),
+            "--threshold",
+            "> 0",
+        ),
+        case(
+            &argv("export mesh fast --threshold x"),
+            "--threshold",
+            "invalid",
+        ),
+        case(&argv("export mesh fast --out mesh.stl"), "mesh.stl", ".ply"),
+        case(
+            &argv("export mesh fast --resolution 8 --threshold 1e30"),
+            "fast",
+            "no surface",
+        ),
+        case(&argv("export mesh nothere"), "nothere", "no such run"),
+        case(&argv("export points fast --stride 0"), "--stride", "1..=64"),
+        case(
+            &argv("export points fast --opacity 0"),
+            "--opacity",
+            "(0, 1]",
+        ),
+        case(
+            &argv("export points fast --opacity 1.5"),
+            "--opacity",
+            "(0, 1]",
+        ),
+        case(
+            &argv("export points fast --data nothere.npz"),
+            "nothere.npz",
+            "reading --data",
         ),
     ];
     check_refusals(d, &cases);

@@ -111,6 +111,54 @@ impl Model {
         }
     }
 
+    /// The box the model was trained in: the fast field's (its hash grid and occupancy grid
+    /// cover it); `None` for the spec field, which samples along rays between near and far
+    /// and has no box of its own ([`crate::fast::scene_box`] finds one from the cameras).
+    pub fn aabb(&self) -> Option<camera::Aabb> {
+        match self {
+            Model::Spec { .. } => None,
+            Model::Fast { config, .. } => Some(config.aabb),
+        }
+    }
+
+    /// Densities at `points: [n, 3]` as the renderer sees them: the fast field's are 0 outside
+    /// its box and in the cells its occupancy grid culls (rendering never samples there).
+    pub fn density(&self, points: &[f32]) -> Result<Vec<f32>> {
+        match self {
+            Model::Spec { field, .. } => field.density(points),
+            Model::Fast { field, grid, .. } => {
+                let mut sigma = field.density(points)?;
+                for (s, p) in sigma.iter_mut().zip(points.chunks_exact(3)) {
+                    if !grid.is_occupied([p[0], p[1], p[2]]) {
+                        *s = 0.0;
+                    }
+                }
+                Ok(sigma)
+            }
+        }
+    }
+
+    /// Colours `[n, 3]` at `points: [n, 3]`, each seen along its own unit direction of
+    /// `dirs: [n, 3]`.
+    pub fn colours(&self, points: &[f32], dirs: &[f32]) -> Result<Vec<f32>> {
+        if points.len() != dirs.len() || !points.len().is_multiple_of(3) {
+            return Err(Error::config(
+                "colours",
+                "[n, 3] points and [n, 3] directions",
+                format!("{} and {} values", points.len(), dirs.len()),
+            ));
+        }
+        match self {
+            Model::Spec { field, .. } => Ok(field.query(points, dirs, 1)?.1),
+            Model::Fast { field, .. } => {
+                let (_, h) = field.density_and_features(points)?;
+                let sh = field.direction_encoding(dirs)?;
+                let ray_of: Vec<u32> = (0..(points.len() / 3) as u32).collect();
+                field.colour(&h, &sh, &ray_of)
+            }
+        }
+    }
+
     /// Renders `rays`; `progress(done, total)` after each chunk.
     pub fn render_rays(
         &self,

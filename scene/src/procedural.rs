@@ -116,6 +116,50 @@ impl Shape {
     }
 }
 
+impl Shape {
+    /// The signed distance from `p` to the solid's surface: negative inside, exact everywhere
+    /// (box and cylinder by their per-axis excess: the outside part's length plus the inside
+    /// part's largest excess). Computed in f64.
+    pub fn signed_distance(&self, p: [f32; 3]) -> f64 {
+        let p = p.map(f64::from);
+        // The distance of a box of half sides `h` centred at the origin from `q`.
+        let boxed = |q: &[f64], h: &[f64]| {
+            let e: Vec<f64> = q.iter().zip(h).map(|(q, h)| q.abs() - h).collect();
+            let out = e.iter().map(|v| v.max(0.0).powi(2)).sum::<f64>().sqrt();
+            out + e.iter().copied().fold(f64::NEG_INFINITY, f64::max).min(0.0)
+        };
+        match *self {
+            Shape::Sphere { center, radius } => {
+                let d: f64 = (0..3).map(|i| (p[i] - center[i] as f64).powi(2)).sum();
+                d.sqrt() - radius as f64
+            }
+            Shape::Cuboid {
+                center,
+                half_extents,
+                yaw,
+            } => {
+                let q: [f64; 3] = std::array::from_fn(|i| p[i] - center[i] as f64);
+                let (s, c) = (yaw as f64).sin_cos();
+                // Into the box's own axes: R_z(-yaw) q.
+                let local = [c * q[0] + s * q[1], -s * q[0] + c * q[1], q[2]];
+                boxed(&local, &half_extents.map(f64::from))
+            }
+            Shape::Cylinder {
+                center,
+                radius,
+                half_height,
+            } => {
+                let r =
+                    ((p[0] - center[0] as f64).powi(2) + (p[1] - center[1] as f64).powi(2)).sqrt();
+                boxed(
+                    &[r, p[2] - center[2] as f64],
+                    &[radius as f64, half_height as f64],
+                )
+            }
+        }
+    }
+}
+
 /// One object of the scene: a named solid with a uniform diffuse colour.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Object {
@@ -243,6 +287,16 @@ impl AnalyticScene {
             }
         }
         (lo, hi)
+    }
+
+    /// The signed distance from `p` to the surface of the union of the objects (negative
+    /// inside one): the smallest of the objects' signed distances, exact outside every object
+    /// and at most the true depth inside.
+    pub fn signed_distance(&self, p: [f32; 3]) -> f64 {
+        self.objects
+            .iter()
+            .map(|o| o.shape.signed_distance(p))
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// The objects, in the order [`Hit::object`] indexes them.
@@ -752,6 +806,46 @@ pub fn procedural_scene(options: &ProceduralOptions) -> Result<ProceduralScene> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn signed_distances_vanish_at_hits_and_bound_the_way_to_them() {
+        let s = AnalyticScene::builtin();
+        // By hand: the red sphere's centre is its radius deep; the box's top face centre 0.
+        assert!((s.objects()[1].shape.signed_distance([0.35, -0.25, -0.1]) + 0.4).abs() < 1e-6);
+        assert!(
+            s.objects()[3]
+                .shape
+                .signed_distance([-0.45, 0.0, 0.2])
+                .abs()
+                < 1e-6
+        );
+        let mut hits = 0;
+        for i in 0..400 {
+            let (a, b) = (i as f32 * 0.37, (i % 23) as f32 * 0.13 - 1.2);
+            let o = [3.0 * a.cos(), 3.0 * a.sin(), 2.0 * b.sin() + 0.5];
+            let target = [0.4 * (3.0 * a).sin(), 0.4 * (2.0 * a).cos(), -0.3 + 0.2 * b];
+            let d: [f32; 3] = std::array::from_fn(|k| target[k] - o[k]);
+            let Some(h) = s.intersect(o, d) else { continue };
+            let t = h.t as f64;
+            hits += 1;
+            let len = d.iter().map(|v| (*v as f64).powi(2)).sum::<f64>().sqrt();
+            let at = |t: f64| std::array::from_fn(|k| (o[k] as f64 + t * d[k] as f64) as f32);
+            assert!(s.signed_distance(at(t)).abs() < 1e-5, "ray {i}");
+            for f in [0.2, 0.6, 0.95] {
+                // Before the hit: outside, and no farther from the surface than the hit is.
+                let sd = s.signed_distance(at(f * t));
+                assert!(
+                    sd > 0.0 && sd <= (1.0 - f) * t * len + 1e-5,
+                    "ray {i} at {f}: {sd}"
+                );
+            }
+            assert!(
+                s.signed_distance(at(t + 1e-3 / len)) < 0.0,
+                "ray {i}: inside after the hit"
+            );
+        }
+        assert!(hits > 300, "{hits} rays hit");
+    }
 
     #[test]
     fn box_face_hit_by_hand() {

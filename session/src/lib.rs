@@ -20,7 +20,9 @@
 //!   their ground truth, depth pictures.
 //! - What a user does with a trained run: [`evaluation`] (PSNR and SSIM on a split, `nerf
 //!   eval`), [`video`] (novel views and depth as frames and GIFs, `nerf render`), [`inspect`]
-//!   (a dataset's cameras, rays and samples as PLY and a picture, `nerf rays`), [`demo`] (the
+//!   (a dataset's cameras, rays and samples as PLY and a picture, `nerf rays`), [`export`] (a
+//!   mesh of the density's isosurface, a point cloud of the training views' depth, `nerf
+//!   export`), [`demo`] (the
 //!   built-in scene's scores and orbit, `nerf demo`); [`settings`]: the flags over a preset's
 //!   defaults.
 #![deny(missing_docs)]
@@ -30,6 +32,7 @@ pub mod data;
 pub mod demo;
 pub mod engine;
 pub mod evaluation;
+pub mod export;
 pub mod fit;
 pub mod guard;
 pub mod inspect;
