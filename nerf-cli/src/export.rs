@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use session::export::{self, MeshOptions, PointsOptions};
 
-use crate::{data, progress};
+use crate::data;
 
 /// What to export.
 #[derive(clap::Subcommand, Debug)]
@@ -74,7 +74,7 @@ pub fn run(what: &What) -> Result<()> {
             };
             let aabb = export::mesh_box(model, dataset.as_ref())?;
             let out = out.clone().unwrap_or_else(|| r.dir.join("mesh.ply"));
-            let bar = progress::bar_of(options.resolution.pow(3) as u64, "density queries");
+            let bar = data::views_bar(options.resolution.pow(3) as u64, "density queries");
             let m =
                 export::export_mesh(model, aabb, options, &out, &mut |d, _| bar.set_position(d))
                     .with_context(|| r.dir.display().to_string())?;
@@ -96,7 +96,7 @@ pub fn run(what: &What) -> Result<()> {
             let r = session::data::load_run(run)?;
             let dataset = data::load_for_run(&r, data.as_deref())?;
             let out = out.clone().unwrap_or_else(|| r.dir.join("points.ply"));
-            let bar = progress::frames(dataset.train.len() as u64);
+            let bar = data::views_bar(dataset.train.len() as u64, "views");
             let p =
                 export::export_points(&r.checkpoint.model, &dataset, options, &out, &mut |d, _| {
                     bar.set_position(d)

@@ -34,14 +34,6 @@ pub fn log(bar: &ProgressBar, line: &str) {
     bar.suspend(|| eprintln!("{line}"));
 }
 
-/// A bar over `len` units of `what` (e.g. density queries).
-pub fn bar_of(len: u64, what: &str) -> ProgressBar {
-    bar(
-        len,
-        &format!("{{elapsed_precise}} [{{bar:30}}] {{pos}}/{{len}} {what}, ETA {{eta}}"),
-    )
-}
-
 /// A bar over rendered frames or views.
 pub fn frames(len: u64) -> ProgressBar {
     bar(

@@ -989,6 +989,75 @@ fn export_flags_out_of_range_are_refused() {
     check_refusals(d, &cases);
 }
 
+#[test]
+fn broken_camera_paths_and_ranges_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    copy_run("fast", &d.join("fast"));
+    let frame = r#"{"camera_to_world": [1,0,0,0, 0,1,0,0, 0,0,1,4, 0,0,0,1], "fov": 50}"#;
+    let files = [
+        ("cut.json", r#"{"render_width": 8, "render_height": 8, "camera_pa"#.to_string(), "EOF"),
+        ("nosize.json", format!(r#"{{"render_height": 8, "camera_path": [{frame}]}}"#), "`render_width` is missing"),
+        ("empty.json", r#"{"render_width": 8, "render_height": 8, "camera_path": []}"#.to_string(), "holds no frames"),
+        ("fov.json", r#"{"render_width": 8, "render_height": 8, "camera_path": [{"camera_to_world": [1,0,0,0, 0,1,0,0, 0,0,1,4], "fov": 0}]}"#.to_string(), "camera_path[0].fov"),
+        ("skew.json", r#"{"render_width": 8, "render_height": 8, "camera_path": [{"camera_to_world": [1,1,0,0, 0,1,0,0, 0,0,1,4], "fov": 50}]}"#.to_string(), "rigid"),
+        ("nan.json", r#"{"render_width": 8, "render_height": 8, "camera_path": [{"camera_to_world": [1,0,0,0, 0,1,0,0, 0,0,1,NaN], "fov": 50}]}"#.to_string(), "NaN"),
+        ("fisheye.json", format!(r#"{{"render_width": 8, "render_height": 8, "camera_type": "fisheye", "camera_path": [{frame}]}}"#), "perspective"),
+    ];
+    let mut cases = Vec::new();
+    for (name, text, problem) in &files {
+        put(d, name, text);
+        cases.push(case(
+            &["render", "fast", "--camera-path", name, "--out", "r"],
+            name,
+            problem,
+        ));
+    }
+    put(
+        d,
+        "good.json",
+        format!(r#"{{"render_width": 8, "render_height": 8, "camera_path": [{frame}, {frame}]}}"#),
+    );
+    cases.extend([
+        case(
+            &argv("render fast --camera-path none.json --out r"),
+            "none.json",
+            "cannot read",
+        ),
+        case(
+            &argv("render fast --camera-path good.json --range 1..1 --out r"),
+            "--range",
+            "empty",
+        ),
+        case(
+            &argv("render fast --camera-path good.json --range 0..3 --out r"),
+            "--range",
+            "2 frames",
+        ),
+        case(
+            &argv("render fast --camera-path good.json --range a..b --out r"),
+            "--range",
+            "expected A..B",
+        ),
+        case(
+            &argv("render fast --camera-path good.json --range 5 --out r"),
+            "--range",
+            "expected A..B",
+        ),
+        case(
+            &argv("render fast --range 2..99 --out r"),
+            "--range",
+            "40 frames",
+        ),
+        case(
+            &argv("render fast --camera-path good.json --fps 0 --out r"),
+            "--fps",
+            "(0, 100]",
+        ),
+    ]);
+    check_refusals(d, &cases);
+}
+
 // ---------------------------------------------------------------------------------------
 // Cases whose fix lay outside the loaders, in the commands' own code.
 

@@ -45,6 +45,7 @@
 
 mod background;
 mod blender;
+mod camera_path;
 mod dataset;
 mod decode;
 mod error;
@@ -59,6 +60,7 @@ mod procedural;
 
 pub use background::Background;
 pub use blender::{load_blender, load_blender_split, BlenderOptions, BLENDER_FAR, BLENDER_NEAR};
+pub use camera_path::{load_camera_path, CameraPath, MAX_PATH_SIDE};
 pub use dataset::{split_transparency, Dataset, Split};
 pub use decode::{decode_image, decode_image_bytes, DecodedImage};
 pub use error::{Error, Result};

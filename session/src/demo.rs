@@ -108,11 +108,13 @@ pub fn write_orbit(
         depth: true,
         pngs: false,
         fps: ORBIT_FPS,
+        depth_scale: None,
     };
     video::render_video(
         model,
-        val,
+        video::Cameras::Split(val),
         &built.dataset.test_poses,
+        0,
         out,
         options,
         progress,

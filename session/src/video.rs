@@ -35,6 +35,10 @@ pub struct VideoOptions {
     pub pngs: bool,
     /// Frames a second of the GIFs.
     pub fps: f64,
+    /// The depth range the depth pictures and 16-bit PNGs span (`None`: the opaque pixels' range
+    /// over the frames rendered; a slice of a longer path needs a fixed one, e.g. the scene's
+    /// near and far, so that slices rendered apart agree).
+    pub depth_scale: Option<(f32, f32)>,
 }
 
 /// The file beside the frames that says how to read `depth16_NNN.png` ([`DepthScale`]).
@@ -89,21 +93,103 @@ fn write_raw_depth(
     Ok(())
 }
 
-/// Renders `model` at every pose in `poses` with the camera of `split` (intrinsics and lens
-/// distortion), writing `out/rgb.gif` and `out/frames/rgb_NNN.png`, and with depth also
-/// `out/depth.gif`, `out/frames/depth_NNN.png` (a picture), the raw `depth_NNN.npy`,
-/// `opacity_NNN.npy` and `depth16_NNN.png`, and `out/depth_scale.json` ([`DepthScale`]; the
-/// raw files only with `pngs`); `progress` hears each frame. `out` exists.
+/// The frames `A..B` of a path of `frames` (0-based, `B` excluded; `A..` runs to the end and
+/// `..B` from the start), as `--range` spells them. Errors (in the flag's words): not of that
+/// form, an empty slice, a slice past the path's end.
+///
+/// ```
+/// use session::video::frame_range;
+/// assert_eq!(frame_range("10..20", 40).unwrap(), 10..20);
+/// assert_eq!(frame_range("30..", 40).unwrap(), 30..40);
+/// assert_eq!(frame_range("..5", 40).unwrap(), 0..5);
+/// assert!(frame_range("20..10", 40).is_err() && frame_range("0..41", 40).is_err());
+/// ```
+pub fn frame_range(text: &str, frames: usize) -> Result<std::ops::Range<usize>> {
+    let parse = |s: &str, default: usize| -> Option<usize> {
+        if s.is_empty() {
+            Some(default)
+        } else {
+            s.parse().ok()
+        }
+    };
+    let (a, b) = text
+        .split_once("..")
+        .and_then(|(a, b)| Some((parse(a, 0)?, parse(b, frames)?)))
+        .with_context(|| {
+            format!("--range {text}: expected A..B, A.. or ..B with frame numbers (0-based, B excluded)")
+        })?;
+    anyhow::ensure!(a < b, "--range {text} is empty");
+    anyhow::ensure!(
+        b <= frames,
+        "--range {text} runs past the path's end: it has {frames} frames (0..{frames})"
+    );
+    Ok(a..b)
+}
+
+/// The cameras of a video's frames.
+#[derive(Debug, Clone, Copy)]
+pub enum Cameras<'a> {
+    /// Every pose seen through the camera of a split (its intrinsics and lens distortion).
+    Split(&'a scene::Split),
+    /// Pose `i` seen through intrinsics `i` (all of one image size): a camera path.
+    PerFrame(&'a [camera::Intrinsics]),
+}
+
+impl Cameras<'_> {
+    /// The image size of every frame, checked against `frames` poses.
+    fn size(&self, frames: usize) -> Result<(u32, u32)> {
+        match self {
+            Cameras::Split(s) => Ok((s.width(), s.height())),
+            Cameras::PerFrame(k) => {
+                anyhow::ensure!(
+                    k.len() == frames,
+                    "{} intrinsics for {frames} poses",
+                    k.len()
+                );
+                let first = k.first().context("a video needs a frame")?;
+                let size = (first.width(), first.height());
+                anyhow::ensure!(
+                    k.iter().all(|k| (k.width(), k.height()) == size),
+                    "the frames of a video must all be {}x{}",
+                    size.0,
+                    size.1
+                );
+                Ok(size)
+            }
+        }
+    }
+
+    /// The rays of frame `i` at `pose`.
+    fn rays(&self, i: usize, pose: &Pose) -> Result<camera::Rays> {
+        Ok(match self {
+            Cameras::Split(s) => s.pose_rays(pose)?,
+            Cameras::PerFrame(k) => camera::image_rays(&k[i], pose),
+        })
+    }
+}
+
+/// Renders `model` at every pose in `poses` through `cameras`, writing `out/rgb.gif` and
+/// `out/frames/rgb_NNN.png`, and with depth also `out/depth.gif`, `out/frames/depth_NNN.png`
+/// (a picture), the raw `depth_NNN.npy`, `opacity_NNN.npy` and `depth16_NNN.png`, and
+/// `out/depth_scale.json` ([`DepthScale`]; the raw files only with `pngs`); `progress` hears
+/// each frame. The frames are numbered from `first` (the index of `poses[0]` in a longer
+/// path, so that the frames of slices rendered apart join by name). `out` exists.
 pub fn render_video(
     model: &Model,
-    split: &scene::Split,
+    cameras: Cameras<'_>,
     poses: &[Pose],
+    first: usize,
     out: &Path,
     options: VideoOptions,
     progress: &dyn Progress,
 ) -> Result<Video> {
-    let VideoOptions { depth, pngs, fps } = options;
-    let (w, h) = (split.width(), split.height());
+    let VideoOptions {
+        depth,
+        pngs,
+        fps,
+        depth_scale,
+    } = options;
+    let (w, h) = cameras.size(poses.len())?;
     let frames_dir = out.join("frames");
     if pngs {
         formats::ensure_dir(&frames_dir)?;
@@ -112,13 +198,14 @@ pub fn render_video(
     let mut rgb_frames = Vec::with_capacity(poses.len());
     let mut renders = Vec::new();
     for (i, pose) in poses.iter().enumerate() {
-        let rays = split.pose_rays(pose)?;
+        let rays = cameras.rays(i, pose)?;
+        let n = first + i;
         let image = model
             .render_image_rays(w, h, &rays)
-            .with_context(|| format!("rendering frame {i}"))?;
+            .with_context(|| format!("rendering frame {n}"))?;
         let rgb = formats::rgb_f32_to_image(&image.rays.rgb, w as usize, h as usize)?;
         if pngs {
-            formats::save_png(frames_dir.join(format!("rgb_{i:03}.png")), &rgb)?;
+            formats::save_png(frames_dir.join(format!("rgb_{n:03}.png")), &rgb)?;
         }
         rgb_frames.push(rgb);
         if depth {
@@ -136,13 +223,14 @@ pub fn render_video(
     .to_string();
     let mut depth_range = None;
     if depth {
-        let range = views::depth_range(&renders);
+        let range = depth_scale.or_else(|| views::depth_range(&renders));
         let mut depth_frames = Vec::with_capacity(renders.len());
         for (i, image) in renders.iter().enumerate() {
             let d = views::depth_image(image, range)?;
             if pngs {
-                formats::save_png(frames_dir.join(format!("depth_{i:03}.png")), &d)?;
-                write_raw_depth(&frames_dir, i, image, range)?;
+                let n = first + i;
+                formats::save_png(frames_dir.join(format!("depth_{n:03}.png")), &d)?;
+                write_raw_depth(&frames_dir, n, image, range)?;
             }
             depth_frames.push(d);
         }
