@@ -1,7 +1,7 @@
 //! `nerf`: the command line over the workspace's libraries.
 //!
 //! The commands (DESIGN.md, "Command line"): `fit-image`, `train`, `render`, `eval`, `rays`,
-//! `export`, `demo` and `sweep`.
+//! `export`, `view`, `demo` and `sweep`.
 //!
 //! The binary is wiring: it parses and validates arguments, calls the libraries (the training
 //! loop and run directories of `session`, the models of `field2d` and `nerf`, the datasets of
@@ -22,6 +22,7 @@ mod rays;
 mod render;
 mod sweep;
 mod train;
+mod view;
 
 /// Neural fields on the CPU: 2D image fields and NeRF.
 #[derive(Parser)]
@@ -48,6 +49,8 @@ enum Command {
     /// Export a trained run as a coloured mesh (isosurface of the density) or point cloud (PLY).
     #[command(subcommand)]
     Export(export::What),
+    /// Serve a page on localhost that renders the run as its camera is dragged.
+    View(view::Args),
     /// Train on the built-in scene and render its orbit and depth GIFs (no download).
     Demo(demo::Args),
     /// Train NeRF configurations for the same seconds and chart PSNR against training time.
@@ -66,6 +69,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Eval(args) => eval::run(&args),
         Command::Rays(args) => rays::run(&args),
         Command::Export(what) => export::run(&what),
+        Command::View(args) => view::run(&args),
         Command::Demo(args) => demo::run(&args),
         Command::Sweep(args) => sweep::run(&args),
     }

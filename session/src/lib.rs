@@ -22,7 +22,8 @@
 //!   eval`), [`video`] (novel views and depth as frames and GIFs, `nerf render`), [`inspect`]
 //!   (a dataset's cameras, rays and samples as PLY and a picture, `nerf rays`), [`export`] (a
 //!   mesh of the density's isosurface, a point cloud of the training views' depth, `nerf
-//!   export`), [`demo`] (the
+//!   export`), [`view`] (a page on localhost that renders the scene as it is dragged, `nerf
+//!   view`), [`demo`] (the
 //!   built-in scene's scores and orbit, `nerf demo`); [`settings`]: the flags over a preset's
 //!   defaults.
 #![deny(missing_docs)]
@@ -44,4 +45,5 @@ pub mod settings;
 pub mod size_sweep;
 pub mod trainers;
 pub mod video;
+pub mod view;
 pub mod views;
