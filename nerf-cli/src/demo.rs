@@ -1,23 +1,16 @@
-//! `nerf demo`: everything on the built-in procedural scene, with no download: train a NeRF
-//! sized for the scene, evaluate it on the held-out views (PSNR, and depth against the exact
-//! depth maps), and render the test orbit as `rgb.gif` and `depth.gif`.
-//!
-//! The model is [`NerfConfig::builtin_scene`]: its docs say how it is sized for the scene
-//! and why.
+//! `nerf demo`: everything on the built-in procedural scene, with no download: train the fast
+//! preset on it, evaluate it on the held-out views (PSNR, and depth against the exact depth
+//! maps), render the test orbit as `rgb.gif` and `depth.gif`, and mesh it (`mesh.ply`). Why
+//! this model and size: [`session::demo`].
 
 use std::path::PathBuf;
 
 use anyhow::Result;
-use nerf::NerfConfig;
-
 use session::data::{DataInfo, DataOptions};
+use session::demo::{ITERS, SIZE};
 use session::nerf_run::{LoopOptions, NerfTrainer, Preset, RunConfig};
-use session::probe::live_spec_trainer;
 
 use crate::{progress, train};
-
-/// Training steps of the demo when neither `--iters` nor `--minutes` is given.
-pub const DEFAULT_ITERS: u64 = 800;
 
 /// Arguments of `nerf demo`.
 #[derive(clap::Args, Debug)]
@@ -25,7 +18,7 @@ pub struct Args {
     /// Run directory.
     #[arg(long, value_name = "DIR", default_value = "runs/demo")]
     pub out: PathBuf,
-    /// Training steps [default: 800].
+    /// Training steps [default: 400].
     #[arg(long, value_name = "N", conflicts_with = "minutes")]
     pub iters: Option<u64>,
     /// Train for this many minutes instead.
@@ -34,12 +27,11 @@ pub struct Args {
     /// Evaluate every N steps (0: only at the end).
     #[arg(long, value_name = "N", default_value_t = 200)]
     pub eval_every: u64,
-    /// Seed of the initialisation and of the ray draws [default: 0, or the next seed whose
-    /// density head is alive].
+    /// Seed of the initialisation and of the ray draws [default: 0].
     #[arg(long, value_name = "S")]
     pub seed: Option<u64>,
     /// Image size of the built-in scene (square), in pixels.
-    #[arg(long, value_name = "N", default_value_t = 64)]
+    #[arg(long, value_name = "N", default_value_t = SIZE)]
     pub size: u32,
 }
 
@@ -68,32 +60,32 @@ pub fn run(args: &Args) -> Result<()> {
         ..options
     };
     let built = scene::procedural_scene(&options)?;
-    let config = NerfConfig::builtin_scene(args.seed.unwrap_or(0));
-    let mut trainer = live_spec_trainer(config, &built.dataset.train, args.seed.is_some())?;
-    let config = trainer.config().clone();
     let val_len = built.dataset.val.as_ref().map_or(0, |v| v.len());
-    let rc = RunConfig {
+    let rc = |params: usize, fast: nerf::fast::FastConfig| RunConfig {
         command: "demo".into(),
         version: env!("CARGO_PKG_VERSION").into(),
         data: DataInfo {
-            path: PathBuf::from(name),
+            path: PathBuf::from(&name),
             options: DataOptions::default(),
         },
-        preset: Preset::Spec,
+        preset: Preset::Fast,
         iters: if args.minutes.is_some() {
             None
         } else {
-            Some(args.iters.unwrap_or(DEFAULT_ITERS))
+            Some(args.iters.unwrap_or(ITERS))
         },
         minutes: args.minutes,
         eval_every: Some(args.eval_every),
         eval_views: val_len,
         eval_seconds: Vec::new(),
-        params: trainer.field().num_params(),
-        nerf: Some(config),
-        fast: None,
+        params,
+        nerf: None,
+        fast: Some(fast),
     };
-    session::run_dir::create(&args.out)?;
+    let (mut trainer, fast) = session::run_dir::create_then(&args.out, || {
+        session::demo::trainer(&built, std::path::Path::new(&name), args.seed)
+    })?;
+    let rc = rc(trainer.field().num_params(), fast);
     let seconds = train::train(
         &mut trainer,
         &built.dataset,
@@ -110,6 +102,7 @@ pub fn run(args: &Args) -> Result<()> {
     let orbit = session::demo::write_orbit(&model, &built, &args.out, &bar);
     bar.0.finish_and_clear();
     orbit?;
+    let mesh = session::demo::write_mesh(&model, &args.out)?;
     println!(
         "demo: validation PSNR {:.2} dB over {} held-out views; depth MAE {:.4} ({:.2}% of the exact depth range {:.2}) on {} pixels with opacity > 0.9",
         summary.val_psnr,
@@ -119,8 +112,23 @@ pub fn run(args: &Args) -> Result<()> {
         summary.depth_range,
         summary.depth_pixels
     );
+    let mesh = match mesh {
+        Ok(m) => {
+            println!(
+                "mesh: {} triangles at density {} on {}^3 nodes",
+                m.mesh.len(),
+                m.options.threshold,
+                m.options.resolution
+            );
+            " mesh.ply"
+        }
+        Err(none) => {
+            println!("note: no mesh.ply: {none}");
+            ""
+        }
+    };
     println!(
-        "wrote {}: rgb.gif depth.gif demo.json and the training run's files",
+        "wrote {}: rgb.gif depth.gif{mesh} demo.json and the training run's files",
         args.out.display()
     );
     Ok(())

@@ -568,6 +568,15 @@ fn demo_writes_both_gifs_and_its_summary() {
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("demo.json")).unwrap()).unwrap();
     assert_eq!(summary["steps"], 20);
+    let config: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
+    assert_eq!(config["preset"], "fast", "the demo trains the fast preset");
+    // 20 steps leave no surface at the default threshold: a note, not a failure.
+    assert!(
+        out.join("mesh.ply").is_file() || stdout(&o).contains("note: no mesh.ply: no surface"),
+        "{}",
+        stdout(&o)
+    );
     assert_eq!(summary["val_views"], 10);
     assert!(summary["val_psnr"].as_f64().unwrap().is_finite());
     assert!(stdout(&o).contains("validation PSNR"), "{}", stdout(&o));

@@ -1,6 +1,14 @@
-//! The demo on the built-in procedural scene (`nerf demo`): a trained model scored on the
-//! held-out views (PSNR, and the rendered depth against the scene's exact depth maps), and the
-//! test orbit rendered as `rgb.gif` and `depth.gif`.
+//! The demo on the built-in procedural scene (`nerf demo`): the fast preset trained at
+//! [`SIZE`] x [`SIZE`] pixels for [`ITERS`] steps (about 40 s on 2 cores), scored on the
+//! held-out views (PSNR, and the rendered depth against the scene's exact depth maps), the test
+//! orbit rendered as `rgb.gif` and `depth.gif`, and the mesh of its density as `mesh.ply`.
+//!
+//! Why this model: on this scene the fast preset at 128 pixels reaches 35.4 dB on the held-out
+//! views in 400 steps (40.7 s of training on an AMD EPYC, AVX2; 36.3 dB after 450 steps in
+//! 47.6 s), its depth within 3.5 % of the exact depth range, where the spec preset's smaller
+//! model (`nerf::NerfConfig::builtin_scene`, the demo before) reached 30.7 dB at 64 pixels in
+//! 200 s; the fast preset's cost a step hardly grows with the image size (it samples a fixed
+//! number of points a step), so the larger picture is nearly free.
 
 use std::path::Path;
 
@@ -14,6 +22,55 @@ use crate::views;
 
 /// Frames a second of the orbit GIFs (80 ms a frame).
 const ORBIT_FPS: f64 = 12.5;
+
+/// The demo's image size (square), pixels.
+pub const SIZE: u32 = 128;
+
+/// The demo's training steps.
+pub const ITERS: u64 = 400;
+
+/// Nodes per axis of the demo's mesh.
+pub const MESH_RESOLUTION: usize = 192;
+
+/// The demo's trainer on `built` (the built-in scene at some size, named `name`): the fast
+/// preset's defaults for the scene, with `seed` (default 0).
+pub fn trainer(
+    built: &scene::ProceduralScene,
+    name: &Path,
+    seed: Option<u64>,
+) -> Result<(nerf::fast::FastTrainer, nerf::fast::FastConfig)> {
+    let overrides = crate::settings::Overrides {
+        seed,
+        ..Default::default()
+    };
+    crate::nerf_run::new_fast_trainer(
+        &overrides,
+        &built.dataset,
+        name,
+        &crate::data::DataOptions::default(),
+    )
+}
+
+/// Writes the mesh of `model`'s density to `out/mesh.ply` ([`crate::export::export_mesh`] at
+/// [`MESH_RESOLUTION`] nodes a side and the default threshold); `Ok(Err(..))` when the model
+/// has no surface yet (a short run), which is not a failure of the demo.
+pub fn write_mesh(
+    model: &Model,
+    out: &Path,
+) -> Result<std::result::Result<crate::export::MeshReport, crate::export::NoSurface>> {
+    let aabb = crate::export::mesh_box(model, None)?;
+    let options = crate::export::MeshOptions {
+        resolution: MESH_RESOLUTION,
+        threshold: crate::export::MeshOptions::DEFAULT_THRESHOLD,
+    };
+    match crate::export::export_mesh(model, aabb, options, &out.join("mesh.ply"), &mut |_, _| {}) {
+        Ok(m) => Ok(Ok(m)),
+        Err(e) => match e.downcast_ref::<crate::export::NoSurface>() {
+            Some(n) => Ok(Err(*n)),
+            None => Err(e),
+        },
+    }
+}
 
 /// What `demo.json` records.
 #[derive(Serialize, Debug, Clone)]

@@ -97,6 +97,28 @@ impl MeshReport {
     }
 }
 
+/// The error of [`export_mesh`] when no density on the grid reaches the threshold.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NoSurface {
+    /// The largest density on the grid.
+    pub max_density: f32,
+    /// The threshold asked for.
+    pub threshold: f32,
+}
+
+impl std::fmt::Display for NoSurface {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "no surface: the largest density in the box is {:.3}, below --threshold {} (give a \
+             lower one)",
+            self.max_density, self.threshold
+        )
+    }
+}
+
+impl std::error::Error for NoSurface {}
+
 /// The box to mesh: the fast field's own, else the dataset's (or the one its cameras look
 /// into, [`nerf::fast::scene_box`]).
 pub fn mesh_box(model: &Model, data: Option<&scene::Dataset>) -> Result<Aabb> {
@@ -177,11 +199,11 @@ pub fn export_mesh(
     let m = Mesh::extract(&values, &grid, options.threshold)?;
     drop(values);
     if m.is_empty() {
-        bail!(
-            "no surface: the largest density in the box is {max_density:.3}, below --threshold {} \
-             (give a lower one)",
-            options.threshold
-        );
+        return Err(NoSurface {
+            max_density,
+            threshold: options.threshold,
+        }
+        .into());
     }
     let colours = vertex_colours(model, &m)?;
     formats::write_mesh(

@@ -36,7 +36,8 @@ fn the_built_in_scene_is_learnt_with_its_exact_depth() {
     let built = scene::procedural_scene(&scene::ProceduralOptions::default()).unwrap();
     let val = built.dataset.val.as_ref().unwrap();
     let mut t = Trainer::new(NerfConfig::builtin_scene(0), &built.dataset.train).unwrap();
-    // The demo's budget (`nerf demo` trains 800 steps of this configuration).
+    // 800 steps of the spec preset's model for the scene (the demo's model before it trained
+    // the fast preset).
     for _ in 0..800 {
         t.step().unwrap();
     }
@@ -76,6 +77,48 @@ fn the_built_in_scene_is_learnt_with_its_exact_depth() {
     assert!(
         psnr > 26.0 && psnr > baseline + 10.0,
         "PSNR {psnr} vs constant {baseline}"
+    );
+}
+
+#[test]
+fn the_demo_learns_the_builtin_scene_and_its_depth_in_its_budget() {
+    // `nerf demo`'s model and budget: the fast preset at 128 x 128 for 400 steps (about 40 s on
+    // 2 cores). Measured (AMD EPYC, AVX2): 35.4 dB, depth MAE 3.5 % of the exact range. The
+    // bounds are those of the spec demo's test below, the PSNR's raised from 26 to 33 dB.
+    let options = scene::ProceduralOptions {
+        width: session::demo::SIZE,
+        height: session::demo::SIZE,
+        ..Default::default()
+    };
+    let built = scene::procedural_scene(&options).unwrap();
+    let name = std::path::PathBuf::from(format!("builtin:procedural:{}", session::demo::SIZE));
+    let (mut t, _) = session::demo::trainer(&built, &name, None).unwrap();
+    for _ in 0..session::demo::ITERS {
+        t.step().unwrap();
+    }
+    let model = session::nerf_run::NerfTrainer::model(&t).unwrap();
+    let s = session::demo::evaluate(&model, &built, 0.0, session::demo::ITERS).unwrap();
+    let val = built.dataset.val.as_ref().unwrap();
+    let baseline = constant_baseline_psnr(val, val.len());
+    println!(
+        "demo model after {} steps: val PSNR {:.2} dB (constant colour {baseline:.2}); depth MAE \
+         {:.4} = {:.2}% of the range over {} pixels",
+        session::demo::ITERS,
+        s.val_psnr,
+        s.depth_mae,
+        100.0 * s.depth_mae_fraction,
+        s.depth_pixels
+    );
+    assert!(s.depth_pixels > val.len() * val.pixels_per_image() / 6);
+    assert!(
+        s.depth_mae_fraction < 0.05,
+        "depth MAE {} of the range",
+        s.depth_mae_fraction
+    );
+    assert!(
+        s.val_psnr > 33.0 && s.val_psnr > baseline + 15.0,
+        "PSNR {} vs constant {baseline}",
+        s.val_psnr
     );
 }
 
