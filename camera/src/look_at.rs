@@ -156,6 +156,15 @@ impl Pose {
     /// Errors: [`Error::NoCameras`] for no cameras, and those of [`Pose::orbit`] (`n == 0`, the
     /// cameras' mean distance 0).
     pub fn orbit_like(cameras: &[Pose], n: usize) -> Result<Vec<Self>> {
+        let (radius, elevation) = Pose::mean_orbit(cameras)?;
+        Pose::orbit(radius, elevation, n, [0.0; 3], [0.0, 0.0, 1.0])
+    }
+
+    /// The mean distance from the origin of `cameras` and their mean elevation above the xy
+    /// plane (radians, clamped to +-80 degrees): the orbit [`Pose::orbit_like`] follows.
+    ///
+    /// Errors: [`Error::NoCameras`] for no cameras.
+    pub fn mean_orbit(cameras: &[Pose]) -> Result<(f32, f32)> {
         if cameras.is_empty() {
             return Err(Error::NoCameras);
         }
@@ -169,16 +178,11 @@ impl Pose {
             }
         }
         let m = cameras.len() as f64;
-        let (radius, elevation) = (radius / m, elevation / m);
         let limit = 80f64.to_radians();
-        let elevation = elevation.clamp(-limit, limit);
-        Pose::orbit(
-            radius as f32,
-            elevation as f32,
-            n,
-            [0.0; 3],
-            [0.0, 0.0, 1.0],
-        )
+        Ok((
+            (radius / m) as f32,
+            (elevation / m).clamp(-limit, limit) as f32,
+        ))
     }
 }
 

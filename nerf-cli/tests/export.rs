@@ -2,11 +2,10 @@
 //! whose surfaces are known exactly, meshed and turned into points; their distances to the
 //! true surfaces; and the flags that are refused.
 
-use std::path::Path;
 use std::process::Output;
 
 mod common;
-use common::{argv, builtin_train, nerf, stderr, stdout};
+use common::{argv, builtin_train, nerf, ply_count, stderr, stdout};
 
 fn ok(o: Output) -> Output {
     assert!(o.status.success(), "failed: {}", stderr(&o));
@@ -64,23 +63,6 @@ fn seen(truth: &scene::AnalyticScene, train: &scene::Split, p: [f32; 3], behind:
     })
 }
 
-/// The header's element counts of a binary PLY (vertex, face).
-fn ply_counts(path: &Path) -> (usize, usize) {
-    let bytes = std::fs::read(path).unwrap();
-    let end = bytes
-        .windows(11)
-        .position(|w| w == b"end_header\n")
-        .unwrap();
-    let header = String::from_utf8_lossy(&bytes[..end]).into_owned();
-    let count = |e: &str| {
-        header
-            .lines()
-            .find_map(|l| l.strip_prefix(&format!("element {e} ")))
-            .map_or(0, |n| n.parse().unwrap())
-    };
-    (count("vertex"), count("face"))
-}
-
 #[test]
 fn the_mesh_and_points_of_a_fast_model_lie_on_the_builtin_scenes_surfaces() {
     let dir = tempfile::tempdir().unwrap();
@@ -91,7 +73,8 @@ fn the_mesh_and_points_of_a_fast_model_lie_on_the_builtin_scenes_surfaces() {
     ));
     let o = ok(nerf(d, &argv("export mesh run --resolution 160")));
     assert!(stdout(&o).contains("triangles"), "{}", stdout(&o));
-    let (nv, nf) = ply_counts(&d.join("run/mesh.ply"));
+    let mesh_ply = d.join("run/mesh.ply");
+    let (nv, nf) = (ply_count(&mesh_ply, "vertex"), ply_count(&mesh_ply, "face"));
     assert!(nv > 1000 && nf > 2000, "{nv} vertices, {nf} faces");
     // The figures, through the library on the same run (as OBJ this time).
     let run = session::data::load_run(&d.join("run")).unwrap();
@@ -196,7 +179,7 @@ fn the_mesh_and_points_of_a_fast_model_lie_on_the_builtin_scenes_surfaces() {
     // Points: at the rendered depth of the training views, on the surfaces too.
     let o = ok(nerf(d, &argv("export points run --stride 4")));
     assert!(stdout(&o).contains("points from"), "{}", stdout(&o));
-    let (np, _) = ply_counts(&d.join("run/points.ply"));
+    let np = ply_count(&d.join("run/points.ply"), "vertex");
     let options = session::export::PointsOptions {
         stride: 4,
         opacity: 0.9,

@@ -8,7 +8,9 @@ use std::process::Output;
 use camera::Pose;
 
 mod common;
-use common::{argv, assert_files, assert_non_empty, nerf, stderr, stdout, write_blender_split};
+use common::{
+    argv, assert_files, assert_non_empty, nerf, ply_count, stderr, stdout, write_blender_split,
+};
 use test_support::flags::TINY_SPEC_EVAL;
 use test_support::npy::{npy, npy_f64};
 use test_support::npz::zip_stored;
@@ -113,25 +115,6 @@ fn gif_frames(path: &Path) -> usize {
             x => panic!("unexpected GIF block 0x{x:02x} at {i}"),
         }
     }
-}
-
-/// `(vertex, edge)` counts of a PLY header.
-fn ply_counts(path: &Path) -> (usize, usize) {
-    let bytes = std::fs::read(path).unwrap();
-    let end = bytes
-        .windows(11)
-        .position(|w| w == b"end_header\n")
-        .unwrap();
-    let header = std::str::from_utf8(&bytes[..end]).unwrap();
-    let count = |name: &str| -> usize {
-        header
-            .lines()
-            .find_map(|l| l.strip_prefix(&format!("element {name} ")))
-            .unwrap()
-            .parse()
-            .unwrap()
-    };
-    (count("vertex"), count("edge"))
 }
 
 #[test]
@@ -425,7 +408,10 @@ fn rays_writes_cameras_rays_and_samples() {
     // 5 x 4 sample points; 8 frustums of 10 segments, 3 axes and 5 rays; 2 vertices a segment.
     let segments = 8 * 10 + 3 + 5;
     assert_eq!(
-        ply_counts(&root.path().join("geo/rays.ply")),
+        (
+            ply_count(&root.path().join("geo/rays.ply"), "vertex"),
+            ply_count(&root.path().join("geo/rays.ply"), "edge")
+        ),
         (20 + 2 * segments, segments)
     );
     let top = image::open(root.path().join("geo/top.png")).unwrap();

@@ -81,22 +81,9 @@ impl<'a> Viewer<'a> {
     pub fn new(run: &'a Run, train: &scene::Split, near: f32, far: f32) -> Result<Viewer<'a>> {
         let poses = train.poses();
         let first = poses.first().context("the training split has no cameras")?;
-        let (mut r, mut el) = (0.0f64, 0.0f64);
-        for p in poses {
-            let [x, y, z] = p.origin().map(f64::from);
-            let d = (x * x + y * y + z * z).sqrt();
-            r += d;
-            if d > 0.0 {
-                el += (z / d).clamp(-1.0, 1.0).asin();
-            }
-        }
-        let n = poses.len() as f64;
+        let (radius, elevation) = Pose::mean_orbit(poses)?;
         let [x, y, _] = first.origin();
-        let start = [
-            (y as f64).atan2(x as f64).to_degrees() as f32,
-            (el / n).to_degrees().clamp(-80.0, 80.0) as f32,
-            (r / n) as f32,
-        ];
+        let start = [y.atan2(x).to_degrees(), elevation.to_degrees(), radius];
         anyhow::ensure!(
             start[2].is_finite() && start[2] > 0.0,
             "the training cameras are all at the origin: no orbit to start from"

@@ -90,3 +90,18 @@ pub fn assert_files(dir: &Path, files: &[&str]) {
         assert!(dir.join(f).is_file(), "{f} missing in {}", dir.display());
     }
 }
+
+/// The count of element `name` (`vertex`, `edge`, `face`) in the header of the PLY at `path`
+/// (0 when the header declares none).
+pub fn ply_count(path: &Path, name: &str) -> usize {
+    let bytes = std::fs::read(path).unwrap();
+    let end = bytes
+        .windows(11)
+        .position(|w| w == b"end_header\n")
+        .unwrap();
+    let header = String::from_utf8_lossy(&bytes[..end]).into_owned();
+    header
+        .lines()
+        .find_map(|l| l.strip_prefix(&format!("element {name} ")))
+        .map_or(0, |n| n.parse().unwrap())
+}
