@@ -16,7 +16,8 @@ pub struct Args {
     /// Port to listen on (0: a free one, printed).
     #[arg(long, default_value_t = 8000)]
     pub port: u16,
-    /// Address to listen on (the default serves this machine only).
+    /// Address to listen on (the default serves this machine only; 0.0.0.0 serves the network,
+    /// without any authentication).
     #[arg(long, default_value = "127.0.0.1")]
     pub host: String,
     /// The training data, if it has moved (its cameras give the view's intrinsics).
