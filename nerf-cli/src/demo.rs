@@ -6,9 +6,8 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use session::data::{DataInfo, DataOptions};
-use session::demo::{ITERS, SIZE};
-use session::nerf_run::{LoopOptions, NerfTrainer, Preset, RunConfig};
+use session::demo::SIZE;
+use session::nerf_run::{LoopOptions, NerfTrainer};
 
 use crate::{progress, train};
 
@@ -18,7 +17,7 @@ pub struct Args {
     /// Run directory.
     #[arg(long, value_name = "DIR", default_value = "runs/demo")]
     pub out: PathBuf,
-    /// Training steps [default: 400].
+    /// Training steps [default: session::demo::ITERS, 400].
     #[arg(long, value_name = "N", conflicts_with = "minutes")]
     pub iters: Option<u64>,
     /// Train for this many minutes instead.
@@ -45,47 +44,22 @@ pub fn run(args: &Args) -> Result<()> {
     if args.iters == Some(0) {
         anyhow::bail!("--iters must be >= 1, got 0");
     }
-    if !(16..=512).contains(&args.size) {
-        anyhow::bail!("--size must be in 16..=512, got {}", args.size);
-    }
-    let options = scene::ProceduralOptions::default();
-    let name = if args.size == options.width {
-        session::data::BUILTIN.to_string()
-    } else {
-        format!("{}:{}", session::data::BUILTIN, args.size)
-    };
-    let options = scene::ProceduralOptions {
-        width: args.size,
-        height: args.size,
-        ..options
-    };
-    let built = scene::procedural_scene(&options)?;
+    let (name, built) = session::demo::scene(args.size)?;
     let val_len = built.dataset.val.as_ref().map_or(0, |v| v.len());
-    let rc = |params: usize, fast: nerf::fast::FastConfig| RunConfig {
-        command: "demo".into(),
-        version: env!("CARGO_PKG_VERSION").into(),
-        data: DataInfo {
-            path: PathBuf::from(&name),
-            options: DataOptions::default(),
-        },
-        preset: Preset::Fast,
-        iters: if args.minutes.is_some() {
-            None
-        } else {
-            Some(args.iters.unwrap_or(ITERS))
-        },
-        minutes: args.minutes,
-        eval_every: Some(args.eval_every),
-        eval_views: val_len,
-        eval_seconds: Vec::new(),
-        params,
-        nerf: None,
-        fast: Some(fast),
-    };
     let (mut trainer, fast) = session::run_dir::create_then(&args.out, || {
         session::demo::trainer(&built, std::path::Path::new(&name), args.seed)
     })?;
-    let rc = rc(trainer.field().num_params(), fast);
+    let params = trainer.field().num_params();
+    let (iters, minutes) = (args.iters, args.minutes);
+    let rc = session::demo::run_config(
+        &name,
+        iters,
+        minutes,
+        args.eval_every,
+        val_len,
+        params,
+        fast,
+    );
     let seconds = train::train(
         &mut trainer,
         &built.dataset,
@@ -98,38 +72,13 @@ pub fn run(args: &Args) -> Result<()> {
     let summary = session::demo::evaluate(&model, &built, seconds, trainer.step_count())?;
     formats::write_json_atomic(args.out.join("demo.json"), &summary)?;
     let poses = built.dataset.test_poses.len();
-    let bar = progress::StepBar(progress::frames(poses as u64));
+    let bar = progress::StepBar(crate::data::views_bar(poses as u64, "frames"));
     let orbit = session::demo::write_orbit(&model, &built, &args.out, &bar);
     bar.0.finish_and_clear();
     orbit?;
     let mesh = session::demo::write_mesh(&model, &args.out)?;
-    println!(
-        "demo: validation PSNR {:.2} dB over {} held-out views; depth MAE {:.4} ({:.2}% of the exact depth range {:.2}) on {} pixels with opacity > 0.9",
-        summary.val_psnr,
-        summary.val_views,
-        summary.depth_mae,
-        100.0 * summary.depth_mae_fraction,
-        summary.depth_range,
-        summary.depth_pixels
-    );
-    let mesh = match mesh {
-        Ok(m) => {
-            println!(
-                "mesh: {} triangles at density {} on {}^3 nodes",
-                m.mesh.len(),
-                m.options.threshold,
-                m.options.resolution
-            );
-            " mesh.ply"
-        }
-        Err(none) => {
-            println!("note: no mesh.ply: {none}");
-            ""
-        }
-    };
-    println!(
-        "wrote {}: rgb.gif depth.gif{mesh} demo.json and the training run's files",
-        args.out.display()
-    );
+    for line in session::demo::report(&summary, &mesh, &args.out) {
+        println!("{line}");
+    }
     Ok(())
 }

@@ -9,17 +9,27 @@ use session::export::{self, MeshOptions, PointsOptions};
 
 use crate::data;
 
+/// The flags every export takes.
+#[derive(clap::Args, Debug)]
+pub struct Run {
+    /// The run directory of `nerf train`.
+    run: PathBuf,
+    /// Output file [default: RUN/mesh.ply or RUN/points.ply; a mesh may be .obj].
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
+    /// The training data, if it has moved (the points' views, the spec preset's box).
+    #[arg(long, value_name = "DATA")]
+    data: Option<PathBuf>,
+}
+
 /// What to export.
 #[derive(clap::Subcommand, Debug)]
 pub enum What {
     /// The surface where the density equals --threshold, by marching tetrahedra on a grid over
-    /// the scene box, vertex colours from the field: RUN/mesh.ply by default.
+    /// the scene box, vertex colours from the field.
     Mesh {
-        /// The run directory of `nerf train`.
-        run: PathBuf,
-        /// Output file (.ply: binary PLY; .obj: OBJ with vertex colours) [default: RUN/mesh.ply].
-        #[arg(long, value_name = "FILE")]
-        out: Option<PathBuf>,
+        #[command(flatten)]
+        run: Run,
         /// Grid nodes per axis over the box [default: 256 for the fast preset, 128 for spec].
         #[arg(long, value_name = "N")]
         resolution: Option<usize>,
@@ -27,84 +37,71 @@ pub enum What {
         #[arg(long, value_name = "SIGMA", default_value_t = MeshOptions::DEFAULT_THRESHOLD,
               allow_negative_numbers = true)]
         threshold: f32,
-        /// The training data, if it has moved (the spec preset's box comes from its cameras).
-        #[arg(long, value_name = "DATA")]
-        data: Option<PathBuf>,
     },
-    /// Points at the rendered depth of the training views' pixels: RUN/points.ply by default.
+    /// Points at the rendered depth of the training views' pixels.
     Points {
-        /// The run directory of `nerf train`.
-        run: PathBuf,
-        /// Output PLY file [default: RUN/points.ply].
-        #[arg(long, value_name = "FILE")]
-        out: Option<PathBuf>,
+        #[command(flatten)]
+        run: Run,
         /// Every N-th pixel along both axes of each view.
         #[arg(long, value_name = "N", default_value_t = PointsOptions::default().stride)]
         stride: u32,
         /// The smallest opacity of a pixel that gives a point.
         #[arg(long, value_name = "A", default_value_t = PointsOptions::default().opacity)]
         opacity: f32,
-        /// The training data, if it has moved.
-        #[arg(long, value_name = "DATA")]
-        data: Option<PathBuf>,
     },
 }
 
 /// Runs `nerf export`.
 pub fn run(what: &What) -> Result<()> {
-    match what {
+    let (Run { run, out, data }, file) = match what {
+        What::Mesh { run, .. } => (run, "mesh.ply"),
+        What::Points { run, .. } => (run, "points.ply"),
+    };
+    let r = session::data::load_run(run)?;
+    let model = &r.checkpoint.model;
+    let out = out.clone().unwrap_or_else(|| r.dir.join(file));
+    // Only the points and the spec preset's box need the dataset.
+    let dataset = match (what, model.aabb()) {
+        (What::Mesh { .. }, Some(_)) => None,
+        _ => Some(data::load_for_run(&r, data.as_deref())?),
+    };
+    let line = match what {
         What::Mesh {
-            run,
-            out,
             resolution,
             threshold,
-            data,
+            ..
         } => {
-            let r = session::data::load_run(run)?;
-            let model = &r.checkpoint.model;
+            let resolution = resolution.unwrap_or(MeshOptions::default_resolution(model));
             let options = MeshOptions {
-                resolution: resolution.unwrap_or(MeshOptions::default_resolution(model)),
+                resolution,
                 threshold: *threshold,
             };
             options.validate()?;
-            // Only the spec preset needs the dataset (for its box).
-            let dataset = match model.aabb() {
-                Some(_) => None,
-                None => Some(data::load_for_run(&r, data.as_deref())?),
-            };
             let aabb = export::mesh_box(model, dataset.as_ref())?;
-            let out = out.clone().unwrap_or_else(|| r.dir.join("mesh.ply"));
-            let bar = data::views_bar(options.resolution.pow(3) as u64, "density queries");
+            let bar = data::views_bar(resolution.pow(3) as u64, "density queries");
             let m =
-                export::export_mesh(model, aabb, options, &out, &mut |d, _| bar.set_position(d))
-                    .with_context(|| r.dir.display().to_string())?;
+                export::export_mesh(model, aabb, options, &out, &mut |d, _| bar.set_position(d));
             bar.finish_and_clear();
-            println!("{}", m.summary(&out));
+            m.with_context(|| r.dir.display().to_string())?
+                .summary(&out)
         }
         What::Points {
-            run,
-            out,
-            stride,
-            opacity,
-            data,
+            stride, opacity, ..
         } => {
             let options = PointsOptions {
                 stride: *stride,
                 opacity: *opacity,
             };
-            options.validate()?;
-            let r = session::data::load_run(run)?;
-            let dataset = data::load_for_run(&r, data.as_deref())?;
-            let out = out.clone().unwrap_or_else(|| r.dir.join("points.ply"));
+            let dataset = dataset.context("the points need the dataset")?;
             let bar = data::views_bar(dataset.train.len() as u64, "views");
-            let p =
-                export::export_points(&r.checkpoint.model, &dataset, options, &out, &mut |d, _| {
-                    bar.set_position(d)
-                })
-                .with_context(|| r.dir.display().to_string())?;
+            let p = export::export_points(model, &dataset, options, &out, &mut |d, _| {
+                bar.set_position(d)
+            });
             bar.finish_and_clear();
-            println!("{}", p.summary(&out, &options));
+            p.with_context(|| r.dir.display().to_string())?
+                .summary(&out, &options)
         }
-    }
+    };
+    println!("{line}");
     Ok(())
 }

@@ -11,8 +11,8 @@ use anyhow::{bail, Result};
 use field2d::{FieldConfig, SweepGrid};
 use session::fit::{check_config, load_image, Input, DEFAULT_ITERS, DEFAULT_SWEEP_ITERS};
 use session::nerf_run::grouped;
-use session::size_sweep::{self, label, TOLERANCE_DB};
-use session::{interrupt, run_dir};
+use session::run_dir;
+use session::size_sweep::{self, label};
 
 use crate::progress;
 
@@ -116,32 +116,10 @@ fn fit(
     let fitted = session::fit::fit(input, config, iters, out, inject_nan_steps, &bar);
     bar.0.finish_and_clear();
     let fitted = fitted?;
-    let o = &fitted.outcome;
-    println!(
-        "fitted {name} ({w}x{h}) with {} parameters: {} steps in {:.1} s ({:.4} s/step)",
-        grouped(fitted.params),
-        o.step,
-        o.seconds,
-        o.seconds / o.step.max(1) as f64
-    );
-    println!("final full-image PSNR: {:.2} dB", fitted.final_psnr);
-    println!("wrote {}: {}", out.display(), session::fit::FIT_FILES);
-    if o.skipped_steps > 0 {
-        println!(
-            "skipped {} steps whose loss or gradients were not finite ({} restores)",
-            o.skipped_steps, o.restores
-        );
+    for line in fitted.report(&format!("{name} ({w}x{h})"), out) {
+        println!("{line}");
     }
-    if o.interrupted {
-        return Err(interrupt::Interrupted(format!(
-            "interrupted at step {}: wrote the fit of step {} to {}",
-            o.step,
-            o.step,
-            out.display()
-        ))
-        .into());
-    }
-    Ok(())
+    fitted.interrupted(out).map_or(Ok(()), |e| Err(e.into()))
 }
 
 /// The sweep, with a progress bar over the configs, and what it found.
@@ -171,27 +149,8 @@ fn sweep(
         );
     });
     bar.finish_and_clear();
-    let found = found?;
-    let (best, smallest) = (&found.points[found.best], &found.points[found.smallest]);
-    let front: Vec<String> = found
-        .front
-        .iter()
-        .map(|&i| format!("{} {:.2} dB", label(&found.points[i]), found.points[i].psnr))
-        .collect();
-    println!(
-        "swept {n} configs x {iters} steps on {name} ({w}x{h}); best {:.2} dB ({}, {} parameters)",
-        best.psnr,
-        label(best),
-        grouped(best.params)
-    );
-    println!("Pareto front by parameters: {}", front.join(", "));
-    println!(
-        "smallest model within {TOLERANCE_DB} dB of the best: {} ({} parameters, {:.2} dB, {:.2} s)",
-        label(smallest),
-        grouped(smallest.params),
-        smallest.psnr,
-        smallest.seconds
-    );
-    println!("wrote {}: {}", out.display(), size_sweep::SWEEP_FILES);
+    for line in found?.report(iters, &format!("{name} ({w}x{h})"), out) {
+        println!("{line}");
+    }
     Ok(())
 }

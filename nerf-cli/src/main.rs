@@ -98,32 +98,6 @@ fn one_line_clap_error(e: &clap::Error) -> String {
     }
 }
 
-/// One line, whatever the error's messages contain.
-fn one_line(s: &str) -> String {
-    s.split_whitespace().collect::<Vec<_>>().join(" ")
-}
-
-/// The error's chain joined with `": "` (as `{:#}`), on one line, leaving out a cause whose
-/// text the message before it already says (library errors that print their source, e.g.
-/// `cannot create directory x: not a directory` followed by `Not a directory (os error 20)`).
-fn error_line(e: &anyhow::Error) -> String {
-    let mut parts: Vec<String> = Vec::new();
-    for cause in e.chain() {
-        let text = one_line(&cause.to_string());
-        let core = match text.find(" (os error ") {
-            Some(i) => &text[..i],
-            None => &text,
-        };
-        let said = parts
-            .last()
-            .is_some_and(|prev| prev.to_lowercase().contains(&core.to_lowercase()));
-        if !said {
-            parts.push(text);
-        }
-    }
-    parts.join(": ")
-}
-
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
@@ -138,7 +112,7 @@ fn main() -> ExitCode {
     nerf::keep_freed_memory();
     // A forced kernel path the CPU lacks is refused before any work (one line, exit 2).
     if let Err(e) = simd::from_env() {
-        eprintln!("error: {}", one_line(&e.to_string()));
+        eprintln!("error: {}", session::errors::one_line(&e.to_string()));
         return ExitCode::from(2);
     }
     match run(cli) {
@@ -147,11 +121,11 @@ fn main() -> ExitCode {
             if e.downcast_ref::<session::interrupt::Interrupted>()
                 .is_some() =>
         {
-            eprintln!("{}", one_line(&e.to_string()));
+            eprintln!("{}", session::errors::one_line(&e.to_string()));
             ExitCode::from(session::interrupt::EXIT_CODE)
         }
         Err(e) => {
-            eprintln!("error: {}", error_line(&e));
+            eprintln!("error: {}", session::errors::error_line(&e));
             ExitCode::from(2)
         }
     }
@@ -194,19 +168,5 @@ mod tests {
         };
         assert_eq!(lr("-1"), -1.0);
         assert!(lr("nan").is_nan());
-    }
-
-    #[test]
-    fn one_line_joins_lines() {
-        assert_eq!(one_line("a\n  b\tc "), "a b c");
-    }
-
-    #[test]
-    fn error_line_drops_causes_already_said() {
-        let io = std::io::Error::from(std::io::ErrorKind::NotADirectory);
-        let e = anyhow::Error::new(io).context("cannot create directory x: not a directory");
-        assert_eq!(error_line(&e), "cannot create directory x: not a directory");
-        let e = anyhow::anyhow!("no such file").context("cannot read\na.png");
-        assert_eq!(error_line(&e), "cannot read a.png: no such file");
     }
 }

@@ -34,14 +34,6 @@ pub fn log(bar: &ProgressBar, line: &str) {
     bar.suspend(|| eprintln!("{line}"));
 }
 
-/// A bar over rendered frames or views.
-pub fn frames(len: u64) -> ProgressBar {
-    bar(
-        len,
-        "{elapsed_precise} [{bar:30}] {pos}/{len} frames, ETA {eta}",
-    )
-}
-
 /// A training loop's progress on a step bar (`session::engine::Progress`).
 pub struct StepBar(pub ProgressBar);
 

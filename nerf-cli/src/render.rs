@@ -11,13 +11,11 @@
 //! training data, which is read again from the path in the run's `config.json` (or `--data`).
 //! Everything is read and checked before the output directory is created.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{bail, Result};
-use camera::Pose;
 
-use session::data::Run;
-use session::video::{Cameras, VideoOptions};
+use session::video::{FramePath, PathSource, VideoOptions};
 
 use crate::data;
 use crate::progress;
@@ -81,115 +79,51 @@ pub fn run(args: &Args) -> Result<()> {
     }
     let run = session::data::load_run(&args.checkpoint_dir)?;
     let dataset = data::load_for_run(&run, args.data.as_deref())?;
-    let path = match &args.camera_path {
-        Some(f) => Some((f, scene::load_camera_path(f)?)),
-        None => None,
+    let source = match (&args.camera_path, &args.cameras) {
+        (Some(f), _) => PathSource::CameraPath(f),
+        (None, Some(f)) => PathSource::Npz(f, &args.key),
+        (None, None) => PathSource::Default(args.frames),
     };
-    let (poses, source) = match (&path, &args.cameras) {
-        (Some((f, p)), _) => (
-            p.poses.clone(),
-            format!("{} ({}x{})", f.display(), p.width, p.height),
-        ),
-        (None, Some(file)) => (
-            scene::load_poses_npz(file, &args.key)?,
-            format!("{} `{}`", file.display(), args.key),
-        ),
-        (None, None) if !dataset.test_poses.is_empty() => (
-            dataset.test_poses.clone(),
-            format!(
-                "the test poses of {}",
-                args.data.as_ref().unwrap_or(&run.data.path).display()
-            ),
-        ),
-        (None, None) => {
-            if args.frames == 0 {
-                bail!("--frames must be >= 1, got 0");
-            }
-            (
-                Pose::orbit_like(dataset.train.poses(), args.frames)?,
-                "an orbit at the training cameras' mean radius and elevation".to_string(),
-            )
-        }
-    };
+    let data_path = args.data.as_ref().unwrap_or(&run.data.path);
+    let path = FramePath::load(source, &dataset, data_path)?;
     let range = match &args.range {
-        Some(r) => session::video::frame_range(r, poses.len())?,
-        None => 0..poses.len(),
+        Some(r) => session::video::frame_range(r, path.poses.len())?,
+        None => 0..path.poses.len(),
     };
-    let cameras = match &path {
-        Some((_, p)) => Cameras::PerFrame(&p.intrinsics[range.clone()]),
-        None => Cameras::Split(&dataset.train),
-    };
+    let fps = args.fps.or(path.fps).unwrap_or(20.0).min(100.0);
     let options = VideoOptions {
         depth: args.depth,
         pngs: !args.gif,
-        fps: args
-            .fps
-            .or(path.as_ref().and_then(|(_, p)| p.fps))
-            .unwrap_or(20.0)
-            .min(100.0),
+        fps,
         depth_scale: args.range.as_ref().map(|_| (dataset.near, dataset.far)),
     };
     let out = args.out.clone().unwrap_or_else(|| run.dir.join("render"));
     session::run_dir::create(&out)?;
-    let shots = Shots {
-        cameras,
-        poses: &poses[range.clone()],
-        first: range.start,
-        total: poses.len(),
-    };
-    render_video(&run, shots, &source, &out, options)
-}
-
-/// The frames to render: `poses` through `cameras`, the first being frame `first` of `total`.
-struct Shots<'a> {
-    cameras: Cameras<'a>,
-    poses: &'a [Pose],
-    first: usize,
-    total: usize,
-}
-
-/// Renders every pose and writes the frames and GIFs ([`session::video`]).
-fn render_video(
-    run: &Run,
-    shots: Shots<'_>,
-    source: &str,
-    out: &Path,
-    options: VideoOptions,
-) -> Result<()> {
     let model = &run.checkpoint.model;
-    let n = shots.poses.len();
+    let (n, total) = (range.len(), path.poses.len());
     let bar = progress::StepBar(data::views_bar(n as u64, "frames"));
-    let slice = if n == shots.total {
+    let slice = if n == total {
         String::new()
     } else {
-        format!(" {}..{} of {}", shots.first, shots.first + n, shots.total)
+        format!(" {}..{} of {total}", range.start, range.end)
     };
     progress::log(
         &bar.0,
         &format!(
-            "rendering frames{slice} ({n}) from {source} (step {} of {}, {})",
+            "rendering frames{slice} ({n}) from {} (step {} of {}, {})",
+            path.source,
             run.checkpoint.step,
             run.dir.display(),
             model.sampling_description()
         ),
     );
-    let video = session::video::render_video(
-        model,
-        shots.cameras,
-        shots.poses,
-        shots.first,
-        out,
-        options,
-        &bar,
-    );
+    let cameras = path.cameras(&dataset.train, range.clone());
+    let poses = &path.poses[range.clone()];
+    let video =
+        session::video::render_video(model, cameras, poses, range.start, &out, options, &bar);
     bar.0.finish_and_clear();
-    let video = video?;
-    match video.depth_range {
-        Some(Some((lo, hi))) => println!("depth range over the video: {lo:.3} to {hi:.3}"),
-        Some(None) => println!("note: no pixel of the video is opaque: the depth frames are black"),
-        None => {}
+    for line in video?.report(&out) {
+        println!("{line}");
     }
-    println!("rendered {} frames in {:.1} s", video.frames, video.seconds);
-    println!("wrote {}: {}", out.display(), video.written);
     Ok(())
 }

@@ -11,8 +11,8 @@ use nerf::fast::FastConfig;
 use nerf::{checkpoint, DensityActivation, NerfConfig};
 use session::data::DataInfo;
 use session::nerf_run::{self, LoopOptions, NerfTrainer, Preset, RunConfig};
+use session::run_dir;
 use session::settings::Overrides;
-use session::{interrupt, run_dir};
 
 use crate::data::{self, DataArgs};
 use crate::progress;
@@ -300,44 +300,9 @@ pub fn train<T: NerfTrainer>(
     bar.0.set_position(trainer.step_count());
     let trained = nerf_run::train(trainer, dataset, rc, options, out, &bar);
     bar.0.finish_and_clear();
-    let trained = trained?;
-    let o = &trained.outcome;
-    if o.interrupted {
-        return Err(interrupt::Interrupted(format!(
-            "interrupted at step {}: wrote the checkpoint to {}; continue with `nerf train {} \
-             --out {} --resume`",
-            o.step,
-            out.display(),
-            rc.data.path.display(),
-            out.display()
-        ))
-        .into());
+    let (lines, seconds) = trained?.report(rc, out)?;
+    for line in lines {
+        println!("{line}");
     }
-    let Some(summary) = &trained.summary else {
-        println!(
-            "nothing to do: the run in {} is at step {} already",
-            out.display(),
-            o.step
-        );
-        return Ok(o.seconds);
-    };
-    let val_line = summary
-        .val_psnr
-        .map(|p| format!(", validation PSNR {p:.2} dB"))
-        .unwrap_or_default();
-    println!(
-        "trained {} steps ({} to {}) in {:.1} s of training ({:.3} s/step, {} kernels){val_line}",
-        o.step - o.start_step,
-        o.start_step,
-        o.step,
-        o.seconds,
-        summary.seconds_per_step,
-        simd::active()
-    );
-    let val_dir = if trained.wrote_val { " val/" } else { "" };
-    println!(
-        "wrote {}: config.json metrics.csv psnr_steps.{{svg,png}} psnr_seconds.{{svg,png}}{val_dir} checkpoint.safetensors summary.json",
-        out.display()
-    );
-    Ok(o.seconds)
+    Ok(seconds)
 }

@@ -32,6 +32,100 @@ pub const ITERS: u64 = 400;
 /// Nodes per axis of the demo's mesh.
 pub const MESH_RESOLUTION: usize = 192;
 
+/// The built-in scene at `size` x `size` pixels and its DATA name (`builtin:procedural`, or
+/// `builtin:procedural:N` at a size other than the default). Errors: a size outside 16..=512.
+pub fn scene(size: u32) -> Result<(String, scene::ProceduralScene)> {
+    anyhow::ensure!(
+        (16..=512).contains(&size),
+        "--size must be in 16..=512, got {size}"
+    );
+    let options = scene::ProceduralOptions::default();
+    let name = if size == options.width {
+        crate::data::BUILTIN.to_string()
+    } else {
+        format!("{}:{size}", crate::data::BUILTIN)
+    };
+    let options = scene::ProceduralOptions {
+        width: size,
+        height: size,
+        ..options
+    };
+    Ok((name, scene::procedural_scene(&options)?))
+}
+
+/// The demo run's `config.json`: the fast preset on the built-in scene `name` (with `val`
+/// validation views), `iters` steps (default [`ITERS`]) unless `minutes` is given.
+pub fn run_config(
+    name: &str,
+    iters: Option<u64>,
+    minutes: Option<f64>,
+    eval_every: u64,
+    val: usize,
+    params: usize,
+    fast: nerf::fast::FastConfig,
+) -> crate::nerf_run::RunConfig {
+    crate::nerf_run::RunConfig {
+        command: "demo".into(),
+        version: env!("CARGO_PKG_VERSION").into(),
+        data: crate::data::DataInfo {
+            path: name.into(),
+            options: crate::data::DataOptions::default(),
+        },
+        preset: crate::nerf_run::Preset::Fast,
+        iters: if minutes.is_some() {
+            None
+        } else {
+            Some(iters.unwrap_or(ITERS))
+        },
+        minutes,
+        eval_every: Some(eval_every),
+        eval_views: val,
+        eval_seconds: Vec::new(),
+        params,
+        nerf: None,
+        fast: Some(fast),
+    }
+}
+
+/// What the demo prints at the end: its scores, the mesh (or why there is none) and the files
+/// written to `out`.
+pub fn report(
+    s: &DemoSummary,
+    mesh: &std::result::Result<crate::export::MeshReport, crate::export::NoSurface>,
+    out: &Path,
+) -> Vec<String> {
+    let mut lines = vec![format!(
+        "demo: validation PSNR {:.2} dB over {} held-out views; depth MAE {:.4} ({:.2}% of the \
+         exact depth range {:.2}) on {} pixels with opacity > 0.9",
+        s.val_psnr,
+        s.val_views,
+        s.depth_mae,
+        100.0 * s.depth_mae_fraction,
+        s.depth_range,
+        s.depth_pixels
+    )];
+    let file = match mesh {
+        Ok(m) => {
+            lines.push(format!(
+                "mesh: {} triangles at density {} on {}^3 nodes",
+                m.mesh.len(),
+                m.options.threshold,
+                m.options.resolution
+            ));
+            " mesh.ply"
+        }
+        Err(none) => {
+            lines.push(format!("note: no mesh.ply: {none}"));
+            ""
+        }
+    };
+    lines.push(format!(
+        "wrote {}: rgb.gif depth.gif{file} demo.json and the training run's files",
+        out.display()
+    ));
+    lines
+}
+
 /// The demo's trainer on `built` (the built-in scene at some size, named `name`): the fast
 /// preset's defaults for the scene, with `seed` (default 0).
 pub fn trainer(

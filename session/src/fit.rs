@@ -190,6 +190,43 @@ pub struct Fitted {
     pub params: usize,
 }
 
+impl Fitted {
+    /// What `nerf fit-image` prints when the fit of `image` (its name and size, in words) in
+    /// `out` has finished.
+    pub fn report(&self, image: &str, out: &std::path::Path) -> Vec<String> {
+        let o = &self.outcome;
+        let mut lines = vec![
+            format!(
+                "fitted {image} with {} parameters: {} steps in {:.1} s ({:.4} s/step)",
+                crate::nerf_run::grouped(self.params),
+                o.step,
+                o.seconds,
+                o.seconds / o.step.max(1) as f64
+            ),
+            format!("final full-image PSNR: {:.2} dB", self.final_psnr),
+            format!("wrote {}: {FIT_FILES}", out.display()),
+        ];
+        if o.skipped_steps > 0 {
+            lines.push(format!(
+                "skipped {} steps whose loss or gradients were not finite ({} restores)",
+                o.skipped_steps, o.restores
+            ));
+        }
+        lines
+    }
+
+    /// The error of a fit in `out` that a signal stopped, if it was stopped.
+    pub fn interrupted(&self, out: &std::path::Path) -> Option<crate::interrupt::Interrupted> {
+        let step = self.outcome.step;
+        self.outcome.interrupted.then(|| {
+            crate::interrupt::Interrupted(format!(
+                "interrupted at step {step}: wrote the fit of step {step} to {}",
+                out.display()
+            ))
+        })
+    }
+}
+
 /// The files `fit` writes, in the order it writes them.
 pub const FIT_FILES: &str =
     "config.json metrics.csv final.png progress.png progress.gif psnr.svg psnr.png checkpoint.safetensors";

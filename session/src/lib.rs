@@ -23,15 +23,15 @@
 //!   (a dataset's cameras, rays and samples as PLY and a picture, `nerf rays`), [`export`] (a
 //!   mesh of the density's isosurface, a point cloud of the training views' depth, `nerf
 //!   export`), [`view`] (a page on localhost that renders the scene as it is dragged, `nerf
-//!   view`), [`demo`] (the
-//!   built-in scene's scores and orbit, `nerf demo`); [`settings`]: the flags over a preset's
-//!   defaults.
+//!   view`), [`demo`] (the built-in scene's scores, orbit and mesh, `nerf demo`); [`settings`]:
+//!   the flags over a preset's defaults; [`errors`]: an error on one line, as `nerf` prints it.
 #![deny(missing_docs)]
 
 pub mod budget_sweep;
 pub mod data;
 pub mod demo;
 pub mod engine;
+pub mod errors;
 pub mod evaluation;
 pub mod export;
 pub mod fit;

@@ -395,6 +395,53 @@ pub struct Trained {
     pub wrote_val: bool,
 }
 
+impl Trained {
+    /// What `nerf train` prints when the run of `rc` in `out` has finished (what it trained and
+    /// the files it wrote), and its training seconds; an interrupted run is the
+    /// [`crate::interrupt::Interrupted`] error that says how to resume.
+    pub fn report(&self, rc: &RunConfig, out: &Path) -> anyhow::Result<(Vec<String>, f64)> {
+        let o = &self.outcome;
+        if o.interrupted {
+            return Err(crate::interrupt::Interrupted(format!(
+                "interrupted at step {}: wrote the checkpoint to {}; continue with `nerf train {} \
+                 --out {} --resume`",
+                o.step,
+                out.display(),
+                rc.data.path.display(),
+                out.display()
+            ))
+            .into());
+        }
+        let Some(summary) = &self.summary else {
+            let line = format!(
+                "nothing to do: the run in {} is at step {} already",
+                out.display(),
+                o.step
+            );
+            return Ok((vec![line], o.seconds));
+        };
+        let val_line = summary
+            .val_psnr
+            .map(|p| format!(", validation PSNR {p:.2} dB"))
+            .unwrap_or_default();
+        let trained = format!(
+            "trained {} steps ({} to {}) in {:.1} s of training ({:.3} s/step, {} kernels){val_line}",
+            o.step - o.start_step,
+            o.start_step,
+            o.step,
+            o.seconds,
+            summary.seconds_per_step,
+            simd::active()
+        );
+        let val_dir = if self.wrote_val { " val/" } else { "" };
+        let wrote = format!(
+            "wrote {}: config.json metrics.csv psnr_steps.{{svg,png}} psnr_seconds.{{svg,png}}{val_dir} checkpoint.safetensors summary.json",
+            out.display()
+        );
+        Ok((vec![trained, wrote], o.seconds))
+    }
+}
+
 /// What a NeRF run does at the loop's points: evaluate on the validation views, write the
 /// checkpoint, the guard state and the charts, probe for a collapse.
 struct NerfRun<'a> {

@@ -52,6 +52,39 @@ pub struct SizeSweep {
     pub front: Vec<usize>,
 }
 
+impl SizeSweep {
+    /// What `nerf fit-image --sweep` prints when the sweep of `image` (its name and size, in
+    /// words), `iters` steps a config, has written `out`.
+    pub fn report(&self, iters: u64, image: &str, out: &Path) -> Vec<String> {
+        use crate::nerf_run::grouped;
+        let (best, smallest) = (&self.points[self.best], &self.points[self.smallest]);
+        let front: Vec<String> = self
+            .front
+            .iter()
+            .map(|&i| format!("{} {:.2} dB", label(&self.points[i]), self.points[i].psnr))
+            .collect();
+        vec![
+            format!(
+                "swept {} configs x {iters} steps on {image}; best {:.2} dB ({}, {} parameters)",
+                self.points.len(),
+                best.psnr,
+                label(best),
+                grouped(best.params)
+            ),
+            format!("Pareto front by parameters: {}", front.join(", ")),
+            format!(
+                "smallest model within {TOLERANCE_DB} dB of the best: {} ({} parameters, {:.2} \
+                 dB, {:.2} s)",
+                label(smallest),
+                grouped(smallest.params),
+                smallest.psnr,
+                smallest.seconds
+            ),
+            format!("wrote {}: {SWEEP_FILES}", out.display()),
+        ]
+    }
+}
+
 /// `L=10 w=256 d=4`.
 pub fn label(p: &SweepPoint) -> String {
     format!("L={} w={} d={}", p.freqs, p.width, p.depth)

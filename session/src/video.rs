@@ -26,6 +26,27 @@ pub struct Video {
     pub written: String,
 }
 
+impl Video {
+    /// What `nerf render` prints about the video written to `out`.
+    pub fn report(&self, out: &Path) -> Vec<String> {
+        let mut lines = Vec::new();
+        match self.depth_range {
+            Some(Some((lo, hi))) => {
+                lines.push(format!("depth range over the video: {lo:.3} to {hi:.3}"))
+            }
+            Some(None) => lines
+                .push("note: no pixel of the video is opaque: the depth frames are black".into()),
+            None => {}
+        }
+        lines.push(format!(
+            "rendered {} frames in {:.1} s",
+            self.frames, self.seconds
+        ));
+        lines.push(format!("wrote {}: {}", out.display(), self.written));
+        lines
+    }
+}
+
 /// What to write.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VideoOptions {
@@ -124,6 +145,77 @@ pub fn frame_range(text: &str, frames: usize) -> Result<std::ops::Range<usize>> 
         "--range {text} runs past the path's end: it has {frames} frames (0..{frames})"
     );
     Ok(a..b)
+}
+
+/// Where the poses of a video come from (`nerf render`'s choice of flags).
+#[derive(Debug, Clone, Copy)]
+pub enum PathSource<'a> {
+    /// A nerfstudio `camera_path.json` ([`scene::load_camera_path`]): poses and intrinsics.
+    CameraPath(&'a Path),
+    /// Array `key` of an npz of camera-to-world matrices ([`scene::load_poses_npz`]).
+    Npz(&'a Path, &'a str),
+    /// The dataset's test poses, or else an orbit of this many frames like its cameras
+    /// ([`Pose::orbit_like`]).
+    Default(usize),
+}
+
+/// The poses of a video, with a camera path's own intrinsics and fps, and where they came
+/// from in words.
+#[derive(Debug, Clone)]
+pub struct FramePath {
+    /// Every frame's pose.
+    pub poses: Vec<Pose>,
+    /// Every frame's intrinsics (a camera path), else `None`: the training split's.
+    pub intrinsics: Option<Vec<camera::Intrinsics>>,
+    /// Frames a second the path asks for.
+    pub fps: Option<f64>,
+    /// Where the poses came from (`the test poses of DATA`, ...).
+    pub source: String,
+}
+
+impl FramePath {
+    /// Reads the poses of `source` for `dataset` (read from `data`).
+    pub fn load(source: PathSource<'_>, dataset: &scene::Dataset, data: &Path) -> Result<Self> {
+        let (poses, intrinsics, fps, source) = match source {
+            PathSource::CameraPath(f) => {
+                let p = scene::load_camera_path(f)?;
+                let source = format!("{} ({}x{})", f.display(), p.width, p.height);
+                (p.poses, Some(p.intrinsics), p.fps, source)
+            }
+            PathSource::Npz(f, key) => {
+                let source = format!("{} `{key}`", f.display());
+                (scene::load_poses_npz(f, key)?, None, None, source)
+            }
+            PathSource::Default(_) if !dataset.test_poses.is_empty() => {
+                let source = format!("the test poses of {}", data.display());
+                (dataset.test_poses.clone(), None, None, source)
+            }
+            PathSource::Default(frames) => {
+                anyhow::ensure!(frames > 0, "--frames must be >= 1, got 0");
+                let poses = Pose::orbit_like(dataset.train.poses(), frames)?;
+                let source = "an orbit at the training cameras' mean radius and elevation";
+                (poses, None, None, source.to_string())
+            }
+        };
+        Ok(FramePath {
+            poses,
+            intrinsics,
+            fps,
+            source,
+        })
+    }
+
+    /// The cameras of frames `range`: the path's own, else those of `train`.
+    pub fn cameras<'a>(
+        &'a self,
+        train: &'a scene::Split,
+        range: std::ops::Range<usize>,
+    ) -> Cameras<'a> {
+        match &self.intrinsics {
+            Some(k) => Cameras::PerFrame(&k[range]),
+            None => Cameras::Split(train),
+        }
+    }
 }
 
 /// The cameras of a video's frames.
