@@ -166,6 +166,9 @@ pub enum Error {
     /// An orbit like a set of cameras ([`crate::Pose::orbit_like`]) without any camera.
     #[error("no cameras to place an orbit by")]
     NoCameras,
+    /// A rotation quaternion with a non-finite entry or a norm too close to 0 to normalise.
+    #[error("quaternion (w, x, y, z) = {0:?} must be finite with a norm > 0")]
+    InvalidQuaternion([f64; 4]),
     /// An integer pixel outside the image.
     #[error("pixel ({u}, {v}) lies outside the {width}x{height} image")]
     PixelOutOfBounds {

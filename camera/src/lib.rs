@@ -54,7 +54,9 @@ mod distortion;
 mod error;
 mod intrinsics;
 mod look_at;
+mod path;
 mod pose;
+mod quaternion;
 mod ray;
 
 pub use aabb::{Aabb, RayBoxHit};
@@ -63,7 +65,9 @@ pub use distortion::{
 };
 pub use error::{Error, Result};
 pub use intrinsics::Intrinsics;
+pub use path::smooth_path;
 pub use pose::{transform, Pose, RIGIDITY_TOLERANCE};
+pub use quaternion::{quaternion_from_rotation, rotation_from_quaternion, slerp};
 pub use ray::{
     image_rays, pixel_centers, pixel_centers_to_rays, pixel_to_camera, pixel_to_ray,
     pixel_to_ray_into, Rays,

@@ -14,7 +14,18 @@ pub struct Split {
     poses: Vec<Pose>,
     images: Vec<f32>,
     distortion: Option<Distortion>,
+    /// Each view's own camera, when the views' cameras differ (see [`Split::with_view_cameras`]).
+    per_view: Option<Vec<ViewCamera>>,
     transparency: Option<Vec<f32>>,
+}
+
+/// One view's camera: its intrinsics and lens distortion (none for a pinhole).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViewCamera {
+    /// Pinhole intrinsics (the split's size).
+    pub intrinsics: Intrinsics,
+    /// Lens distortion, `None` for a pinhole (never an identity one).
+    pub distortion: Option<Distortion>,
 }
 
 impl Split {
@@ -39,8 +50,76 @@ impl Split {
             poses,
             images,
             distortion: None,
+            per_view: None,
             transparency: None,
         })
+    }
+
+    /// The same split with one camera per view (a capture whose focal length was estimated per
+    /// photo, or several physical cameras): [`Split::rays`] and [`Split::image_rays`] then use
+    /// view `i`'s, while [`Split::intrinsics`] and [`Split::distortion`] (and so novel views,
+    /// [`Split::pose_rays`]) keep the first view's. Identity distortions are stored as none;
+    /// when every view has the same camera the split keeps just one.
+    ///
+    /// Errors: [`Error::ViewCameras`] (not one camera per view, or one of another size than
+    /// the split's), [`Error::Camera`] when a border pixel of a view cannot be undistorted.
+    pub fn with_view_cameras(mut self, cameras: Vec<ViewCamera>) -> Result<Self> {
+        if cameras.len() != self.len() {
+            return Err(Error::ViewCameras {
+                reason: format!("{} cameras for {} views", cameras.len(), self.len()),
+            });
+        }
+        let size = (self.width(), self.height());
+        let mut cameras = cameras;
+        for (i, c) in cameras.iter_mut().enumerate() {
+            let k = c.intrinsics;
+            if (k.width(), k.height()) != size {
+                return Err(Error::ViewCameras {
+                    reason: format!(
+                        "view {i}'s camera is {}x{}, the split's images {}x{}",
+                        k.width(),
+                        k.height(),
+                        size.0,
+                        size.1
+                    ),
+                });
+            }
+            c.distortion = c.distortion.filter(|d| !d.is_identity());
+            if let Some(d) = c.distortion {
+                check_border(&k, &d)?;
+            }
+        }
+        let Some(first) = cameras.first().copied() else {
+            return Ok(self);
+        };
+        self.intrinsics = first.intrinsics;
+        self.distortion = first.distortion;
+        self.per_view = if cameras.iter().all(|c| *c == first) {
+            None
+        } else {
+            Some(cameras)
+        };
+        Ok(self)
+    }
+
+    /// View `view`'s camera (its own when the split has one per view, else the shared one).
+    /// Panics if `view >= len()`.
+    pub fn view_camera(&self, view: usize) -> ViewCamera {
+        match &self.per_view {
+            Some(c) => c[view],
+            None => {
+                assert!(view < self.len(), "view {view} of {}", self.len());
+                ViewCamera {
+                    intrinsics: self.intrinsics,
+                    distortion: self.distortion,
+                }
+            }
+        }
+    }
+
+    /// Whether the views have cameras of their own ([`Split::with_view_cameras`]).
+    pub fn has_view_cameras(&self) -> bool {
+        self.per_view.is_some()
     }
 
     /// The same split with the transparency `1 - alpha` of every pixel, `[n, height, width]`
@@ -85,21 +164,18 @@ impl Split {
     /// Errors: [`Error::Camera`] when a pixel centre on the image border cannot be undistorted
     /// (the radius, and so the risk of a fold, is largest there).
     pub fn with_distortion(mut self, distortion: Distortion) -> Result<Self> {
-        if distortion.is_identity() {
-            self.distortion = None;
-            return Ok(self);
+        let distortion = if distortion.is_identity() {
+            None
+        } else {
+            check_border(&self.intrinsics, &distortion)?;
+            Some(distortion)
+        };
+        self.distortion = distortion;
+        if let Some(cameras) = &mut self.per_view {
+            for c in cameras {
+                c.distortion = distortion;
+            }
         }
-        let (w, h) = (self.width(), self.height());
-        let mut border = Vec::with_capacity(4 * (w + h) as usize);
-        for u in 0..w {
-            border.extend([u as f32 + 0.5, 0.5, u as f32 + 0.5, h as f32 - 0.5]);
-        }
-        for v in 0..h {
-            border.extend([0.5, v as f32 + 0.5, w as f32 - 0.5, v as f32 + 0.5]);
-        }
-        camera::pixel_to_ray_distorted(&self.intrinsics, &distortion, &Pose::identity(), &border)
-            .map_err(Error::Camera)?;
-        self.distortion = Some(distortion);
         Ok(self)
     }
 
@@ -127,7 +203,7 @@ impl Split {
             uv.push((i % w) as f32 + 0.5);
             uv.push((i / w) as f32 + 0.5);
         }
-        self.rays_through(pose, &uv)
+        self.rays_through(&self.view_camera(view), pose, &uv)
     }
 
     /// The rays of every pixel of view `view`, in [`Split::image`] order (ray `v * width + u`
@@ -135,7 +211,12 @@ impl Split {
     ///
     /// Errors: [`Error::ViewIndex`], [`Error::Camera`] (a pixel that cannot be undistorted).
     pub fn image_rays(&self, view: usize) -> Result<Rays> {
-        self.pose_rays(self.pose(view)?)
+        let pose = self.pose(view)?;
+        let c = self.view_camera(view);
+        match &c.distortion {
+            None => Ok(camera::image_rays(&c.intrinsics, pose)),
+            Some(d) => camera::image_rays_distorted(&c.intrinsics, d, pose).map_err(Error::Camera),
+        }
     }
 
     /// The rays of every pixel of a novel view: this split's camera (intrinsics and lens
@@ -159,10 +240,10 @@ impl Split {
         })
     }
 
-    fn rays_through(&self, pose: &Pose, uv: &[f32]) -> Result<Rays> {
-        match &self.distortion {
-            None => camera::pixel_to_ray(&self.intrinsics, pose, uv),
-            Some(d) => camera::pixel_to_ray_distorted(&self.intrinsics, d, pose, uv),
+    fn rays_through(&self, c: &ViewCamera, pose: &Pose, uv: &[f32]) -> Result<Rays> {
+        match &c.distortion {
+            None => camera::pixel_to_ray(&c.intrinsics, pose, uv),
+            Some(d) => camera::pixel_to_ray_distorted(&c.intrinsics, d, pose, uv),
         }
         .map_err(Error::Camera)
     }
@@ -181,6 +262,10 @@ impl Split {
             poses: indices.iter().map(|&i| self.poses[i]).collect(),
             images,
             distortion: self.distortion,
+            per_view: self
+                .per_view
+                .as_ref()
+                .map(|c| indices.iter().map(|&i| c[i]).collect()),
             transparency: self.transparency.as_ref().map(|t| {
                 indices
                     .iter()
@@ -191,7 +276,8 @@ impl Split {
         }
     }
 
-    /// The intrinsics shared by every view.
+    /// The intrinsics shared by every view (the first view's when they have their own:
+    /// [`Split::view_camera`]).
     pub fn intrinsics(&self) -> &Intrinsics {
         &self.intrinsics
     }
@@ -236,6 +322,22 @@ impl Split {
     pub fn pixels_per_image(&self) -> usize {
         self.intrinsics.num_pixels()
     }
+}
+
+/// Checks that every border pixel centre of a `k`-sized image can be undistorted (the radius,
+/// and so the risk of a fold, is largest there).
+fn check_border(k: &Intrinsics, distortion: &Distortion) -> Result<()> {
+    let (w, h) = (k.width(), k.height());
+    let mut border = Vec::with_capacity(4 * (w + h) as usize);
+    for u in 0..w {
+        border.extend([u as f32 + 0.5, 0.5, u as f32 + 0.5, h as f32 - 0.5]);
+    }
+    for v in 0..h {
+        border.extend([0.5, v as f32 + 0.5, w as f32 - 0.5, v as f32 + 0.5]);
+    }
+    camera::pixel_to_ray_distorted(k, distortion, &Pose::identity(), &border)
+        .map_err(Error::Camera)?;
+    Ok(())
 }
 
 /// A NeRF dataset: training views, optional validation views, the poses of a novel-view

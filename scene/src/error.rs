@@ -254,6 +254,21 @@ pub enum Error {
         /// What was found there.
         reason: String,
     },
+    /// A COLMAP model file that cannot be read as one (truncated, malformed, an unsupported
+    /// camera model, an image whose photo is missing, ...).
+    #[error("{}: {reason}", path.display())]
+    Colmap {
+        /// The model file.
+        path: PathBuf,
+        /// What is wrong, and where (byte offset or line).
+        reason: String,
+    },
+    /// Per-view cameras that do not fit the split ([`crate::Split::with_view_cameras`]).
+    #[error("per-view cameras: {reason}")]
+    ViewCameras {
+        /// What does not fit.
+        reason: String,
+    },
     /// A transparency that is not one value per pixel of a split.
     #[error("split transparency holds {len} values, expected one per pixel = {expected}")]
     TransparencyLength {

@@ -46,6 +46,7 @@
 mod background;
 mod blender;
 mod camera_path;
+mod colmap;
 mod dataset;
 mod decode;
 mod error;
@@ -61,7 +62,12 @@ mod procedural;
 pub use background::Background;
 pub use blender::{load_blender, load_blender_split, BlenderOptions, BLENDER_FAR, BLENDER_NEAR};
 pub use camera_path::{load_camera_path, CameraPath, MAX_PATH_SIDE};
-pub use dataset::{split_transparency, Dataset, Split};
+pub use colmap::{
+    colmap_model_dir, colmap_photo_size, load_colmap, parse_cameras_bin, parse_cameras_txt,
+    parse_images_bin, parse_images_txt, parse_points_bin, parse_points_txt, CameraModel,
+    ColmapCamera, ColmapImage, ColmapModel, ColmapPoint, ModelFiles, PhotoSize, BOX_MARGIN,
+};
+pub use dataset::{split_transparency, Dataset, Split, ViewCamera};
 pub use decode::{decode_image, decode_image_bytes, DecodedImage};
 pub use error::{Error, Result};
 pub use load::{load, load_split, load_test_split, SplitKind};

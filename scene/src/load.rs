@@ -10,6 +10,7 @@ use crate::background::Background;
 use crate::blender::{
     blender_test_poses, load_blender, load_blender_split, BlenderOptions, BLENDER_FAR, BLENDER_NEAR,
 };
+use crate::colmap::{colmap_model_dir, load_colmap};
 use crate::dataset::{Dataset, Split};
 use crate::error::{Error, Result};
 use crate::ngp::{load_frames, load_ngp};
@@ -34,6 +35,7 @@ impl LoadOptions {
 /// | a folder with `transforms_train.json` | Blender | [`crate::load_blender`]; without `transforms_val.json`, val holds out every `holdout_every`-th train frame |
 /// | `transforms_train.json` itself | Blender | as its folder |
 /// | a folder with `transforms.json` | instant-ngp / nerfstudio | [`crate::load_ngp`] |
+/// | a folder with `sparse/0/` or `sparse/` holding `cameras.bin` or `cameras.txt` | COLMAP | [`crate::load_colmap`] |
 /// | any other `*.json` file | instant-ngp / nerfstudio | [`crate::load_ngp`] |
 ///
 /// A folder holding both `transforms_train.json` and `transforms.json` is read as Blender.
@@ -59,8 +61,12 @@ pub fn load(path: impl AsRef<Path>, options: &LoadOptions) -> Result<Dataset> {
         if path.join("transforms.json").is_file() {
             return load_ngp(path, options);
         }
+        if colmap_model_dir(path).is_some() {
+            return load_colmap(path, options);
+        }
         return Err(unknown(
-            "the folder holds neither transforms_train.json nor transforms.json",
+            "the folder holds neither transforms_train.json, transforms.json nor a COLMAP \
+             model (sparse/0/cameras.bin)",
         ));
     }
     if !path.exists() {
