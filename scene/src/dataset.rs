@@ -359,9 +359,10 @@ pub struct Dataset {
     /// [`Background::Random`], whose training colours are drawn per ray with each pixel's
     /// [`Split::transparency`]).
     pub background: Background,
-    /// The scene's bounding box, when the dataset states one (instant-ngp's `aabb_scale`, see
-    /// [`crate::ngp_box`]); `None` for the course npz and the Blender scenes, whose bounds are only
-    /// `[near, far]`.
+    /// The scene's bounding box, when the dataset states one (instant-ngp's `aabb_scale`,
+    /// `scale`, `offset` or `aabb`, see [`crate::ngp_box_from`]) or it is made from the data (a
+    /// COLMAP capture's sparse points, [`crate::load_colmap`]); `None` for the course npz and
+    /// the Blender scenes, whose bounds are only `[near, far]`.
     pub aabb: Option<Aabb>,
     /// The instant-ngp `aabb_scale` the box was made from, if any.
     pub aabb_scale: Option<f32>,

@@ -217,9 +217,10 @@ pub enum Error {
         /// Its column (1-based).
         column: usize,
     },
-    /// A frame overrides an intrinsic parameter with a value different from the dataset's.
+    /// A frame states an image size (`w` or `h`) other than the dataset's: every frame of a
+    /// transforms file must have one size (other intrinsics may differ per frame).
     #[error(
-        "{}: frame {frame} has `{key}` = {value}, but the dataset's is {global}; per-frame intrinsics are not supported",
+        "{}: frame {frame} has `{key}` = {value}, but the dataset's is {global}; all frames must have one image size",
         path.display()
     )]
     PerFrameIntrinsics {
@@ -227,7 +228,7 @@ pub enum Error {
         path: PathBuf,
         /// The frame's index.
         frame: usize,
-        /// The parameter (`fl_x`, `k1`, ...).
+        /// The parameter (`w` or `h`).
         key: &'static str,
         /// The frame's value.
         value: f64,

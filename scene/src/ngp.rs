@@ -1,6 +1,7 @@
 //! The instant-ngp / nerfstudio layout: one `transforms.json` with pinhole intrinsics
-//! (`fl_x, fl_y, cx, cy, w, h` or `camera_angle_x` / `camera_angle_y`), optional OpenCV
-//! distortion `k1, k2, p1, p2`, optional `aabb_scale`, and frames with relative `file_path`s.
+//! (`fl_x, fl_y, cx, cy, w, h` or `camera_angle_x` / `camera_angle_y`) and OpenCV distortion
+//! `k1, k2, p1, p2` at the top level and/or per frame, the scene box (`aabb_scale`, `scale`,
+//! `offset` or `aabb`), `n_frames`, and frames with relative `file_path`s.
 
 use std::path::{Path, PathBuf};
 
@@ -8,7 +9,7 @@ use camera::{Aabb, Distortion, Intrinsics, Pose};
 use rayon::prelude::*;
 use serde_json::{Map, Value};
 
-use crate::dataset::{Dataset, Split};
+use crate::dataset::{Dataset, Split, ViewCamera};
 use crate::decode::{conversion_notes, decode_image, image_dimensions};
 use crate::error::{Error, Result};
 use crate::image_ops::{rgb_and_transparency, split_transparency_of};
@@ -40,9 +41,13 @@ pub fn holdout_split(n: usize, every: usize) -> (Vec<usize>, Vec<usize>) {
 /// (about `[-1.515, 1.515]^3`) in the file's units.
 pub const NGP_SCALE: f32 = 0.33;
 
-/// instant-ngp's scene box for `aabb_scale` in the file's world units: its unit cube scaled by
-/// `aabb_scale` about its centre (the world origin), i.e. `[-h, h]^3` with
-/// `h = 0.5 aabb_scale / 0.33` ([`NGP_SCALE`]).
+/// instant-ngp's default `offset` (on every axis).
+const NGP_OFFSET: f32 = 0.5;
+
+/// instant-ngp's scene box for `aabb_scale` in the file's world units with the default `scale`
+/// ([`NGP_SCALE`]) and `offset` (0.5): its unit cube scaled by `aabb_scale` about its centre
+/// (the world origin), i.e. `[-h, h]^3` with `h = 0.5 aabb_scale / 0.33`; [`ngp_box_from`] of
+/// those.
 ///
 /// Errors: [`Error::Camera`] for an `aabb_scale` that is negative or not finite.
 ///
@@ -52,24 +57,75 @@ pub const NGP_SCALE: f32 = 0.33;
 /// # Ok::<(), scene::Error>(())
 /// ```
 pub fn ngp_box(aabb_scale: f32) -> Result<Aabb> {
-    let h = 0.5 * aabb_scale / NGP_SCALE;
-    Aabb::new([-h; 3], [h; 3]).map_err(Error::Camera)
+    ngp_box_from(aabb_scale, NGP_SCALE, [NGP_OFFSET; 3])
+}
+
+/// instant-ngp's scene box in the file's world units for a transforms file's `aabb_scale`,
+/// `scale` and `offset`: instant-ngp maps a file point `x` to `x * scale + offset` (per axis,
+/// in the file's axes, before it cycles them) and bounds the scene by its unit cube `[0, 1]^3`
+/// grown by `aabb_scale` about `(0.5, 0.5, 0.5)`. In the file's units that is the cube centred
+/// at `(0.5 - offset) / scale` with half side `0.5 aabb_scale / scale`.
+///
+/// Errors: [`Error::Camera`] for a `scale` that is not finite and > 0, an `offset` that is not
+/// finite, an `aabb_scale` that is negative or not finite, or a box that overflows `f32`.
+///
+/// ```
+/// // scale 0.5, offset (0.5, 0, 1): centre ((0.5 - 0.5) / 0.5, (0.5 - 0) / 0.5, (0.5 - 1) / 0.5)
+/// // = (0, 1, -1), half side 0.5 * 2 / 0.5 = 2.
+/// let b = scene::ngp_box_from(2.0, 0.5, [0.5, 0.0, 1.0])?;
+/// assert_eq!((b.min(), b.max()), ([-2.0, -1.0, -3.0], [2.0, 3.0, 1.0]));
+/// assert_eq!(scene::ngp_box_from(1.0, scene::NGP_SCALE, [0.5; 3])?, scene::ngp_box(1.0)?);
+/// assert!(scene::ngp_box_from(1.0, 0.0, [0.5; 3]).is_err());
+/// # Ok::<(), scene::Error>(())
+/// ```
+pub fn ngp_box_from(aabb_scale: f32, scale: f32, offset: [f32; 3]) -> Result<Aabb> {
+    if !(scale.is_finite() && scale > 0.0) {
+        return Err(Error::Camera(camera::Error::InvalidScale(scale)));
+    }
+    if let Some(index) = offset.iter().position(|o| !o.is_finite()) {
+        return Err(Error::Camera(camera::Error::NonFinite {
+            name: "offset",
+            index,
+            value: offset[index],
+        }));
+    }
+    let s = f64::from(scale);
+    let h = 0.5 * f64::from(aabb_scale) / s;
+    let c = offset.map(|o| (0.5 - f64::from(o)) / s);
+    Aabb::new(c.map(|c| (c - h) as f32), c.map(|c| (c + h) as f32)).map_err(Error::Camera)
 }
 
 /// Loads an instant-ngp / nerfstudio dataset: `path` is its `transforms.json` or the folder
 /// holding it.
 ///
-/// - Intrinsics: `fl_x`, `fl_y` (pixels), or when absent `camera_angle_x` / `camera_angle_y`
-///   (`fl = 0.5 size / tan(0.5 angle)`); a missing one of the pair copies the other, as
-///   instant-ngp does. `cx`, `cy` default to the image centre; `w`, `h` to the first image's
-///   size. Each key may sit at the top level or in the frames (nerfstudio), but it must have one
-///   value for all frames ([`Error::PerFrameIntrinsics`] otherwise). With `downscale = f`, the
-///   images are area-averaged over `f x f` blocks and `fl, cx, cy, w, h` are divided by `f`.
-/// - Distortion `k1, k2, p1, p2` (default 0) is stored with the splits ([`Split::distortion`]),
-///   so that [`Split::rays`] undistorts; `k3`, `k4` and camera models other than `OPENCV`,
-///   `PINHOLE`, `SIMPLE_PINHOLE` are refused.
+/// What is read (any other key is ignored):
+/// - `frames`: the views, in file order (instant-ngp sorts them by `file_path` first; this
+///   loader does not). Of each frame: `file_path`, `transform_matrix`, whether it carries
+///   `sharpness`, and its own camera keys (below).
+/// - `n_frames` (a non-negative integer): only the first `n_frames` frames are kept, before
+///   the pruned frames are left out, as instant-ngp does.
+/// - Camera keys, at the top level and/or in each frame, a frame's own value overriding the
+///   top level's for that frame (instant-ngp's per-frame override; nerfstudio writes them per
+///   frame):
+///   - Focal length: `fl_x`, `fl_y` (pixels), or `camera_angle_x` / `camera_angle_y`
+///     (`fl = 0.5 size / tan(0.5 angle)`). On each axis `fl_*` wins over the angle of the same
+///     object, and a frame's own (either) over the default: the top level's, or when the top
+///     level states no focal length, the first frame's that states one. A view missing one of
+///     the pair copies the other, as instant-ngp does.
+///   - `cx`, `cy` (default: the image centre) and distortion `k1, k2, p1, p2` (default 0,
+///     undistorted per ray: [`Split::rays`]): the frame's own, else the top level's, else the
+///     default. Non-zero `k3`, `k4` and a `camera_model` other than `OPENCV`, `PINHOLE`,
+///     `SIMPLE_PINHOLE` are refused wherever they sit.
+///   - `w`, `h`: the top level's, else the first frame's that states them, else the first
+///     image's size; one size for all frames ([`Error::PerFrameIntrinsics`] for a frame that
+///     states another).
+///
+///   When the views' cameras differ, each keeps its own ([`Split::with_view_cameras`],
+///   [`Split::view_camera`]); [`Split::intrinsics`] is then the first view's. With
+///   `downscale = f`, the images are area-averaged over `f x f` blocks and `fl, cx, cy, w, h`
+///   are divided by `f`.
 /// - Poses: `transform_matrix` (4x4 or 3x4, OpenGL camera-to-world) converted to OpenCV with
-///   [`Pose::opengl_to_opencv`]. Frames are kept in file order.
+///   [`Pose::opengl_to_opencv`].
 /// - `file_path` is relative to the json's folder (`\` separators of a file written on Windows
 ///   are read as `/`); without an image extension, `.png`, `.jpg`, `.jpeg` are tried. Images are
 ///   RGB or RGBA (composited on `options.background`) and all `w x h`.
@@ -79,17 +135,23 @@ pub fn ngp_box(aabb_scale: f32) -> Result<Aabb> {
 ///   without `sharpness` is [`Error::MissingImage`].
 /// - Val: every `options.holdout_every`-th frame ([`holdout_split`]); `max_frames` then limits
 ///   each split to its first frames.
-/// - Scene box: [`ngp_box`] of `aabb_scale` (default 1), stored in [`Dataset::aabb`] (and
-///   the scale in [`Dataset::aabb_scale`]). Bounds from all cameras (train and val) and the box: `far` = the
-///   largest distance from a camera centre to a box corner (every box point is within `far` of
-///   every camera), `near` = the smallest distance from a camera centre to the box, but at least
-///   [`NEAR_FLOOR_FRACTION`] `* far` (a camera inside the box is at distance 0). No test poses.
+/// - Scene box: `aabb_scale` (default 1), `scale` (default [`NGP_SCALE`]) and `offset` (a
+///   number or a 3-array, default 0.5), or `aabb` = `[[min x, min y, min z], [max x, max y,
+///   max z]]`, which sets `scale = 1 / (its longest side)` and `offset = 0.5 - centre * scale`
+///   (overriding `scale` and `offset`, as instant-ngp does): the box is [`ngp_box_from`] of
+///   them, stored in [`Dataset::aabb`] (and `aabb_scale` in [`Dataset::aabb_scale`]). Bounds
+///   from all cameras (train and val) and the box: `far` = the largest distance from a camera
+///   centre to a box corner (every box point is within `far` of every camera), `near` = the
+///   smallest distance from a camera centre to the box, but at least [`NEAR_FLOOR_FRACTION`]
+///   `* far` (a camera inside the box is at distance 0). No test poses.
 ///
 /// Errors name the file: [`Error::Io`], [`Error::Json`], [`Error::NonFiniteJson`] (a `NaN`
-/// pose), [`Error::Field`] (missing or mistyped field, `w`, `h`, `fl <= 0`, ...),
-/// [`Error::PerFrameIntrinsics`], [`Error::Pose`], [`Error::Distortion`], [`Error::Intrinsics`],
-/// [`Error::MissingImage`], [`Error::Image`], [`Error::ImageSize`], [`Error::EmptySplit`],
-/// [`Error::InvalidDownscale`].
+/// pose), [`Error::Field`] (a missing or mistyped field, named as it sits: `fl_x` or
+/// `frames[3].fl_x`; `w`, `h` not positive integers, `fl <= 0`, an angle outside `(0, pi)`,
+/// `n_frames` not a non-negative integer, `scale <= 0`, an `aabb` with `min >= max`, ...),
+/// [`Error::PerFrameIntrinsics`] (frames of different sizes), [`Error::Pose`],
+/// [`Error::Distortion`], [`Error::Intrinsics`], [`Error::MissingImage`], [`Error::Image`],
+/// [`Error::ImageSize`], [`Error::EmptySplit`], [`Error::InvalidDownscale`].
 pub fn load_ngp(path: impl AsRef<Path>, options: &LoadOptions) -> Result<Dataset> {
     let path = path.as_ref();
     let json = if path.is_dir() {
@@ -98,7 +160,7 @@ pub fn load_ngp(path: impl AsRef<Path>, options: &LoadOptions) -> Result<Dataset
         path.to_path_buf()
     };
     let set = load_frames(&json, options)?;
-    let aabb = ngp_box(set.aabb_scale)?;
+    let aabb = set.aabb;
     let mut far = 0.0f32;
     let mut near = f32::INFINITY;
     for c in &set.centers {
@@ -127,6 +189,8 @@ pub(crate) struct FrameSet {
     pub centers: Vec<[f32; 3]>,
     /// `aabb_scale` (default 1).
     pub aabb_scale: f32,
+    /// The scene box ([`ngp_box_from`] of `aabb_scale`, `scale`, `offset` / `aabb`).
+    pub aabb: Aabb,
     /// What was converted on load ([`Dataset::notes`]).
     pub notes: Vec<String>,
 }
@@ -166,7 +230,7 @@ pub(crate) fn load_frames(json: &Path, options: &LoadOptions) -> Result<FrameSet
             ))
         }
     };
-    let frames: Vec<&Map<String, Value>> = frames
+    let mut frames: Vec<&Map<String, Value>> = frames
         .iter()
         .enumerate()
         .map(|(i, f)| {
@@ -178,6 +242,16 @@ pub(crate) fn load_frames(json: &Path, options: &LoadOptions) -> Result<FrameSet
             })
         })
         .collect::<Result<_>>()?;
+    // instant-ngp: `frames.resize(min(frames.size(), n_frames))`, before the pruning.
+    if let Some(n) = n_frames(json, top)? {
+        if n == 0 {
+            return Err(Error::EmptySplit {
+                path: json.to_path_buf(),
+                split: "frames (n_frames = 0 keeps none)".into(),
+            });
+        }
+        frames.truncate(n);
+    }
     let dir = json.parent().unwrap_or(Path::new("."));
     let (frames, skipped) = drop_pruned_frames(dir, json, frames)?;
     let mut notes = Vec::new();
@@ -243,8 +317,19 @@ pub(crate) fn load_frames(json: &Path, options: &LoadOptions) -> Result<FrameSet
         }
     };
     let size_from = size_from.as_deref();
-    let k = params.intrinsics(json, w, h, factor)?;
-    let distortion = params.distortion;
+    if !w.is_multiple_of(factor) || !h.is_multiple_of(factor) {
+        return Err(Error::ImageSize {
+            path: json.to_path_buf(),
+            width: w,
+            height: h,
+            reason: format!("not divisible by the downscale factor {factor}"),
+        });
+    }
+    // Every kept frame's camera (a bad one is an error even when max_frames leaves it out, as
+    // its pose is).
+    let cameras = (0..frames.len())
+        .map(|view| params.camera(json, view, w, h, factor))
+        .collect::<Result<Vec<_>>>()?;
 
     let notes = std::sync::Mutex::new(notes);
     let load_split = |idx: &[usize]| -> Result<Split> {
@@ -266,18 +351,21 @@ pub(crate) fn load_frames(json: &Path, options: &LoadOptions) -> Result<FrameSet
             .lock()
             .expect("not poisoned")
             .extend(conversion_notes(json, &frames));
+        let k = cameras[idx[0]].intrinsics;
         let split = Split::new(k, idx.iter().map(|&i| poses[i]).collect(), images.concat())?;
         let split = match split_transparency_of(transparency, k.num_pixels()) {
             Some(t) => split.with_transparency(t)?,
             None => split,
         };
-        split.with_distortion(distortion).map_err(|e| match e {
-            Error::Camera(source) => Error::Distortion {
-                path: json.to_path_buf(),
-                source,
-            },
-            e => e,
-        })
+        split
+            .with_view_cameras(idx.iter().map(|&i| cameras[i]).collect())
+            .map_err(|e| match e {
+                Error::Camera(source) => Error::Distortion {
+                    path: json.to_path_buf(),
+                    source,
+                },
+                e => e,
+            })
     };
     let train = load_split(&train_idx)?;
     let val = if val_idx.is_empty() {
@@ -295,28 +383,51 @@ pub(crate) fn load_frames(json: &Path, options: &LoadOptions) -> Result<FrameSet
         val,
         centers,
         aabb_scale: params.aabb_scale,
+        aabb: params.aabb,
         notes: notes.into_inner().expect("not poisoned"),
     })
 }
 
-/// The intrinsic keys that may sit at the top level or in the frames.
-const KEYS: [&str; 12] = [
-    "fl_x",
-    "fl_y",
-    "cx",
-    "cy",
-    "w",
-    "h",
-    "camera_angle_x",
-    "camera_angle_y",
-    "k1",
-    "k2",
-    "p1",
-    "p2",
-];
+/// The top level's `n_frames`: `None` when absent or null, else a non-negative integer.
+fn n_frames(json: &Path, top: &Map<String, Value>) -> Result<Option<usize>> {
+    let bad = |v: &Value| Error::Field {
+        path: json.to_path_buf(),
+        key: "n_frames".into(),
+        reason: format!("must be a non-negative integer, got {}", brief(v)),
+    };
+    match top.get("n_frames") {
+        None | Some(Value::Null) => Ok(None),
+        Some(v @ Value::Number(n)) => match (n.as_u64(), n.as_f64()) {
+            (Some(u), _) => Ok(Some(usize::try_from(u).unwrap_or(usize::MAX))),
+            // 3.0: an integer written as a float (instant-ngp casts it to size_t).
+            (None, Some(f)) if f >= 0.0 && f.fract() == 0.0 => Ok(Some(f as usize)),
+            _ => Err(bad(v)),
+        },
+        Some(v) => Err(bad(v)),
+    }
+}
 
-/// The camera parameters of a transforms file, checked.
-struct Params {
+/// A focal length as an object states it: in pixels (`fl_x`) or as a field of view in radians
+/// (`camera_angle_x`).
+#[derive(Debug, Clone, Copy)]
+enum Focal {
+    Pixels(f64),
+    Angle(f64),
+}
+
+impl Focal {
+    /// In pixels, for an image `size` pixels along its axis.
+    fn pixels(self, size: u32) -> f64 {
+        match self {
+            Focal::Pixels(f) => f,
+            Focal::Angle(a) => 0.5 * size as f64 / (0.5 * a).tan(),
+        }
+    }
+}
+
+/// The camera keys of one JSON object (the top level or a frame), each checked where it sits.
+#[derive(Debug, Clone, Copy, Default)]
+struct CameraKeys {
     fl_x: Option<f64>,
     fl_y: Option<f64>,
     angle_x: Option<f64>,
@@ -325,82 +436,62 @@ struct Params {
     cy: Option<f64>,
     w: Option<u32>,
     h: Option<u32>,
-    distortion: Distortion,
-    aabb_scale: f32,
+    k: [Option<f64>; 4],
 }
 
-impl Params {
-    fn resolve(json: &Path, top: &Map<String, Value>, frames: &[Frame<'_>]) -> Result<Self> {
+impl CameraKeys {
+    /// Reads and checks the camera keys of `obj`; `prefix` is how errors locate it (`""` for
+    /// the top level, `"frames[3]."` for a frame).
+    fn read(json: &Path, obj: &Map<String, Value>, prefix: &str) -> Result<Self> {
+        let name = |key: &str| format!("{prefix}{key}");
         let field = |key: &str, reason: String| Error::Field {
             path: json.to_path_buf(),
-            key: key.to_owned(),
+            key: name(key),
             reason,
         };
-        // One value per key: the top level's, else the first frame's that has it; every frame
-        // that states it must agree.
-        let mut values = [None; KEYS.len()];
-        for (slot, key) in values.iter_mut().zip(KEYS) {
-            let mut global = number(json, top, key, key)?;
-            for &(i, f) in frames {
-                let Some(v) = number(json, f, key, &format!("frames[{i}].{key}"))? else {
-                    continue;
-                };
-                match global {
-                    None => global = Some(v),
-                    Some(g) if g != v => {
-                        return Err(Error::PerFrameIntrinsics {
-                            path: json.to_path_buf(),
-                            frame: i,
-                            key,
-                            value: v,
-                            global: g,
-                        })
-                    }
-                    Some(_) => {}
-                }
-            }
-            *slot = global;
-        }
-        let [fl_x, fl_y, cx, cy, w, h, angle_x, angle_y, k1, k2, p1, p2] = values;
-        for (key, v) in [("fl_x", fl_x), ("fl_y", fl_y)] {
-            if let Some(v) = v {
+        let get = |key: &str| number(json, obj, key, &name(key));
+        let mut keys = CameraKeys::default();
+        for (key, slot) in [("fl_x", &mut keys.fl_x), ("fl_y", &mut keys.fl_y)] {
+            *slot = get(key)?;
+            if let Some(v) = *slot {
                 if !(v.is_finite() && v > 0.0) {
                     return Err(field(key, format!("must be finite and > 0, got {v}")));
                 }
             }
         }
-        for (key, v) in [("camera_angle_x", angle_x), ("camera_angle_y", angle_y)] {
-            if let Some(v) = v {
+        for (key, slot) in [
+            ("camera_angle_x", &mut keys.angle_x),
+            ("camera_angle_y", &mut keys.angle_y),
+        ] {
+            *slot = get(key)?;
+            if let Some(v) = *slot {
                 if !(v > 0.0 && v < std::f64::consts::PI) {
                     return Err(field(key, format!("must be in (0, pi) radians, got {v}")));
                 }
             }
         }
-        if fl_x.or(fl_y).or(angle_x).or(angle_y).is_none() {
-            return Err(field(
-                "fl_x",
-                "is missing, and so are fl_y, camera_angle_x and camera_angle_y".into(),
-            ));
-        }
-        let size = |key: &str, v: Option<f64>| -> Result<Option<u32>> {
-            match v {
-                None => Ok(None),
-                Some(v) if v >= 1.0 && v <= u32::MAX as f64 && v.fract() == 0.0 => {
-                    Ok(Some(v as u32))
-                }
-                Some(v) => Err(field(key, format!("must be a positive integer, got {v}"))),
-            }
-        };
-        let (w, h) = (size("w", w)?, size("h", h)?);
-        for (key, v) in [("cx", cx), ("cy", cy)] {
-            if let Some(v) = v {
+        for (key, slot) in [("cx", &mut keys.cx), ("cy", &mut keys.cy)] {
+            *slot = get(key)?;
+            if let Some(v) = *slot {
                 if !v.is_finite() {
                     return Err(field(key, format!("must be finite, got {v}")));
                 }
             }
         }
+        for (key, slot) in [("w", &mut keys.w), ("h", &mut keys.h)] {
+            *slot = match get(key)? {
+                None => None,
+                Some(v) if v >= 1.0 && v <= u32::MAX as f64 && v.fract() == 0.0 => Some(v as u32),
+                Some(v) => {
+                    return Err(field(key, format!("must be a positive integer, got {v}")));
+                }
+            };
+        }
+        for (slot, key) in keys.k.iter_mut().zip(["k1", "k2", "p1", "p2"]) {
+            *slot = get(key)?;
+        }
         for key in ["k3", "k4"] {
-            if let Some(v) = number(json, top, key, key)? {
+            if let Some(v) = get(key)? {
                 if v != 0.0 {
                     return Err(field(
                         key,
@@ -409,7 +500,7 @@ impl Params {
                 }
             }
         }
-        if let Some(m) = top.get("camera_model") {
+        if let Some(m) = obj.get("camera_model") {
             let ok = matches!(m.as_str(), Some("OPENCV" | "PINHOLE" | "SIMPLE_PINHOLE"));
             if !ok {
                 return Err(field(
@@ -421,12 +512,109 @@ impl Params {
                 ));
             }
         }
-        let c = |v: Option<f64>| v.unwrap_or(0.0) as f32;
-        let distortion =
-            Distortion::new(c(k1), c(k2), c(p1), c(p2)).map_err(|source| Error::Distortion {
-                path: json.to_path_buf(),
-                source,
-            })?;
+        Ok(keys)
+    }
+
+    /// The focal length along x as this object states it: `fl_x`, else `camera_angle_x`.
+    fn focal_x(&self) -> Option<Focal> {
+        self.fl_x
+            .map(Focal::Pixels)
+            .or(self.angle_x.map(Focal::Angle))
+    }
+
+    /// The focal length along y: `fl_y`, else `camera_angle_y`.
+    fn focal_y(&self) -> Option<Focal> {
+        self.fl_y
+            .map(Focal::Pixels)
+            .or(self.angle_y.map(Focal::Angle))
+    }
+}
+
+/// One frame's camera as resolved (its own keys over the defaults), at full resolution.
+#[derive(Debug, Clone, Copy)]
+struct FrameCamera {
+    x: Option<Focal>,
+    y: Option<Focal>,
+    cx: Option<f64>,
+    cy: Option<f64>,
+    distortion: Distortion,
+}
+
+/// The camera parameters of a transforms file, checked: one camera per kept frame, one size,
+/// and the scene box.
+struct Params {
+    w: Option<u32>,
+    h: Option<u32>,
+    /// One per kept frame, in their order.
+    frames: Vec<FrameCamera>,
+    aabb_scale: f32,
+    aabb: Aabb,
+}
+
+impl Params {
+    fn resolve(json: &Path, top: &Map<String, Value>, frames: &[Frame<'_>]) -> Result<Self> {
+        let field = |key: &str, reason: String| Error::Field {
+            path: json.to_path_buf(),
+            key: key.to_owned(),
+            reason,
+        };
+        let global = CameraKeys::read(json, top, "")?;
+        let own = frames
+            .iter()
+            .map(|&(i, f)| CameraKeys::read(json, f, &format!("frames[{i}].")))
+            .collect::<Result<Vec<_>>>()?;
+        // The focal length a frame without its own takes: the top level's (both axes), else
+        // the first frame's that states one (nerfstudio writes them per frame).
+        let has_focal = |k: &&CameraKeys| k.focal_x().or(k.focal_y()).is_some();
+        let Some(focal) = std::iter::once(&global).chain(&own).find(has_focal) else {
+            return Err(field(
+                "fl_x",
+                "is missing, and so are fl_y, camera_angle_x and camera_angle_y".into(),
+            ));
+        };
+        let (x, y) = (focal.focal_x(), focal.focal_y());
+        // One size for all frames: the top level's, else the first frame's that states it.
+        let mut size = [None; 2];
+        for (slot, key) in size.iter_mut().zip(["w", "h"]) {
+            let get = |k: &CameraKeys| if key == "w" { k.w } else { k.h };
+            let g = get(&global).or_else(|| own.iter().find_map(get));
+            for (&(i, _), k) in frames.iter().zip(&own) {
+                if let (Some(v), Some(g)) = (get(k), g) {
+                    if v != g {
+                        return Err(Error::PerFrameIntrinsics {
+                            path: json.to_path_buf(),
+                            frame: i,
+                            key,
+                            value: v.into(),
+                            global: g.into(),
+                        });
+                    }
+                }
+            }
+            *slot = g;
+        }
+        let [w, h] = size;
+        // cx, cy, k1, k2, p1, p2: the frame's own, else the top level's, else their defaults
+        // (the image centre, 0), as instant-ngp reads them.
+        let frames = own
+            .iter()
+            .map(|k| {
+                let c = |j: usize| k.k[j].or(global.k[j]).unwrap_or(0.0) as f32;
+                let distortion = Distortion::new(c(0), c(1), c(2), c(3)).map_err(|source| {
+                    Error::Distortion {
+                        path: json.to_path_buf(),
+                        source,
+                    }
+                })?;
+                Ok(FrameCamera {
+                    x: k.focal_x().or(x),
+                    y: k.focal_y().or(y),
+                    cx: k.cx.or(global.cx),
+                    cy: k.cy.or(global.cy),
+                    distortion,
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
         let aabb_scale = match number(json, top, "aabb_scale", "aabb_scale")? {
             None => 1.0,
             Some(s) if s.is_finite() && s > 0.0 && (s as f32).is_finite() => s as f32,
@@ -437,25 +625,31 @@ impl Params {
                 ))
             }
         };
+        let (scale, offset, from) = scale_and_offset(json, top)?;
+        let aabb = ngp_box_from(aabb_scale, scale, offset).map_err(|e| {
+            field(
+                from,
+                format!(
+                    "gives no usable scene box (aabb_scale {aabb_scale}, scale {scale}, \
+                     offset {offset:?}): {e}"
+                ),
+            )
+        })?;
         Ok(Self {
-            fl_x,
-            fl_y,
-            angle_x,
-            angle_y,
-            cx,
-            cy,
             w,
             h,
-            distortion,
+            frames,
             aabb_scale,
+            aabb,
         })
     }
 
-    /// Intrinsics at full size `w x h`, then divided by `factor`.
-    fn intrinsics(&self, json: &Path, w: u32, h: u32, factor: u32) -> Result<Intrinsics> {
-        let from_angle = |a: Option<f64>, size: u32| a.map(|a| 0.5 * size as f64 / (0.5 * a).tan());
-        let fx = self.fl_x.or_else(|| from_angle(self.angle_x, w));
-        let fy = self.fl_y.or_else(|| from_angle(self.angle_y, h));
+    /// View `view`'s camera at full size `w x h`, then divided by `factor` (which divides
+    /// both).
+    fn camera(&self, json: &Path, view: usize, w: u32, h: u32, factor: u32) -> Result<ViewCamera> {
+        let c = &self.frames[view];
+        let fx = c.x.map(|f| f.pixels(w));
+        let fy = c.y.map(|f| f.pixels(h));
         // At least one exists (checked in `resolve`).
         let (fx, fy) = match (fx, fy) {
             (Some(x), Some(y)) => (x, y),
@@ -463,18 +657,10 @@ impl Params {
             (None, Some(y)) => (y, y),
             (None, None) => unreachable!("resolve checks that a focal length is given"),
         };
-        let cx = self.cx.unwrap_or(0.5 * w as f64);
-        let cy = self.cy.unwrap_or(0.5 * h as f64);
-        if !w.is_multiple_of(factor) || !h.is_multiple_of(factor) {
-            return Err(Error::ImageSize {
-                path: json.to_path_buf(),
-                width: w,
-                height: h,
-                reason: format!("not divisible by the downscale factor {factor}"),
-            });
-        }
+        let cx = c.cx.unwrap_or(0.5 * w as f64);
+        let cy = c.cy.unwrap_or(0.5 * h as f64);
         let f = factor as f64;
-        Intrinsics::new(
+        let intrinsics = Intrinsics::new(
             (fx / f) as f32,
             (fy / f) as f32,
             (cx / f) as f32,
@@ -485,8 +671,107 @@ impl Params {
         .map_err(|source| Error::Intrinsics {
             path: json.to_path_buf(),
             source,
+        })?;
+        Ok(ViewCamera {
+            intrinsics,
+            distortion: Some(c.distortion),
         })
     }
+}
+
+/// instant-ngp's `scale` and `offset` of the top level (defaults [`NGP_SCALE`] and 0.5), or
+/// those its `aabb` sets (`scale = 1 / longest side`, `offset = 0.5 - centre * scale`), with
+/// the key they came from (for errors about the box they make).
+fn scale_and_offset(
+    json: &Path,
+    top: &Map<String, Value>,
+) -> Result<(f32, [f32; 3], &'static str)> {
+    let field = |key: &str, reason: String| Error::Field {
+        path: json.to_path_buf(),
+        key: key.to_owned(),
+        reason,
+    };
+    let mut from = "aabb_scale";
+    let mut scale = NGP_SCALE;
+    if let Some(s) = number(json, top, "scale", "scale")? {
+        if !(s.is_finite() && s > 0.0 && (s as f32).is_finite() && s as f32 > 0.0) {
+            return Err(field("scale", format!("must be finite and > 0, got {s}")));
+        }
+        scale = s as f32;
+        from = "scale";
+    }
+    let mut offset = [NGP_OFFSET; 3];
+    match top.get("offset") {
+        None | Some(Value::Null) => {}
+        Some(v) => {
+            let bad = || {
+                field(
+                    "offset",
+                    format!(
+                        "must be a finite number or an array of 3 finite numbers, got {}",
+                        brief(v)
+                    ),
+                )
+            };
+            let finite = |x: &Value| {
+                x.as_f64()
+                    .map(|x| x as f32)
+                    .filter(|x| x.is_finite())
+                    .ok_or_else(bad)
+            };
+            offset = match v {
+                Value::Number(_) => [finite(v)?; 3],
+                Value::Array(a) if a.len() == 3 => [finite(&a[0])?, finite(&a[1])?, finite(&a[2])?],
+                _ => return Err(bad()),
+            };
+            from = "offset";
+        }
+    }
+    if let Some(v) = top.get("aabb").filter(|v| !v.is_null()) {
+        let bad = |why: &str| {
+            field(
+                "aabb",
+                format!(
+                    "must be [[min x, min y, min z], [max x, max y, max z]] of finite numbers \
+                     with min < max on every axis{why}, got {}",
+                    brief(v)
+                ),
+            )
+        };
+        let corner = |c: &Value| -> Result<[f64; 3]> {
+            let c = c
+                .as_array()
+                .filter(|c| c.len() == 3)
+                .ok_or_else(|| bad(""))?;
+            let mut out = [0.0; 3];
+            for (o, x) in out.iter_mut().zip(c) {
+                *o = x
+                    .as_f64()
+                    .filter(|x| x.is_finite())
+                    .ok_or_else(|| bad(""))?;
+            }
+            Ok(out)
+        };
+        let corners = v
+            .as_array()
+            .filter(|a| a.len() == 2)
+            .ok_or_else(|| bad(""))?;
+        let (min, max) = (corner(&corners[0])?, corner(&corners[1])?);
+        if let Some(axis) = (0..3).find(|&a| min[a] >= max[a]) {
+            return Err(bad(&format!(" (not so on axis {axis})")));
+        }
+        let length = (0..3).map(|a| max[a] - min[a]).fold(0.0, f64::max);
+        let s = 1.0 / length;
+        let o: [f64; 3] = std::array::from_fn(|a| 0.5 - 0.5 * (min[a] + max[a]) * s);
+        if !((s as f32).is_finite() && s as f32 > 0.0 && o.iter().all(|o| (*o as f32).is_finite()))
+        {
+            return Err(bad(" (and a side between 1e-38 and 1e38)"));
+        }
+        scale = s as f32;
+        offset = o.map(|o| o as f32);
+        from = "aabb";
+    }
+    Ok((scale, offset, from))
 }
 
 /// `obj[key]` as a number (`None` when absent or null); `name` is how errors call it.

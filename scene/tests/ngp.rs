@@ -265,6 +265,9 @@ fn camera_angles_and_frame_intrinsics_are_accepted() {
     write(tmp.path(), &t);
     let d = load_ngp(tmp.path(), &no_holdout()).unwrap();
     assert_eq!(d.train.intrinsics().fx(), 4.0);
+    // fl_y from the top level (the frames do not state it); one camera for both views.
+    assert_eq!(d.train.intrinsics().fy(), 5.0);
+    assert!(!d.train.has_view_cameras());
     let err = load_ngp(
         tmp.path(),
         &LoadOptions {
@@ -363,6 +366,67 @@ fn bad_fields_are_errors_naming_the_file_and_key() {
     assert_eq!(key, "k3");
     let (key, _) = field_of(&|t| t["camera_angle_x"] = json!(4.0));
     assert_eq!(key, "camera_angle_x");
+    // A frame's own camera keys are checked as the top level's, named where they sit.
+    let (key, reason) = field_of(&|t| t["frames"][1]["fl_x"] = json!(-1));
+    assert_eq!(
+        (key.as_str(), reason.as_str()),
+        ("frames[1].fl_x", "must be finite and > 0, got -1")
+    );
+    let (key, _) = field_of(&|t| t["frames"][2]["fl_y"] = json!(0));
+    assert_eq!(key, "frames[2].fl_y");
+    let (key, _) = field_of(&|t| t["frames"][2]["camera_angle_y"] = json!(0.0));
+    assert_eq!(key, "frames[2].camera_angle_y");
+    let (key, _) = field_of(&|t| t["frames"][0]["cx"] = json!("a"));
+    assert_eq!(key, "frames[0].cx");
+    let (key, _) = field_of(&|t| t["frames"][1]["w"] = json!(2.5));
+    assert_eq!(key, "frames[1].w");
+    let (key, _) = field_of(&|t| t["frames"][1]["k1"] = json!([0.1]));
+    assert_eq!(key, "frames[1].k1");
+    let (key, _) = field_of(&|t| t["frames"][0]["k4"] = json!(0.2));
+    assert_eq!(key, "frames[0].k4");
+    let (key, _) = field_of(&|t| t["frames"][2]["camera_model"] = json!("OPENCV_FISHEYE"));
+    assert_eq!(key, "frames[2].camera_model");
+    // n_frames, scale, offset and aabb.
+    for bad in [json!(-1), json!(1.5), json!("2"), json!([2])] {
+        let (key, reason) = field_of(&|t| t["n_frames"] = bad.clone());
+        assert_eq!(key, "n_frames", "{bad}");
+        assert!(
+            reason.starts_with("must be a non-negative integer"),
+            "{reason}"
+        );
+    }
+    for bad in [json!(0), json!(-0.5), json!("big"), json!(1e-60)] {
+        let (key, _) = field_of(&|t| t["scale"] = bad.clone());
+        assert_eq!(key, "scale", "{bad}");
+    }
+    for bad in [
+        json!([1, 2]),
+        json!("x"),
+        json!([1, "a", 2]),
+        json!({"x": 1}),
+        json!(1e300),
+    ] {
+        let (key, _) = field_of(&|t| t["offset"] = bad.clone());
+        assert_eq!(key, "offset", "{bad}");
+    }
+    for bad in [
+        json!([[0, 0, 0], [1, 0, 1]]),
+        json!([[0, 0, 0], [1, -1, 1]]),
+        json!([[0, 0, 0]]),
+        json!([[0, 0], [1, 1]]),
+        json!([[0, 0, 0], [1, 1, "2"]]),
+        json!(1.0),
+    ] {
+        let (key, reason) = field_of(&|t| t["aabb"] = bad.clone());
+        assert_eq!(key, "aabb", "{bad}");
+        assert!(reason.contains("min < max"), "{reason}");
+    }
+    // A box too large for f32 names where it came from.
+    let (key, _) = field_of(&|t| {
+        t["aabb_scale"] = json!(1e30);
+        t["scale"] = json!(1e-10);
+    });
+    assert_eq!(key, "scale");
 }
 
 #[test]
@@ -376,12 +440,12 @@ fn bad_poses_counts_and_images_are_errors() {
         json!([[2, 0, 0, 0], [0, 2, 0, 0], [0, 0, 2, 5], [0, 0, 0, 1]]);
     let err = load_err(&t, &opts);
     assert!(matches!(err, Error::Pose { index: 2, .. }), "{err:?}");
-    // Per-frame intrinsics that differ from the global ones.
+    // A frame whose image size differs from the dataset's (other intrinsics may differ).
     let mut t = good.clone();
-    t["frames"][1]["fl_x"] = json!(7.0);
+    t["frames"][1]["w"] = json!(5);
     let err = load_err(&t, &opts);
     assert!(
-        matches!(err, Error::PerFrameIntrinsics { frame: 1, key: "fl_x", value, global, .. } if value == 7.0 && global == 4.0),
+        matches!(err, Error::PerFrameIntrinsics { frame: 1, key: "w", value, global, .. } if value == 5.0 && global == 4.0),
         "{err:?}"
     );
     // No frames.
@@ -722,4 +786,380 @@ fn windows_path_separators_are_read_as_slashes() {
         matches!(&err, Error::MissingImage { frame: 1, .. }),
         "{err}"
     );
+}
+
+/// The z of each view's camera centre.
+fn zs(s: &scene::Split) -> Vec<f32> {
+    s.poses().iter().map(|p| p.origin()[2]).collect()
+}
+
+#[test]
+fn n_frames_keeps_the_first_frames_before_the_pruning() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut t = fixture(tmp.path(), 5);
+    t["n_frames"] = json!(3);
+    write(tmp.path(), &t);
+    let d = load_ngp(tmp.path(), &no_holdout()).unwrap();
+    assert_eq!(zs(&d.train), [5.0, 6.0, 7.0]);
+    // An integer written as a float, and more than there are: all of them.
+    t["n_frames"] = json!(3.0);
+    write(tmp.path(), &t);
+    assert_eq!(
+        zs(&load_ngp(tmp.path(), &no_holdout()).unwrap().train).len(),
+        3
+    );
+    t["n_frames"] = json!(50);
+    write(tmp.path(), &t);
+    assert_eq!(
+        zs(&load_ngp(tmp.path(), &no_holdout()).unwrap().train).len(),
+        5
+    );
+    // The frames past n_frames are not read: a missing image (no sharpness) or a bad pose there
+    // is no error.
+    t["n_frames"] = json!(3);
+    t["frames"][3]["file_path"] = json!("images/nothing");
+    t["frames"][4]["transform_matrix"] = json!("not a matrix");
+    write(tmp.path(), &t);
+    assert_eq!(
+        zs(&load_ngp(tmp.path(), &no_holdout()).unwrap().train),
+        [5.0, 6.0, 7.0]
+    );
+    // The hold-out counts the frames kept: of 3, frame 0 goes to val.
+    let held = LoadOptions {
+        holdout_every: 2,
+        ..Default::default()
+    };
+    let d = load_ngp(tmp.path(), &held).unwrap();
+    assert_eq!(
+        (zs(&d.train), zs(d.val.as_ref().unwrap())),
+        (vec![6.0], vec![5.0, 7.0])
+    );
+
+    // With sharpness: the first 3 frames are taken, then frame 1 (missing image) is pruned,
+    // leaving file frames 0 and 2 (pruning first would have kept 0, 2, 3).
+    let mut t = fixture(tmp.path(), 5);
+    for i in 0..5 {
+        t["frames"][i]["sharpness"] = json!(10.0);
+    }
+    std::fs::remove_file(tmp.path().join("images/f1.png")).unwrap();
+    t["n_frames"] = json!(3);
+    write(tmp.path(), &t);
+    let d = load_ngp(tmp.path(), &no_holdout()).unwrap();
+    assert_eq!(zs(&d.train), [5.0, 7.0]);
+    let note = d.notes.iter().find(|n| n.contains("skipped")).unwrap();
+    assert!(note.contains("skipped 1 of 3 frames"), "{note}");
+    // n_frames = 1 keeps only frame 0, which is there: nothing to prune, no note.
+    t["n_frames"] = json!(1);
+    write(tmp.path(), &t);
+    let d = load_ngp(tmp.path(), &no_holdout()).unwrap();
+    assert_eq!(zs(&d.train), [5.0]);
+    assert!(
+        d.notes.iter().all(|n| !n.contains("skipped")),
+        "{:?}",
+        d.notes
+    );
+    // n_frames = 0 keeps none.
+    t["n_frames"] = json!(0);
+    let err = load_err(&t, &no_holdout());
+    assert!(matches!(err, Error::EmptySplit { .. }), "{err:?}");
+    assert!(err.to_string().contains("n_frames = 0"), "{err}");
+}
+
+/// The camera-frame direction of `view`'s ray through pixel `pixel` (flat index), divided by
+/// its z: the normalised image point `((u - cx) / fx, (v - cy) / fy)` of a pinhole view.
+fn normalised_point(s: &scene::Split, view: usize, pixel: usize) -> [f32; 2] {
+    let rays = s.image_rays(view).unwrap();
+    let d = s.poses()[view]
+        .inverse()
+        .rotate_vector(rays.direction(pixel));
+    [d[0] / d[2], d[1] / d[2]]
+}
+
+#[test]
+fn per_frame_focal_lengths_give_each_view_its_own_camera() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut t = fixture(tmp.path(), 3);
+    // Three views at one pose; frame 1 with its own fl_x (fl_y from the top level), frame 2
+    // with its own camera_angle_x (90 degrees: fl = 0.5 * 4 / tan(45 deg) = 2, over the top
+    // level's fl_x) and cx.
+    for i in 0..3 {
+        t["frames"][i]["transform_matrix"] = gl_at(5.0);
+    }
+    t["frames"][1]["fl_x"] = json!(8.0);
+    t["frames"][2]["camera_angle_x"] = json!(std::f64::consts::FRAC_PI_2);
+    t["frames"][2]["cx"] = json!(1.0);
+    write(tmp.path(), &t);
+    let d = load_ngp(tmp.path(), &no_holdout()).unwrap();
+    let s = &d.train;
+    assert!(s.has_view_cameras());
+    let k: Vec<_> = (0..3).map(|i| s.view_camera(i).intrinsics).collect();
+    assert_eq!(
+        (k[0].fx(), k[0].fy(), k[0].cx(), k[0].cy()),
+        (4.0, 5.0, 2.0, 1.5)
+    );
+    assert_eq!(
+        (k[1].fx(), k[1].fy(), k[1].cx(), k[1].cy()),
+        (8.0, 5.0, 2.0, 1.5)
+    );
+    assert_abs_diff_eq!(k[2].fx(), 2.0, epsilon = 1e-6);
+    assert_eq!((k[2].fy(), k[2].cx(), k[2].cy()), (5.0, 1.0, 1.5));
+    // The split's own intrinsics are the first view's.
+    assert_eq!(*s.intrinsics(), k[0]);
+    // The rays follow each view's camera: the corner pixel (0, 0), centre (0.5, 0.5), has
+    // x / z = (0.5 - cx) / fx and y / z = (0.5 - 1.5) / 5 = -0.2.
+    let want_x = [-1.5 / 4.0, -1.5 / 8.0, -0.5 / 2.0];
+    for (view, want) in want_x.into_iter().enumerate() {
+        let [x, y] = normalised_point(s, view, 0);
+        assert_abs_diff_eq!(x, want, epsilon = 1e-6);
+        assert_abs_diff_eq!(y, -0.2, epsilon = 1e-6);
+        assert_eq!(
+            s.image_rays(view).unwrap(),
+            camera::image_rays(&k[view], &s.poses()[view])
+        );
+    }
+    assert_ne!(s.image_rays(0).unwrap(), s.image_rays(1).unwrap());
+    // rays() of one pixel is the same ray as image_rays'.
+    let last = s.rays(1, &[11]).unwrap();
+    assert_eq!(last.direction(0), s.image_rays(1).unwrap().direction(11));
+
+    // Val views keep their own frames' cameras: holdout 2 sends frames 0 and 2 to val.
+    let held = LoadOptions {
+        holdout_every: 2,
+        ..Default::default()
+    };
+    let d = load_ngp(tmp.path(), &held).unwrap();
+    let val = d.val.unwrap();
+    assert_eq!(d.train.intrinsics().fx(), 8.0);
+    assert!(!d.train.has_view_cameras());
+    assert_eq!(val.view_camera(0).intrinsics.fx(), 4.0);
+    assert_abs_diff_eq!(val.view_camera(1).intrinsics.fx(), 2.0, epsilon = 1e-6);
+    assert_eq!(val.view_camera(1).intrinsics.cx(), 1.0);
+
+    // After a pruned frame the cameras stay with their frames: frame 0 pruned, so view 0 is
+    // file frame 1 (fl_x 8) and view 1 file frame 2.
+    for i in 0..3 {
+        t["frames"][i]["sharpness"] = json!(1.0);
+    }
+    std::fs::remove_file(tmp.path().join("images/f0.png")).unwrap();
+    write(tmp.path(), &t);
+    let s = load_ngp(tmp.path(), &no_holdout()).unwrap().train;
+    assert_eq!(s.len(), 2);
+    assert_eq!(s.view_camera(0).intrinsics.fx(), 8.0);
+    assert_eq!(s.view_camera(1).intrinsics.cx(), 1.0);
+
+    // Frames that all state the same values share one camera.
+    let mut t = fixture(tmp.path(), 2);
+    for i in 0..2 {
+        t["frames"][i]["fl_x"] = json!(4.0);
+        t["frames"][i]["k1"] = json!(0.0);
+    }
+    write(tmp.path(), &t);
+    assert!(!load_ngp(tmp.path(), &no_holdout())
+        .unwrap()
+        .train
+        .has_view_cameras());
+
+    // A downscale divides each view's own focal length.
+    let tmp = tempfile::tempdir().unwrap();
+    png(&tmp.path().join("im/a.png"), 4, 2, 0, false);
+    png(&tmp.path().join("im/b.png"), 4, 2, 1, false);
+    let t = json!({"fl_x": 8, "cx": 2, "cy": 1, "w": 4, "h": 2, "frames": [
+        {"file_path": "im/a.png", "transform_matrix": gl_at(3.0)},
+        {"file_path": "im/b.png", "transform_matrix": gl_at(3.0), "fl_x": 6, "fl_y": 2},
+    ]});
+    write(tmp.path(), &t);
+    let opts = LoadOptions {
+        downscale: 2,
+        ..no_holdout()
+    };
+    let s = load_ngp(tmp.path(), &opts).unwrap().train;
+    let k = |i: usize| {
+        let k = s.view_camera(i).intrinsics;
+        (k.fx(), k.fy(), k.cx(), k.cy(), k.width(), k.height())
+    };
+    assert_eq!(k(0), (4.0, 4.0, 1.0, 0.5, 2, 1));
+    assert_eq!(k(1), (3.0, 1.0, 1.0, 0.5, 2, 1));
+}
+
+#[test]
+fn a_focal_length_only_in_some_frames_defaults_to_the_first_frames() {
+    // No top-level focal length: frames without one take the first frame's that states one
+    // (both axes); a frame with its own keeps it on its axis. cx only in frame 2 is its own:
+    // the others keep the image centre (2), as instant-ngp reads it.
+    let tmp = tempfile::tempdir().unwrap();
+    let mut t = fixture(tmp.path(), 4);
+    t.as_object_mut().unwrap().remove("fl_x");
+    t.as_object_mut().unwrap().remove("fl_y");
+    t.as_object_mut().unwrap().remove("cx");
+    t["frames"][1]["fl_x"] = json!(6.0);
+    t["frames"][1]["fl_y"] = json!(7.0);
+    t["frames"][3]["fl_x"] = json!(9.0);
+    t["frames"][2]["cx"] = json!(1.25);
+    write(tmp.path(), &t);
+    let s = load_ngp(tmp.path(), &no_holdout()).unwrap().train;
+    let k = |i: usize| {
+        let k = s.view_camera(i).intrinsics;
+        (k.fx(), k.fy(), k.cx())
+    };
+    assert_eq!(
+        [k(0), k(1), k(2), k(3)],
+        [
+            (6.0, 7.0, 2.0),
+            (6.0, 7.0, 2.0),
+            (6.0, 7.0, 1.25),
+            (9.0, 7.0, 2.0)
+        ]
+    );
+    // A top-level focal length is every frame's default, the copy rule included: fl_x = 8
+    // alone gives fy = 8 to the frames without their own.
+    t["fl_x"] = json!(8.0);
+    write(tmp.path(), &t);
+    let s = load_ngp(tmp.path(), &no_holdout()).unwrap().train;
+    let k = |i: usize| {
+        let k = s.view_camera(i).intrinsics;
+        (k.fx(), k.fy())
+    };
+    assert_eq!(
+        [k(0), k(1), k(2), k(3)],
+        [(8.0, 8.0), (6.0, 7.0), (8.0, 8.0), (9.0, 9.0)]
+    );
+}
+
+#[test]
+fn per_frame_distortion_applies_only_to_its_frame() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut t = fixture(tmp.path(), 2);
+    for i in 0..2 {
+        t["frames"][i]["transform_matrix"] = gl_at(5.0);
+    }
+    t["frames"][1]["k1"] = json!(-0.1);
+    t["frames"][1]["p2"] = json!(0.002);
+    write(tmp.path(), &t);
+    let d = load_ngp(tmp.path(), &no_holdout()).unwrap();
+    let s = &d.train;
+    let (c0, c1) = (s.view_camera(0), s.view_camera(1));
+    assert_eq!(c0.distortion, None);
+    assert_eq!(s.distortion(), None);
+    let dist = c1.distortion.unwrap();
+    assert_eq!(dist.coefficients(), [-0.1, 0.0, 0.0, 0.002]);
+    assert_eq!(c0.intrinsics, c1.intrinsics);
+    let pose = s.poses()[0];
+    assert_eq!(
+        s.image_rays(0).unwrap(),
+        camera::image_rays(&c0.intrinsics, &pose)
+    );
+    assert_eq!(
+        s.image_rays(1).unwrap(),
+        camera::image_rays_distorted(&c1.intrinsics, &dist, &pose).unwrap()
+    );
+    // View 1's corner ray, distorted, lands on the pixel's normalised point
+    // ((0.5 - 2) / 4, (0.5 - 1.5) / 5) = (-0.375, -0.2); view 0's is that point undistorted.
+    let p1 = normalised_point(s, 1, 0);
+    let pd = dist.distort(p1);
+    assert_abs_diff_eq!(pd[0], -0.375, epsilon = 1e-6);
+    assert_abs_diff_eq!(pd[1], -0.2, epsilon = 1e-6);
+    let p0 = normalised_point(s, 0, 0);
+    assert_abs_diff_eq!(p0[0], -0.375, epsilon = 1e-6);
+    assert_abs_diff_eq!(p0[1], -0.2, epsilon = 1e-6);
+    assert!((p1[0] + 0.375).abs() > 1e-3);
+
+    // A top-level distortion that one frame turns off.
+    let mut t = fixture(tmp.path(), 2);
+    t["k1"] = json!(-0.1);
+    t["frames"][0]["k1"] = json!(0);
+    write(tmp.path(), &t);
+    let s = load_ngp(tmp.path(), &no_holdout()).unwrap().train;
+    assert_eq!(s.view_camera(0).distortion, None);
+    assert_eq!(s.view_camera(1).distortion.unwrap().k1(), -0.1);
+
+    // One frame's distortion that cannot be undistorted over the image: Error::Distortion.
+    let mut t = fixture(tmp.path(), 3);
+    t["frames"][2]["k1"] = json!(-50.0);
+    let err = load_err(&t, &no_holdout());
+    assert!(matches!(err, Error::Distortion { .. }), "{err:?}");
+    // ... also when that frame is a val view.
+    let err = load_err(
+        &t,
+        &LoadOptions {
+            holdout_every: 2,
+            ..Default::default()
+        },
+    );
+    assert!(matches!(err, Error::Distortion { .. }), "{err:?}");
+}
+
+#[test]
+fn frames_of_another_size_are_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    // No top-level size: frame 0 states h = 3, frame 2 h = 4.
+    let mut t = fixture(tmp.path(), 3);
+    t.as_object_mut().unwrap().remove("h");
+    t["frames"][0]["h"] = json!(3);
+    t["frames"][2]["h"] = json!(4);
+    let err = load_err(&t, &no_holdout());
+    assert!(
+        matches!(err, Error::PerFrameIntrinsics { frame: 2, key: "h", value, global, .. } if value == 4.0 && global == 3.0),
+        "{err:?}"
+    );
+    assert!(err.to_string().contains("one image size"), "{err}");
+    // The same size in every frame is fine.
+    let mut t = fixture(tmp.path(), 3);
+    for i in 0..3 {
+        t["frames"][i]["w"] = json!(4);
+        t["frames"][i]["h"] = json!(3);
+    }
+    write(tmp.path(), &t);
+    assert_eq!(load_ngp(tmp.path(), &no_holdout()).unwrap().train.len(), 3);
+}
+
+#[test]
+fn scale_offset_and_aabb_move_and_size_the_box() {
+    let tmp = tempfile::tempdir().unwrap();
+    // Cameras at (0, 0, 5), (0, 0, 6), (0, 0, 7); aabb_scale 2.
+    let mut t = fixture(tmp.path(), 3);
+    // scale 0.25, offset (0.5, 0, 1): centre ((0.5 - offset) / scale) = (0, 2, -2), half side
+    // 0.5 * 2 / 0.25 = 4: [-4, 4] x [-2, 6] x [-6, 2].
+    t["scale"] = json!(0.25);
+    t["offset"] = json!([0.5, 0.0, 1.0]);
+    write(tmp.path(), &t);
+    let d = load_ngp(tmp.path(), &no_holdout()).unwrap();
+    let b = d.aabb.unwrap();
+    assert_eq!((b.min(), b.max()), ([-4.0, -2.0, -6.0], [4.0, 6.0, 2.0]));
+    assert_eq!(d.aabb_scale, Some(2.0));
+    assert_eq!(b, scene::ngp_box_from(2.0, 0.25, [0.5, 0.0, 1.0]).unwrap());
+    // near: the camera at z = 5 is 5 - 2 = 3 above the box (x = y = 0 inside it); far: the
+    // camera at z = 7 to the corner (4, 6, -6): sqrt(16 + 36 + 169) = sqrt(221).
+    assert_abs_diff_eq!(d.near, 3.0, epsilon = 1e-5);
+    assert_abs_diff_eq!(d.far, 221f32.sqrt(), epsilon = 1e-5);
+
+    // A number as offset, on every axis: scale 0.5, offset 0, aabb_scale 1: centre 1, half 1.
+    t["scale"] = json!(0.5);
+    t["offset"] = json!(0.0);
+    t["aabb_scale"] = json!(1);
+    write(tmp.path(), &t);
+    let b = load_ngp(tmp.path(), &no_holdout()).unwrap().aabb.unwrap();
+    assert_eq!((b.min(), b.max()), ([0.0; 3], [2.0; 3]));
+    // Only scale: centred at the origin, half side 0.5 / 0.5 = 1.
+    t.as_object_mut().unwrap().remove("offset");
+    write(tmp.path(), &t);
+    let b = load_ngp(tmp.path(), &no_holdout()).unwrap().aabb.unwrap();
+    assert_eq!((b.min(), b.max()), ([-1.0; 3], [1.0; 3]));
+
+    // The aabb key, over scale and offset: sides 4, 1, 2, so scale = 1 / 4 and the centre is
+    // (1, 0.5, 3); with aabb_scale 2 the half side is 0.5 * 2 * 4 = 4.
+    t["aabb"] = json!([[-1, 0, 2], [3, 1, 4]]);
+    t["scale"] = json!(0.1);
+    t["offset"] = json!(3);
+    t["aabb_scale"] = json!(2);
+    write(tmp.path(), &t);
+    let d = load_ngp(tmp.path(), &no_holdout()).unwrap();
+    let b = d.aabb.unwrap();
+    assert_eq!((b.min(), b.max()), ([-3.0, -3.5, -1.0], [5.0, 4.5, 7.0]));
+    // The cameras at z = 5, 6 are inside the box: near is the floor.
+    assert_abs_diff_eq!(d.near, scene::NEAR_FLOOR_FRACTION * d.far, epsilon = 1e-6);
+    // With aabb_scale 1 the box is the aabb's cube: its longest side, about its centre.
+    t["aabb_scale"] = json!(1);
+    write(tmp.path(), &t);
+    let b = load_ngp(tmp.path(), &no_holdout()).unwrap().aabb.unwrap();
+    assert_eq!((b.min(), b.max()), ([-1.0, -1.5, 1.0], [3.0, 2.5, 5.0]));
 }
