@@ -31,22 +31,35 @@ pub struct DataArgs {
     #[arg(long, default_value = "black", value_parser = background_parser())]
     pub background: scene::Background,
     /// Integer downscale factor of the images (area-averaged), e.g. 2 for the 400x400 Blender
-    /// lego at the course's 200x200.
-    #[arg(long, value_name = "N", default_value_t = 1)]
-    pub downscale: u32,
+    /// lego at the course's 200x200 [default: 1; for real captures (instant-ngp, COLMAP) with
+    /// photos over 512 px on the long side, the smallest factor that fits, with a note]
+    #[arg(long, value_name = "N")]
+    pub downscale: Option<u32>,
     /// Without a validation split, every N-th frame is held out for validation (0: none).
     #[arg(long, value_name = "N", default_value_t = 8)]
     pub holdout_every: usize,
 }
 
 impl DataArgs {
-    /// The options as `config.json` records them.
+    /// The options as given (no `--downscale`: 1), as `--resume` compares them with a run's.
     pub fn options(&self) -> DataOptions {
         DataOptions {
             background: self.background,
-            downscale: self.downscale,
+            downscale: self.downscale.unwrap_or(1),
             holdout_every: self.holdout_every,
         }
+    }
+
+    /// The options to read `data` with, as `config.json` records them: without `--downscale`,
+    /// the working resolution of a large capture is chosen ([`session::data::resolve_downscale`],
+    /// its note printed).
+    pub fn resolved(&self, data: &Path) -> Result<DataOptions> {
+        let (downscale, note) = session::data::resolve_downscale(data, self.downscale)?;
+        print_notes(note.as_slice());
+        Ok(DataOptions {
+            downscale,
+            ..self.options()
+        })
     }
 }
 

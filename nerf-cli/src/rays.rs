@@ -38,7 +38,7 @@ pub fn run(args: &Args) -> Result<()> {
     if args.samples == 0 {
         bail!("--samples must be >= 1, got 0");
     }
-    let dataset = data::load(&args.data, &args.data_args.options())?;
+    let dataset = data::load(&args.data, &args.data_args.resolved(&args.data)?)?;
     let (near, far) = (dataset.near, dataset.far);
     if !(near.is_finite() && far.is_finite() && near < far) {
         bail!(

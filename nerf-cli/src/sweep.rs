@@ -118,7 +118,7 @@ pub fn run(args: &Args) -> Result<()> {
         .unwrap_or_else(|| session::run_dir::default_for(&args.data, "sweep", ""));
     let sweep = budget_sweep::plan(
         &args.data,
-        &args.data_args.options(),
+        &args.data_args.resolved(&args.data)?,
         &args.budgets,
         args.configs.as_deref(),
         args.seed,

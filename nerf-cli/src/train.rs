@@ -235,7 +235,8 @@ pub fn run(args: &TrainArgs) -> Result<()> {
             }
         };
     }
-    let dataset = data::load(&args.data, &args.data_args.options())?;
+    let opts = args.data_args.resolved(&args.data)?;
+    let dataset = data::load(&args.data, &opts)?;
     // The run directory is checked before the model is built (whose checks may print), and
     // removed again if the build fails.
     let val_len = dataset.val.as_ref().map_or(0, |v| v.len());
@@ -245,7 +246,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
             version: env!("CARGO_PKG_VERSION").into(),
             data: DataInfo {
                 path: args.data.clone(),
-                options: args.data_args.options(),
+                options: opts.clone(),
             },
             preset: args.preset(),
             iters: if args.minutes.is_some() {
@@ -267,7 +268,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         };
     match args.preset() {
         Preset::Spec => {
-            let data = args.data_args.options();
+            let data = opts.clone();
             let mut trainer = run_dir::create_then(&out, || {
                 let overrides = args.overrides()?;
                 nerf_run::new_spec_trainer(&overrides, &dataset, &data, args.seed.is_some())
@@ -277,7 +278,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
             train(&mut trainer, &dataset, &rc, &options, &out).map(drop)
         }
         Preset::Fast => {
-            let data = args.data_args.options();
+            let data = opts.clone();
             let (mut trainer, fast) = run_dir::create_then(&out, || {
                 nerf_run::new_fast_trainer(&args.overrides()?, &dataset, &args.data, &data)
             })?;

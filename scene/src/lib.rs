@@ -1,6 +1,6 @@
 //! NeRF datasets: posed images loaded from the course npz ([`load_npz`]), the Blender
-//! `nerf_synthetic` layout ([`load_blender`]) or the instant-ngp / nerfstudio layout
-//! ([`load_ngp`]), as a [`Dataset`] of [`Split`]s. [`load`] detects the layout of a path;
+//! `nerf_synthetic` layout ([`load_blender`]), the instant-ngp / nerfstudio layout
+//! ([`load_ngp`]) or a COLMAP capture ([`load_colmap`]), as a [`Dataset`] of [`Split`]s. [`load`] detects the layout of a path;
 //! [`load_split`] reads one split by name ([`SplitKind`]).
 //!
 //! # Conventions
@@ -9,9 +9,11 @@
 //! - Images are `[n, height, width, 3]` row-major `f32` RGB in `[0, 1]`, composited on the
 //!   dataset's [`Background`] (`c = a rgb + (1 - a) bg`, `bg` = [`Background::rgb`]); where
 //!   they had alpha, the split keeps each pixel's [`Split::transparency`] `1 - a`.
-//! - Every view of a split shares one [`camera::Intrinsics`] and, for instant-ngp data, one
-//!   lens [`camera::Distortion`]; [`Split::rays`], [`Split::image_rays`] and
-//!   [`Split::pose_rays`] (a novel view) apply it.
+//! - Every view of a split has one image size; its views share one [`camera::Intrinsics`] and
+//!   lens [`camera::Distortion`], or, where a capture's photos were taken with different
+//!   cameras or focal lengths (instant-ngp per-frame intrinsics, COLMAP), each view has its own
+//!   ([`Split::view_camera`]); [`Split::rays`] and [`Split::image_rays`] apply each view's,
+//!   [`Split::pose_rays`] (a novel view) the first view's.
 //! - Scene boxes are [`camera::Aabb`]s ([`Dataset::aabb`], instant-ngp's [`ngp_box`]).
 //! - A dataset without a val split holds out every [`DEFAULT_HOLDOUT_EVERY`]-th frame
 //!   ([`LoadOptions::holdout_every`], [`holdout_split`]).
@@ -70,8 +72,8 @@ pub use colmap::{
 pub use dataset::{split_transparency, Dataset, Split, ViewCamera};
 pub use decode::{decode_image, decode_image_bytes, DecodedImage};
 pub use error::{Error, Result};
-pub use load::{load, load_split, load_test_split, SplitKind};
-pub use ngp::{holdout_split, load_ngp, ngp_box, NEAR_FLOOR_FRACTION, NGP_SCALE};
+pub use load::{capture_photo_size, load, load_split, load_test_split, SplitKind};
+pub use ngp::{holdout_split, load_ngp, ngp_box, ngp_box_from, NEAR_FLOOR_FRACTION, NGP_SCALE};
 pub use npz::{load_npz, COURSE_FAR, COURSE_NEAR};
 pub use options::{LoadOptions, DEFAULT_HOLDOUT_EVERY};
 pub use poses::load_poses_npz;

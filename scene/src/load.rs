@@ -143,6 +143,44 @@ fn load_blender_folder(dir: &Path, options: &LoadOptions) -> Result<Dataset> {
     })
 }
 
+/// The size of the photos of a real capture at `path` before any downscale: an instant-ngp /
+/// nerfstudio folder or `transforms.json` (its `w`, `h`, at the top level or in the first
+/// frame) or a COLMAP capture (its first photo's header). `None` for the other layouts (the
+/// course npz, Blender scenes), whose sizes are what they are meant to be trained at, and for a
+/// `transforms.json` without `w`, `h`.
+///
+/// Errors: a COLMAP model or photo that cannot be read; an unreadable json.
+pub fn capture_photo_size(path: &Path) -> Result<Option<(u32, u32)>> {
+    let json = if path.is_dir() {
+        if path.join("transforms_train.json").is_file() {
+            return Ok(None);
+        }
+        if !path.join("transforms.json").is_file() {
+            if colmap_model_dir(path).is_some() {
+                let s = crate::colmap::colmap_photo_size(path, 1)?;
+                return Ok(Some((s.width, s.height)));
+            }
+            return Ok(None);
+        }
+        path.join("transforms.json")
+    } else if path.extension().is_some_and(|e| e == "json")
+        && path
+            .file_name()
+            .is_some_and(|n| n != "transforms_train.json")
+    {
+        path.to_path_buf()
+    } else {
+        return Ok(None);
+    };
+    let top = crate::ngp::read_json(&json)?;
+    let size = |o: &serde_json::Value| -> Option<(u32, u32)> {
+        let w = o.get("w")?.as_f64()?;
+        let h = o.get("h")?.as_f64()?;
+        (w >= 1.0 && h >= 1.0 && w < 1e6 && h < 1e6).then_some((w as u32, h as u32))
+    };
+    Ok(size(&top).or_else(|| size(top.get("frames")?.get(0)?)))
+}
+
 /// Which split of a dataset: `train`, `val` or `test` (as [`FromStr`], [`fmt::Display`] and
 /// serde spell them).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]

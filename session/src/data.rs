@@ -40,6 +40,51 @@ impl Default for DataOptions {
     }
 }
 
+/// The long side, in pixels, real captures are trained at when no downscale is given: the
+/// largest that keeps a 2-core training step's evaluation and a render affordable (the fox's
+/// 1080 x 1920 photos give 270 x 480: 130,000 pixels a view, about 2 s to render after 5
+/// minutes of training). nerfstudio caps at 1,600 for a GPU.
+pub const AUTO_LONG_SIDE: u32 = 512;
+
+/// The downscale factor to read DATA with: `given` when the user gave one; else, for a real
+/// capture whose photos are larger than [`AUTO_LONG_SIDE`] on their long side
+/// ([`scene::capture_photo_size`]), the smallest factor that brings the long side within it
+/// and divides both sides, with a note saying what was chosen and how to override it; else 1.
+pub fn resolve_downscale(path: &Path, given: Option<u32>) -> Result<(u32, Option<String>)> {
+    if let Some(f) = given {
+        return Ok((f, None));
+    }
+    if builtin(path)?.is_some() {
+        return Ok((1, None));
+    }
+    let Some((w, h)) = scene::capture_photo_size(path)? else {
+        return Ok((1, None));
+    };
+    let long = w.max(h);
+    if long <= AUTO_LONG_SIDE {
+        return Ok((1, None));
+    }
+    let first = long.div_ceil(AUTO_LONG_SIDE);
+    let Some(f) = (first..=4 * first).find(|f| w % f == 0 && h % f == 0) else {
+        let note = format!(
+            "{}: the photos are {w}x{h}, larger than {AUTO_LONG_SIDE} px on the long side, but \
+             no factor from {first} to {} divides both sides: training at full size (give \
+             --downscale N to choose)",
+            path.display(),
+            4 * first
+        );
+        return Ok((1, Some(note)));
+    };
+    let note = format!(
+        "{}: the photos are {w}x{h}; training at {}x{} (--downscale {f}, chosen so that the \
+         long side is at most {AUTO_LONG_SIDE} px; --downscale 1 trains at full size)",
+        path.display(),
+        w / f,
+        h / f
+    );
+    Ok((f, Some(note)))
+}
+
 /// Where a dataset came from, for `config.json`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct DataInfo {
@@ -181,4 +226,46 @@ pub fn load_run(dir_or_file: &Path) -> Result<Run> {
         data: header.data,
         checkpoint,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn transforms(dir: &Path, w: u32, h: u32) -> PathBuf {
+        let json = serde_json::json!({ "w": w, "h": h, "fl_x": 100.0, "frames": [] });
+        std::fs::write(dir.join("transforms.json"), json.to_string()).unwrap();
+        dir.to_path_buf()
+    }
+
+    #[test]
+    fn large_captures_get_a_working_resolution_with_a_note() {
+        let dir = tempfile::tempdir().unwrap();
+        // The fox: 1080 x 1920 -> 270 x 480.
+        let fox = transforms(dir.path(), 1080, 1920);
+        let (f, note) = resolve_downscale(&fox, None).unwrap();
+        assert_eq!(f, 4);
+        let note = note.unwrap();
+        assert!(
+            note.contains("270x480") && note.contains("--downscale 1"),
+            "{note}"
+        );
+        // What the user gives wins, silently.
+        assert_eq!(resolve_downscale(&fox, Some(1)).unwrap(), (1, None));
+        // Small enough already.
+        transforms(dir.path(), 480, 360);
+        assert_eq!(resolve_downscale(dir.path(), None).unwrap(), (1, None));
+        // 1000 x 1001: no factor from 2 to 8 divides both sides: full size, said so.
+        transforms(dir.path(), 1000, 1001);
+        let (f, note) = resolve_downscale(dir.path(), None).unwrap();
+        assert!(f == 1 && note.unwrap().contains("no factor"));
+        // Synthetic layouts and the built-in scene keep their size.
+        let blender = tempfile::tempdir().unwrap();
+        std::fs::write(blender.path().join("transforms_train.json"), "{}").unwrap();
+        assert_eq!(resolve_downscale(blender.path(), None).unwrap(), (1, None));
+        assert_eq!(
+            resolve_downscale(Path::new(BUILTIN), None).unwrap(),
+            (1, None)
+        );
+    }
 }
