@@ -141,9 +141,12 @@ fn train_writes_the_run_directory() {
     assert_eq!(config["render"]["samples"], 8);
     // A row at steps 10 and 20, both with a validation PSNR (evaluations at 10 and at the end).
     let rows = csv_cells(&run.join("metrics.csv"));
-    assert_eq!(rows[0], ["step", "seconds", "train_psnr", "val_psnr"]);
+    let header = ["step", "seconds", "train_psnr", "val_psnr", "val_pixels"];
+    assert_eq!(rows[0], header);
     let steps: Vec<&str> = rows[1..].iter().map(|r| r[0].as_str()).collect();
     assert_eq!(steps, ["10", "20"]);
+    // One 16 x 16 validation view, scored whole (within the budget).
+    assert!(rows[1..].iter().all(|r| r[4] == "256"), "{rows:?}");
     for r in &rows[1..] {
         for cell in &r[1..] {
             let v: f64 = cell.parse().unwrap();

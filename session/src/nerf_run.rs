@@ -23,7 +23,15 @@ use crate::settings::Overrides;
 use crate::{guard, views};
 
 /// Columns of `metrics.csv`.
-pub const METRICS_COLUMNS: [&str; 4] = ["step", "seconds", "train_psnr", "val_psnr"];
+pub const METRICS_COLUMNS: [&str; 5] = ["step", "seconds", "train_psnr", "val_psnr", "val_pixels"];
+
+/// The most validation pixels one evaluation during training renders (the course's 10 lego
+/// views at 200 x 200). Larger validation sets (real captures: 7 views of 270 x 480 for the
+/// fox) are scored on every `k`-th pixel of each view, `k` the smallest stride that fits, the
+/// same pixels at every evaluation, so the curve stays comparable and an evaluation stays
+/// affordable on 2 cores; `metrics.csv`'s `val_pixels` says how many were scored, and
+/// `nerf eval` scores every pixel.
+pub const EVAL_PIXEL_BUDGET: usize = 400_000;
 /// A metrics row every this many steps (and at every evaluation).
 const LOG_EVERY: u64 = 10;
 
@@ -456,9 +464,11 @@ struct NerfRun<'a> {
 }
 
 impl NerfRun<'_> {
-    fn write_row(&mut self, row: [Option<f64>; 4]) -> Result<()> {
-        self.metrics.write_row_opt(&row)?;
-        self.curves.push(row);
+    fn write_row(&mut self, row: [Option<f64>; 4], val_pixels: Option<usize>) -> Result<()> {
+        let [a, b, c, d] = row;
+        self.metrics
+            .write_row_opt(&[a, b, c, d, val_pixels.map(|p| p as f64)])?;
+        self.curves.push(row, val_pixels);
         Ok(())
     }
 }
@@ -467,17 +477,20 @@ impl<T: NerfTrainer> Run<T> for NerfRun<'_> {
     fn at_point(&mut self, trainer: &T, point: &Point, log: &dyn Progress) -> Result<()> {
         // The model as it renders (a fast run's render grid is built here, once a point).
         let model = trainer.model()?;
-        let val_psnr = match (point.evaluate, self.val) {
+        let scored = match (point.evaluate, self.val) {
             (true, Some(v)) => {
-                let (psnr, render) = evaluate(&model, v, self.rc, point.step, self.out, log)?;
-                self.last_render = Some(render);
-                Some(psnr)
+                let e = evaluate(&model, v, self.rc, point.step, self.out, log)?;
+                if let Some(e) = &e {
+                    self.last_render = Some(e.render_seconds_per_frame);
+                }
+                e
             }
             _ => None,
         };
         // The row of this point goes in before the charts are drawn.
         if point.log_row {
-            self.write_row(point.row(val_psnr))?;
+            let row = point.row(scored.as_ref().map(|e| e.psnr));
+            self.write_row(row, scored.as_ref().map(|e| e.pixels))?;
         }
         self.metrics.sync()?;
         trainer.save(self.out, &model, self.rc)?;
@@ -493,7 +506,7 @@ impl<T: NerfTrainer> Run<T> for NerfRun<'_> {
     }
 
     fn log_row(&mut self, row: [Option<f64>; 4]) -> Result<()> {
-        self.write_row(row)
+        self.write_row(row, None)
     }
 
     fn last_good_hint(&self, good_step: u64) -> String {
@@ -524,8 +537,9 @@ pub fn train<T: NerfTrainer>(
         let seconds = curves.last_seconds();
         // Rows after the checkpoint's step belong to the interrupted run: rewrite without them.
         let mut w = MetricsWriter::create(&metrics_path, &METRICS_COLUMNS)?;
-        for row in &curves.rows {
-            w.write_row_opt(row)?;
+        for (row, pixels) in curves.rows.iter().zip(&curves.pixels) {
+            let [a, b, c, d] = *row;
+            w.write_row_opt(&[a, b, c, d, *pixels])?;
         }
         (w, seconds, curves)
     } else {
@@ -641,9 +655,21 @@ pub fn grouped(n: usize) -> String {
     out
 }
 
-/// Renders the first `rc.eval_views` validation views with `model`, writes
-/// `val/step_NNNNNN.png` (ground truth, render and depth of the first views) and returns the
-/// mean PSNR over the views and the mean seconds to render one.
+/// What one evaluation during training measured.
+struct Scored {
+    /// Mean PSNR over the views (each over its scored pixels).
+    psnr: f64,
+    /// Pixels scored, over all views.
+    pixels: usize,
+    /// Seconds of rendering per view's worth of pixels (per pixel rendered times a view's).
+    render_seconds_per_frame: f64,
+}
+
+/// Renders the first `rc.eval_views` validation views with `model` (at most
+/// [`EVAL_PIXEL_BUDGET`] pixels: every `k`-th of each view beyond it, the first view whole for
+/// the picture), writes `val/step_NNNNNN.png` (ground truth, render and depth of the first
+/// views) and returns the mean PSNR over the views. `None` when an interruption (Ctrl-C,
+/// SIGTERM) came during it: the rest of the views is skipped so the run stops at once.
 fn evaluate(
     model: &Model,
     val: &scene::Split,
@@ -651,36 +677,91 @@ fn evaluate(
     step: u64,
     out: &Path,
     progress: &dyn Progress,
-) -> Result<(f64, f64)> {
+) -> Result<Option<Scored>> {
     let n = rc.eval_views.min(val.len());
+    let per_view = val.pixels_per_image();
+    let stride = (n * per_view).div_ceil(EVAL_PIXEL_BUDGET).max(1);
     let t0 = Instant::now();
-    let mut sum = 0.0;
+    let (mut sum, mut pixels, mut rendered) = (0.0, 0usize, 0usize);
     let mut render_seconds = 0.0;
     let mut strips = Vec::new();
     for i in 0..n {
+        if crate::interrupt::requested() {
+            progress.log(&format!(
+                "step {step}: evaluation stopped after {i} of {n} views (interrupted)"
+            ));
+            return Ok(None);
+        }
         progress.doing(&format!("evaluating view {}/{n}", i + 1));
         let t1 = Instant::now();
-        let v = views::eval_view(model, val, i)?;
+        let psnr = if stride == 1 || i < 1 {
+            let v = views::eval_view(model, val, i)?;
+            rendered += per_view;
+            if i < 3 {
+                strips.push(views::comparison(
+                    val.image(i),
+                    &v,
+                    &format!("step {step}"),
+                )?);
+            }
+            if stride == 1 {
+                pixels += per_view;
+                v.psnr
+            } else {
+                let picked = strided(per_view, stride, i);
+                pixels += picked.len();
+                let got = gather(&v.image.rays.rgb, &picked);
+                metrics::psnr(&got, &gather(val.image(i), &picked))?
+            }
+        } else {
+            let picked = strided(per_view, stride, i);
+            let rays = val.rays(i, &picked)?;
+            let r = model
+                .render_rays(&rays, &mut |_, _| {})
+                .with_context(|| format!("rendering view {i}"))?;
+            rendered += picked.len();
+            pixels += picked.len();
+            metrics::psnr(&r.rgb, &gather(val.image(i), &picked))?
+        };
         render_seconds += t1.elapsed().as_secs_f64();
-        sum += v.psnr;
-        if i < 3 {
-            strips.push(views::comparison(
-                val.image(i),
-                &v,
-                &format!("step {step}"),
-            )?);
-        }
+        sum += psnr;
     }
     let mean = sum / n as f64;
     let dir = out.join(VAL_DIR);
     formats::ensure_dir(&dir)?;
     let stacked = stack_vertically(&strips);
     formats::save_png(dir.join(format!("step_{step:06}.png")), &stacked)?;
+    let of = if stride > 1 {
+        format!(", every {stride}th pixel: {pixels} of {}", n * per_view)
+    } else {
+        String::new()
+    };
     progress.log(&format!(
-        "step {step}: validation PSNR {mean:.2} dB over {n} views ({:.1} s to render)",
+        "step {step}: validation PSNR {mean:.2} dB over {n} views{of} ({:.1} s to render)",
         t0.elapsed().as_secs_f64()
     ));
-    Ok((mean, render_seconds / n as f64))
+    Ok(Some(Scored {
+        psnr: mean,
+        pixels,
+        render_seconds_per_frame: render_seconds / rendered.max(1) as f64 * per_view as f64,
+    }))
+}
+
+/// Every `stride`-th pixel index of a view of `pixels`, starting at `view % stride` (so the
+/// views together cover every row and column phase).
+fn strided(pixels: usize, stride: usize, view: usize) -> Vec<u32> {
+    (view % stride..pixels)
+        .step_by(stride)
+        .map(|p| p as u32)
+        .collect()
+}
+
+/// The RGB of the pixels `picked` of an `[pixels, 3]` image.
+fn gather(rgb: &[f32], picked: &[u32]) -> Vec<f32> {
+    picked
+        .iter()
+        .flat_map(|&p| rgb[3 * p as usize..3 * p as usize + 3].iter().copied())
+        .collect()
 }
 
 /// Images of the same width one above the other.
@@ -701,6 +782,8 @@ fn stack_vertically(images: &[formats::RgbImage]) -> formats::RgbImage {
 #[derive(Default)]
 struct Curves {
     rows: Vec<[Option<f64>; 4]>,
+    /// Each row's `val_pixels`.
+    pixels: Vec<Option<f64>>,
 }
 
 impl Curves {
@@ -709,15 +792,20 @@ impl Curves {
             .iter()
             .map(|name| m.column(name).unwrap_or_default())
             .collect();
-        let rows = (0..cols[0].len())
-            .map(|i| [cols[0][i], cols[1][i], cols[2][i], cols[3][i]])
-            .filter(|row| row[0].is_some_and(|s| s <= up_to_step as f64))
-            .collect();
-        Curves { rows }
+        // A run written before `val_pixels` existed has no such column: `None` for each row.
+        let (rows, pixels) = (0..cols[0].len())
+            .filter(|&i| cols[0][i].is_some_and(|s| s <= up_to_step as f64))
+            .map(|i| {
+                let row = [cols[0][i], cols[1][i], cols[2][i], cols[3][i]];
+                (row, cols[4].get(i).copied().flatten())
+            })
+            .unzip();
+        Curves { rows, pixels }
     }
 
-    fn push(&mut self, row: [Option<f64>; 4]) {
+    fn push(&mut self, row: [Option<f64>; 4], pixels: Option<usize>) {
         self.rows.push(row);
+        self.pixels.push(pixels.map(|p| p as f64));
     }
 
     /// Training seconds of the last logged row (0 before any).
@@ -755,5 +843,31 @@ impl Curves {
             pictures::save_chart(&chart, out.join(stem))?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strided_pixels_stay_within_the_budget_and_cover_every_phase() {
+        // The fox at its working size: 7 views of 270 x 480.
+        let (n, per_view) = (7usize, 270 * 480);
+        let stride = (n * per_view).div_ceil(EVAL_PIXEL_BUDGET).max(1);
+        assert_eq!(stride, 3);
+        let picked: Vec<Vec<u32>> = (0..n).map(|v| strided(per_view, stride, v)).collect();
+        let total: usize = picked.iter().map(Vec::len).sum();
+        assert!(total <= EVAL_PIXEL_BUDGET + n, "{total}");
+        // Views start at phases 0, 1, 2, 0, ...: together they see every pixel position.
+        let mut seen = vec![false; per_view];
+        for p in picked.iter().take(stride).flatten() {
+            seen[*p as usize] = true;
+        }
+        assert!(seen.iter().all(|&s| s));
+        // Within the budget, every pixel of every view.
+        assert_eq!(strided(100, 1, 5).len(), 100);
+        let rgb: Vec<f32> = (0..12).map(|v| v as f32).collect();
+        assert_eq!(gather(&rgb, &[1, 3]), [3.0, 4.0, 5.0, 9.0, 10.0, 11.0]);
     }
 }
