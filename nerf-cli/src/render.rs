@@ -4,8 +4,8 @@
 //!
 //! The cameras are those of `--camera-path camera_path.json` (nerfstudio's viewer export: each
 //! frame's pose and field of view, one image size), or the poses of `--cameras FILE.npz` (array
-//! `--key`, default `c2ws_test`), or else the training data's test orbit, or else an orbit at
-//! the radius and elevation of the mean training camera; `--range A..B` renders a slice of
+//! `--key`, default `c2ws_test`), or else the training data's test orbit, or else (`--path`) a
+//! smooth path through the training cameras or an orbit like them; `--range A..B` renders a slice of
 //! them (frames named by their index in the whole path, the depth scaled from near to far, so
 //! that slices rendered apart join). Except with a camera path, the intrinsics are those of the
 //! training data, which is read again from the path in the run's `config.json` (or `--data`).
@@ -61,7 +61,11 @@ pub struct Args {
     /// are used for the novel views).
     #[arg(long, value_name = "DATA")]
     pub data: Option<PathBuf>,
-    /// Poses of the orbit rendered when the data has no test poses.
+    /// A generated path instead of the test poses: `cameras` (smooth, through the training
+    /// cameras in order; the default where the data has no test poses) or `orbit`.
+    #[arg(long, value_name = "KIND", conflicts_with_all = ["cameras", "camera_path"])]
+    pub path: Option<session::video::PathKind>,
+    /// Poses of the generated path (--path, or where the data has no test poses).
     #[arg(long, value_name = "N", default_value_t = DEFAULT_ORBIT_FRAMES)]
     pub frames: usize,
     /// Frames per second of the GIFs [default: the camera path's, else 20].
@@ -82,7 +86,10 @@ pub fn run(args: &Args) -> Result<()> {
     let source = match (&args.camera_path, &args.cameras) {
         (Some(f), _) => PathSource::CameraPath(f),
         (None, Some(f)) => PathSource::Npz(f, &args.key),
-        (None, None) => PathSource::Default(args.frames),
+        (None, None) => match args.path {
+            Some(kind) => PathSource::Kind(kind, args.frames),
+            None => PathSource::Default(args.frames),
+        },
     };
     let data_path = args.data.as_ref().unwrap_or(&run.data.path);
     let path = FramePath::load(source, &dataset, data_path)?;

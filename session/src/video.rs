@@ -154,9 +154,69 @@ pub enum PathSource<'a> {
     CameraPath(&'a Path),
     /// Array `key` of an npz of camera-to-world matrices ([`scene::load_poses_npz`]).
     Npz(&'a Path, &'a str),
-    /// The dataset's test poses, or else an orbit of this many frames like its cameras
-    /// ([`Pose::orbit_like`]).
+    /// The dataset's test poses, or else a path of this many frames through its training
+    /// cameras ([`PathKind::Cameras`]).
     Default(usize),
+    /// A path of this many frames of the kind named (`--path`), test poses or not.
+    Kind(PathKind, usize),
+}
+
+/// The kinds of generated camera paths (`nerf render --path`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PathKind {
+    /// A smooth path through the training cameras in order ([`camera::smooth_path`] through at
+    /// most [`PATH_KEYS`] of them, evenly picked): what suits a real capture, which has no test
+    /// orbit and whose far side no camera saw.
+    Cameras,
+    /// An orbit about the origin at the training cameras' mean radius and elevation
+    /// ([`Pose::orbit_like`]): what suits an object seen from all around.
+    Orbit,
+}
+
+impl std::str::FromStr for PathKind {
+    type Err = String;
+
+    /// `cameras` or `orbit`.
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "cameras" => Ok(PathKind::Cameras),
+            "orbit" => Ok(PathKind::Orbit),
+            _ => Err(format!("unknown path {s:?}: expected cameras or orbit")),
+        }
+    }
+}
+
+/// The most training cameras a [`PathKind::Cameras`] path passes through: a hand-held capture's
+/// every camera would make the path shake; a dozen keys keep its course and smooth the rest.
+pub const PATH_KEYS: usize = 12;
+
+impl PathKind {
+    /// `frames` poses of this kind for the training cameras `train` (in their order), and the
+    /// path in words.
+    pub fn poses(self, train: &[Pose], frames: usize) -> Result<(Vec<Pose>, String)> {
+        anyhow::ensure!(frames > 0, "--frames must be >= 1, got 0");
+        Ok(match self {
+            PathKind::Orbit => (
+                Pose::orbit_like(train, frames)?,
+                "an orbit at the training cameras' mean radius and elevation".into(),
+            ),
+            PathKind::Cameras => {
+                let n = train.len();
+                let keys: Vec<Pose> = if n <= PATH_KEYS {
+                    train.to_vec()
+                } else {
+                    (0..PATH_KEYS)
+                        .map(|k| train[k * (n - 1) / (PATH_KEYS - 1)])
+                        .collect()
+                };
+                let words = format!(
+                    "a smooth path through {} of the {n} training cameras, in order",
+                    keys.len()
+                );
+                (camera::smooth_path(&keys, frames)?, words)
+            }
+        })
+    }
 }
 
 /// The poses of a video, with a camera path's own intrinsics and fps, and where they came
@@ -190,11 +250,13 @@ impl FramePath {
                 let source = format!("the test poses of {}", data.display());
                 (dataset.test_poses.clone(), None, None, source)
             }
-            PathSource::Default(frames) => {
-                anyhow::ensure!(frames > 0, "--frames must be >= 1, got 0");
-                let poses = Pose::orbit_like(dataset.train.poses(), frames)?;
-                let source = "an orbit at the training cameras' mean radius and elevation";
-                (poses, None, None, source.to_string())
+            PathSource::Default(frames) | PathSource::Kind(PathKind::Cameras, frames) => {
+                let (poses, words) = PathKind::Cameras.poses(dataset.train.poses(), frames)?;
+                (poses, None, None, words)
+            }
+            PathSource::Kind(PathKind::Orbit, frames) => {
+                let (poses, words) = PathKind::Orbit.poses(dataset.train.poses(), frames)?;
+                (poses, None, None, words)
             }
         };
         Ok(FramePath {
@@ -344,4 +406,44 @@ pub fn render_video(
         depth_range,
         written,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_camera_path_runs_from_the_first_training_camera_to_the_last() {
+        let train: Vec<Pose> = (0..30)
+            .map(|i| {
+                let a = i as f32 * 0.1;
+                Pose::look_at(
+                    [3.0 * a.cos(), 3.0 * a.sin(), 1.0],
+                    [0.0; 3],
+                    [0.0, 0.0, 1.0],
+                )
+                .unwrap()
+            })
+            .collect();
+        let (poses, words) = PathKind::Cameras.poses(&train, 45).unwrap();
+        assert_eq!(poses.len(), 45);
+        assert!(words.contains("12 of the 30"), "{words}");
+        for (got, want) in [(poses[0], train[0]), (poses[44], train[29])] {
+            for a in 0..3 {
+                assert!((got.origin()[a] - want.origin()[a]).abs() < 1e-5);
+            }
+        }
+        // Near the training cameras' circle all the way: keys 2 or 3 cameras apart, so a
+        // straight chord would cut 0.022 or 0.034 inside it.
+        for p in &poses {
+            let [x, y, _] = p.origin();
+            let r = (x * x + y * y).sqrt();
+            assert!((r - 3.0).abs() < 0.02, "radius {r}");
+        }
+        let (orbit, words) = PathKind::Orbit.poses(&train, 8).unwrap();
+        assert!(orbit.len() == 8 && words.contains("orbit"));
+        assert!(PathKind::Cameras.poses(&train, 0).is_err());
+        assert_eq!("orbit".parse::<PathKind>(), Ok(PathKind::Orbit));
+        assert!("spiral".parse::<PathKind>().is_err());
+    }
 }
