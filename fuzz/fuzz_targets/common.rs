@@ -20,3 +20,33 @@ pub fn scratch() -> &'static Path {
         dir
     })
 }
+
+/// The three files of a COLMAP model framed in one input: two little-endian `u16` lengths,
+/// then `cameras`, `images` and (the rest) `points3D`. `None` when the input is too short for
+/// the lengths it states.
+pub fn colmap_parts(data: &[u8]) -> Option<(&[u8], &[u8], &[u8])> {
+    let a = u16::from_le_bytes([*data.first()?, *data.get(1)?]) as usize;
+    let b = u16::from_le_bytes([*data.get(2)?, *data.get(3)?]) as usize;
+    let rest = data.get(4..)?;
+    let cameras = rest.get(..a)?;
+    let images = rest.get(a..a + b)?;
+    Some((cameras, images, &rest[a + b..]))
+}
+
+/// A capture folder `NAME/` in the scratch folder with `images/1.png` ... `images/3.png`
+/// (4x4 RGBA) and `sparse/0/`, created once per process.
+pub fn colmap_folder(name: &str) -> &'static Path {
+    static DIRS: OnceLock<std::sync::Mutex<Vec<(String, &'static Path)>>> = OnceLock::new();
+    let dirs = DIRS.get_or_init(Default::default);
+    let mut dirs = dirs.lock().unwrap();
+    if let Some((_, d)) = dirs.iter().find(|(n, _)| n == name) {
+        return d;
+    }
+    let dir: &'static Path = Box::leak(scratch().join(name).into_boxed_path());
+    for i in 1..=3 {
+        test_support::png::write_rgba_png(&dir.join(format!("images/{i}.png")), 4, 4);
+    }
+    std::fs::create_dir_all(dir.join("sparse/0")).unwrap();
+    dirs.push((name.to_owned(), dir));
+    dir
+}

@@ -547,6 +547,105 @@ fn broken_transforms_and_frames_are_refused() {
     check_refusals(d, &cases);
 }
 
+/// A COLMAP capture `root/name`: three 8x6 photos `1.png` ... `3.png`, a pinhole camera and a
+/// few points, binary or text; `edit` changes the model before it is written.
+fn colmap_capture(
+    root: &Path,
+    name: &str,
+    binary: bool,
+    edit: impl FnOnce(&mut scene::ColmapModel),
+) {
+    use scene::{CameraModel, ColmapCamera, ColmapImage, ColmapPoint};
+    let dir = root.join(name);
+    std::fs::create_dir_all(dir.join("sparse/0")).unwrap();
+    std::fs::create_dir_all(dir.join("images")).unwrap();
+    let mut m = scene::ColmapModel::default();
+    let params = vec![8.0, 4.0, 3.0];
+    let camera = ColmapCamera {
+        model: CameraModel::SimplePinhole,
+        width: 8,
+        height: 6,
+        params,
+    };
+    m.cameras.insert(1, camera);
+    for i in 0..3u32 {
+        let name = format!("{}.png", i + 1);
+        std::fs::write(dir.join("images").join(&name), rgb_png(8, 6)).unwrap();
+        let (qvec, tvec) = ([1.0, 0.0, 0.0, 0.0], [0.2 * i as f64, 0.0, 3.0]);
+        m.images.push(ColmapImage {
+            id: i + 1,
+            qvec,
+            tvec,
+            camera_id: 1,
+            name,
+        });
+    }
+    for i in 0..5 {
+        let xyz = [0.1 * i as f64, 0.05, -0.1];
+        m.points.push(ColmapPoint {
+            xyz,
+            rgb: [9; 3],
+            error: 0.3,
+            track_length: 2,
+        });
+    }
+    edit(&mut m);
+    m.write(&dir.join("sparse/0"), binary).unwrap();
+}
+
+#[test]
+fn broken_colmap_captures_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let keep = |_: &mut scene::ColmapModel| {};
+    // A valid capture trains (so the refusals below are the edits').
+    colmap_capture(d, "good", true, keep);
+    let mut args = vec!["train", "good", "--out", "good/out"];
+    args.extend_from_slice(TINY_FAST);
+    ok(nerf(d, &args), "a valid COLMAP capture");
+    std::fs::remove_dir_all(d.join("good/out")).unwrap();
+
+    colmap_capture(d, "cut", true, keep);
+    let cams = d.join("cut/sparse/0/cameras.bin");
+    let bytes = std::fs::read(&cams).unwrap();
+    std::fs::write(&cams, &bytes[..bytes.len() - 5]).unwrap();
+    colmap_capture(d, "nophoto", true, keep);
+    std::fs::remove_file(d.join("nophoto/images/2.png")).unwrap();
+    colmap_capture(d, "fov", false, keep);
+    let cams = d.join("fov/sparse/0/cameras.txt");
+    let t = std::fs::read_to_string(&cams)
+        .unwrap()
+        .replace("SIMPLE_PINHOLE 8 6 8.0 4.0 3.0", "FOV 8 6 8 8 4 3 0.1");
+    std::fs::write(&cams, t).unwrap();
+    colmap_capture(d, "scale", true, keep);
+    std::fs::write(d.join("scale/images/1.png"), rgb_png(8, 3)).unwrap();
+    std::fs::write(d.join("scale/images/2.png"), rgb_png(8, 3)).unwrap();
+    std::fs::write(d.join("scale/images/3.png"), rgb_png(8, 3)).unwrap();
+    colmap_capture(d, "sizes", true, keep);
+    std::fs::write(d.join("sizes/images/3.png"), rgb_png(4, 3)).unwrap();
+    colmap_capture(d, "nopoints", true, |m| m.points.clear());
+    colmap_capture(d, "nocam", true, |m| m.images[1].camera_id = 7);
+    colmap_capture(d, "quat", false, |m| m.images[0].qvec = [0.0; 4]);
+    colmap_capture(d, "nan", false, keep);
+    let images = d.join("nan/sparse/0/images.txt");
+    let t = std::fs::read_to_string(&images)
+        .unwrap()
+        .replacen(" 3.0 1 1.png", " NaN 1 1.png", 1);
+    std::fs::write(&images, t).unwrap();
+    let cases = [
+        train_case("cut", "cameras.bin", "truncated"),
+        train_case("nophoto", "2.png", "does not exist"),
+        train_case("fov", "cameras.txt", "FOV is not supported"),
+        train_case("scale", "1.png", "not one scale"),
+        train_case("sizes", "3.png", "one size"),
+        train_case("nopoints", "points3D.bin", "no points"),
+        train_case("nocam", "images.bin", "uses camera 7"),
+        train_case("quat", "images.txt", "not a rotation"),
+        train_case("nan", "images.txt", "TZ is NaN"),
+    ];
+    check_refusals(d, &cases);
+}
+
 // ---------------------------------------------------------------------------------------
 // The project's decision on valid pictures in other pixel formats: they are CONVERTED, not
 // refused, with one `note:` line on stderr that names the file and says what was done

@@ -81,3 +81,38 @@ fn image_regressions_do_not_panic() {
         }
     }
 }
+
+/// The COLMAP targets' inputs: two `u16` lengths, then cameras, images and points3D (as
+/// `fuzz/fuzz_targets/common.rs` frames them), written beside three 4x4 photos and loaded.
+#[test]
+fn colmap_regressions_do_not_panic() {
+    for (target, ext) in [("colmap_bin", "bin"), ("colmap_text", "txt")] {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        for i in 1..=3 {
+            write_rgba_png(&d.join(format!("images/{i}.png")), 4, 4);
+        }
+        let sparse = d.join("sparse/0");
+        std::fs::create_dir_all(&sparse).unwrap();
+        for input in inputs(target) {
+            let data = std::fs::read(&input).unwrap();
+            if data.len() < 4 {
+                continue;
+            }
+            let a = u16::from_le_bytes([data[0], data[1]]) as usize;
+            let b = u16::from_le_bytes([data[2], data[3]]) as usize;
+            let rest = &data[4..];
+            if rest.len() < a + b {
+                continue;
+            }
+            for (name, bytes) in [
+                ("cameras", &rest[..a]),
+                ("images", &rest[a..a + b]),
+                ("points3D", &rest[a + b..]),
+            ] {
+                std::fs::write(sparse.join(format!("{name}.{ext}")), bytes).unwrap();
+            }
+            let _ = scene::load_colmap(d, &scene::LoadOptions::default());
+        }
+    }
+}

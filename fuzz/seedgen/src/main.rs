@@ -17,6 +17,8 @@ fn main() {
     blender_seeds(&out.join("blender_json"));
     ngp_seeds(&out.join("ngp_json"));
     image_seeds(&out.join("image"));
+    colmap_seeds(&out.join("colmap_bin"), true);
+    colmap_seeds(&out.join("colmap_text"), false);
     println!("seeds written under {}", out.display());
 }
 
@@ -157,4 +159,56 @@ fn image_seeds(dir: &Path) {
         "palette.png",
         &palette_png(w, h, &colours, |x, y| ((x + y) % 4) as u8),
     );
+}
+
+/// Valid COLMAP models of the fuzz targets' capture (three 4x4 photos `1.png` ... `3.png`),
+/// framed as the targets read them: `u16` lengths of cameras and images, then the three files.
+fn colmap_seeds(dir: &Path, binary: bool) {
+    use scene::{CameraModel, ColmapCamera, ColmapImage, ColmapModel, ColmapPoint};
+    let models = [
+        (CameraModel::SimplePinhole, vec![4.0, 2.0, 2.0]),
+        (CameraModel::Opencv, vec![4.0, 4.2, 2.0, 2.0, 0.01, 0.0, 0.001, 0.0]),
+    ];
+    for (name, (model, params)) in ["pinhole", "opencv"].iter().zip(models) {
+        let mut m = ColmapModel::default();
+        m.cameras.insert(
+            1,
+            ColmapCamera {
+                model,
+                width: 4,
+                height: 4,
+                params,
+            },
+        );
+        for i in 0..3u32 {
+            m.images.push(ColmapImage {
+                id: i + 1,
+                qvec: [1.0, 0.0, 0.0, 0.0],
+                tvec: [0.1 * i as f64, 0.0, 3.0],
+                camera_id: 1,
+                name: format!("{}.png", i + 1),
+            });
+        }
+        for i in 0..4 {
+            m.points.push(ColmapPoint {
+                xyz: [0.1 * i as f64, -0.1, 0.2],
+                rgb: [10, 20, 30],
+                error: 0.5,
+                track_length: 2,
+            });
+        }
+        let tmp = std::env::temp_dir().join(format!("seedgen-colmap-{}", std::process::id()));
+        std::fs::create_dir_all(&tmp).unwrap();
+        m.write(&tmp, binary).unwrap();
+        let ext = if binary { "bin" } else { "txt" };
+        let read = |f: &str| std::fs::read(tmp.join(format!("{f}.{ext}"))).unwrap();
+        let (c, i, p) = (read("cameras"), read("images"), read("points3D"));
+        let mut framed = (c.len() as u16).to_le_bytes().to_vec();
+        framed.extend((i.len() as u16).to_le_bytes());
+        framed.extend(c);
+        framed.extend(i);
+        framed.extend(p);
+        write(dir, &format!("{name}.{ext}"), &framed);
+        std::fs::remove_dir_all(&tmp).unwrap();
+    }
 }
