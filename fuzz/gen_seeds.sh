@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Writes the seed corpora under fuzz/corpus/<target> (ignored by git):
-#   npz, blender_json, ngp_json, image  by the seedgen program (fuzz/seedgen),
+#   npz, blender_json, ngp_json, image, colmap_bin, colmap_text  by the seedgen program,
 #   checkpoint                          real checkpoints of both presets, trained for a few
 #                                       steps on the built-in scene by the `nerf` binary.
 # Usage: fuzz/gen_seeds.sh [NERF_BINARY]   (default: builds it with `cargo build -p nerf-cli`)
