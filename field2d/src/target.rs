@@ -141,6 +141,7 @@ impl Target {
     /// let decoded = DecodedImage {
     ///     image: DynamicImage::ImageRgb8(RgbImage::new(2, 2)),
     ///     format: PixelFormat { color: ColorType::Rgb8, palette: false },
+    ///     exif_orientation: None,
     /// };
     /// // Not a palette PNG: as from_dynamic.
     /// let (_, conv) = field2d::Target::from_decoded(&decoded)?;
@@ -354,6 +355,7 @@ mod tests {
                 color: ColorType::Rgb8,
                 palette,
             },
+            exif_orientation: None,
         };
         let (_, conv) = Target::from_decoded(&decoded(true)).unwrap();
         let conv = conv.unwrap();

@@ -94,6 +94,9 @@ pub struct DecodedImage {
     pub image: DynamicImage,
     /// The pixel format the file stored.
     pub format: PixelFormat,
+    /// The EXIF orientation tag (2 to 8) when the file has one other than 1 ("as stored").
+    /// The pixels are NOT turned by it: see [`decode_image_bytes`].
+    pub exif_orientation: Option<u8>,
 }
 
 /// Decodes the bytes of a PNG or JPEG file (the format is told by the content, not a name).
@@ -119,9 +122,19 @@ pub struct DecodedImage {
 /// Errors: [`DecodeError::Format`] (empty, neither PNG nor JPEG, a zero side),
 /// [`DecodeError::TooLarge`], [`DecodeError::Image`] (truncated or corrupt data, an
 /// unsupported bit depth).
+///
+/// An EXIF orientation tag is reported ([`DecodedImage::exif_orientation`]) but not applied:
+/// the poses of a capture (COLMAP, instant-ngp's `colmap2nerf.py`) were solved on the pixels
+/// as stored, so turning them would no longer match their cameras.
 pub fn decode_image_bytes(bytes: &[u8]) -> Result<DecodedImage, DecodeError> {
-    let (decoder, _, _) = open_decoder(bytes)?;
+    let (mut decoder, _, _) = open_decoder(bytes)?;
     let color = decoder.color_type();
+    // A broken EXIF block is no reason to refuse pixels that decode: it counts as no tag.
+    let exif_orientation = decoder
+        .orientation()
+        .ok()
+        .map(|o| o.to_exif())
+        .filter(|&o| o != 1);
     let image = DynamicImage::from_decoder(decoder)?;
     Ok(DecodedImage {
         image,
@@ -129,6 +142,7 @@ pub fn decode_image_bytes(bytes: &[u8]) -> Result<DecodedImage, DecodeError> {
             color,
             palette: png_ihdr(bytes).is_some_and(|h| h.color_type == 3),
         },
+        exif_orientation,
     })
 }
 

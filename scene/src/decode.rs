@@ -19,6 +19,9 @@ pub struct DecodedImage {
     /// The stored pixel format (after palette expansion: a palette PNG is `Rgb8` or `Rgba8`,
     /// with `palette` set).
     pub format: PixelFormat,
+    /// The file's EXIF orientation tag when it is not 1, left unapplied (the poses were solved
+    /// on the stored pixels: [`formats::decode_image_bytes`]).
+    pub exif_orientation: Option<u8>,
 }
 
 impl DecodedImage {
@@ -26,10 +29,16 @@ impl DecodedImage {
     /// an 8-bit RGB file (taken as it is), e.g.
     /// `converted 16-bit grayscale+alpha to RGB (samples / 65535, gray copied to R, G and B,
     /// alpha composited on black)`.
+    ///
+    /// An EXIF orientation tag other than 1 is said too: `EXIF orientation 6 not applied (the
+    /// poses refer to the pixels as stored)`.
     pub fn conversion(&self, background: Background) -> Option<String> {
+        let exif = self.exif_orientation.map(|o| {
+            format!("EXIF orientation {o} not applied (the poses refer to the pixels as stored)")
+        });
         let f = &self.format;
         if f.is_rgb8() {
-            return None;
+            return exif;
         }
         let bits = f.bits_per_channel();
         let layout = f.layout();
@@ -52,7 +61,11 @@ impl DecodedImage {
         } else {
             format!("{bits}-bit {layout}")
         };
-        Some(format!("converted {stored} to RGB ({})", what.join(", ")))
+        let converted = format!("converted {stored} to RGB ({})", what.join(", "));
+        Some(match exif {
+            Some(e) => format!("{converted}; {e}"),
+            None => converted,
+        })
     }
 }
 
@@ -81,6 +94,7 @@ pub fn decode_image_bytes(bytes: &[u8], path: &Path) -> Result<DecodedImage> {
     Ok(DecodedImage {
         rgba: decoded.image.into_rgba32f(),
         format: decoded.format,
+        exif_orientation: decoded.exif_orientation,
     })
 }
 

@@ -394,3 +394,58 @@ fn the_real_capture_loads_at_its_photo_scale() {
         );
     }
 }
+
+/// A `w x h` JPEG whose EXIF block says orientation `o` (an APP1 segment after SOI: a
+/// little-endian TIFF header and one IFD entry, tag 0x0112, SHORT, `o`).
+fn jpeg_with_orientation(w: u32, h: u32, o: u16) -> Vec<u8> {
+    let mut plain = Vec::new();
+    image::RgbImage::from_fn(w, h, |x, _| image::Rgb([(x * 20) as u8, 90, 160]))
+        .write_to(
+            &mut std::io::Cursor::new(&mut plain),
+            image::ImageFormat::Jpeg,
+        )
+        .unwrap();
+    let mut tiff = b"II*\0".to_vec();
+    tiff.extend(8u32.to_le_bytes());
+    tiff.extend(1u16.to_le_bytes());
+    tiff.extend(0x0112u16.to_le_bytes());
+    tiff.extend(3u16.to_le_bytes());
+    tiff.extend(1u32.to_le_bytes());
+    tiff.extend((o as u32).to_le_bytes());
+    tiff.extend(0u32.to_le_bytes());
+    let mut app1 = b"Exif\0\0".to_vec();
+    app1.extend(tiff);
+    let mut out = plain[..2].to_vec();
+    out.extend([0xFF, 0xE1]);
+    out.extend(((app1.len() + 2) as u16).to_be_bytes());
+    out.extend(app1);
+    out.extend(&plain[2..]);
+    out
+}
+
+#[test]
+fn exif_orientation_is_left_unapplied_with_a_note() {
+    let bytes = jpeg_with_orientation(8, 6, 6);
+    let d = scene::decode_image_bytes(&bytes, Path::new("r.jpg")).unwrap();
+    assert_eq!(d.exif_orientation, Some(6));
+    // Stored 8 wide, 6 high: not turned to 6 x 8.
+    assert_eq!(d.rgba.dimensions(), (8, 6));
+    let note = d.conversion(scene::Background::Black).unwrap();
+    assert!(note.contains("EXIF orientation 6 not applied"), "{note}");
+    let plain = scene::decode_image_bytes(&jpeg_with_orientation(8, 6, 1), Path::new("p.jpg"));
+    assert_eq!(plain.unwrap().exif_orientation, None);
+
+    // In a capture, the note names the photo.
+    let model = synthetic(8, 6);
+    let dir = tempfile::tempdir().unwrap();
+    write_capture(dir.path(), &model, true, 8, 6);
+    std::fs::write(dir.path().join("images/2.png"), &bytes).unwrap();
+    let d = load(dir.path(), &LoadOptions::default()).unwrap();
+    assert!(
+        d.notes
+            .iter()
+            .any(|n| n.contains("2.png") && n.contains("EXIF orientation 6")),
+        "{:?}",
+        d.notes
+    );
+}

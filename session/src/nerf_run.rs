@@ -732,7 +732,7 @@ fn evaluate(
     let stacked = stack_vertically(&strips);
     formats::save_png(dir.join(format!("step_{step:06}.png")), &stacked)?;
     let of = if stride > 1 {
-        format!(", every {stride}th pixel: {pixels} of {}", n * per_view)
+        format!(", 1 pixel in {stride}: {pixels} of {}", n * per_view)
     } else {
         String::new()
     };

@@ -196,3 +196,48 @@ fn lego_learns_within_a_small_budget_with_the_fast_preset() {
         "PSNR {psnr} vs constant {baseline}"
     );
 }
+
+#[test]
+fn the_real_colmap_capture_learns_with_the_fast_preset() {
+    let Some(dir) = tests::data_file(
+        "the_real_colmap_capture_learns_with_the_fast_preset",
+        "colmap/tumbler/sparse/0/cameras.bin",
+    ) else {
+        return;
+    };
+    let dir = dir.parent().unwrap().parent().unwrap().parent().unwrap();
+    // 240 x 180: half the photos' size, to keep the test's budget small.
+    let options = scene::LoadOptions {
+        downscale: 2,
+        ..scene::LoadOptions::default()
+    };
+    let data = scene::load(dir, &options).unwrap();
+    let val = data.val.as_ref().unwrap();
+    assert_eq!((val.len(), val.width(), val.height()), (10, 240, 180));
+    let config = nerf::fast::FastConfig::for_dataset(&data).unwrap();
+    let mut t = nerf::fast::FastTrainer::new(config, &data.train).unwrap();
+    let steps = 300;
+    for _ in 0..steps {
+        t.step().unwrap();
+    }
+    let grid = t.render_grid().unwrap();
+    let views = 3;
+    let mut psnr = 0.0;
+    for i in 0..views {
+        let rays = val.image_rays(i).unwrap();
+        let r = nerf::fast::render_rays_fast(t.field(), &grid, t.config(), &rays, &mut |_, _| {})
+            .unwrap();
+        psnr += metrics::psnr(&r.rgb, val.image(i)).unwrap() / views as f64;
+    }
+    let baseline = constant_baseline_psnr(val, views);
+    let mut err = std::io::stderr();
+    let _ = std::io::Write::write_fmt(
+        &mut err,
+        format_args!(
+            "tumbler (COLMAP), fast preset after {steps} steps: val PSNR {psnr:.2} dB over \
+             {views} views (constant colour {baseline:.2})\n"
+        ),
+    );
+    // Measured (AMD EPYC, AVX2): 22.03 dB against 15.98 for the best constant colour.
+    assert!(psnr > baseline + 4.5, "PSNR {psnr} vs constant {baseline}");
+}
