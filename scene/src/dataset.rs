@@ -324,6 +324,35 @@ impl Split {
     }
 }
 
+/// The split of views `idx` of a capture: their decoded images (RGB and, for a file with
+/// alpha, each pixel's transparency; in `idx` order), poses and cameras (indexed like the
+/// capture's views). A camera whose border cannot be undistorted is [`Error::Distortion`]
+/// naming `cameras_file`.
+pub(crate) fn capture_split(
+    idx: &[usize],
+    poses: &[Pose],
+    cameras: &[ViewCamera],
+    images: Vec<(Vec<f32>, Option<Vec<f32>>)>,
+    cameras_file: &std::path::Path,
+) -> Result<Split> {
+    let (rgb, transparency): (Vec<_>, Vec<_>) = images.into_iter().unzip();
+    let k = cameras[idx[0]].intrinsics;
+    let split = Split::new(k, idx.iter().map(|&i| poses[i]).collect(), rgb.concat())?;
+    let split = match crate::image_ops::split_transparency_of(transparency, k.num_pixels()) {
+        Some(t) => split.with_transparency(t)?,
+        None => split,
+    };
+    split
+        .with_view_cameras(idx.iter().map(|&i| cameras[i]).collect())
+        .map_err(|e| match e {
+            Error::Camera(source) => Error::Distortion {
+                path: cameras_file.to_path_buf(),
+                source,
+            },
+            e => e,
+        })
+}
+
 /// Checks that every border pixel centre of a `k`-sized image can be undistorted (the radius,
 /// and so the risk of a fold, is largest there).
 fn check_border(k: &Intrinsics, distortion: &Distortion) -> Result<()> {

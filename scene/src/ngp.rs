@@ -9,10 +9,10 @@ use camera::{Aabb, Distortion, Intrinsics, Pose};
 use rayon::prelude::*;
 use serde_json::{Map, Value};
 
-use crate::dataset::{Dataset, Split, ViewCamera};
+use crate::dataset::{capture_split, Dataset, Split, ViewCamera};
 use crate::decode::{conversion_notes, decode_image, image_dimensions};
 use crate::error::{Error, Result};
-use crate::image_ops::{rgb_and_transparency, split_transparency_of};
+use crate::image_ops::rgb_and_transparency;
 use crate::options::LoadOptions;
 
 /// The near bound is at least this fraction of the far bound (when a camera sits inside the
@@ -345,27 +345,12 @@ pub(crate) fn load_frames(json: &Path, options: &LoadOptions) -> Result<FrameSet
             // The first bad frame in file order is the error, whichever thread met it first.
             .collect::<Result<Vec<_>>>()?;
         let (images, conversions): (Vec<_>, Vec<_>) = images.into_iter().unzip();
-        let (images, transparency): (Vec<_>, Vec<_>) = images.into_iter().unzip();
         let frames: Vec<_> = files.into_iter().zip(conversions).collect();
         notes
             .lock()
             .expect("not poisoned")
             .extend(conversion_notes(json, &frames));
-        let k = cameras[idx[0]].intrinsics;
-        let split = Split::new(k, idx.iter().map(|&i| poses[i]).collect(), images.concat())?;
-        let split = match split_transparency_of(transparency, k.num_pixels()) {
-            Some(t) => split.with_transparency(t)?,
-            None => split,
-        };
-        split
-            .with_view_cameras(idx.iter().map(|&i| cameras[i]).collect())
-            .map_err(|e| match e {
-                Error::Camera(source) => Error::Distortion {
-                    path: json.to_path_buf(),
-                    source,
-                },
-                e => e,
-            })
+        capture_split(idx, &poses, &cameras, images, json)
     };
     let train = load_split(&train_idx)?;
     let val = if val_idx.is_empty() {

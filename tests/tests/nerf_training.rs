@@ -31,6 +31,20 @@ fn constant_baseline_psnr(split: &scene::Split, views: usize) -> f64 {
     metrics::psnr(&pred, imgs).unwrap()
 }
 
+/// The mean PSNR of the first `views` views of `val` rendered by a fast trainer's model
+/// through its render grid (as `nerf render` does).
+fn fast_val_psnr(t: &nerf::fast::FastTrainer, val: &scene::Split, views: usize) -> f64 {
+    let grid = t.render_grid().unwrap();
+    let mut psnr = 0.0;
+    for i in 0..views {
+        let rays = val.image_rays(i).unwrap();
+        let r = nerf::fast::render_rays_fast(t.field(), &grid, t.config(), &rays, &mut |_, _| {})
+            .unwrap();
+        psnr += metrics::psnr(&r.rgb, val.image(i)).unwrap() / views as f64;
+    }
+    psnr
+}
+
 #[test]
 fn the_built_in_scene_is_learnt_with_its_exact_depth() {
     let built = scene::procedural_scene(&scene::ProceduralOptions::default()).unwrap();
@@ -179,15 +193,8 @@ fn lego_learns_within_a_small_budget_with_the_fast_preset() {
     for _ in 0..steps {
         last = t.step().unwrap().psnr;
     }
-    let grid = t.render_grid().unwrap();
     let views = 2;
-    let mut psnr = 0.0;
-    for i in 0..views {
-        let rays = val.image_rays(i).unwrap();
-        let r = nerf::fast::render_rays_fast(t.field(), &grid, t.config(), &rays, &mut |_, _| {})
-            .unwrap();
-        psnr += metrics::psnr(&r.rgb, val.image(i)).unwrap() / views as f64;
-    }
+    let psnr = fast_val_psnr(&t, val, views);
     let baseline = constant_baseline_psnr(val, views);
     println!("lego, fast preset after {steps} steps: val PSNR {psnr:.2} dB over {views} views (constant colour {baseline:.2}), batch PSNR {last:.2}");
     // Measured: about 21.7 dB over the 10 views after 153 steps (15 s) in a release build.
@@ -220,15 +227,8 @@ fn the_real_colmap_capture_learns_with_the_fast_preset() {
     for _ in 0..steps {
         t.step().unwrap();
     }
-    let grid = t.render_grid().unwrap();
     let views = 3;
-    let mut psnr = 0.0;
-    for i in 0..views {
-        let rays = val.image_rays(i).unwrap();
-        let r = nerf::fast::render_rays_fast(t.field(), &grid, t.config(), &rays, &mut |_, _| {})
-            .unwrap();
-        psnr += metrics::psnr(&r.rgb, val.image(i)).unwrap() / views as f64;
-    }
+    let psnr = fast_val_psnr(&t, val, views);
     let baseline = constant_baseline_psnr(val, views);
     let mut err = std::io::stderr();
     let _ = std::io::Write::write_fmt(

@@ -5,33 +5,14 @@ use camera::{Intrinsics, Pose};
 use proptest::prelude::*;
 
 /// A rotation matrix (row-major, f64) from a random unit quaternion `(w, x, y, z)`:
-/// four coordinates in [-1, 1], rejected when the norm is below 0.1, then normalised.
+/// four coordinates in [-1, 1], rejected when the norm is below 0.1, then normalised
+/// ([`camera::rotation_from_quaternion`]).
 pub fn rotation() -> impl Strategy<Value = [[f64; 3]; 3]> {
     [-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0]
         .prop_filter("quaternion too short to normalise", |q| {
             q.iter().map(|x| x * x).sum::<f64>() > 0.01
         })
-        .prop_map(|q| {
-            let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
-            let [w, x, y, z] = q.map(|c| c / n);
-            [
-                [
-                    1.0 - 2.0 * (y * y + z * z),
-                    2.0 * (x * y - w * z),
-                    2.0 * (x * z + w * y),
-                ],
-                [
-                    2.0 * (x * y + w * z),
-                    1.0 - 2.0 * (x * x + z * z),
-                    2.0 * (y * z - w * x),
-                ],
-                [
-                    2.0 * (x * z - w * y),
-                    2.0 * (y * z + w * x),
-                    1.0 - 2.0 * (x * x + y * y),
-                ],
-            ]
-        })
+        .prop_map(|q| camera::rotation_from_quaternion(q).expect("norm > 0.1"))
 }
 
 /// A point with coordinates in [-10, 10].

@@ -29,10 +29,10 @@ pub use model::{
     parse_points_txt, CameraModel, ColmapCamera, ColmapImage, ColmapModel, ColmapPoint, ModelFiles,
 };
 
-use crate::dataset::{Dataset, Split, ViewCamera};
+use crate::dataset::{capture_split, Dataset, Split, ViewCamera};
 use crate::decode::{conversion_notes, decode_image, image_dimensions};
 use crate::error::{Error, Result};
-use crate::image_ops::{rgb_and_transparency, split_transparency_of};
+use crate::image_ops::rgb_and_transparency;
 use crate::ngp::{holdout_split, NEAR_FLOOR_FRACTION};
 use crate::options::LoadOptions;
 
@@ -83,12 +83,7 @@ pub fn load_colmap(dir: impl AsRef<Path>, options: &LoadOptions) -> Result<Datas
     if factor == 0 {
         return Err(Error::InvalidDownscale(factor));
     }
-    let model_dir = colmap_model_dir(dir).ok_or_else(|| Error::UnknownLayout {
-        path: dir.to_path_buf(),
-        reason: "holds no COLMAP model (sparse/0/cameras.bin or .txt)".into(),
-    })?;
-    let files = ModelFiles::find(&model_dir).expect("colmap_model_dir found it");
-    let model = ColmapModel::read(&files)?;
+    let (files, model) = read_model(dir)?;
     let (folder, area) = image_folder(dir, factor);
     let mut images = model.images.clone();
     if images.is_empty() {
@@ -238,27 +233,12 @@ pub fn load_colmap(dir: impl AsRef<Path>, options: &LoadOptions) -> Result<Datas
             .into_iter()
             .collect::<Result<Vec<_>>>()?;
         let (pixels, conv): (Vec<_>, Vec<_>) = loaded.into_iter().unzip();
-        let (rgb, alpha): (Vec<_>, Vec<_>) = pixels.into_iter().unzip();
         let frames: Vec<_> = idx.iter().map(|&i| photos[i].clone()).zip(conv).collect();
         notes
             .lock()
             .expect("not poisoned")
             .extend(conversion_notes(&files.images, &frames));
-        let k = cameras[idx[0]].intrinsics;
-        let split = Split::new(k, idx.iter().map(|&i| poses[i]).collect(), rgb.concat())?;
-        let split = match split_transparency_of(alpha, k.num_pixels()) {
-            Some(t) => split.with_transparency(t)?,
-            None => split,
-        };
-        split
-            .with_view_cameras(idx.iter().map(|&i| cameras[i]).collect())
-            .map_err(|e| match e {
-                Error::Camera(source) => Error::Distortion {
-                    path: files.cameras.clone(),
-                    source,
-                },
-                e => e,
-            })
+        capture_split(idx, &poses, &cameras, pixels, &files.cameras)
     };
     let train = load_split(&train_idx)?;
     let val = if val_idx.is_empty() {
@@ -290,12 +270,7 @@ pub fn load_colmap(dir: impl AsRef<Path>, options: &LoadOptions) -> Result<Datas
 ///
 /// Errors: as [`load_colmap`] for the model and the first photo.
 pub fn colmap_photo_size(dir: &Path, downscale: u32) -> Result<PhotoSize> {
-    let model_dir = colmap_model_dir(dir).ok_or_else(|| Error::UnknownLayout {
-        path: dir.to_path_buf(),
-        reason: "holds no COLMAP model (sparse/0/cameras.bin or .txt)".into(),
-    })?;
-    let files = ModelFiles::find(&model_dir).expect("colmap_model_dir found it");
-    let model = ColmapModel::read(&files)?;
+    let (files, model) = read_model(dir)?;
     let first = model
         .images
         .iter()
@@ -307,6 +282,17 @@ pub fn colmap_photo_size(dir: &Path, downscale: u32) -> Result<PhotoSize> {
     let (folder, _) = image_folder(dir, downscale.max(1));
     let (width, height) = image_dimensions(&folder.join(&first.name))?;
     Ok(PhotoSize { width, height })
+}
+
+/// The model files of the capture at `dir` and the model they hold.
+fn read_model(dir: &Path) -> Result<(ModelFiles, ColmapModel)> {
+    let model_dir = colmap_model_dir(dir).ok_or_else(|| Error::UnknownLayout {
+        path: dir.to_path_buf(),
+        reason: "holds no COLMAP model (sparse/0/cameras.bin or .txt)".into(),
+    })?;
+    let files = ModelFiles::find(&model_dir).expect("colmap_model_dir found it");
+    let model = ColmapModel::read(&files)?;
+    Ok((files, model))
 }
 
 /// The photo folder for `factor` and the area downscale still to apply: `images_N/` as it is
