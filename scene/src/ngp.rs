@@ -36,6 +36,42 @@ pub fn holdout_split(n: usize, every: usize) -> (Vec<usize>, Vec<usize>) {
     (0..n).partition(|&i| every == 0 || i % every != 0)
 }
 
+/// The (train, val) indices of `n` frames: every `options.holdout_every`-th held out
+/// ([`holdout_split`]), then at most `options.max_frames` of each. An empty train split is
+/// [`Error::EmptySplit`] naming `path`.
+pub(crate) fn split_indices(
+    n: usize,
+    options: &LoadOptions,
+    path: &Path,
+) -> Result<(Vec<usize>, Vec<usize>)> {
+    let (train, val) = holdout_split(n, options.holdout_every);
+    let take = options.max_frames.unwrap_or(usize::MAX);
+    let train: Vec<usize> = train.into_iter().take(take).collect();
+    let val: Vec<usize> = val.into_iter().take(take).collect();
+    if train.is_empty() {
+        return Err(Error::EmptySplit {
+            path: path.to_path_buf(),
+            split: format!(
+                "train (all {n} frames held out for val by holdout_every = {}, or max_frames = 0)",
+                options.holdout_every
+            ),
+        });
+    }
+    Ok((train, val))
+}
+
+/// `(near, far)` for cameras at `centres` around the scene box `aabb`: `far` the largest
+/// distance from a centre to a box corner, `near` the smallest distance from a centre to the
+/// box but at least [`NEAR_FLOOR_FRACTION`] `* far` (a camera inside the box is at 0).
+pub(crate) fn box_bounds(aabb: &Aabb, centres: impl Iterator<Item = [f32; 3]>) -> (f32, f32) {
+    let (mut near, mut far) = (f32::INFINITY, 0.0f32);
+    for c in centres {
+        far = far.max(aabb.farthest_distance(c));
+        near = near.min(aabb.distance_to(c));
+    }
+    (near.max(NEAR_FLOOR_FRACTION * far), far)
+}
+
 /// instant-ngp's default `scale`: it maps a transforms.json world point `x` to
 /// `0.33 x + 0.5`, so that its unit cube `[0, 1]^3` is `[-0.5 / 0.33, 0.5 / 0.33]^3`
 /// (about `[-1.515, 1.515]^3`) in the file's units.
@@ -161,13 +197,7 @@ pub fn load_ngp(path: impl AsRef<Path>, options: &LoadOptions) -> Result<Dataset
     };
     let set = load_frames(&json, options)?;
     let aabb = set.aabb;
-    let mut far = 0.0f32;
-    let mut near = f32::INFINITY;
-    for c in &set.centers {
-        far = far.max(aabb.farthest_distance(*c));
-        near = near.min(aabb.distance_to(*c));
-    }
-    let near = near.max(NEAR_FLOOR_FRACTION * far);
+    let (near, far) = box_bounds(&aabb, set.centers.iter().copied());
     Ok(Dataset {
         train: set.train,
         val: set.val,
@@ -269,20 +299,7 @@ pub(crate) fn load_frames(json: &Path, options: &LoadOptions) -> Result<FrameSet
     }
 
     let params = Params::resolve(json, top, &frames)?;
-    let (train_idx, val_idx) = holdout_split(frames.len(), options.holdout_every);
-    let take = options.max_frames.unwrap_or(usize::MAX);
-    let train_idx: Vec<usize> = train_idx.into_iter().take(take).collect();
-    let val_idx: Vec<usize> = val_idx.into_iter().take(take).collect();
-    if train_idx.is_empty() {
-        return Err(Error::EmptySplit {
-            path: json.to_path_buf(),
-            split: format!(
-                "train (all {} frames held out for val by holdout_every = {}, or max_frames = 0)",
-                frames.len(),
-                options.holdout_every
-            ),
-        });
-    }
+    let (train_idx, val_idx) = split_indices(frames.len(), options, json)?;
 
     let mut poses = Vec::with_capacity(frames.len());
     let mut paths = Vec::with_capacity(frames.len());

@@ -54,9 +54,7 @@ pub fn resolve_downscale(path: &Path, given: Option<u32>) -> Result<(u32, Option
     if let Some(f) = given {
         return Ok((f, None));
     }
-    if builtin(path)?.is_some() {
-        return Ok((1, None));
-    }
+    // The built-in scene's name is no path: capture_photo_size says None for it.
     let Some((w, h)) = scene::capture_photo_size(path)? else {
         return Ok((1, None));
     };

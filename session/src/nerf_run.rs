@@ -694,7 +694,11 @@ fn evaluate(
         }
         progress.doing(&format!("evaluating view {}/{n}", i + 1));
         let t1 = Instant::now();
-        let psnr = if stride == 1 || i < 1 {
+        let picked = strided(per_view, stride, i);
+        pixels += picked.len();
+        let truth = || gather(val.image(i), &picked);
+        // The first view whole, for the picture; the others only where they are scored.
+        let psnr = if stride == 1 || i == 0 {
             let v = views::eval_view(model, val, i)?;
             rendered += per_view;
             if i < 3 {
@@ -705,23 +709,17 @@ fn evaluate(
                 )?);
             }
             if stride == 1 {
-                pixels += per_view;
                 v.psnr
             } else {
-                let picked = strided(per_view, stride, i);
-                pixels += picked.len();
-                let got = gather(&v.image.rays.rgb, &picked);
-                metrics::psnr(&got, &gather(val.image(i), &picked))?
+                metrics::psnr(&gather(&v.image.rays.rgb, &picked), &truth())?
             }
         } else {
-            let picked = strided(per_view, stride, i);
             let rays = val.rays(i, &picked)?;
             let r = model
                 .render_rays(&rays, &mut |_, _| {})
                 .with_context(|| format!("rendering view {i}"))?;
             rendered += picked.len();
-            pixels += picked.len();
-            metrics::psnr(&r.rgb, &gather(val.image(i), &picked))?
+            metrics::psnr(&r.rgb, &truth())?
         };
         render_seconds += t1.elapsed().as_secs_f64();
         sum += psnr;

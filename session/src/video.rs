@@ -250,12 +250,12 @@ impl FramePath {
                 let source = format!("the test poses of {}", data.display());
                 (dataset.test_poses.clone(), None, None, source)
             }
-            PathSource::Default(frames) | PathSource::Kind(PathKind::Cameras, frames) => {
-                let (poses, words) = PathKind::Cameras.poses(dataset.train.poses(), frames)?;
-                (poses, None, None, words)
-            }
-            PathSource::Kind(PathKind::Orbit, frames) => {
-                let (poses, words) = PathKind::Orbit.poses(dataset.train.poses(), frames)?;
+            PathSource::Default(frames) | PathSource::Kind(_, frames) => {
+                let kind = match source {
+                    PathSource::Kind(kind, _) => kind,
+                    _ => PathKind::Cameras,
+                };
+                let (poses, words) = kind.poses(dataset.train.poses(), frames)?;
                 (poses, None, None, words)
             }
         };

@@ -33,7 +33,7 @@ use crate::dataset::{capture_split, Dataset, Split, ViewCamera};
 use crate::decode::{conversion_notes, decode_image, image_dimensions};
 use crate::error::{Error, Result};
 use crate::image_ops::rgb_and_transparency;
-use crate::ngp::{holdout_split, NEAR_FLOOR_FRACTION};
+use crate::ngp::{box_bounds, split_indices};
 use crate::options::LoadOptions;
 
 /// The fraction of the points' box added on each side for the scene box.
@@ -62,7 +62,7 @@ pub struct PhotoSize {
 /// ([`colmap_model_dir`]).
 ///
 /// - Images are taken in natural name order (`2.jpg` before `10.jpg`), the order a capture
-///   was taken in; every `options.holdout_every`-th goes to val ([`holdout_split`]).
+///   was taken in; every `options.holdout_every`-th goes to val ([`crate::holdout_split`]).
 /// - With `options.downscale = N > 1`, photos come from `images_N/` when that folder exists
 ///   (already downscaled by COLMAP's or nerfstudio's tools), else from `images/` averaged over
 ///   `N x N` blocks.
@@ -206,16 +206,7 @@ pub fn load_colmap(dir: impl AsRef<Path>, options: &LoadOptions) -> Result<Datas
         })
         .collect::<Result<Vec<_>>>()?;
     let aabb = frame.aabb;
-    let (train_idx, val_idx) = holdout_split(images.len(), options.holdout_every);
-    let take = options.max_frames.unwrap_or(usize::MAX);
-    let train_idx: Vec<usize> = train_idx.into_iter().take(take).collect();
-    let val_idx: Vec<usize> = val_idx.into_iter().take(take).collect();
-    if train_idx.is_empty() {
-        return Err(Error::EmptySplit {
-            path: files.images.clone(),
-            split: "train".into(),
-        });
-    }
+    let (train_idx, val_idx) = split_indices(images.len(), options, &files.images)?;
     let notes = std::sync::Mutex::new(notes);
     let load_split = |idx: &[usize]| -> Result<Split> {
         let loaded = idx
@@ -246,17 +237,13 @@ pub fn load_colmap(dir: impl AsRef<Path>, options: &LoadOptions) -> Result<Datas
     } else {
         Some(load_split(&val_idx)?)
     };
-    let (mut near, mut far) = (f32::INFINITY, 0.0f32);
-    for &i in train_idx.iter().chain(&val_idx) {
-        let c = poses[i].origin();
-        far = far.max(aabb.farthest_distance(c));
-        near = near.min(aabb.distance_to(c));
-    }
+    let centres = train_idx.iter().chain(&val_idx).map(|&i| poses[i].origin());
+    let (near, far) = box_bounds(&aabb, centres);
     Ok(Dataset {
         train,
         val,
         test_poses: Vec::new(),
-        near: near.max(NEAR_FLOOR_FRACTION * far),
+        near,
         far,
         background: options.background,
         aabb: Some(aabb),
