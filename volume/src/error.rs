@@ -46,6 +46,9 @@ pub enum Error {
         "grad_depth was given but the input has no sample distances t (depth was not rendered)"
     )]
     DepthWithoutT,
+    /// The distortion loss was asked of an input that carries no sample distances `t`.
+    #[error("the distortion loss needs the sample distances t, and the input has none")]
+    DistortionWithoutT,
     /// Packed rays: `ray_offsets` is empty (it needs `rays + 1` entries).
     #[error("ray_offsets must have rays + 1 >= 1 entries, got none")]
     NoOffsets,

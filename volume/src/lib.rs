@@ -12,6 +12,8 @@
 //! | expected depth | `D = sum_i w_i t_i` (not normalised; [`Rendered::normalized_depth`] gives `D / A`) | [`composite`] |
 //! | opacity | `A = sum_i w_i = 1 - T_N` | [`composite`] |
 //!
+//! | distortion loss (mip-NeRF 360) | `L = sum_{i,j} w_i w_j \|t_i - t_j\| + 1/3 sum_i w_i^2 delta_i` | [`distortion_packed`], [`distortion_packed_backward_into`] |
+//!
 //! [`composite_backward`] maps `dL/dC`, `dL/dD`, `dL/dA` to `dL/dsigma` and `dL/dc` in one
 //! pass per ray (its docs give the derivation). Shapes are row-major `f32` slices:
 //! sigmas, deltas, t `[rays, samples]`, rgbs `[rays, samples, 3]`, outputs rgb `[rays, 3]`,
@@ -86,6 +88,7 @@
 
 mod backward;
 mod composite;
+mod distortion;
 mod error;
 mod kernel;
 mod math;
@@ -96,6 +99,7 @@ mod weights;
 
 pub use backward::{composite_backward, composite_backward_into, CompositeGrads, InputGrads};
 pub use composite::{composite, composite_into, CompositeInput, Rendered};
+pub use distortion::{distortion_packed, distortion_packed_backward_into};
 pub use error::Error;
 pub use packed::{
     composite_packed, composite_packed_backward, composite_packed_backward_into,
