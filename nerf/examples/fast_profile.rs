@@ -4,7 +4,9 @@
 //! frame, with the validation PSNR.
 //!
 //! `cargo run --release -p nerf --example fast_profile -- DATA [SECONDS]` (default 60 s;
-//! `NERF_SIMD=avx2|scalar|...` forces a kernel path, as everywhere).
+//! `NERF_SIMD=avx2|scalar|...` forces a kernel path, as everywhere; `DOWNSCALE=N` loads DATA
+//! as `--downscale N` does, for real captures; `DISTORTION=X` sets
+//! [`FastConfig::distortion`], to compare weights).
 
 use std::time::Instant;
 
@@ -16,8 +18,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     let path = args.get(1).ok_or("usage: fast_profile DATA [SECONDS]")?;
     let budget: f64 = args.get(2).map(|s| s.parse()).transpose()?.unwrap_or(60.0);
-    let data = scene::load(path, &scene::LoadOptions::default())?;
-    let config = FastConfig::for_dataset(&data)?;
+    let env = |name: &str| std::env::var(name).ok();
+    let options = scene::LoadOptions {
+        downscale: env("DOWNSCALE")
+            .map(|v| v.parse())
+            .transpose()?
+            .unwrap_or(1),
+        ..scene::LoadOptions::default()
+    };
+    let data = scene::load(path, &options)?;
+    let mut config = FastConfig::for_dataset(&data)?;
+    if let Some(w) = env("DISTORTION") {
+        config.distortion = w.parse()?;
+    }
     let val = data.val.as_ref().ok_or("no validation views")?;
     println!(
         "{}; {} rayon threads; {path}",
@@ -58,12 +71,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         psnr += metrics::psnr(&r.rgb, val.image(v))?;
     }
     println!(
-        "\nrender: {} views of {}x{}, {:.3} s/frame (best {best:.3}), validation PSNR {:.2} dB",
+        "\nrender: {} views of {}x{}, {:.3} s/frame (best {best:.3}), validation PSNR {:.2} dB; \
+         grids {:.1} % (training) and {:.1} % (render) occupied",
         val.len(),
         val.width(),
         val.height(),
         stages.total() / val.len() as f64,
-        psnr / val.len() as f64
+        psnr / val.len() as f64,
+        100.0 * trainer.occupancy().occupied_fraction(),
+        100.0 * grid.occupied_fraction()
     );
     print!("{}", stages.table());
     Ok(())

@@ -4,11 +4,13 @@
 //!
 //! `cargo run --release -p nerf --example fast_render -- RUN_DIR DATA` (the environment
 //! variables `MARGIN` and `DILATION` override the config's `render_grid_margin` and
-//! `render_grid_dilation` for the rebuilt grid, to compare choices).
+//! `render_grid_dilation` for the rebuilt grid, to compare choices; `DOWNSCALE` loads DATA at
+//! that factor, as `--downscale` does, for real captures trained below full size). The
+//! per-stage times of the last grid's frames follow the table.
 
 use std::time::Instant;
 
-use nerf::fast::{checkpoint, render_occupancy, render_rays_fast};
+use nerf::fast::{checkpoint, render_occupancy, render_rays_fast_timed, StageTimes};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     nerf::keep_freed_memory();
@@ -18,7 +20,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         _ => return Err("usage: fast_render RUN_DIR DATA".into()),
     };
     let l = checkpoint::load(run)?;
-    let data = scene::load(data, &scene::LoadOptions::default())?;
+    let downscale = match std::env::var("DOWNSCALE") {
+        Ok(v) => v.parse()?,
+        Err(_) => 1,
+    };
+    let options = scene::LoadOptions {
+        downscale,
+        ..scene::LoadOptions::default()
+    };
+    let data = scene::load(data, &options)?;
     let val = data.val.as_ref().ok_or("no validation views")?;
     let t0 = Instant::now();
     let mut config = l.config.clone();
@@ -36,16 +46,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         100.0 * l.render_grid.occupied_fraction(),
         100.0 * rebuilt.occupied_fraction()
     );
+    let mut stages = StageTimes::new();
     for (name, grid) in [
         ("training grid", &l.grid),
         ("saved render grid", &l.render_grid),
         ("rebuilt render grid", &rebuilt),
     ] {
+        stages = StageTimes::new();
         let (mut secs, mut psnr, mut best) = (0.0, 0.0, f64::INFINITY);
         for v in 0..val.len() {
             let rays = val.image_rays(v)?;
             let t = Instant::now();
-            let r = render_rays_fast(&l.field, grid, &l.config, &rays, &mut |_, _| {})?;
+            let r = render_rays_fast_timed(
+                &l.field,
+                grid,
+                &l.config,
+                &rays,
+                &mut |_, _| {},
+                &mut stages,
+            )?;
             let s = t.elapsed().as_secs_f64();
             secs += s;
             best = best.min(s);
@@ -61,5 +80,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             psnr / n
         );
     }
+    print!("{}", stages.table());
     Ok(())
 }

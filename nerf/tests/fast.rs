@@ -222,9 +222,19 @@ fn a_small_budget_learns_the_builtin_scene_and_the_render_grid_keeps_every_dense
     config.target_samples = 1 << 15;
     let mut trainer = FastTrainer::new(config, &d.train).unwrap();
     let steps = 240;
+    let mut last = None;
     for _ in 0..steps {
-        trainer.step().unwrap();
+        last = Some(trainer.step().unwrap());
     }
+    // The default trains with the distortion loss, and reports its part apart from the MSE.
+    let last = last.unwrap();
+    assert!(trainer.config().distortion > 0.0);
+    assert!(
+        last.distortion > 0.0 && last.distortion.is_finite() && last.distortion < last.loss,
+        "distortion term {} against MSE {}",
+        last.distortion,
+        last.loss
+    );
     let val = d.val.as_ref().unwrap();
     let (field, config) = (trainer.field(), trainer.config());
     let grid = trainer.render_grid().unwrap();
@@ -305,9 +315,11 @@ fn a_small_budget_learns_the_builtin_scene_and_the_render_grid_keeps_every_dense
         100.0 * trainer.occupancy().occupied_fraction()
     );
     assert!(dense > 10_000, "only {dense} samples above the threshold");
-    // Measured: 0.07% of the weight, the largest single weight 0.037 (the training grid
-    // alone: 0.13). A culled sample never carries 5% of its ray.
-    assert!(max_culled < 0.05, "a culled sample has weight {max_culled}");
+    // Measured without the distortion loss: 0.07% of the weight, the largest single weight
+    // 0.037 (the training grid alone: 0.13). With it (the default): 0.059% and 0.053, as
+    // sharper surfaces put more of a ray's weight in each sample near them. A culled sample
+    // never carries a tenth of its ray, and all of them together under 0.1% of the weight.
+    assert!(max_culled < 0.1, "a culled sample has weight {max_culled}");
     assert!(
         fraction < 1e-3,
         "culled samples hold {fraction} of the dense weight"

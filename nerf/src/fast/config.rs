@@ -94,7 +94,19 @@ pub struct FastConfig {
     pub weight_decay: f32,
     /// Seed of the initialisation and of every random draw.
     pub seed: u64,
+    /// Weight of the distortion loss of mip-NeRF 360 ([`volume::distortion_packed`]) added
+    /// to the photometric loss: `distortion * mean_r(L_r) / diagonal`, `L_r` a training ray's
+    /// loss over the samples it used and `diagonal` the box's, so the weight does not depend
+    /// on the scene's units. It pulls each ray's weight into one short stretch, which clears
+    /// the fog that otherwise fills the box of a real capture (see `FastConfig::new`). 0 turns
+    /// it off; checkpoints written before it existed load with 0, as they were trained
+    /// (0.01 by default, see [`FastConfig::new`]).
+    #[serde(default)]
+    pub distortion: f32,
 }
+
+/// Steps over which [`FastConfig::distortion_at`] ramps the distortion weight up.
+pub const DISTORTION_RAMP: u64 = 1000;
 
 impl FastConfig {
     /// The defaults for a scene box and ray bounds: see [`FastConfig::for_scene`] for how the
@@ -117,6 +129,18 @@ impl FastConfig {
     /// - Early termination below transmittance 1e-4 (nerfacc's).
     /// - The learning rate falls 10x every 20,000 steps: a ten-minute run (about 5,000 steps)
     ///   ends at about 0.56 of the start.
+    /// - Distortion loss weight 0.01 (mip-NeRF 360's, whose `s` spans the ray as our
+    ///   `t / diagonal` about does). Measured with the `fast_profile` example after 120 s on
+    ///   an AMD EPYC (AVX2), against 0 in the same session: the instant-ngp fox at 270x480
+    ///   went from 24.42 to 26.72 dB validation PSNR and from 9.4 to 3.8 s a frame (training
+    ///   grid 29.6 % to 13.6 % occupied: the fog was most of the box); lego 200x200 after 60 s
+    ///   stayed within noise (27.30 and 27.18 dB), rendering 12 % faster; the COLMAP tumbler
+    ///   stayed at 21.6 dB, rendering 15 % faster. Without a ramp, 0.02 and 0.03 made the fox
+    ///   collapse to an empty box (12.0 and 11.7 dB): the loss is smallest when nothing is
+    ///   there, and at the start, when every ray crosses even fog, that pull is strongest. So
+    ///   the weight ramps up over the first [`DISTORTION_RAMP`] steps
+    ///   ([`FastConfig::distortion_at`]); with it 0.02 trains the fox well (26.84 dB, 3.4 s a
+    ///   frame), so the default has twice its weight of margin.
     pub fn new(aabb: Aabb, near: f32, far: f32, background: Background) -> Self {
         let diag = diagonal(&aabb);
         FastConfig {
@@ -149,6 +173,7 @@ impl FastConfig {
             lr_decay_steps: 20_000,
             weight_decay: 1e-6,
             seed: 0,
+            distortion: 0.01,
         }
     }
 
@@ -228,6 +253,14 @@ impl FastConfig {
         }
     }
 
+    /// The distortion weight at step `t` (0-based): it ramps up linearly from 0 over the
+    /// first [`DISTORTION_RAMP`] steps. Early on every ray crosses a box of faint, even fog,
+    /// and there the loss pulls hardest towards "nothing anywhere" (see
+    /// [`FastConfig::new`]); once surfaces have formed, its pull is towards sharpening them.
+    pub fn distortion_at(&self, t: u64) -> f64 {
+        self.distortion as f64 * (t as f64 / DISTORTION_RAMP as f64).min(1.0)
+    }
+
     /// The learning rate at step `t` (0-based): `lr * 0.1^(t / lr_decay_steps)`.
     pub fn lr_at(&self, t: u64) -> f32 {
         (self.lr as f64 * 0.1f64.powf(t as f64 / self.lr_decay_steps as f64)) as f32
@@ -267,6 +300,9 @@ impl FastConfig {
         }
         if self.max_samples_per_ray == 0 {
             return bad("max_samples_per_ray", ">= 1", 0.0);
+        }
+        if !(self.distortion.is_finite() && self.distortion >= 0.0) {
+            return bad("distortion", "finite and >= 0", self.distortion as f64);
         }
         if !(0.0..1.0).contains(&self.early_stop) {
             return bad("early_stop", "in [0, 1)", self.early_stop as f64);
@@ -327,7 +363,7 @@ impl FastConfig {
     }
 }
 
-fn diagonal(aabb: &Aabb) -> f32 {
+pub(crate) fn diagonal(aabb: &Aabb) -> f32 {
     (0..3)
         .map(|a| (aabb.max()[a] - aabb.min()[a]).powi(2))
         .sum::<f32>()
@@ -473,8 +509,29 @@ mod tests {
         let mut c = base.clone();
         c.levels = 0;
         assert!(c.validate().is_err());
-        let mut c = base;
+        let mut c = base.clone();
         c.step_size = f32::NAN;
         assert!(c.validate().is_err());
+        for bad in [-0.01, f32::NAN, f32::INFINITY] {
+            let mut c = base.clone();
+            c.distortion = bad;
+            assert!(c.validate().is_err(), "distortion {bad}");
+        }
+    }
+
+    #[test]
+    fn the_distortion_weight_ramps_up_then_holds() {
+        let c = FastConfig::new(cube(), 0.1, 5.0, Background::Black);
+        let w = c.distortion as f64;
+        assert!(w > 0.0);
+        assert_eq!(c.distortion_at(0), 0.0);
+        assert!((c.distortion_at(DISTORTION_RAMP / 2) - w / 2.0).abs() < 1e-12);
+        assert_eq!(c.distortion_at(DISTORTION_RAMP), w);
+        assert_eq!(c.distortion_at(10 * DISTORTION_RAMP), w);
+        // A config without the field (a checkpoint from before it) reads as 0: off.
+        let mut json = serde_json::to_value(&c).unwrap();
+        json.as_object_mut().unwrap().remove("distortion");
+        let old: FastConfig = serde_json::from_value(json).unwrap();
+        assert_eq!(old.distortion, 0.0);
     }
 }

@@ -16,7 +16,7 @@ mod render;
 mod stages;
 mod train;
 
-pub use config::{scene_box, FastConfig};
+pub use config::{scene_box, FastConfig, DISTORTION_RAMP};
 pub use field::{
     density_activation, FastCache, FastField, FastGrads, GEO, INFERENCE_BLOCK, MAX_LOG_DENSITY, SH,
 };

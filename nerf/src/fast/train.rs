@@ -6,12 +6,12 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sampling::{march, points_packed, MarchConfig, OccupancyGrid, PackedSamples};
 use volume::{
-    composite_packed_backward_into, composite_packed_into, packed_samples_used, CompositeGrads,
-    PackedInput,
+    composite_packed_backward_into, composite_packed_into, distortion_packed,
+    distortion_packed_backward_into, packed_samples_used, CompositeGrads, PackedInput,
 };
 
 use crate::error::{Error, Result};
-use crate::fast::config::FastConfig;
+use crate::fast::config::{diagonal, FastConfig};
 use crate::fast::field::{FastCache, FastField, FastGrads};
 use crate::fast::stages::StageTimes;
 use crate::train::{
@@ -35,6 +35,9 @@ pub struct FastStepStats {
     pub samples: usize,
     /// Fraction of the occupancy grid's cells that are occupied.
     pub occupied: f32,
+    /// The distortion term the step added to the loss it minimised
+    /// ([`FastConfig::distortion`]; 0 when off). `loss` and `psnr` are the photometric part.
+    pub distortion: f64,
 }
 
 /// A fast training run: the field, its optimisers, the occupancy grid and the step count.
@@ -490,12 +493,21 @@ impl FastTrainer {
             .collect();
         let mut d_sigma = vec![0.0f32; m];
         let mut d_rgbs = vec![0.0f32; 3 * m];
+        let mut distortion_sum = 0.0f64;
         composite_packed_backward_into(
             &input,
             &CompositeGrads::rgb(&d_rgb),
             &mut d_sigma,
             &mut d_rgbs,
         )?;
+        if self.config.distortion > 0.0 {
+            let input = input.with_t(&kept.t);
+            let per_ray = distortion_packed(&input)?;
+            let w = self.config.distortion_at(self.step)
+                / (b as f64 * diagonal(&self.config.aabb) as f64);
+            distortion_sum += per_ray.iter().map(|&l| l as f64).sum::<f64>() * w;
+            distortion_packed_backward_into(&input, &vec![w as f32; b], &mut d_sigma)?;
+        }
         self.stages.lap("compositing + backward", &mut t);
         self.field
             .backward(&d_sigma, &d_rgbs, &mut self.cache, &mut self.grads)?;
@@ -527,6 +539,7 @@ impl FastTrainer {
             marched: marched.total(),
             samples: m,
             occupied: self.grid.occupied_fraction(),
+            distortion: distortion_sum,
         })
     }
 
