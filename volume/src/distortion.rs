@@ -40,8 +40,12 @@ use crate::Error;
 /// Rays per parallel task.
 const TASK: usize = 256;
 
-/// The distortion loss of each packed ray, `[rays]` (see the [module docs](self)); a ray with
-/// no samples, or with no weight, has loss 0. Reads `ray_offsets`, `sigmas`, `deltas` and `t`
+/// The distortion loss of mip-NeRF 360 of each packed ray, `[rays]`: with the compositing
+/// weights `w_i`, the sample distances (interval midpoints) `t_i` and lengths `delta_i`,
+/// `L = sum_{i,j} w_i w_j |t_i - t_j| + 1/3 sum_i w_i^2 delta_i`. It is small when a ray's
+/// weight sits in one short stretch (a surface) and large when it is spread (fog), in the
+/// units of `t`. Computed in O(n) per ray from prefix sums, in `f64`. A ray with no samples,
+/// or with no weight, has loss 0. Reads `ray_offsets`, `sigmas`, `deltas` and `t`
 /// of `input` (its colours, background and early stop play no part).
 ///
 /// Errors: the shape errors of [`composite_packed`](crate::composite_packed);
@@ -77,8 +81,10 @@ pub fn distortion_packed(input: &PackedInput) -> Result<Vec<f32>, Error> {
 
 /// The gradient of `sum_r g_r L_r` (`g = grad_loss`, `[rays]`; `L_r` the losses of
 /// [`distortion_packed`]) with respect to the densities, **added** to `grad_sigmas`
-/// `[total]` (so that it joins the compositing's gradient in place). The formula is in the
-/// [module docs](self).
+/// `[total]` (so that it joins the compositing's gradient in place):
+/// `dL/dsigma_k = delta_k (T_{k+1} u_k - sum_{i>k} w_i u_i)` with
+/// `u_k = dL/dw_k = 2 sum_j w_j |t_k - t_j| + 2/3 w_k delta_k`, from the derivatives of the
+/// weights that [`composite_backward`](crate::composite_backward) derives.
 ///
 /// Errors: those of [`distortion_packed`]; `grad_loss` of another length than the rays or not
 /// finite; `grad_sigmas` of another length than the samples.
