@@ -27,9 +27,9 @@ fn background_parser() -> impl clap::builder::TypedValueParser<Value = scene::Ba
 /// Flags that say how to read DATA.
 #[derive(clap::Args, Debug, Clone)]
 pub struct DataArgs {
-    /// Background for RGBA images (Blender and instant-ngp layouts; the npz is black).
-    #[arg(long, default_value = "black", value_parser = background_parser())]
-    pub background: scene::Background,
+    /// RGBA images' background [default: random for --preset fast on images with alpha, else black]
+    #[arg(long, value_parser = background_parser())]
+    pub background: Option<scene::Background>,
     /// Integer downscale factor of the images (area-averaged), e.g. 2 for the 400x400 Blender
     /// lego at the course's 200x200 [default: 1; for real captures (instant-ngp, COLMAP) with
     /// photos over 512 px on the long side, the smallest factor that fits, with a note]
@@ -44,7 +44,7 @@ impl DataArgs {
     /// The options as given (no `--downscale`: 1), as `--resume` compares them with a run's.
     pub fn options(&self) -> DataOptions {
         DataOptions {
-            background: self.background,
+            background: self.background.unwrap_or(scene::Background::Black),
             downscale: self.downscale.unwrap_or(1),
             holdout_every: self.holdout_every,
         }

@@ -150,9 +150,7 @@ impl TrainArgs {
     pub fn preset(&self) -> Preset {
         self.preset.unwrap_or(Preset::Spec)
     }
-}
 
-impl TrainArgs {
     /// The model and training flags over the preset's defaults.
     fn overrides(&self) -> Result<Overrides> {
         Ok(Overrides {
@@ -235,10 +233,13 @@ pub fn run(args: &TrainArgs) -> Result<()> {
             }
         };
     }
-    let opts = args.data_args.resolved(&args.data)?;
+    let mut opts = args.data_args.resolved(&args.data)?;
     let dataset = data::load(&args.data, &opts)?;
-    // The run directory is checked before the model is built (whose checks may print), and
-    // removed again if the build fails.
+    if args.data_args.background.is_none() && matches!(args.preset(), Preset::Fast) {
+        let (background, note) = session::data::default_fast_background(&args.data, &dataset);
+        (opts.background, _) = (background, data::print_notes(note.as_slice()));
+    }
+    // The run directory is checked before the model is built, removed if the build fails.
     let val_len = dataset.val.as_ref().map_or(0, |v| v.len());
     let run_config =
         |params: usize, nerf: Option<NerfConfig>, fast: Option<FastConfig>| RunConfig {

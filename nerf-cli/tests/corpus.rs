@@ -685,6 +685,60 @@ fn formats() -> Vec<(&'static str, Vec<u8>, &'static str)> {
     ]
 }
 
+/// The background is chosen from the data when `--background` is not given: the fast preset
+/// trains images with transparent pixels on random backgrounds, with a note, and records it;
+/// opaque images, the spec preset and an explicit `--background` keep one colour.
+#[test]
+fn transparent_images_train_on_random_backgrounds_by_default_with_the_fast_preset() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let rgba = formats().into_iter().find(|f| f.0 == "rgba.png").unwrap().1;
+    // instant-ngp folders with a box (the fixture's cameras are parallel).
+    let top = format!("{}\"aabb_scale\": 1, ", Layout::Ngp.top());
+    for (name, first) in [("rgba", "img/rgba.png"), ("opaque", "img/c.png")] {
+        // Frame 0 is held out for validation: the transparent frame trains.
+        let json = transforms(&top, &["img/a.png", first, "img/b.png"]);
+        Layout::Ngp.folder(d, name, Some(json));
+    }
+    put(&d.join("rgba"), "img/rgba.png", &rgba);
+    let background = |run: &str| -> (String, bool) {
+        let text = std::fs::read_to_string(d.join(run).join("config.json")).unwrap();
+        let c: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let random = c["fast"]["random_background"].as_bool().unwrap_or(false);
+        (
+            c["data"]["options"]["background"]
+                .as_str()
+                .unwrap()
+                .to_string(),
+            random,
+        )
+    };
+    let white: &[&str] = &["--background", "white"];
+    // DATA, flags, more flags, the background config.json records, whether a note says so.
+    type BackgroundCase<'a> = (&'a str, &'a [&'a str], &'a [&'a str], &'a str, bool);
+    let cases: [BackgroundCase; 4] = [
+        ("rgba", TINY_FAST, &[], "random", true),
+        ("rgba", TINY_SPEC, &[], "black", false),
+        ("opaque", TINY_FAST, &[], "black", false),
+        ("rgba", TINY_FAST, white, "white", false),
+    ];
+    for (k, (data, flags, extra, want, note)) in cases.into_iter().enumerate() {
+        let run = format!("run{k}");
+        let mut args = vec!["train", data, "--out", &run];
+        args.extend_from_slice(flags);
+        args.extend_from_slice(extra);
+        let o = ok(nerf(d, &args), &format!("{data} {flags:?}"));
+        let said = stderr(&o).contains("trains on random backgrounds");
+        assert_eq!(said, note, "{data} {flags:?}: {}", stderr(&o));
+        let (bg, random) = background(&run);
+        assert_eq!(
+            (bg.as_str(), random),
+            (want, want == "random"),
+            "{data} {flags:?}"
+        );
+    }
+}
+
 #[test]
 fn other_pixel_formats_are_converted_with_a_note() {
     let dir = tempfile::tempdir().unwrap();

@@ -130,6 +130,33 @@ pub fn load(path: &Path, options: &DataOptions) -> Result<scene::Dataset> {
     Ok(scene::load(path, &options.load_options())?)
 }
 
+/// The background the fast preset trains on when `--background` is not given: random (each
+/// training ray on a colour of its own, [`scene::Background::Random`]) when some training
+/// pixel of DATA is transparent, with a note; black otherwise (the npz, the built-in scene,
+/// opaque photos). Trained on one colour, a NeRF learns that colour into the object where the
+/// two meet (`docs/stability.md`, finding 5: lego trained on black renders 26.8 dB on black and
+/// 20.8 on white, on random backgrounds 28.7 and 28.3). Evaluations and renders stay on black.
+pub fn default_fast_background(
+    path: &Path,
+    data: &scene::Dataset,
+) -> (scene::Background, Option<String>) {
+    let transparent = path.to_str().is_none_or(|p| !p.starts_with(BUILTIN))
+        && data
+            .train
+            .transparency()
+            .is_some_and(|t| t.iter().any(|&a| a > 0.0));
+    if !transparent {
+        return (scene::Background::Black, None);
+    }
+    let note = format!(
+        "{}: the images have transparent pixels, so the fast preset trains on random \
+         backgrounds (evaluations and renders on black; --background black or white trains on \
+         one colour)",
+        path.display()
+    );
+    (scene::Background::Random, Some(note))
+}
+
 /// With `--background random`, the transparency `1 - alpha` of every training pixel of `data`
 /// (loaded by [`load`], which keeps each pixel's alpha; image files without alpha are opaque).
 /// `None` for the other backgrounds.
