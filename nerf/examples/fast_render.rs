@@ -4,7 +4,8 @@
 //!
 //! `cargo run --release -p nerf --example fast_render -- RUN_DIR DATA` (the environment
 //! variables `MARGIN` and `DILATION` override the config's `render_grid_margin` and
-//! `render_grid_dilation` for the rebuilt grid, to compare choices; `DOWNSCALE` loads DATA at
+//! `render_grid_dilation` for the rebuilt grid, to compare choices, and `EARLY_STOP` the
+//! transmittance at which rendering stops; `DOWNSCALE` loads DATA at
 //! that factor, as `--downscale` does, for real captures trained below full size). The
 //! per-stage times of the last grid's frames follow the table.
 
@@ -38,6 +39,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(d) = std::env::var("DILATION").ok().and_then(|v| v.parse().ok()) {
         config.render_grid_dilation = d;
     }
+    let mut render_config = l.config.clone();
+    if let Some(e) = std::env::var("EARLY_STOP")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
+        render_config.early_stop = e;
+    }
     let rebuilt = render_occupancy(&l.field, &config, Some(&l.grid), 1)?;
     let build = t0.elapsed().as_secs_f64();
     println!(
@@ -60,7 +68,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let r = render_rays_fast_timed(
                 &l.field,
                 grid,
-                &l.config,
+                &render_config,
                 &rays,
                 &mut |_, _| {},
                 &mut stages,

@@ -134,7 +134,10 @@ impl FastConfig {
     ///   an AMD EPYC (AVX2), against 0 in the same session: the instant-ngp fox at 270x480
     ///   went from 24.42 to 26.72 dB validation PSNR and from 9.4 to 3.8 s a frame (training
     ///   grid 29.6 % to 13.6 % occupied: the fog was most of the box); lego 200x200 after 60 s
-    ///   stayed within noise (27.30 and 27.18 dB), rendering 12 % faster; the COLMAP tumbler
+    ///   stayed within noise (27.30 and 27.18 dB), rendering 12 % faster, but after 120 s it
+    ///   was 0.45 dB lower (31.17 against 31.62 dB, 946 against 1,026 steps; single runs),
+    ///   the price of a lego without fog (a loose render grid costs it 0.19 dB, against 1.62
+    ///   dB without the loss, measured with the `fast_render` example); the COLMAP tumbler
     ///   stayed at 21.6 dB, rendering 15 % faster. Without a ramp, 0.02 and 0.03 made the fox
     ///   collapse to an empty box (12.0 and 11.7 dB): the loss is smallest when nothing is
     ///   there, and at the start, when every ray crosses even fog, that pull is strongest. So
