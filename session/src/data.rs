@@ -98,7 +98,7 @@ pub const BUILTIN: &str = "builtin:procedural";
 
 /// The built-in scene named by a DATA argument (`builtin:procedural[:N]`), if it names it.
 pub fn builtin(path: &Path) -> Result<Option<scene::ProceduralScene>> {
-    let Some(name) = path.to_str().filter(|s| s.starts_with(BUILTIN)) else {
+    let Some(name) = builtin_name(path) else {
         return Ok(None);
     };
     let mut options = scene::ProceduralOptions::default();
@@ -117,6 +117,12 @@ pub fn builtin(path: &Path) -> Result<Option<scene::ProceduralScene>> {
         }
     }
     Ok(Some(scene::procedural_scene(&options)?))
+}
+
+/// DATA as a name of the built-in scene (`builtin:procedural...`), if it is one; the scene is
+/// not built.
+fn builtin_name(path: &Path) -> Option<&str> {
+    path.to_str().filter(|s| s.starts_with(BUILTIN))
 }
 
 /// Loads DATA: a `.npz` in the course layout, a folder with `transforms_train.json`
@@ -140,7 +146,7 @@ pub fn default_fast_background(
     path: &Path,
     data: &scene::Dataset,
 ) -> (scene::Background, Option<String>) {
-    let transparent = path.to_str().is_none_or(|p| !p.starts_with(BUILTIN))
+    let transparent = builtin_name(path).is_none()
         && data
             .train
             .transparency()

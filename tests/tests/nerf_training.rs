@@ -212,7 +212,7 @@ fn the_real_colmap_capture_learns_with_the_fast_preset() {
     ) else {
         return;
     };
-    let dir = dir.parent().unwrap().parent().unwrap().parent().unwrap();
+    let dir = dir.ancestors().nth(3).unwrap();
     // 240 x 180: half the photos' size, to keep the test's budget small.
     let options = scene::LoadOptions {
         downscale: 2,

@@ -137,25 +137,39 @@ pub(crate) fn backward_into<'a>(
     grad_sigmas: &mut [f32],
     grad_rgbs: &mut [f32],
 ) -> Result<(), Error> {
-    let blocks = rays.div_ceil(BLOCK);
-    let mut parts = Vec::with_capacity(blocks);
-    let (mut gs, mut gr) = (grad_sigmas, grad_rgbs);
-    for b in 0..blocks {
-        let (r0, r1) = (b * BLOCK, ((b + 1) * BLOCK).min(rays));
-        let n = input.span(r1 - 1).1 - input.span(r0).0;
-        let (head, tail) = std::mem::take(&mut gs).split_at_mut(n);
-        let (head_rgb, tail_rgb) = std::mem::take(&mut gr).split_at_mut(3 * n);
-        parts.push((r0..r1, head, head_rgb));
-        (gs, gr) = (tail, tail_rgb);
-    }
-    let ok = parts
+    let sigmas = ray_blocks_mut(input, rays, BLOCK, grad_sigmas, 1);
+    let rgbs = ray_blocks_mut(input, rays, BLOCK, grad_rgbs, 3);
+    let ok = sigmas
         .into_par_iter()
-        .map(|(rays, gs, gr)| backward_block(input, grads, rays, gs, gr))
+        .zip(rgbs)
+        .map(|((rays, gs), (_, gr))| backward_block(input, grads, rays, gs, gr))
         .reduce(|| true, |a, b| a & b);
     if !ok {
         input.check_sample_values()?;
     }
     Ok(())
+}
+
+/// `buf` (`width` values a sample of `input`'s `rays` rays, back to back) cut at the sample
+/// boundaries of blocks of `block` rays: each block's rays and its part of `buf`, in order, for
+/// the blocks to be written in parallel.
+pub(crate) fn ray_blocks_mut<'a, 'b, T>(
+    input: &impl RayBatch<'a>,
+    rays: usize,
+    block: usize,
+    buf: &'b mut [T],
+    width: usize,
+) -> Vec<(Range<usize>, &'b mut [T])> {
+    let mut parts = Vec::with_capacity(rays.div_ceil(block));
+    let mut rest = buf;
+    for r0 in (0..rays).step_by(block) {
+        let r1 = (r0 + block).min(rays);
+        let n = input.span(r1 - 1).1 - input.span(r0).0;
+        let (head, tail) = std::mem::take(&mut rest).split_at_mut(width * n);
+        parts.push((r0..r1, head));
+        rest = tail;
+    }
+    parts
 }
 
 /// The backward of the rays `rays`, whose samples' gradients are `gs` and `gr`; `false` when

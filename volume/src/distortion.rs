@@ -33,6 +33,8 @@
 
 use rayon::prelude::*;
 
+use crate::backward::ray_blocks_mut;
+use crate::composite::RayBatch;
 use crate::packed::PackedInput;
 use crate::validate::{check_len, check_values, finite, non_neg, FINITE, NON_NEG};
 use crate::Error;
@@ -61,19 +63,13 @@ const TASK: usize = 256;
 /// # Ok::<(), volume::Error>(())
 /// ```
 pub fn distortion_packed(input: &PackedInput) -> Result<Vec<f32>, Error> {
-    let (rays, t) = checked(input)?;
+    let rays = checked(input)?;
     let mut loss = vec![0.0f32; rays];
     loss.par_chunks_mut(TASK)
         .enumerate()
         .for_each_init(Vec::new, |w, (c, out)| {
             for (k, l) in out.iter_mut().enumerate() {
-                let span = span(input, c * TASK + k);
-                *l = ray_loss(
-                    &input.sigmas[span.clone()],
-                    &input.deltas[span.clone()],
-                    &t[span],
-                    w,
-                ) as f32;
+                *l = ray_pass(input, c * TASK + k, None, w) as f32;
             }
         });
     Ok(loss)
@@ -86,14 +82,17 @@ pub fn distortion_packed(input: &PackedInput) -> Result<Vec<f32>, Error> {
 /// `u_k = dL/dw_k = 2 sum_j w_j |t_k - t_j| + 2/3 w_k delta_k`, from the derivatives of the
 /// weights that [`composite_backward`](crate::composite_backward) derives.
 ///
+/// Returns the losses `L_r`, `[rays]`, the same as [`distortion_packed`] gives (the backward
+/// forms them on the way, so a training step needs no separate forward pass).
+///
 /// Errors: those of [`distortion_packed`]; `grad_loss` of another length than the rays or not
 /// finite; `grad_sigmas` of another length than the samples.
 pub fn distortion_packed_backward_into(
     input: &PackedInput,
     grad_loss: &[f32],
     grad_sigmas: &mut [f32],
-) -> Result<(), Error> {
-    let (rays, t) = checked(input)?;
+) -> Result<Vec<f32>, Error> {
+    let rays = checked(input)?;
     check_len("grad_loss", grad_loss.len(), rays, "[rays]")?;
     check_values("grad_loss", grad_loss, finite, FINITE)?;
     check_len(
@@ -102,84 +101,69 @@ pub fn distortion_packed_backward_into(
         input.total(),
         "[ray_offsets[rays]]",
     )?;
-    // Split grad_sigmas at the boundaries of tasks of TASK rays.
-    let mut parts: Vec<(usize, &mut [f32])> = Vec::with_capacity(rays.div_ceil(TASK));
-    let mut rest = grad_sigmas;
-    let mut at = 0usize;
-    for c in 0..rays.div_ceil(TASK) {
-        let end = input.ray_offsets[((c + 1) * TASK).min(rays)] as usize;
-        let (head, tail) = rest.split_at_mut(end - at);
-        parts.push((c, head));
-        rest = tail;
-        at = end;
-    }
-    parts
+    let mut loss = vec![0.0f32; rays];
+    ray_blocks_mut(input, rays, TASK, grad_sigmas, 1)
         .into_par_iter()
-        .for_each_init(Vec::new, |w, (c, out)| {
-            let base = input.ray_offsets[c * TASK] as usize;
-            for r in c * TASK..((c + 1) * TASK).min(rays) {
-                let span = span(input, r);
-                let g = grad_loss[r] as f64;
-                let local = span.start - base..span.end - base;
-                ray_backward(
-                    &input.sigmas[span.clone()],
-                    &input.deltas[span.clone()],
-                    &t[span],
-                    g,
-                    w,
-                    &mut out[local],
-                );
+        .zip(loss.par_chunks_mut(TASK))
+        .for_each_init(Vec::new, |w, ((block, out), losses)| {
+            let base = input.span(block.start).0;
+            for (r, l) in block.zip(losses) {
+                let (a, b) = input.span(r);
+                let g = (grad_loss[r] as f64, &mut out[a - base..b - base]);
+                *l = ray_pass(input, r, Some(g), w) as f32;
             }
         });
-    Ok(())
+    Ok(loss)
 }
 
-/// Checks `input` for the distortion loss; returns the rays and `t`.
-fn checked<'a>(input: &PackedInput<'a>) -> Result<(usize, &'a [f32]), Error> {
+/// Checks `input` for the distortion loss (it needs `t`, non-decreasing along each ray);
+/// returns the number of rays.
+fn checked(input: &PackedInput) -> Result<usize, Error> {
     let rays = input.rays()?;
     let t = input.t.ok_or(Error::DistortionWithoutT)?;
     check_values("sigmas", input.sigmas, non_neg, NON_NEG)?;
     check_values("deltas", input.deltas, non_neg, NON_NEG)?;
     check_values("t", t, finite, FINITE)?;
     for r in 0..rays {
-        let s = span(input, r);
-        if let Some(i) = t[s.clone()].windows(2).position(|p| p[1] < p[0]) {
+        let (a, b) = input.span(r);
+        if let Some(i) = t[a..b].windows(2).position(|p| p[1] < p[0]) {
             return Err(Error::Value {
                 name: "t",
-                index: s.start + i + 1,
-                value: t[s.start + i + 1],
+                index: a + i + 1,
+                value: t[a + i + 1],
                 requirement: "non-decreasing along its ray",
             });
         }
     }
-    Ok((rays, t))
+    Ok(rays)
 }
 
-fn span(input: &PackedInput, r: usize) -> std::ops::Range<usize> {
-    input.ray_offsets[r] as usize..input.ray_offsets[r + 1] as usize
-}
-
-/// Fills `w` with the ray's weights and returns the transmittance behind each sample
-/// (`T_{i+1}`) in a second vector half: `w[..n]` weights, `w[n..2n]` `T_{i+1}`. In `f64`.
-fn weights_and_trans(sigmas: &[f32], deltas: &[f32], w: &mut Vec<f64>) {
+/// Ray `r`'s loss, in `f64`; with `grad = Some((g, out))`, also adds `g dL/dsigma` of its
+/// samples to `out`. `scratch` holds, per sample, the weights `w`, the transmittance behind
+/// each sample `T_{i+1}` and the spreads `sum_j w_j |t_k - t_j|` (prefix sums from the front,
+/// suffix sums from the back).
+fn ray_pass(
+    input: &PackedInput,
+    r: usize,
+    grad: Option<(f64, &mut [f32])>,
+    scratch: &mut Vec<f64>,
+) -> f64 {
+    let (a, b) = input.span(r);
+    let (sigmas, deltas) = (&input.sigmas[a..b], &input.deltas[a..b]);
+    let t = &input.t.expect("checked")[a..b];
     let n = sigmas.len();
-    w.clear();
-    w.resize(2 * n, 0.0);
+    scratch.clear();
+    scratch.resize(3 * n, 0.0);
+    let (w, rest) = scratch.split_at_mut(n);
+    let (trans_after, u) = rest.split_at_mut(n);
     let mut depth = 0.0f64;
     for i in 0..n {
         let tau = sigmas[i] as f64 * deltas[i] as f64;
-        let before = (-depth).exp();
-        depth += tau;
         // w_i = T_i (1 - e^-tau_i), with -expm1 for small tau; T_{i+1} = exp(-S_{i+1}).
-        w[i] = before * -(-tau).exp_m1();
-        w[n + i] = (-depth).exp();
+        w[i] = (-depth).exp() * -(-tau).exp_m1();
+        depth += tau;
+        trans_after[i] = (-depth).exp();
     }
-}
-
-/// `sum_j w_j |t_k - t_j|` for every `k`, into `u[..n]` (prefix sums from the front, suffix
-/// sums from the back).
-fn spread(w: &[f64], t: &[f32], u: &mut [f64]) {
-    let n = w.len();
     let (total_w, total_p) = w.iter().zip(t).fold((0.0, 0.0), |(a, b), (&wi, &ti)| {
         (a + wi, b + wi * ti as f64)
     });
@@ -191,39 +175,17 @@ fn spread(w: &[f64], t: &[f32], u: &mut [f64]) {
         wb += w[k];
         pb += w[k] * tk;
     }
-}
-
-fn ray_loss(sigmas: &[f32], deltas: &[f32], t: &[f32], scratch: &mut Vec<f64>) -> f64 {
-    let n = sigmas.len();
-    weights_and_trans(sigmas, deltas, scratch);
-    scratch.resize(3 * n, 0.0);
-    let (w, rest) = scratch.split_at_mut(n);
-    let u = &mut rest[n..];
-    spread(w, t, u);
-    (0..n)
+    let loss = (0..n)
         .map(|k| w[k] * u[k] + w[k] * w[k] * deltas[k] as f64 / 3.0)
-        .sum()
-}
-
-fn ray_backward(
-    sigmas: &[f32],
-    deltas: &[f32],
-    t: &[f32],
-    g: f64,
-    scratch: &mut Vec<f64>,
-    out: &mut [f32],
-) {
-    let n = sigmas.len();
-    weights_and_trans(sigmas, deltas, scratch);
-    scratch.resize(3 * n, 0.0);
-    let (w, rest) = scratch.split_at_mut(n);
-    let (trans_after, u) = rest.split_at_mut(n);
-    spread(w, t, u);
-    let mut behind = 0.0f64; // sum_{i>k} w_i u_i
-    for k in (0..n).rev() {
-        let uk = 2.0 * u[k] + 2.0 / 3.0 * w[k] * deltas[k] as f64;
-        let d = deltas[k] as f64 * (trans_after[k] * uk - behind);
-        out[k] += (g * d) as f32;
-        behind += w[k] * uk;
+        .sum();
+    if let Some((g, out)) = grad {
+        let mut behind = 0.0f64; // sum_{i>k} w_i u_i, with u_i = dL/dw_i
+        for k in (0..n).rev() {
+            let uk = 2.0 * u[k] + 2.0 / 3.0 * w[k] * deltas[k] as f64;
+            let d = deltas[k] as f64 * (trans_after[k] * uk - behind);
+            out[k] += (g * d) as f32;
+            behind += w[k] * uk;
+        }
     }
+    loss
 }

@@ -238,7 +238,9 @@ proptest! {
         let r = rays(&[3, 0, 300, 7, 600], seed, thick_sigma, ordinary_delta);
         let g = [1.0f32, 2.0, -0.5, 0.25, 3.0];
         let mut zero = vec![0.0f32; r.sigmas.len()];
-        distortion_packed_backward_into(&r.input(&r.sigmas), &g, &mut zero).unwrap();
+        let losses = distortion_packed_backward_into(&r.input(&r.sigmas), &g, &mut zero).unwrap();
+        // The losses the backward forms on the way are the forward's, bit for bit.
+        prop_assert_eq!(losses, distortion_packed(&r.input(&r.sigmas)).unwrap());
         let mut ones = vec![1.0f32; r.sigmas.len()];
         distortion_packed_backward_into(&r.input(&r.sigmas), &g, &mut ones).unwrap();
         for (a, b) in zero.iter().zip(&ones) {

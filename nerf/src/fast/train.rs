@@ -6,8 +6,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sampling::{march, points_packed, MarchConfig, OccupancyGrid, PackedSamples};
 use volume::{
-    composite_packed_backward_into, composite_packed_into, distortion_packed,
-    distortion_packed_backward_into, packed_samples_used, CompositeGrads, PackedInput,
+    composite_packed_backward_into, composite_packed_into, distortion_packed_backward_into,
+    packed_samples_used, CompositeGrads, PackedInput,
 };
 
 use crate::error::{Error, Result};
@@ -501,12 +501,12 @@ impl FastTrainer {
             &mut d_rgbs,
         )?;
         if self.config.distortion > 0.0 {
-            let input = input.with_t(&kept.t);
-            let per_ray = distortion_packed(&input)?;
             let w = self.config.distortion_at(self.step)
                 / (b as f64 * diagonal(&self.config.aabb) as f64);
+            let input = input.with_t(&kept.t);
+            let per_ray =
+                distortion_packed_backward_into(&input, &vec![w as f32; b], &mut d_sigma)?;
             distortion_sum += per_ray.iter().map(|&l| l as f64).sum::<f64>() * w;
-            distortion_packed_backward_into(&input, &vec![w as f32; b], &mut d_sigma)?;
         }
         self.stages.lap("compositing + backward", &mut t);
         self.field
