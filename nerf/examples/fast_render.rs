@@ -5,7 +5,8 @@
 //! `cargo run --release -p nerf --example fast_render -- RUN_DIR DATA` (the environment
 //! variables `MARGIN` and `DILATION` override the config's `render_grid_margin` and
 //! `render_grid_dilation` for the rebuilt grid, to compare choices, and `EARLY_STOP` the
-//! transmittance at which rendering stops; `DOWNSCALE` loads DATA at
+//! transmittance at which rendering stops, `COLOUR_MIN_WEIGHT` the weight below which a
+//! sample's colour is left out; `DOWNSCALE` loads DATA at
 //! that factor, as `--downscale` does, for real captures trained below full size). The
 //! per-stage times of the last grid's frames follow the table.
 
@@ -45,6 +46,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .and_then(|v| v.parse().ok())
     {
         render_config.early_stop = e;
+    }
+    if let Some(w) = std::env::var("COLOUR_MIN_WEIGHT")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
+        render_config.colour_min_weight = w;
     }
     let rebuilt = render_occupancy(&l.field, &config, Some(&l.grid), 1)?;
     let build = t0.elapsed().as_secs_f64();

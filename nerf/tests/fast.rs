@@ -13,7 +13,7 @@ use rand_chacha::ChaCha8Rng;
 use sampling::{march, points_packed};
 use volume::{
     composite_packed, composite_packed_backward, composite_packed_into, packed_samples_used,
-    CompositeGrads, PackedInput,
+    packed_weights, CompositeGrads, PackedInput,
 };
 
 /// Rendered colours `[rays, 3]` of packed rays as a function of all parameters
@@ -173,14 +173,15 @@ fn psnr(a: &[f32], b: &[f32]) -> f64 {
 /// none of the rendered weight: none more than 5% of its ray, all together under 0.1%.
 /// The renderer's result computed the slow way: every marched sample of all rays at once
 /// through the density network, the early-stop counts, then colours of the samples kept.
-/// `render_rays_fast` evaluates densities in waves, rays in blocks and threads in tasks; it
-/// must give the same bits.
+/// `render_rays_fast` evaluates densities in waves, rays in blocks and threads in tasks; with
+/// `colour_min_weight = 0` it must give the same bits. Also returns, per ray, the sum of the
+/// weights below `config.colour_min_weight`, whose colours the renderer leaves out.
 fn single_pass_render(
     field: &FastField,
     grid: &sampling::OccupancyGrid,
     config: &FastConfig,
     rays: &camera::Rays,
-) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
+) -> (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>) {
     let (o, d) = (&rays.origins, &rays.directions);
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let s = march(o, d, grid, &march_config(config, false), &mut rng).unwrap();
@@ -211,7 +212,17 @@ fn single_pass_render(
         .with_t(&kept.t)
         .with_background(config.background.rgb());
     composite_packed_into(&input, &mut rgb, Some(&mut depth), &mut opacity, None).unwrap();
-    (rgb, depth, opacity)
+    let w = packed_weights(&input).unwrap();
+    let left_out = (0..n)
+        .map(|r| {
+            let span = kept.offsets[r] as usize..kept.offsets[r + 1] as usize;
+            w[span]
+                .iter()
+                .filter(|&&x| x < config.colour_min_weight)
+                .sum()
+        })
+        .collect();
+    (rgb, depth, opacity, left_out)
 }
 
 #[test]
@@ -246,8 +257,21 @@ fn a_small_budget_learns_the_builtin_scene_and_the_render_grid_keeps_every_dense
         let rays = val.image_rays(v).unwrap();
         let r = render_rays_fast(field, &grid, config, &rays, &mut |_, _| {}).unwrap();
         if v == 0 {
-            let (rgb, depth, opacity) = single_pass_render(field, &grid, config, &rays);
-            assert!(rgb == r.rgb && depth == r.depth && opacity == r.opacity);
+            let (rgb, depth, opacity, left_out) = single_pass_render(field, &grid, config, &rays);
+            let mut every = config.clone();
+            every.colour_min_weight = 0.0;
+            let all = render_rays_fast(field, &grid, &every, &rays, &mut |_, _| {}).unwrap();
+            assert!(rgb == all.rgb && depth == all.depth && opacity == all.opacity);
+            // Leaving out the colours of the faintest samples moves a ray's colour (in
+            // [0, 1]) by at most the sum of their weights, and nothing else.
+            assert!(depth == r.depth && opacity == r.opacity);
+            assert!(left_out.iter().any(|&m| m > 0.0), "no colour was left out");
+            for (k, m) in left_out.iter().enumerate() {
+                for c in 3 * k..3 * k + 3 {
+                    let moved = (r.rgb[c] - rgb[c]).abs();
+                    assert!(moved <= m + 1e-6, "ray {k}: moved {moved}, left out {m}");
+                }
+            }
         }
         let truth = val.image(v);
         sum += psnr(&r.rgb, truth);

@@ -239,6 +239,24 @@ pub(crate) fn used_ray(
     (used, ok)
 }
 
+/// The weights `w_i = T_i alpha_i` of one ray into `w` `[samples]`, 0 from the first sample
+/// whose exclusive transmittance is below `stop` (if `stop > 0`): the weights the forward
+/// composites with, the same bits. Returns whether every `sigma` and `delta` was in its domain.
+pub(crate) fn weights_used_ray(
+    sigmas: &[f32],
+    deltas: &[f32],
+    stop: f32,
+    w: &mut [f32],
+    ch: &mut Scratch,
+) -> bool {
+    let n = sigmas.len();
+    let (deltas, w) = (&deltas[..n], &mut w[..n]);
+    let ok = all_non_neg(sigmas) & all_non_neg(deltas);
+    w.fill(0.0);
+    march(sigmas, deltas, stop, ch, |i, _, wi| w[i] = wi);
+    ok
+}
+
 /// Backward of one ray (see the crate docs for the formulas). Writes (overwrites) the ray's
 /// `grad_sigmas` `gs` `[samples]` and `grad_rgbs` `gr` `[samples, 3]`.
 ///

@@ -103,6 +103,6 @@ pub use distortion::{distortion_packed, distortion_packed_backward_into};
 pub use error::Error;
 pub use packed::{
     composite_packed, composite_packed_backward, composite_packed_backward_into,
-    composite_packed_into, packed_samples_used, PackedInput,
+    composite_packed_into, packed_samples_used, packed_weights, PackedInput,
 };
 pub use weights::{alphas, render_weight_from_density, transmittance, weights, RenderWeights};

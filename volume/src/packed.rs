@@ -7,9 +7,9 @@
 
 use rayon::prelude::*;
 
-use crate::backward::{backward_into, CompositeGrads, InputGrads};
+use crate::backward::{backward_into, ray_blocks_mut, CompositeGrads, InputGrads};
 use crate::composite::{batch_input, forward_into, RayBatch, Rendered, BLOCK};
-use crate::kernel::{used_ray, Scratch};
+use crate::kernel::{used_ray, weights_used_ray, Scratch};
 use crate::validate::{check_len, check_values, non_neg, NON_NEG};
 use crate::Error;
 
@@ -171,6 +171,49 @@ pub fn packed_samples_used(input: &PackedInput) -> Result<Vec<u32>, Error> {
         check_values("deltas", input.deltas, non_neg, NON_NEG)?;
     }
     Ok(used)
+}
+
+/// The weight `w_i = T_i alpha_i` with which [`composite_packed_into`] composites each packed
+/// sample, `[total]` (the same bits), and 0 for the samples it skips by early termination.
+/// A renderer can leave out the colours of samples whose weight is negligible: a ray's colour
+/// then changes by at most the sum of the left-out weights. Checks `sigmas` and `deltas` but
+/// not the colours or `t`.
+///
+/// ```
+/// use volume::{packed_weights, PackedInput};
+/// // one ray, sigma 1 and 2 over deltas 0.5: w = [1 - e^-0.5, e^-0.5 (1 - e^-1)]
+/// let w = packed_weights(&PackedInput::new(&[0, 2], &[1.0, 2.0], &[0.0; 6], &[0.5; 2]))?;
+/// assert!((w[0] - (1.0 - (-0.5f32).exp())).abs() < 1e-6);
+/// assert!((w[1] - (-0.5f32).exp() * (1.0 - (-1.0f32).exp())).abs() < 1e-6);
+/// # Ok::<(), volume::Error>(())
+/// ```
+pub fn packed_weights(input: &PackedInput) -> Result<Vec<f32>, Error> {
+    let rays = input.rays()?;
+    let mut w = vec![0.0f32; input.total()];
+    let ok = ray_blocks_mut(input, rays, BLOCK, &mut w, 1)
+        .into_par_iter()
+        .map(|(block, piece)| {
+            let mut ok = true;
+            let mut ch = Scratch::new();
+            let first = input.span(block.start).0;
+            for r in block {
+                let (a, e) = input.span(r);
+                ok &= weights_used_ray(
+                    &input.sigmas[a..e],
+                    &input.deltas[a..e],
+                    input.early_stop,
+                    &mut piece[a - first..e - first],
+                    &mut ch,
+                );
+            }
+            ok
+        })
+        .reduce(|| true, |a, b| a & b);
+    if !ok {
+        check_values("sigmas", input.sigmas, non_neg, NON_NEG)?;
+        check_values("deltas", input.deltas, non_neg, NON_NEG)?;
+    }
+    Ok(w)
 }
 
 /// The backward of [`composite_packed`]: from `dL/dC` `[rays, 3]`, `dL/dD` `[rays]` and

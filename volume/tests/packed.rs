@@ -7,8 +7,9 @@ use common::{flat_grads, output_grads, sample_arrays, PackedRays};
 use proptest::prelude::*;
 use volume::{
     composite, composite_backward, composite_packed, composite_packed_backward,
-    composite_packed_backward_into, composite_packed_into, packed_samples_used, transmittance,
-    CompositeGrads, CompositeInput, Error, InputGrads, PackedInput, Rendered,
+    composite_packed_backward_into, composite_packed_into, packed_samples_used, packed_weights,
+    render_weight_from_density, transmittance, CompositeGrads, CompositeInput, Error, InputGrads,
+    PackedInput, Rendered,
 };
 
 /// A random batch of packed rays with per-ray backgrounds and output gradients.
@@ -223,6 +224,52 @@ proptest! {
                     prop_assert_eq!(bits(&g.rgbs[3 * span.start..3 * (span.start + m)]), bits(&gw.rgbs));
                 }
             }
+        }
+    }
+
+    #[test]
+    fn packed_weights_are_the_weights_compositing_uses(p in variable(), eps in prop_oneof![Just(0.0f32), Just(1e-4f32), 1e-4f32..0.5], skip in prop_oneof![Just(1e-4f32), 1e-4f32..0.1]) {
+        let input = p.batch.input().with_early_stop(eps);
+        let rays = p.batch.rays();
+        let w = packed_weights(&input).unwrap();
+        prop_assert_eq!(w.len(), input.total());
+        let used = packed_samples_used(&input).unwrap();
+        let out = composite_packed(&input).unwrap();
+        // Colours of the samples below `skip` left out (0): each ray's colour moves by at most
+        // the sum of the left-out weights.
+        let mut rgbs = p.batch.rgbs.clone();
+        let mut left_out = vec![0.0f32; rays];
+        for r in 0..rays {
+            let span = p.batch.span(r);
+            let m = used[r] as usize;
+            // Zero from the first skipped sample on; the dense weights of the kept samples.
+            prop_assert!(w[span.start + m..span.end].iter().all(|&x| x.to_bits() == 0));
+            if m > 0 {
+                let k = span.start..span.start + m;
+                let dense = render_weight_from_density(&p.batch.sigmas[k.clone()], &p.batch.deltas[k.clone()], m).unwrap();
+                for (a, b) in w[k.clone()].iter().zip(&dense.weights) {
+                    prop_assert!((a - b).abs() <= 1e-6 + 1e-5 * b.abs(), "{} vs {}", a, b);
+                }
+                let sum: f32 = w[k].iter().sum();
+                prop_assert!((sum - out.opacity[r]).abs() <= 1e-5, "sum {} opacity {}", sum, out.opacity[r]);
+            }
+            for i in span {
+                if w[i] < skip {
+                    left_out[r] += w[i];
+                    rgbs[3 * i..3 * i + 3].fill(0.0);
+                }
+            }
+        }
+        let mut cut = input;
+        cut.rgbs = &rgbs;
+        let approx = composite_packed(&cut).unwrap();
+        for r in 0..rays {
+            for c in 0..3 {
+                let d = (approx.rgb[3 * r + c] - out.rgb[3 * r + c]).abs();
+                let bound = left_out[r] * p.batch.rgbs.iter().fold(0.0f32, |m, &x| m.max(x.abs()));
+                prop_assert!(d <= bound + 1e-5, "ray {}: moved {} bound {}", r, d, bound);
+            }
+            prop_assert_eq!(approx.opacity[r].to_bits(), out.opacity[r].to_bits());
         }
     }
 

@@ -103,6 +103,18 @@ pub struct FastConfig {
     /// (0.01 by default, see [`FastConfig::new`]).
     #[serde(default)]
     pub distortion: f32,
+    /// Rendering leaves out the colour of every sample whose compositing weight is below
+    /// this: the colour network runs only where a sample can be seen, and a ray's colour moves
+    /// by at most the sum of the weights left out ([`volume::packed_weights`]). 0 colours
+    /// every sample before early termination. Training always colours every sample. 1e-4 by
+    /// default (the same as `early_stop`), also for checkpoints written before it existed,
+    /// since it changes no trained value.
+    #[serde(default = "default_colour_min_weight")]
+    pub colour_min_weight: f32,
+}
+
+fn default_colour_min_weight() -> f32 {
+    1e-4
 }
 
 /// Steps over which [`FastConfig::distortion_at`] ramps the distortion weight up.
@@ -161,6 +173,7 @@ impl FastConfig {
             step_size: diag / 512.0,
             max_samples_per_ray: 1024,
             early_stop: 1e-4,
+            colour_min_weight: default_colour_min_weight(),
             grid_resolution: 128,
             grid_alpha_threshold: 0.01,
             grid_decay: 0.95,
@@ -309,6 +322,13 @@ impl FastConfig {
         }
         if !(0.0..1.0).contains(&self.early_stop) {
             return bad("early_stop", "in [0, 1)", self.early_stop as f64);
+        }
+        if !(0.0..1.0).contains(&self.colour_min_weight) {
+            return bad(
+                "colour_min_weight",
+                "in [0, 1)",
+                self.colour_min_weight as f64,
+            );
         }
         if !(1..=512).contains(&self.grid_resolution) {
             return bad("grid_resolution", "in 1..=512", self.grid_resolution as f64);
@@ -536,5 +556,20 @@ mod tests {
         json.as_object_mut().unwrap().remove("distortion");
         let old: FastConfig = serde_json::from_value(json).unwrap();
         assert_eq!(old.distortion, 0.0);
+    }
+
+    #[test]
+    fn colour_min_weight_defaults_for_old_checkpoints_and_is_checked() {
+        let c = FastConfig::new(cube(), 0.1, 5.0, Background::Black);
+        let mut json = serde_json::to_value(&c).unwrap();
+        json.as_object_mut().unwrap().remove("colour_min_weight");
+        let old: FastConfig = serde_json::from_value(json).unwrap();
+        assert_eq!(old.colour_min_weight, c.colour_min_weight);
+        for bad in [-1e-4, 1.0, f32::NAN] {
+            let mut b = c.clone();
+            b.colour_min_weight = bad;
+            let e = b.validate().unwrap_err().to_string();
+            assert!(e.contains("colour_min_weight"), "{e}");
+        }
     }
 }

@@ -1,19 +1,19 @@
 //! Rendering with the fast field: march through the occupancy grid (step midpoints), densities
-//! of every marched sample, then colours only for the samples before each ray's early
-//! termination.
+//! of each ray's samples as far as its early termination, then colours only for the samples
+//! whose compositing weight reaches `colour_min_weight`.
 
 use camera::Rays;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use sampling::{march, OccupancyGrid, PackedSamples};
-use volume::{composite_packed_into, packed_samples_used, PackedInput};
+use volume::{composite_packed_into, packed_weights, PackedInput};
 
 use crate::error::Result;
 use crate::fast::config::FastConfig;
 use crate::fast::field::{FastField, GEO};
 use crate::fast::stages::StageTimes;
-use crate::fast::train::{keep_used, march_config};
+use crate::fast::train::march_config;
 use crate::render::RenderedRays;
 
 /// The first wave of [`densities_in_waves`] evaluates this many samples a ray; each next
@@ -177,36 +177,41 @@ pub fn render_rays_fast_timed(
             .map(|&k| prefix.sigma[k as usize])
             .collect();
         let zeros = vec![0.0f32; 3 * prefix.samples.total()];
-        let used = packed_samples_used(
-            &PackedInput::new(
-                &prefix.samples.ray_offsets,
-                &prefix_sigma,
-                &zeros,
-                &prefix.samples.deltas,
-            )
-            .with_early_stop(config.early_stop),
+        let ps = &prefix.samples;
+        let weights = packed_weights(
+            &PackedInput::new(&ps.ray_offsets, &prefix_sigma, &zeros, &ps.deltas)
+                .with_early_stop(config.early_stop),
         )?;
-        let kept = keep_used(&prefix.samples, &[], &used);
-        let sigma: Vec<f32> = kept
-            .source
-            .iter()
-            .map(|&i| prefix_sigma[i as usize])
+        // The samples whose colour can be seen: weight above the threshold (and above 0,
+        // which leaves out every sample after early termination).
+        let seen: Vec<u32> = (0..weights.len() as u32)
+            .filter(|&i| {
+                let w = weights[i as usize];
+                w > 0.0 && w >= config.colour_min_weight
+            })
             .collect();
-        let mut h = vec![0.0f32; kept.source.len() * GEO];
+        let mut h = vec![0.0f32; seen.len() * GEO];
         h.par_chunks_mut(GEO * TASK)
-            .zip(kept.source.par_chunks(TASK))
+            .zip(seen.par_chunks(TASK))
             .for_each(|(out, src)| {
                 for (row, &i) in out.chunks_exact_mut(GEO).zip(src) {
                     let k = prefix.slot[i as usize] as usize;
                     row.copy_from_slice(&prefix.h[k * GEO..(k + 1) * GEO]);
                 }
             });
-        stages.lap("early stop + keep used", &mut t);
+        let ray_of: Vec<u32> = seen.iter().map(|&i| ps.ray_indices[i as usize]).collect();
+        stages.lap("weights + seen samples", &mut t);
         let ray_sh = field.direction_encoding(d)?;
-        let rgbs = field.colour(&h, &ray_sh, &kept.ray_of)?;
+        let seen_rgb = field.colour(&h, &ray_sh, &ray_of)?;
+        let mut rgbs = zeros;
+        for (k, &i) in seen.iter().enumerate() {
+            let i = i as usize;
+            rgbs[3 * i..3 * i + 3].copy_from_slice(&seen_rgb[3 * k..3 * k + 3]);
+        }
         stages.lap("directions + colour network", &mut t);
-        let input = PackedInput::new(&kept.offsets, &sigma, &rgbs, &kept.deltas)
-            .with_t(&kept.t)
+        let input = PackedInput::new(&ps.ray_offsets, &prefix_sigma, &rgbs, &ps.deltas)
+            .with_t(&ps.t)
+            .with_early_stop(config.early_stop)
             .with_background(config.background.rgb());
         composite_packed_into(
             &input,
