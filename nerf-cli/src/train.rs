@@ -94,15 +94,17 @@ pub struct TrainArgs {
     /// Seed of the initialisation and of the ray and sample draws [default: 0].
     #[arg(long, value_name = "S")]
     pub seed: Option<u64>,
-    /// Continue the run in --out from its checkpoint (optimiser state and random draws
-    /// included: the result matches an uninterrupted run).
+    /// Spec preset: never change the seed, and refuse one whose ReLU density starts dead
+    /// [default: move on to the first live seed after it, with a note].
+    #[arg(long)]
+    pub course_exact: bool,
+    /// Continue the run in --out from its checkpoint, exactly as if it had not stopped.
     #[arg(long)]
     pub resume: bool,
     /// Model: frequencies of the positional encoding of points [default: 10].
     #[arg(long, value_name = "L")]
     pub pos_freqs: Option<usize>,
-    /// Model: frequencies of the encoding of view directions; "none" for a colour that does
-    /// not depend on the view [default: 4].
+    /// Model: frequencies of the view-direction encoding; "none": no view effects [default: 4]
     #[arg(long, value_name = "L|none")]
     pub dir_freqs: Option<String>,
     /// Model: width of the trunk's layers [default: 256].
@@ -114,8 +116,7 @@ pub struct TrainArgs {
     /// Model: number of trunk layers [default: 8].
     #[arg(long, value_name = "D")]
     pub depth: Option<usize>,
-    /// Model: the trunk layer that takes the encoded point again, 0-based; "none" for no skip
-    /// [default: 4].
+    /// Model: the 0-based trunk layer that takes the encoded point again, or "none" [default: 4]
     #[arg(long, value_name = "K|none")]
     pub skip: Option<String>,
     /// Model: width of the feature the colour branch takes [default: 256].
@@ -124,8 +125,7 @@ pub struct TrainArgs {
     /// Model: width of the colour branch's hidden layer [default: 128].
     #[arg(long, value_name = "W")]
     pub colour_width: Option<usize>,
-    /// Model: the density activation, relu (the course's), softplus or shifted-softplus
-    /// [default: relu].
+    /// Model: the density activation [default: relu, the course's]
     #[arg(long, value_enum)]
     pub density: Option<DensityArg>,
     /// Fast model: log2 of the hash-table entries per level [default: 17].
@@ -272,7 +272,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
             let data = opts.clone();
             let mut trainer = run_dir::create_then(&out, || {
                 let overrides = args.overrides()?;
-                nerf_run::new_spec_trainer(&overrides, &dataset, &data, args.seed.is_some())
+                nerf_run::new_spec_trainer(&overrides, &dataset, &data, args.course_exact)
             })?;
             let nerf = trainer.config().clone();
             let rc = run_config(trainer.field().num_params(), Some(nerf), None);

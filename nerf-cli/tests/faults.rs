@@ -153,12 +153,16 @@ fn fit_image_skips_non_finite_steps_and_names_a_saturated_output() {
 }
 
 #[test]
-fn dead_starts_are_refused_and_collapses_are_named_with_the_fix() {
+fn dead_starts_move_on_to_a_live_seed_and_collapses_are_named_with_the_fix() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     // Seed 1 of this small ReLU model starts with every probe density 0: nothing could ever
-    // change (the gradient is exactly 0), so the run is refused before it writes anything.
-    let o = nerf(d, &small_spec("dead", "100", &["--seed", "1"]));
+    // change (the gradient is exactly 0). With --course-exact the seed is kept, so the run is
+    // refused before it writes anything.
+    let o = nerf(
+        d,
+        &small_spec("dead", "100", &["--seed", "1", "--course-exact"]),
+    );
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
@@ -169,23 +173,32 @@ fn dead_starts_are_refused_and_collapses_are_named_with_the_fix() {
         "{err}"
     );
     assert!(err.contains("--density softplus"), "{err}");
+    assert!(err.contains("leave out --course-exact"), "{err}");
     assert!(!d.join("dead").exists());
-    // Without --seed, a dead seed 0 (as with 128-wide layers here) moves on to the next one,
-    // with a note, and config.json records the seed that trained.
-    let mut args = small_spec("reseed", "1", &[]);
-    let w = args.iter().position(|a| a == "--width").unwrap();
-    args[w + 1] = "128".into();
-    let o = nerf(d, &args);
-    let err = stderr(&o);
-    assert!(o.status.success(), "{err}");
-    assert!(
-        err.starts_with("note: the initial density of seed 0 is 0 at every one of 8192"),
-        "{err}"
-    );
-    assert!(err.contains("trying seed 1 (--seed chooses one)"), "{err}");
-    let config = json(d.join("reseed/config.json"));
-    assert_eq!(config["model"]["seed"], 1);
-    assert_eq!(config["train"]["seed"], 1);
+    // By default the run moves on to the next live seed, with a note, and config.json records
+    // the seed that trained: with --seed 1 as given, and without --seed from a dead seed 0
+    // (as with 128-wide layers here).
+    let cases: [(&str, &[&str], &str, u64); 2] = [
+        ("given", &["--seed", "1"], "64", 1),
+        ("reseed", &[], "128", 0),
+    ];
+    for (name, extra, width, seed) in cases {
+        let mut args = small_spec(name, "1", extra);
+        let w = args.iter().position(|a| a == "--width").unwrap();
+        args[w + 1] = width.into();
+        let o = nerf(d, &args);
+        let err = stderr(&o);
+        assert!(o.status.success(), "{err}");
+        let note = format!("note: the initial density of seed {seed} is 0 at every one of 8192");
+        assert!(err.starts_with(&note), "{err}");
+        let next = seed + 1;
+        let tried = format!("trying seed {next} (--course-exact keeps the seed and refuses)");
+        assert!(err.contains(&tried), "{err}");
+        let config = json(d.join(name).join("config.json"));
+        let trained = config["model"]["seed"].as_u64().unwrap();
+        assert!(trained >= next, "{config}");
+        assert_eq!(config["train"]["seed"], trained);
+    }
     // The same seed with softplus trains.
     let o = nerf(
         d,

@@ -172,7 +172,7 @@ pub fn initial_density_liveness(trainer: &Trainer, train: &scene::Split) -> Resu
     Ok((sigma.iter().filter(|&&v| v > 0.0).count(), sigma.len()))
 }
 
-/// How many seeds a run without `--seed` tries past a dead start.
+/// How many seeds a run tries past a dead start before it gives up.
 const RESEED_TRIES: u64 = 8;
 
 /// A fresh spec trainer whose density head is alive.
@@ -180,14 +180,15 @@ const RESEED_TRIES: u64 = 8;
 /// A start with zero density at every probe sample (a dead ReLU head) can never learn: every
 /// compositing weight is 0, so neither the density nor the colour gets any gradient and the
 /// parameters never change (`docs/stability.md`, finding 3a: 6 of 20 seeds of the spec model;
-/// seed 0 on lego is one). Without `--seed` (`seed_given` false) the next seeds are tried,
-/// with a note; with it, such a start is an error. A start with under
-/// [`DEAD_DENSITY_FRACTION`] live densities trains (the few live samples pass a gradient) with
-/// a warning.
+/// seed 0 on lego is one). By default the run moves on to the next seeds, with a note, and
+/// trains the first live one (the config records it): the model and PyTorch's initialisation
+/// stay the course's, only the seed moves. With `course_exact` (`--course-exact`) the seed is
+/// never changed and a dead start is an error. A start with under [`DEAD_DENSITY_FRACTION`]
+/// live densities trains (the few live samples pass a gradient) with a warning.
 pub fn live_spec_trainer(
     mut config: NerfConfig,
     train: &scene::Split,
-    seed_given: bool,
+    course_exact: bool,
 ) -> Result<Trainer> {
     let first = config.train.seed;
     loop {
@@ -200,11 +201,17 @@ pub fn live_spec_trainer(
                  dead ReLU density head): the gradient is exactly 0, so the run could never \
                  leave the background colour"
             );
-            if seed_given || seed - first + 1 >= RESEED_TRIES {
-                bail!("{dead}; choose another --seed, or --density softplus");
+            if course_exact {
+                bail!(
+                    "{dead}; choose another --seed, leave out --course-exact (to train the \
+                     next live seed), or --density softplus"
+                );
+            }
+            if seed - first + 1 >= RESEED_TRIES {
+                bail!("{dead}; so did every seed from {first}: choose another --seed, or --density softplus");
             }
             eprintln!(
-                "note: {dead}; trying seed {} (--seed chooses one)",
+                "note: {dead}; trying seed {} (--course-exact keeps the seed and refuses)",
                 seed + 1
             );
             config.train.seed = seed + 1;
