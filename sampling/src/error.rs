@@ -117,6 +117,16 @@ pub enum Error {
         /// Number of rays.
         n_rays: usize,
     },
+    /// [`Marcher::next`](crate::Marcher::next): a ray named twice in one call.
+    #[error("ray {ray} is named twice, at indices {first} and {index} of the rays")]
+    RepeatedRay {
+        /// The ray.
+        ray: usize,
+        /// Where it is named first.
+        first: usize,
+        /// Where it is named again.
+        index: usize,
+    },
     /// A ray whose direction is the zero vector.
     #[error("ray direction must be non-zero, got (0, 0, 0) for ray {ray}")]
     ZeroDirection {

@@ -72,7 +72,7 @@ mod stratified;
 pub use aabb::ray_aabb;
 pub use error::Error;
 pub use importance::{importance, merge, sample_pdf, WEIGHT_EPSILON};
-pub use march::{march, MarchConfig};
+pub use march::{march, MarchConfig, Marcher};
 pub use occupancy::OccupancyGrid;
 pub use packed::PackedSamples;
 pub use points::{points, points_into, points_packed, repeat_directions};

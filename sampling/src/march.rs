@@ -155,9 +155,9 @@ pub fn march(
             };
             for r in rays {
                 let u = jitter.as_ref().map_or(0.5, |u| u[r]);
-                let o = [rays_o[3 * r], rays_o[3 * r + 1], rays_o[3 * r + 2]];
-                let d = [rays_d[3 * r], rays_d[3 * r + 1], rays_d[3 * r + 2]];
-                march_ray(grid, config, o, d, u, &mut block.t);
+                let (o, d) = (ray3(rays_o, r), ray3(rays_d, r));
+                let mut state = RayState::start(grid, config, o, d, u);
+                state.march(grid, config, o, d, usize::MAX, &mut block.t);
                 block.ends.push(block.t.len());
             }
             block
@@ -235,73 +235,257 @@ fn concatenate(blocks: &[Block], n: usize, total: usize, step: f32) -> PackedSam
 /// How far (in steps) before a cell's computed exit marching resumes after an empty cell.
 const SKIP_MARGIN: f32 = 0.01;
 
-/// One ray of [`march`] on validated input: appends its kept `t` to `out`.
-#[inline]
-fn march_ray(
-    grid: &OccupancyGrid,
-    config: &MarchConfig,
-    o: [f32; 3],
-    d: [f32; 3],
+/// Where one ray's march stands: its candidates `t_k = t_lo + (k + u) step` below `t_hi`, the
+/// next one to test, and how many samples it has kept.
+#[derive(Clone, Copy, Debug)]
+struct RayState {
+    t_lo: f32,
+    t_hi: f32,
     u: f32,
-    out: &mut Vec<f32>,
-) {
-    // validated input: intersect cannot fail
-    let Ok(Some(hit)) = grid.aabb().intersect(o, d) else {
-        return;
-    };
-    let t_lo = hit.t_near.max(config.near);
-    let t_hi = hit.t_far.min(config.far);
-    if t_lo >= t_hi || t_lo.is_nan() {
-        return;
+    k: u64,
+    kept: usize,
+    done: bool,
+}
+
+/// Ray `r` of a validated `[n, 3]` array.
+#[inline]
+fn ray3(v: &[f32], r: usize) -> [f32; 3] {
+    [v[3 * r], v[3 * r + 1], v[3 * r + 2]]
+}
+
+impl RayState {
+    /// The march of one ray on validated input, before its first candidate (done at once
+    /// when the ray misses the box or `t_lo >= t_hi`).
+    #[inline]
+    fn start(grid: &OccupancyGrid, config: &MarchConfig, o: [f32; 3], d: [f32; 3], u: f32) -> Self {
+        let mut s = RayState {
+            t_lo: 0.0,
+            t_hi: 0.0,
+            u,
+            k: 0,
+            kept: 0,
+            done: true,
+        };
+        // validated input: intersect cannot fail
+        if let Ok(Some(hit)) = grid.aabb().intersect(o, d) {
+            s.t_lo = hit.t_near.max(config.near);
+            s.t_hi = hit.t_far.min(config.far);
+            s.done = !(s.t_lo < s.t_hi);
+        }
+        s
     }
-    let step = config.step;
-    let min = grid.aabb().min();
-    let size = grid.cell_size();
-    let r = grid.resolution();
-    let inv_d: [f32; 3] = std::array::from_fn(|a| 1.0 / d[a]);
-    let mut kept = 0usize;
-    let mut k = 0u64;
-    loop {
-        let t = t_lo + (k as f32 + u) * step;
-        if t >= t_hi || kept == config.max_samples_per_ray {
-            break;
+
+    /// Marches on: appends the next kept `t`, at most `limit` of them, to `out`, and marks
+    /// the ray done when its candidates or its `max_samples_per_ray` run out.
+    #[inline]
+    fn march(
+        &mut self,
+        grid: &OccupancyGrid,
+        config: &MarchConfig,
+        o: [f32; 3],
+        d: [f32; 3],
+        limit: usize,
+        out: &mut Vec<f32>,
+    ) {
+        if self.done {
+            return;
         }
-        let p = [o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]];
-        let ijk = grid.coords_clamped(p);
-        let cell = (ijk[0] * r + ijk[1]) * r + ijk[2];
-        if grid.bit(cell) {
-            out.push(t);
-            kept += 1;
-            k += 1;
-        } else {
-            // where the ray leaves this cell, or the whole coarse block around it when that
-            // block is empty: the nearest exit face over the axes
-            let block = ijk.map(|i| i / COARSE);
-            let (lo, hi) = if grid.coarse_bit(block) {
-                (ijk, ijk.map(|i| i + 1))
-            } else {
-                (
-                    block.map(|b| b * COARSE),
-                    block.map(|b| ((b + 1) * COARSE).min(r)),
-                )
-            };
-            let mut t_exit = f32::INFINITY;
-            for a in 0..3 {
-                if d[a] != 0.0 {
-                    let face = if d[a] > 0.0 { hi[a] } else { lo[a] };
-                    let tf = (min[a] + face as f32 * size[a] - o[a]) * inv_d[a];
-                    t_exit = t_exit.min(tf);
-                }
+        let (t_lo, t_hi, u) = (self.t_lo, self.t_hi, self.u);
+        let step = config.step;
+        let min = grid.aabb().min();
+        let size = grid.cell_size();
+        let r = grid.resolution();
+        let inv_d: [f32; 3] = std::array::from_fn(|a| 1.0 / d[a]);
+        let (mut kept, mut k) = (self.kept, self.k);
+        let mut added = 0usize;
+        loop {
+            let t = t_lo + (k as f32 + u) * step;
+            if t >= t_hi || kept == config.max_samples_per_ray {
+                self.done = true;
+                break;
             }
-            // the first candidate past the exit, less a hundredth of a step: a candidate that
-            // rounding puts just before the face is tested again (and found in this empty
-            // cell), so no sample of the next cell is ever skipped
-            let k_exit = ((t_exit - t_lo) / step - u - SKIP_MARGIN).ceil();
-            k = if k_exit.is_finite() && k_exit > (k + 1) as f32 {
-                k_exit as u64
+            if added == limit {
+                break;
+            }
+            let p = [o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]];
+            let ijk = grid.coords_clamped(p);
+            let cell = (ijk[0] * r + ijk[1]) * r + ijk[2];
+            if grid.bit(cell) {
+                out.push(t);
+                kept += 1;
+                added += 1;
+                k += 1;
             } else {
-                k + 1
-            };
+                // where the ray leaves this cell, or the whole coarse block around it when that
+                // block is empty: the nearest exit face over the axes
+                let block = ijk.map(|i| i / COARSE);
+                let (lo, hi) = if grid.coarse_bit(block) {
+                    (ijk, ijk.map(|i| i + 1))
+                } else {
+                    (
+                        block.map(|b| b * COARSE),
+                        block.map(|b| ((b + 1) * COARSE).min(r)),
+                    )
+                };
+                let mut t_exit = f32::INFINITY;
+                for a in 0..3 {
+                    if d[a] != 0.0 {
+                        let face = if d[a] > 0.0 { hi[a] } else { lo[a] };
+                        let tf = (min[a] + face as f32 * size[a] - o[a]) * inv_d[a];
+                        t_exit = t_exit.min(tf);
+                    }
+                }
+                // the first candidate past the exit, less a hundredth of a step: a candidate
+                // that rounding puts just before the face is tested again (and found in this
+                // empty cell), so no sample of the next cell is ever skipped
+                let k_exit = ((t_exit - t_lo) / step - u - SKIP_MARGIN).ceil();
+                k = if k_exit.is_finite() && k_exit > (k + 1) as f32 {
+                    k_exit as u64
+                } else {
+                    k + 1
+                };
+            }
         }
+        (self.kept, self.k) = (kept, k);
+    }
+}
+
+/// [`march`] in pieces: each call of [`Marcher::next`] marches the rays it names on from where
+/// they stopped, a given number of samples at most. A renderer that stops each ray early
+/// (at its early termination) then never marches the samples behind it.
+///
+/// The pieces of a ray, in order, are exactly the samples [`march`] gives it (the same `t`
+/// bits, and the same jitter from the same `rng`), whatever the limits.
+///
+/// ```
+/// use rand::SeedableRng;
+/// use camera::Aabb;
+/// use sampling::{march, MarchConfig, Marcher, OccupancyGrid};
+/// let grid = OccupancyGrid::from_densities(Aabb::new([0.0; 3], [4.0; 3])?, 1, vec![1.0], 0.01)?;
+/// let (o, d) = ([-1.0, 2.0, 2.0], [1.0, 0.0, 0.0]);
+/// let config = MarchConfig::new(0.0, 10.0, 0.5);
+/// let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+/// let mut m = Marcher::new(&o, &d, &grid, &config, &mut rng)?;
+/// let first = m.next(&[0], 3)?;
+/// assert_eq!(first.t, vec![1.25, 1.75, 2.25]);
+/// let rest = m.next(&[0], 100)?;
+/// assert_eq!(rest.t.len(), 5);
+/// assert!(m.is_done(0));
+/// let all = march(&o, &d, &grid, &config, &mut rng)?;
+/// assert_eq!([first.t, rest.t].concat(), all.t);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub struct Marcher<'a> {
+    rays_o: &'a [f32],
+    rays_d: &'a [f32],
+    grid: &'a OccupancyGrid,
+    config: MarchConfig,
+    states: Vec<RayState>,
+}
+
+impl<'a> Marcher<'a> {
+    /// The march of the rays `rays_o`, `rays_d` (`[n, 3]`) through `grid`, before any sample:
+    /// the input is checked, and the jitter drawn from `rng`, as [`march`] does.
+    pub fn new(
+        rays_o: &'a [f32],
+        rays_d: &'a [f32],
+        grid: &'a OccupancyGrid,
+        config: &MarchConfig,
+        rng: &mut impl Rng,
+    ) -> Result<Self, Error> {
+        config.validate()?;
+        check_box_rays(rays_o, rays_d)?;
+        let n = rays_o.len() / 3;
+        if n > u32::MAX as usize {
+            return Err(Error::TooLarge {
+                what: "number of rays",
+                max: u32::MAX as usize,
+                got: n,
+            });
+        }
+        let jitter: Option<Vec<f32>> = config
+            .jitter
+            .then(|| (0..n).map(|_| rng.gen::<f32>()).collect());
+        let states = (0..n)
+            .into_par_iter()
+            .with_min_len(BLOCK_RAYS)
+            .map(|r| {
+                let u = jitter.as_ref().map_or(0.5, |u| u[r]);
+                RayState::start(grid, config, ray3(rays_o, r), ray3(rays_d, r), u)
+            })
+            .collect();
+        Ok(Marcher {
+            rays_o,
+            rays_d,
+            grid,
+            config: *config,
+            states,
+        })
+    }
+
+    /// The number of rays.
+    pub fn n_rays(&self) -> usize {
+        self.states.len()
+    }
+
+    /// Whether ray `r` has no samples left.
+    pub fn is_done(&self, r: usize) -> bool {
+        self.states[r].done
+    }
+
+    /// The next samples of each ray of `rays` (indices below [`Marcher::n_rays`], each at most
+    /// once), at most `limit` a ray: [`PackedSamples`] over `rays` in the order given (its ray
+    /// `j` is `rays[j]`). A ray that is done gets none.
+    ///
+    /// Errors: a ray index out of range or repeated, more than `u32::MAX` samples.
+    pub fn next(&mut self, rays: &[u32], limit: usize) -> Result<PackedSamples, Error> {
+        let n = self.states.len();
+        let mut named = vec![u32::MAX; n];
+        for (j, &r) in rays.iter().enumerate() {
+            let r = r as usize;
+            if r >= n {
+                return Err(Error::RayOutOfRange { ray: r, n_rays: n });
+            }
+            if named[r] != u32::MAX {
+                let first = named[r] as usize;
+                return Err(Error::RepeatedRay {
+                    ray: r,
+                    first,
+                    index: j,
+                });
+            }
+            named[r] = j as u32;
+        }
+        let (o, d, grid, config) = (self.rays_o, self.rays_d, self.grid, &self.config);
+        // each ray's state moves with it into its block and back
+        let mut states: Vec<RayState> = rays.iter().map(|&r| self.states[r as usize]).collect();
+        let blocks: Vec<Block> = states
+            .par_chunks_mut(BLOCK_RAYS)
+            .zip(rays.par_chunks(BLOCK_RAYS))
+            .map(|(st, rs)| {
+                let mut block = Block {
+                    t: Vec::with_capacity(limit.min(64) * rs.len()),
+                    ends: Vec::with_capacity(rs.len()),
+                };
+                for (s, &r) in st.iter_mut().zip(rs) {
+                    let r = r as usize;
+                    s.march(grid, config, ray3(o, r), ray3(d, r), limit, &mut block.t);
+                    block.ends.push(block.t.len());
+                }
+                block
+            })
+            .collect();
+        for (&r, s) in rays.iter().zip(states) {
+            self.states[r as usize] = s;
+        }
+        let total: usize = blocks.iter().map(|b| b.t.len()).sum();
+        if total > u32::MAX as usize {
+            return Err(Error::TooLarge {
+                what: "total samples",
+                max: u32::MAX as usize,
+                got: total,
+            });
+        }
+        Ok(concatenate(&blocks, rays.len(), total, config.step))
     }
 }

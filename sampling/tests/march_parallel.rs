@@ -10,7 +10,7 @@ use camera::Aabb;
 use common::{cube, jittered, occupied_candidates, rng};
 use old_march::march_serial;
 use rand::Rng;
-use sampling::{march, points_packed, Error, MarchConfig, OccupancyGrid, PackedSamples};
+use sampling::{march, points_packed, Error, MarchConfig, Marcher, OccupancyGrid, PackedSamples};
 
 /// Bitwise equality of two packed sample sets (f32 `==` would take -0 for 0).
 fn assert_same(a: &PackedSamples, b: &PackedSamples, what: &str) {
@@ -125,6 +125,82 @@ fn parallel_march_equals_the_old_serial_march_bit_for_bit() {
         assert_same(&new, &old, &format!("case {case}: {r}^3, p {p}, {cfg:?}"));
         new.validate().unwrap();
     }
+}
+
+#[test]
+fn marching_in_pieces_gives_each_ray_the_samples_of_one_march() {
+    let mut g = rng(7);
+    for case in 0..24u64 {
+        let r = [1, 2, 3, 7, 16, 33][case as usize % 6];
+        let p = [0.05, 0.3, 0.7, 0.95][case as usize % 4];
+        let grid = random_grid(r, p, 50 + case);
+        let (o, d) = rays(600, 3.0, r, 200 + case);
+        let cfg = MarchConfig {
+            jitter: case % 2 == 0,
+            max_samples_per_ray: [1, 7, 1024][case as usize % 3],
+            near: if case % 5 == 0 { 2.5 } else { 0.0 },
+            ..MarchConfig::new(0.0, g.gen_range(3.0..8.0), g.gen_range(0.003..0.3))
+        };
+        let what = format!("case {case}: {r}^3, p {p}, {cfg:?}");
+        let whole = march(&o, &d, &grid, &cfg, &mut rng(case)).unwrap();
+        let mut m = Marcher::new(&o, &d, &grid, &cfg, &mut rng(case)).unwrap();
+        let n = m.n_rays();
+        let mut pieces: Vec<Vec<u32>> = vec![Vec::new(); n];
+        let mut calls = 0;
+        loop {
+            // a random subset of the rays not done, in a shuffled order, a random limit
+            let mut alive: Vec<u32> = (0..n as u32).filter(|&r| !m.is_done(r as usize)).collect();
+            if alive.is_empty() {
+                break;
+            }
+            alive.retain(|_| g.gen_bool(0.7));
+            for i in (1..alive.len()).rev() {
+                alive.swap(i, g.gen_range(0..=i));
+            }
+            let limit = [0, 1, 3, 16, 1000][g.gen_range(0..5)];
+            let s = m.next(&alive, limit).unwrap();
+            s.validate().unwrap();
+            assert_eq!(s.n_rays(), alive.len(), "{what}");
+            for (j, &r) in alive.iter().enumerate() {
+                let span = s.ray_offsets[j] as usize..s.ray_offsets[j + 1] as usize;
+                assert!(span.len() <= limit, "{what}");
+                assert!(s.deltas[span.clone()].iter().all(|&x| x == cfg.step));
+                pieces[r as usize].extend(s.t[span].iter().map(|x| x.to_bits()));
+            }
+            calls += 1;
+            assert!(calls < 100_000, "{what}: the march does not end");
+        }
+        for (r, got) in pieces.iter().enumerate() {
+            let span = whole.ray_offsets[r] as usize..whole.ray_offsets[r + 1] as usize;
+            let want: Vec<u32> = whole.t[span].iter().map(|x| x.to_bits()).collect();
+            assert_eq!(got, &want, "{what}: ray {r}");
+        }
+    }
+}
+
+#[test]
+fn marcher_refuses_unknown_and_repeated_rays() {
+    let grid = random_grid(4, 0.5, 1);
+    let (o, d) = rays(5, 3.0, 4, 1);
+    let cfg = MarchConfig::new(0.0, 6.0, 0.1);
+    let mut m = Marcher::new(&o, &d, &grid, &cfg, &mut rng(0)).unwrap();
+    let e = m.next(&[0, 5], 4).unwrap_err();
+    assert!(
+        matches!(e, Error::RayOutOfRange { ray: 5, n_rays: 5 }),
+        "{e}"
+    );
+    let e = m.next(&[3, 1, 3], 4).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "ray 3 is named twice, at indices 0 and 2 of the rays"
+    );
+    // nothing was marched by the refused calls
+    let all = m.next(&[0, 1, 2, 3, 4], 10_000).unwrap();
+    let whole = march(&o, &d, &grid, &cfg, &mut rng(0)).unwrap();
+    assert_same(&all, &whole, "after refusals");
+    // bad rays are refused as march refuses them
+    let zero = [0.0f32; 3];
+    assert!(Marcher::new(&o[..3], &zero, &grid, &cfg, &mut rng(0)).is_err());
 }
 
 #[test]

@@ -6,7 +6,7 @@ use camera::Rays;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use sampling::{march, OccupancyGrid, PackedSamples};
+use sampling::{Marcher, OccupancyGrid, PackedSamples};
 use volume::{composite_packed_into, packed_weights, PackedInput};
 
 use crate::error::Result;
@@ -35,52 +35,55 @@ struct Prefix {
 /// Samples per parallel task of the renderer's point and gather loops.
 const TASK: usize = 4096;
 
-/// Densities along the marched rays `s` in waves, as far as each ray needs them: wave `k`
-/// evaluates the next `8 * 2^k` samples of every ray still alive, and a ray stops being alive
-/// when its samples run out or its transmittance `exp(-sum sigma delta)` falls below
-/// `early_stop / 2` (so the prefix always reaches past the sample where compositing stops,
-/// at `early_stop`). Behind a surface nothing is evaluated, where a single pass over all
-/// marched samples evaluates everything up to the far side of the box. Each point's density
-/// is the same bits as in a single pass (the field's inference is per point), and each ray's
-/// transmittance is summed in sample order, so nothing depends on the thread count.
+/// Marches the rays `o`, `d` and evaluates their densities in waves, as far as each ray needs
+/// them: wave `k` marches and evaluates the next `8 * 2^k` samples of every ray still alive,
+/// and a ray stops being alive when its samples run out or its transmittance
+/// `exp(-sum sigma delta)` falls below `early_stop / 2` (so the prefix always reaches past the
+/// sample where compositing stops, at `early_stop`). Behind a surface nothing is marched or
+/// evaluated, where a single pass marches and evaluates everything up to the far side of the
+/// box. Each ray's samples are those of one [`march`](sampling::march) (the [`Marcher`]'s
+/// promise), each point's density the same bits as in a single pass (the field's inference is
+/// per point), and each ray's transmittance is summed in sample order, so nothing depends on
+/// the thread count.
 fn densities_in_waves(
     field: &FastField,
-    s: &PackedSamples,
+    marcher: &mut Marcher,
     o: &[f32],
     d: &[f32],
     early_stop: f32,
     stages: &mut StageTimes,
 ) -> Result<Prefix> {
     let mut t0 = std::time::Instant::now();
-    let rays = s.n_rays();
-    let ends: Vec<usize> = s.ray_offsets[1..].iter().map(|&v| v as usize).collect();
-    let mut pos: Vec<usize> = s.ray_offsets[..rays].iter().map(|&v| v as usize).collect();
+    let rays = marcher.n_rays();
     let mut log_t = vec![0.0f64; rays];
     let stop = if early_stop > 0.0 {
         (0.5 * early_stop as f64).ln()
     } else {
         f64::NEG_INFINITY
     };
-    // slot_of[j]: where marched sample j's density and outputs are, once evaluated.
-    let mut slot_of = vec![u32::MAX; s.total()];
+    // every evaluated sample, in the order of evaluation: its ray, t and delta
+    let (mut e_ray, mut e_t, mut e_delta) = (Vec::new(), Vec::new(), Vec::new());
     let (mut e_pts, mut e_sigma, mut e_h) = (Vec::new(), Vec::new(), Vec::new());
-    let mut alive: Vec<usize> = (0..rays).filter(|&r| pos[r] < ends[r]).collect();
+    let mut alive: Vec<u32> = (0..rays as u32)
+        .filter(|&r| !marcher.is_done(r as usize))
+        .collect();
     let mut wave = FIRST_WAVE;
-    let mut idx: Vec<usize> = Vec::new();
     while !alive.is_empty() {
-        idx.clear();
-        for &r in &alive {
-            idx.extend(pos[r]..(pos[r] + wave).min(ends[r]));
-        }
+        let s = marcher.next(&alive, wave)?;
+        stages.lap("march", &mut t0);
         let first = e_sigma.len();
+        e_ray.extend(s.ray_indices.iter().map(|&j| alive[j as usize]));
+        e_t.extend_from_slice(&s.t);
+        e_delta.extend_from_slice(&s.deltas);
+        let (ray, t) = (&e_ray[first..], &e_t[first..]);
         e_pts.clear();
-        e_pts.resize(3 * idx.len(), 0.0);
+        e_pts.resize(3 * t.len(), 0.0);
         e_pts
             .par_chunks_mut(3 * TASK)
-            .zip(idx.par_chunks(TASK))
-            .for_each(|(pts, js)| {
-                for (p, &j) in pts.chunks_exact_mut(3).zip(js) {
-                    let (r, t) = (3 * s.ray_indices[j] as usize, s.t[j]);
+            .zip(ray.par_chunks(TASK).zip(t.par_chunks(TASK)))
+            .for_each(|(pts, (rs, ts))| {
+                for (p, (&r, &t)) in pts.chunks_exact_mut(3).zip(rs.iter().zip(ts)) {
+                    let r = 3 * r as usize;
                     p.copy_from_slice(&[
                         o[r] + t * d[r],
                         o[r + 1] + t * d[r + 1],
@@ -89,35 +92,33 @@ fn densities_in_waves(
                 }
             });
         stages.lap("waves: points and bookkeeping", &mut t0);
-        let last = first + idx.len();
+        let last = first + t.len();
         e_sigma.resize(last, 0.0);
         e_h.resize(last * GEO, 0.0);
         field.density_and_features_into(&e_pts, &mut e_sigma[first..], &mut e_h[first * GEO..])?;
         stages.lap("waves: density network + hash grid", &mut t0);
-        for (k, &j) in idx.iter().enumerate() {
-            slot_of[j] = (first + k) as u32;
-            log_t[s.ray_indices[j] as usize] -= e_sigma[first + k] as f64 * s.deltas[j] as f64;
+        for k in first..last {
+            log_t[e_ray[k] as usize] -= e_sigma[k] as f64 * e_delta[k] as f64;
         }
-        for &r in &alive {
-            pos[r] = (pos[r] + wave).min(ends[r]);
-        }
-        alive.retain(|&r| pos[r] < ends[r] && log_t[r] > stop);
+        alive.retain(|&r| !marcher.is_done(r as usize) && log_t[r as usize] > stop);
         wave *= 2;
     }
-    let mut offsets = Vec::with_capacity(rays + 1);
-    offsets.push(0u32);
-    let m = e_sigma.len();
-    let (mut t, mut deltas, mut slot) = (
-        Vec::with_capacity(m),
-        Vec::with_capacity(m),
-        Vec::with_capacity(m),
-    );
+    // The evaluated samples in ray order (a stable counting sort by ray: within a ray, the
+    // waves' order, which is the march's).
+    let mut offsets = vec![0u32; rays + 1];
+    for &r in &e_ray {
+        offsets[r as usize + 1] += 1;
+    }
     for r in 0..rays {
-        let a = s.ray_offsets[r] as usize;
-        t.extend_from_slice(&s.t[a..pos[r]]);
-        deltas.extend_from_slice(&s.deltas[a..pos[r]]);
-        slot.extend_from_slice(&slot_of[a..pos[r]]);
-        offsets.push(t.len() as u32);
+        offsets[r + 1] += offsets[r];
+    }
+    let m = e_sigma.len();
+    let mut cursor: Vec<u32> = offsets[..rays].to_vec();
+    let (mut t, mut deltas, mut slot) = (vec![0.0; m], vec![0.0; m], vec![0u32; m]);
+    for (k, &r) in e_ray.iter().enumerate() {
+        let i = cursor[r as usize] as usize;
+        cursor[r as usize] += 1;
+        (t[i], deltas[i], slot[i]) = (e_t[k], e_delta[k], k as u32);
     }
     stages.lap("waves: points and bookkeeping", &mut t0);
     Ok(Prefix {
@@ -167,9 +168,9 @@ pub fn render_rays_fast_timed(
     while r0 < n {
         let r1 = (r0 + BLOCK_RAYS).min(n);
         let (o, d) = (&origins[3 * r0..3 * r1], &dirs[3 * r0..3 * r1]);
-        let marched = march(o, d, grid, &mc, &mut rng)?;
+        let mut marcher = Marcher::new(o, d, grid, &mc, &mut rng)?;
         stages.lap("march", &mut t);
-        let prefix = densities_in_waves(field, &marched, o, d, config.early_stop, stages)?;
+        let prefix = densities_in_waves(field, &mut marcher, o, d, config.early_stop, stages)?;
         t = std::time::Instant::now();
         let prefix_sigma: Vec<f32> = prefix
             .slot
