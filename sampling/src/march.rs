@@ -270,7 +270,8 @@ impl RayState {
         if let Ok(Some(hit)) = grid.aabb().intersect(o, d) {
             s.t_lo = hit.t_near.max(config.near);
             s.t_hi = hit.t_far.min(config.far);
-            s.done = !(s.t_lo < s.t_hi);
+            // NaN bounds (never after validation) count as done, as march returned on them
+            s.done = s.t_lo >= s.t_hi || s.t_lo.is_nan() || s.t_hi.is_nan();
         }
         s
     }
