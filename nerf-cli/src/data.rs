@@ -63,8 +63,7 @@ impl DataArgs {
     }
 }
 
-/// Loads the training data of `run` (from `data` when given, else the path in its
-/// `config.json`) with the options it was trained with.
+/// Loads `run`'s training data (`data`, or its `config.json`'s path) as it was trained.
 pub fn load_for_run(run: &session::data::Run, data: Option<&Path>) -> Result<scene::Dataset> {
     use anyhow::Context;
     load(data.unwrap_or(&run.data.path), &run.data.options).with_context(|| match data {

@@ -175,6 +175,7 @@ impl TrainArgs {
             chunk_rays: self.chunk_rays,
             lr: self.lr,
             samples: self.samples,
+            course_exact: self.course_exact,
         })
     }
 }
@@ -272,7 +273,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
             let data = opts.clone();
             let mut trainer = run_dir::create_then(&out, || {
                 let overrides = args.overrides()?;
-                nerf_run::new_spec_trainer(&overrides, &dataset, &data, args.course_exact)
+                nerf_run::new_spec_trainer(&overrides, &dataset, &data)
             })?;
             let nerf = trainer.config().clone();
             let rc = run_config(trainer.field().num_params(), Some(nerf), None);

@@ -175,6 +175,17 @@ fn dead_starts_move_on_to_a_live_seed_and_collapses_are_named_with_the_fix() {
     assert!(err.contains("--density softplus"), "{err}");
     assert!(err.contains("leave out --course-exact"), "{err}");
     assert!(!d.join("dead").exists());
+    // It is a spec flag: the fast preset refuses it.
+    let mut args = fast_train("fast-exact", "1");
+    args.push("--course-exact".into());
+    let o = nerf(d, &args);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--course-exact applies to --preset spec only"),
+        "{err}"
+    );
+    assert!(!d.join("fast-exact").exists());
     // By default the run moves on to the next live seed, with a note, and config.json records
     // the seed that trained: with --seed 1 as given, and without --seed from a dead seed 0
     // (as with 128-wide layers here).

@@ -6,7 +6,8 @@
 //! `cargo run --release -p nerf --example fast_profile -- DATA [SECONDS]` (default 60 s;
 //! `NERF_SIMD=avx2|scalar|...` forces a kernel path, as everywhere; `DOWNSCALE=N` loads DATA
 //! as `--downscale N` does, for real captures; `DISTORTION=X` sets
-//! [`FastConfig::distortion`], to compare weights).
+//! [`FastConfig::distortion`], to compare weights; `FAST_CONFIG='{"lr": 0.02, ...}'` sets
+//! any fields of the [`FastConfig`] by their JSON names, to compare settings).
 
 use std::time::Instant;
 
@@ -30,6 +31,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut config = FastConfig::for_dataset(&data)?;
     if let Some(w) = env("DISTORTION") {
         config.distortion = w.parse()?;
+    }
+    if let Some(patch) = env("FAST_CONFIG") {
+        let mut json = serde_json::to_value(&config)?;
+        let fields = serde_json::from_str::<serde_json::Value>(&patch)?;
+        for (k, v) in fields
+            .as_object()
+            .ok_or("FAST_CONFIG must be a JSON object")?
+        {
+            if json.get(k).is_none() {
+                return Err(format!("FAST_CONFIG: FastConfig has no field {k}").into());
+            }
+            json[k] = v.clone();
+        }
+        config = serde_json::from_value(json)?;
+        config.validate()?;
+        println!("FAST_CONFIG {patch}");
     }
     let val = data.val.as_ref().ok_or("no validation views")?;
     println!(

@@ -15,6 +15,7 @@
 //! | near/far per ray from the scene box ([`camera::Aabb`]) | [`ray_aabb`], [`camera::Aabb::intersect`] |
 //! | occupancy grid: decayed max density per cell, occupied bits, dilation | [`OccupancyGrid`] ([`update_k`](OccupancyGrid::update_k), [`stratified_positions`](OccupancyGrid::stratified_positions), [`dilate`](OccupancyGrid::dilate)) |
 //! | fixed-step marching in occupied cells only (parallel), packed samples | [`march`], [`MarchConfig`], [`PackedSamples`] ([`points`](PackedSamples::points), [`directions`](PackedSamples::directions)) |
+//! | the same march in pieces, each ray as far as asked (a renderer's early termination) | [`Marcher`] |
 //!
 //! The dense [`Samples`] layout has the same number of samples for every ray; the packed
 //! layout [`PackedSamples`] of occupancy-grid marching has a variable number (CSR

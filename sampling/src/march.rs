@@ -130,49 +130,9 @@ pub fn march(
     config: &MarchConfig,
     rng: &mut impl Rng,
 ) -> Result<PackedSamples, Error> {
-    config.validate()?;
-    check_box_rays(rays_o, rays_d)?;
-    let n = rays_o.len() / 3;
-    if n > u32::MAX as usize {
-        return Err(Error::TooLarge {
-            what: "number of rays",
-            max: u32::MAX as usize,
-            got: n,
-        });
-    }
-    // one offset per ray in ray order, drawn up front so that the blocks are independent
-    let jitter: Option<Vec<f32>> = config
-        .jitter
-        .then(|| (0..n).map(|_| rng.gen::<f32>()).collect());
-
-    let blocks: Vec<Block> = (0..n.div_ceil(BLOCK_RAYS))
-        .into_par_iter()
-        .map(|b| {
-            let rays = b * BLOCK_RAYS..n.min((b + 1) * BLOCK_RAYS);
-            let mut block = Block {
-                t: Vec::with_capacity(64 * rays.len()),
-                ends: Vec::with_capacity(rays.len()),
-            };
-            for r in rays {
-                let u = jitter.as_ref().map_or(0.5, |u| u[r]);
-                let (o, d) = (ray3(rays_o, r), ray3(rays_d, r));
-                let mut state = RayState::start(grid, config, o, d, u);
-                state.march(grid, config, o, d, usize::MAX, &mut block.t);
-                block.ends.push(block.t.len());
-            }
-            block
-        })
-        .collect();
-
-    let total: usize = blocks.iter().map(|b| b.t.len()).sum();
-    if total > u32::MAX as usize {
-        return Err(Error::TooLarge {
-            what: "total samples",
-            max: u32::MAX as usize,
-            got: total,
-        });
-    }
-    Ok(concatenate(&blocks, n, total, config.step))
+    let mut m = Marcher::new(rays_o, rays_d, grid, config, rng)?;
+    let all: Vec<u32> = (0..m.n_rays() as u32).collect();
+    m.next(&all, usize::MAX)
 }
 
 /// Rays per parallel task of [`march`] (a 200x200 frame is 157 tasks, a training batch of
@@ -270,7 +230,7 @@ impl RayState {
         if let Ok(Some(hit)) = grid.aabb().intersect(o, d) {
             s.t_lo = hit.t_near.max(config.near);
             s.t_hi = hit.t_far.min(config.far);
-            // NaN bounds (never after validation) count as done, as march returned on them
+            // NaN bounds (never after validation) count as done
             s.done = s.t_lo >= s.t_hi || s.t_lo.is_nan() || s.t_hi.is_nan();
         }
         s
@@ -404,6 +364,7 @@ impl<'a> Marcher<'a> {
                 got: n,
             });
         }
+        // one offset per ray in ray order, drawn up front so that the rays are independent
         let jitter: Option<Vec<f32>> = config
             .jitter
             .then(|| (0..n).map(|_| rng.gen::<f32>()).collect());
@@ -476,16 +437,17 @@ impl<'a> Marcher<'a> {
                 block
             })
             .collect();
-        for (&r, s) in rays.iter().zip(states) {
-            self.states[r as usize] = s;
-        }
         let total: usize = blocks.iter().map(|b| b.t.len()).sum();
         if total > u32::MAX as usize {
+            // the rays' states are not written back: the march stands where it stood
             return Err(Error::TooLarge {
                 what: "total samples",
                 max: u32::MAX as usize,
                 got: total,
             });
+        }
+        for (&r, s) in rays.iter().zip(states) {
+            self.states[r as usize] = s;
         }
         Ok(concatenate(&blocks, rays.len(), total, config.step))
     }

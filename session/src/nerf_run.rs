@@ -259,20 +259,18 @@ pub fn check_eval_seconds(marks: &[f64]) -> Result<()> {
 }
 
 /// A fresh spec trainer for `dataset` (its bounds and background) with `overrides`, its
-/// density head alive ([`live_spec_trainer`]; `course_exact`: `--course-exact`, never change
-/// the seed).
+/// density head alive ([`live_spec_trainer`], with `overrides.course_exact`).
 pub fn new_spec_trainer(
     overrides: &Overrides,
     dataset: &scene::Dataset,
     options: &DataOptions,
-    course_exact: bool,
 ) -> Result<Trainer> {
     if options.background.is_random() {
         bail!("--background random trains with --preset fast only");
     }
     let mut config = overrides.spec_config()?;
     config.render = data::render_for(dataset, config.render);
-    live_spec_trainer(config, &dataset.train, course_exact)
+    live_spec_trainer(config, &dataset.train, overrides.course_exact)
 }
 
 /// A fresh fast trainer for `dataset` (at `path`, read with `options`) with `overrides`, and

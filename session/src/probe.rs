@@ -207,15 +207,17 @@ pub fn live_spec_trainer(
                      next live seed), or --density softplus"
                 );
             }
-            if seed - first + 1 >= RESEED_TRIES {
+            let next = seed
+                .checked_add(1)
+                .filter(|_| seed - first + 1 < RESEED_TRIES);
+            let Some(next) = next else {
                 bail!("{dead}; so did every seed from {first}: choose another --seed, or --density softplus");
-            }
+            };
             eprintln!(
-                "note: {dead}; trying seed {} (--course-exact keeps the seed and refuses)",
-                seed + 1
+                "note: {dead}; trying seed {next} (--course-exact keeps the seed and refuses)"
             );
-            config.train.seed = seed + 1;
-            config.model.seed = seed + 1;
+            config.train.seed = next;
+            config.model.seed = next;
             continue;
         }
         let alive = live as f64 / n as f64;

@@ -43,6 +43,9 @@ pub struct Overrides {
     pub lr: Option<f32>,
     /// Spec: samples per ray.
     pub samples: Option<usize>,
+    /// Spec: never move past a seed whose ReLU density starts dead; refuse it
+    /// (`--course-exact`, see [`live_spec_trainer`](crate::probe::live_spec_trainer)).
+    pub course_exact: bool,
 }
 
 impl Overrides {
@@ -99,6 +102,7 @@ impl Overrides {
             (self.samples.is_some(), "--samples"),
             (self.chunk_rays.is_some(), "--chunk-rays"),
             (self.batch_rays.is_some(), "--batch-rays"),
+            (self.course_exact, "--course-exact"),
         ] {
             if given {
                 bail!("{flag} applies to --preset spec only");

@@ -46,7 +46,8 @@
 //! lengths gives the same bits as the dense one. With early termination
 //! ([`PackedInput::early_stop`]), [`composite_packed_into`] (or [`packed_samples_used`])
 //! reports how many leading samples of each ray were used, so that the network's backward can
-//! skip the rest (their gradients are exactly 0).
+//! skip the rest (their gradients are exactly 0), and [`packed_weights`] gives each sample's
+//! compositing weight, so that a renderer can skip the colours of samples too faint to see.
 //!
 //! Measured with `cargo bench -p benches --bench volume` (10,000 rays x 64 samples, depth on,
 //! 2 threads, AVX-512, while other jobs shared the 2 cores, so absolute figures are rough),

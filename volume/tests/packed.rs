@@ -260,6 +260,20 @@ proptest! {
                 }
             }
         }
+        // The same bits as compositing: one sample coloured (1, 0, 0), the rest black, on a
+        // black background, composites to exactly its weight.
+        let black = vec![0.0f32; 3 * rays];
+        for r in 0..rays {
+            let span = p.batch.span(r);
+            if let Some(i) = span.clone().nth(span.len() / 2) {
+                let mut one = vec![0.0f32; p.batch.rgbs.len()];
+                one[3 * i] = 1.0;
+                let mut single = input;
+                (single.rgbs, single.ray_backgrounds) = (&one, Some(&black[..]));
+                let c = composite_packed(&single).unwrap();
+                prop_assert_eq!(c.rgb[3 * r].to_bits(), w[i].to_bits(), "ray {} sample {}", r, i);
+            }
+        }
         let mut cut = input;
         cut.rgbs = &rgbs;
         let approx = composite_packed(&cut).unwrap();

@@ -106,7 +106,7 @@ pub struct FastConfig {
     /// Rendering leaves out the colour of every sample whose compositing weight is below
     /// this: the colour network runs only where a sample can be seen, and a ray's colour moves
     /// by at most the sum of the weights left out ([`volume::packed_weights`]). 0 colours
-    /// every sample before early termination. Training always colours every sample. 1e-4 by
+    /// every sample of non-zero weight (the others add exactly nothing). Training always colours every sample. 1e-4 by
     /// default (the same as `early_stop`), also for checkpoints written before it existed,
     /// since it changes no trained value.
     #[serde(default = "default_colour_min_weight")]

@@ -72,6 +72,14 @@ fn densities_in_waves(
         let s = marcher.next(&alive, wave)?;
         stages.lap("march", &mut t0);
         let first = e_sigma.len();
+        if first + s.total() > u32::MAX as usize {
+            return Err(sampling::Error::TooLarge {
+                what: "samples of a rendering block",
+                max: u32::MAX as usize,
+                got: first + s.total(),
+            }
+            .into());
+        }
         e_ray.extend(s.ray_indices.iter().map(|&j| alive[j as usize]));
         e_t.extend_from_slice(&s.t);
         e_delta.extend_from_slice(&s.deltas);

@@ -117,8 +117,8 @@ pub struct Kept {
 }
 
 /// Keeps the first `used[r]` samples of the first `used.len()` rays of `s` (whose points are
-/// `points`; with `points` empty, the kept points are left empty too: the renderer does not
-/// need them).
+/// `points`; with `points` empty, the kept points are left empty too, for a caller that does
+/// not need them).
 pub fn keep_used(s: &PackedSamples, points: &[f32], used: &[u32]) -> Kept {
     let rays = used.len().min(s.n_rays());
     let total: usize = used.iter().map(|&u| u as usize).sum();
