@@ -106,23 +106,54 @@ fn jitter_draws(n: usize, seed: u64, jitter: bool) -> Vec<f32> {
 
 // ---------------------------------------------------------------- march
 
+/// Random case `case` of the march tests: a grid of 1 to 33 cells a side and 5 to 95 %
+/// occupied (from `seed + case`), `n` rays (from `seed + 100 + case`), jitter on odd or even
+/// cases (`jitter_on`), a cap from `caps`, a near bound on every fifth case, random far and step.
+struct Case {
+    /// The case in words, for assertion messages.
+    what: String,
+    grid: OccupancyGrid,
+    o: Vec<f32>,
+    d: Vec<f32>,
+    cfg: MarchConfig,
+}
+
+fn random_case(
+    case: u64,
+    g: &mut impl Rng,
+    seed: u64,
+    n: usize,
+    jitter_on: u64,
+    caps: [usize; 3],
+) -> Case {
+    let r = [1, 2, 3, 7, 16, 33][case as usize % 6];
+    let p = [0.05, 0.3, 0.7, 0.95][case as usize % 4];
+    let grid = random_grid(r, p, seed + case);
+    let (o, d) = rays(n, 3.0, r, seed + 100 + case);
+    let cfg = MarchConfig {
+        jitter: case % 2 == jitter_on,
+        max_samples_per_ray: caps[case as usize % 3],
+        near: if case.is_multiple_of(5) { 2.5 } else { 0.0 },
+        ..MarchConfig::new(0.0, g.gen_range(3.0..8.0), g.gen_range(0.003..0.3))
+    };
+    let what = format!("case {case}: {r}^3, p {p}, {cfg:?}");
+    Case {
+        what,
+        grid,
+        o,
+        d,
+        cfg,
+    }
+}
+
 #[test]
 fn parallel_march_equals_the_old_serial_march_bit_for_bit() {
     let mut g = rng(1);
     for case in 0..24u64 {
-        let r = [1, 2, 3, 7, 16, 33][case as usize % 6];
-        let p = [0.05, 0.3, 0.7, 0.95][case as usize % 4];
-        let grid = random_grid(r, p, case);
-        let (o, d) = rays(700, 3.0, r, 100 + case);
-        let cfg = MarchConfig {
-            jitter: case % 2 == 1,
-            max_samples_per_ray: [1, 5, 1024][case as usize % 3],
-            near: if case % 5 == 0 { 2.5 } else { 0.0 },
-            ..MarchConfig::new(0.0, g.gen_range(3.0..8.0), g.gen_range(0.003..0.3))
-        };
-        let new = march(&o, &d, &grid, &cfg, &mut rng(case)).unwrap();
-        let old = march_serial(&o, &d, &grid, &cfg, &mut rng(case));
-        assert_same(&new, &old, &format!("case {case}: {r}^3, p {p}, {cfg:?}"));
+        let c = random_case(case, &mut g, 0, 700, 1, [1, 5, 1024]);
+        let new = march(&c.o, &c.d, &c.grid, &c.cfg, &mut rng(case)).unwrap();
+        let old = march_serial(&c.o, &c.d, &c.grid, &c.cfg, &mut rng(case));
+        assert_same(&new, &old, &c.what);
         new.validate().unwrap();
     }
 }
@@ -131,19 +162,10 @@ fn parallel_march_equals_the_old_serial_march_bit_for_bit() {
 fn marching_in_pieces_gives_each_ray_the_samples_of_one_march() {
     let mut g = rng(7);
     for case in 0..24u64 {
-        let r = [1, 2, 3, 7, 16, 33][case as usize % 6];
-        let p = [0.05, 0.3, 0.7, 0.95][case as usize % 4];
-        let grid = random_grid(r, p, 50 + case);
-        let (o, d) = rays(600, 3.0, r, 200 + case);
-        let cfg = MarchConfig {
-            jitter: case % 2 == 0,
-            max_samples_per_ray: [1, 7, 1024][case as usize % 3],
-            near: if case % 5 == 0 { 2.5 } else { 0.0 },
-            ..MarchConfig::new(0.0, g.gen_range(3.0..8.0), g.gen_range(0.003..0.3))
-        };
-        let what = format!("case {case}: {r}^3, p {p}, {cfg:?}");
-        let whole = march(&o, &d, &grid, &cfg, &mut rng(case)).unwrap();
-        let mut m = Marcher::new(&o, &d, &grid, &cfg, &mut rng(case)).unwrap();
+        let c = random_case(case, &mut g, 50, 600, 0, [1, 7, 1024]);
+        let (o, d, grid, cfg, what) = (&c.o, &c.d, &c.grid, &c.cfg, &c.what);
+        let whole = march(o, d, grid, cfg, &mut rng(case)).unwrap();
+        let mut m = Marcher::new(o, d, grid, cfg, &mut rng(case)).unwrap();
         let n = m.n_rays();
         let mut pieces: Vec<Vec<u32>> = vec![Vec::new(); n];
         let mut calls = 0;
