@@ -14,6 +14,11 @@ use std::time::Instant;
 
 use nerf::fast::{checkpoint, render_occupancy, render_rays_fast_timed, StageTimes};
 
+/// The environment variable `name` parsed, if it is set and parses.
+fn env<T: std::str::FromStr>(name: &str) -> Option<T> {
+    std::env::var(name).ok().and_then(|v| v.parse().ok())
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     nerf::keep_freed_memory();
     let args: Vec<String> = std::env::args().collect();
@@ -34,25 +39,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let val = data.val.as_ref().ok_or("no validation views")?;
     let t0 = Instant::now();
     let mut config = l.config.clone();
-    if let Some(m) = std::env::var("MARGIN").ok().and_then(|v| v.parse().ok()) {
-        config.render_grid_margin = m;
-    }
-    if let Some(d) = std::env::var("DILATION").ok().and_then(|v| v.parse().ok()) {
-        config.render_grid_dilation = d;
-    }
     let mut render_config = l.config.clone();
-    if let Some(e) = std::env::var("EARLY_STOP")
-        .ok()
-        .and_then(|v| v.parse().ok())
-    {
-        render_config.early_stop = e;
-    }
-    if let Some(w) = std::env::var("COLOUR_MIN_WEIGHT")
-        .ok()
-        .and_then(|v| v.parse().ok())
-    {
-        render_config.colour_min_weight = w;
-    }
+    config.render_grid_margin = env("MARGIN").unwrap_or(config.render_grid_margin);
+    config.render_grid_dilation = env("DILATION").unwrap_or(config.render_grid_dilation);
+    render_config.early_stop = env("EARLY_STOP").unwrap_or(render_config.early_stop);
+    render_config.colour_min_weight =
+        env("COLOUR_MIN_WEIGHT").unwrap_or(render_config.colour_min_weight);
     let rebuilt = render_occupancy(&l.field, &config, Some(&l.grid), 1)?;
     let build = t0.elapsed().as_secs_f64();
     println!(

@@ -20,15 +20,15 @@ use crate::render::RenderedRays;
 /// wave twice as many.
 const FIRST_WAVE: usize = 8;
 
-/// The leading samples of each ray whose densities were evaluated (in ray order), and where
-/// each one's density and density-network output lie in the arrays of the waves.
+/// The leading samples of each ray whose densities were evaluated (in ray order), their
+/// densities, and where each one's density-network output lies in the arrays of the waves.
 struct Prefix {
     samples: PackedSamples,
-    /// `slot[i]`: the row of prefix sample `i` in `sigma` and `h`.
-    slot: Vec<u32>,
-    /// Densities, in the order the waves evaluated them.
+    /// Densities of the prefix samples, in their (ray) order.
     sigma: Vec<f32>,
-    /// Density-network outputs (`GEO` a sample), in the same order.
+    /// `slot[i]`: the row of prefix sample `i` in `h`.
+    slot: Vec<u32>,
+    /// Density-network outputs (`GEO` a sample), in the order the waves evaluated them.
     h: Vec<f32>,
 }
 
@@ -122,17 +122,19 @@ fn densities_in_waves(
     }
     let m = e_sigma.len();
     let mut cursor: Vec<u32> = offsets[..rays].to_vec();
-    let (mut t, mut deltas, mut slot) = (vec![0.0; m], vec![0.0; m], vec![0u32; m]);
+    let (mut t, mut deltas) = (vec![0.0; m], vec![0.0; m]);
+    let (mut sigma, mut slot) = (vec![0.0; m], vec![0u32; m]);
     for (k, &r) in e_ray.iter().enumerate() {
         let i = cursor[r as usize] as usize;
         cursor[r as usize] += 1;
-        (t[i], deltas[i], slot[i]) = (e_t[k], e_delta[k], k as u32);
+        (t[i], deltas[i]) = (e_t[k], e_delta[k]);
+        (sigma[i], slot[i]) = (e_sigma[k], k as u32);
     }
     stages.lap("waves: points and bookkeeping", &mut t0);
     Ok(Prefix {
         samples: PackedSamples::new(offsets, t, deltas)?,
+        sigma,
         slot,
-        sigma: e_sigma,
         h: e_h,
     })
 }
@@ -180,15 +182,11 @@ pub fn render_rays_fast_timed(
         stages.lap("march", &mut t);
         let prefix = densities_in_waves(field, &mut marcher, o, d, config.early_stop, stages)?;
         t = std::time::Instant::now();
-        let prefix_sigma: Vec<f32> = prefix
-            .slot
-            .iter()
-            .map(|&k| prefix.sigma[k as usize])
-            .collect();
+        let prefix_sigma = &prefix.sigma;
         let zeros = vec![0.0f32; 3 * prefix.samples.total()];
         let ps = &prefix.samples;
         let weights = packed_weights(
-            &PackedInput::new(&ps.ray_offsets, &prefix_sigma, &zeros, &ps.deltas)
+            &PackedInput::new(&ps.ray_offsets, prefix_sigma, &zeros, &ps.deltas)
                 .with_early_stop(config.early_stop),
         )?;
         // The samples whose colour can be seen: weight above the threshold (and above 0,
@@ -218,7 +216,7 @@ pub fn render_rays_fast_timed(
             rgbs[3 * i..3 * i + 3].copy_from_slice(&seen_rgb[3 * k..3 * k + 3]);
         }
         stages.lap("directions + colour network", &mut t);
-        let input = PackedInput::new(&ps.ray_offsets, &prefix_sigma, &rgbs, &ps.deltas)
+        let input = PackedInput::new(&ps.ray_offsets, prefix_sigma, &rgbs, &ps.deltas)
             .with_t(&ps.t)
             .with_early_stop(config.early_stop)
             .with_background(config.background.rgb());

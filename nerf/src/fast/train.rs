@@ -116,9 +116,8 @@ pub struct Kept {
     pub source: Vec<u32>,
 }
 
-/// Keeps the first `used[r]` samples of the first `used.len()` rays of `s` (whose points are
-/// `points`; with `points` empty, the kept points are left empty too, for a caller that does
-/// not need them).
+/// Keeps the first `used[r]` samples of the first `used.len()` rays of `s`, whose points are
+/// `points` `[s.total(), 3]`.
 pub fn keep_used(s: &PackedSamples, points: &[f32], used: &[u32]) -> Kept {
     let rays = used.len().min(s.n_rays());
     let total: usize = used.iter().map(|&u| u as usize).sum();
@@ -137,9 +136,7 @@ pub fn keep_used(s: &PackedSamples, points: &[f32], used: &[u32]) -> Kept {
         k.t.extend_from_slice(&s.t[a..e]);
         k.deltas.extend_from_slice(&s.deltas[a..e]);
         k.ray_of.extend(std::iter::repeat_n(r as u32, e - a));
-        if !points.is_empty() {
-            k.points.extend_from_slice(&points[3 * a..3 * e]);
-        }
+        k.points.extend_from_slice(&points[3 * a..3 * e]);
         k.source.extend(a as u32..e as u32);
         k.offsets.push(k.t.len() as u32);
     }
