@@ -91,6 +91,93 @@ fn the_routes_answer_the_page_renders_files_and_refusals() {
     }
 }
 
+/// GET `path` from the local HTTP server on `port`: the body, or None where it does not answer.
+/// The browser keeps the connection open, so the body is read to its Content-Length.
+fn http_get(port: u16, path: &str) -> Option<String> {
+    let mut s = std::net::TcpStream::connect(("127.0.0.1", port)).ok()?;
+    s.set_read_timeout(Some(std::time::Duration::from_secs(10)))
+        .ok()?;
+    write!(s, "GET {path} HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n").ok()?;
+    let mut r = BufReader::new(s);
+    let mut len = None;
+    loop {
+        let mut header = String::new();
+        r.read_line(&mut header).ok()?;
+        let header = header.trim_end();
+        if header.is_empty() {
+            break;
+        }
+        if let Some((k, v)) = header.split_once(':') {
+            if k.eq_ignore_ascii_case("content-length") {
+                len = v.trim().parse::<usize>().ok();
+            }
+        }
+    }
+    let mut body = vec![0; len?];
+    std::io::Read::read_exact(&mut r, &mut body).ok()?;
+    String::from_utf8(body).ok()
+}
+
+/// The text of an HTML-escaped string (as the browser lists page titles).
+fn unescape(s: &str) -> String {
+    s.replace("&quot;", "\"")
+        .replace("&#39;", "'")
+        .replace("&lt;", "<")
+        .replace("&gt;", ">")
+        .replace("&amp;", "&")
+}
+
+/// Opens `url?selftest` in a headless `browser` and waits, in real time, for the page to put its
+/// report in its title (read through the browser's DevTools HTTP list of pages). Real time, not
+/// `--virtual-time-budget`: virtual time jumps ahead while the page waits on an image decode,
+/// and a loaded machine then dumped the page before its full frame had arrived.
+fn selftest_in(browser: &str, url: &str, d: &Path) -> Result<String, String> {
+    use std::os::unix::process::CommandExt;
+    let profile = d.join("browser-profile");
+    let mut child = Command::new(browser)
+        .args(["--headless", "--no-sandbox", "--disable-gpu"])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg("--remote-debugging-port=0")
+        .arg(format!("{url}?selftest"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .process_group(0)
+        .spawn()
+        .map_err(|e| format!("{browser} did not start: {e}"))?;
+    let started = std::time::Instant::now();
+    let mut last = String::from("(no page listed yet)");
+    let report = loop {
+        let port = std::fs::read_to_string(profile.join("DevToolsActivePort"))
+            .ok()
+            .and_then(|t| t.lines().next()?.trim().parse::<u16>().ok());
+        let pages = port.and_then(|p| http_get(p, "/json/list"));
+        let titles: Vec<String> = pages
+            .and_then(|b| serde_json::from_str::<serde_json::Value>(&b).ok())
+            .and_then(|v| v.as_array().cloned())
+            .unwrap_or_default()
+            .iter()
+            .filter(|p| p["type"] == "page")
+            .filter_map(|p| p["title"].as_str().map(String::from))
+            .collect();
+        if let Some(t) = titles.iter().find_map(|t| t.strip_prefix("SELFTEST ")) {
+            break Ok(unescape(t));
+        }
+        if let Some(t) = titles.first() {
+            last = t.clone();
+        }
+        if started.elapsed() > std::time::Duration::from_secs(600) {
+            break Err(format!(
+                "no self-test report after 600 s; the page's title: {last}"
+            ));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(250));
+    };
+    // The whole group: the browser and the processes it started.
+    unsafe { libc::kill(-(child.id() as i32), libc::SIGKILL) };
+    let _ = child.wait();
+    report
+}
+
 /// The first browser found: `$NERF_BROWSER`, else chromium by its usual names.
 fn browser() -> Option<String> {
     let candidates = std::env::var("NERF_BROWSER").into_iter().chain(
@@ -143,34 +230,14 @@ fn in_a_headless_browser_the_page_renders_and_a_drag_and_the_depth_toggle_change
         .split_whitespace()
         .find(|w| w.starts_with("http://"))
         .map(String::from);
-    let result = url.as_ref().map(|url| {
-        Command::new(&browser)
-            .args([
-                "--headless",
-                "--no-sandbox",
-                "--disable-gpu",
-                "--virtual-time-budget=60000",
-                "--dump-dom",
-            ])
-            .arg(format!("{url}?selftest"))
-            .output()
-            .unwrap()
-    });
+    let report = url.as_ref().map(|url| selftest_in(&browser, url, d));
     // Stop the server as Ctrl-C would: it exits cleanly.
     unsafe { libc::kill(server.id() as i32, libc::SIGTERM) };
     let status = server.wait().unwrap();
     let url = url.unwrap_or_else(|| panic!("nerf view printed no address: {line}"));
-    let dom = String::from_utf8_lossy(&result.unwrap().stdout).into_owned();
-    let report = dom
-        .lines()
-        .find_map(|l| l.split("SELFTEST ").nth(1))
-        .map(|s| {
-            s.split("</pre>")
-                .next()
-                .unwrap_or(s)
-                .replace("&quot;", "\"")
-        })
-        .unwrap_or_else(|| panic!("no self-test result in the page at {url}:\n{dom}"));
+    let report = report
+        .unwrap()
+        .unwrap_or_else(|e| panic!("{url}?selftest: {e}"));
     let r: serde_json::Value = serde_json::from_str(&report).unwrap();
     eprintln!("{browser}: {r}");
     assert_eq!(r["loaded"], true, "{r}");
