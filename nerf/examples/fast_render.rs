@@ -8,7 +8,9 @@
 //! transmittance at which rendering stops, `COLOUR_MIN_WEIGHT` the weight below which a
 //! sample's colour is left out; `DOWNSCALE` loads DATA at
 //! that factor, as `--downscale` does, for real captures trained below full size). The
-//! per-stage times of the last grid's frames follow the table.
+//! per-stage times of the last grid's frames follow the table; each line ends with the work
+//! a frame took (samples evaluated and composited), which unlike the times does not depend
+//! on the machine's load.
 
 use std::time::Instant;
 
@@ -78,13 +80,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             psnr += metrics::psnr(&r.rgb, val.image(v))?;
         }
         let n = val.len() as f64;
+        let counts: Vec<String> = stages
+            .counts()
+            .iter()
+            .map(|(w, c)| format!("{w} {:.0}", *c as f64 / n))
+            .collect();
         println!(
-            "{name:<20} {:.3} s/frame (best {best:.3}) over {} views of {}x{}, PSNR {:.2} dB",
+            "{name:<20} {:.3} s/frame (best {best:.3}) over {} views of {}x{}, PSNR {:.2} dB; \
+             per frame: {}",
             secs / n,
             val.len(),
             val.width(),
             val.height(),
-            psnr / n
+            psnr / n,
+            counts.join(", ")
         );
     }
     print!("{}", stages.table());

@@ -5,8 +5,8 @@
 
 use gradcheck::{assert_gradients, Config, Differentiable};
 use nerf::fast::{
-    keep_used, march_config, new_occupancy_grid, render_rays_fast, FastCache, FastConfig,
-    FastField, FastTrainer, GEO, SH,
+    keep_used, march_config, new_occupancy_grid, render_rays_fast, render_rays_fast_timed,
+    FastCache, FastConfig, FastField, FastTrainer, StageTimes, GEO, SH,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -260,8 +260,35 @@ fn a_small_budget_learns_the_builtin_scene_and_the_render_grid_keeps_every_dense
             let (rgb, depth, opacity, left_out) = single_pass_render(field, &grid, config, &rays);
             let mut every = config.clone();
             every.colour_min_weight = 0.0;
-            let all = render_rays_fast(field, &grid, &every, &rays, &mut |_, _| {}).unwrap();
+            let mut work = StageTimes::new();
+            let all =
+                render_rays_fast_timed(field, &grid, &every, &rays, &mut |_, _| {}, &mut work)
+                    .unwrap();
             assert!(rgb == all.rgb && depth == all.depth && opacity == all.opacity);
+            // The waves stop near where compositing does: they evaluate few samples past it
+            // (and far fewer than the single pass, which evaluates every sample marched).
+            let count = |what: &str| work.counts().iter().find(|c| c.0 == what).unwrap().1;
+            let (evaluated, composited) = (count("samples evaluated"), count("samples composited"));
+            let marched = march(
+                &rays.origins,
+                &rays.directions,
+                &grid,
+                &march_config(config, false),
+                &mut ChaCha8Rng::seed_from_u64(0),
+            )
+            .unwrap()
+            .total();
+            println!("samples: {marched} marched, {evaluated} evaluated, {composited} composited");
+            // Measured: 182,454 marched, 174,320 evaluated, 170,420 composited (2.3 % past
+            // the composited samples; doubling every wave, with no restart inside surfaces,
+            // 4.1 %).
+            assert!(composited <= evaluated && evaluated < marched as u64);
+            let past = (evaluated - composited) as f64 / composited as f64;
+            assert!(
+                past < 0.03,
+                "the waves evaluated {:.1} % past compositing",
+                100.0 * past
+            );
             // Leaving out the colours of the faintest samples moves a ray's colour (in
             // [0, 1]) by at most the sum of their weights, and nothing else.
             assert!(depth == r.depth && opacity == r.opacity);

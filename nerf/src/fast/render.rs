@@ -20,6 +20,17 @@ use crate::render::RenderedRays;
 /// wave twice as many.
 const FIRST_WAVE: usize = 8;
 
+/// A ray whose transmittance fell by at least this factor in its last wave is inside a
+/// surface: its next wave is [`FIRST_WAVE`] samples again, since such a ray mostly terminates
+/// within a few more. Rays through empty space or faint fog keep doubling, so they need few
+/// waves. Measured on the 5-minute fox at 270x480: doubling on regardless, the waves evaluated
+/// 27 % more samples than compositing used; restarting once, where a ray's transmittance first
+/// fell below 0.9, 20 %; with this rule 10 % (8 % with a fall of 0.8, for more waves).
+const SURFACE_FALL: f64 = 0.5;
+
+/// The longest wave (samples a ray).
+const MAX_WAVE: usize = 1 << 12;
+
 /// The leading samples of each ray whose densities were evaluated (in ray order), their
 /// densities, and where each one's density-network output lies in the arrays of the waves.
 struct Prefix {
@@ -36,10 +47,12 @@ struct Prefix {
 const TASK: usize = 4096;
 
 /// Marches the rays `o`, `d` and evaluates their densities in waves, as far as each ray needs
-/// them: wave `k` marches and evaluates the next `8 * 2^k` samples of every ray still alive,
-/// and a ray stops being alive when its samples run out or its transmittance
-/// `exp(-sum sigma delta)` falls below `early_stop / 2` (so the prefix always reaches past the
-/// sample where compositing stops, at `early_stop`). Behind a surface nothing is marched or
+/// them: each wave marches and evaluates the next samples of every ray still alive, 8 for a
+/// ray's first wave and twice its last for each next one, except that a ray whose
+/// transmittance `exp(-sum sigma delta)` fell by [`SURFACE_FALL`] or more in its last wave
+/// starts again from 8. A ray stops being alive when its samples run out or its
+/// transmittance falls below `early_stop / 2` (so the prefix always reaches past the sample
+/// where compositing stops, at `early_stop`). Behind a surface nothing is marched or
 /// evaluated, where a single pass marches and evaluates everything up to the far side of the
 /// box. Each ray's samples are those of one [`march`](sampling::march) (the [`Marcher`]'s
 /// promise), each point's density the same bits as in a single pass (the field's inference is
@@ -64,25 +77,41 @@ fn densities_in_waves(
     // every evaluated sample, in the order of evaluation: its ray, t and delta
     let (mut e_ray, mut e_t, mut e_delta) = (Vec::new(), Vec::new(), Vec::new());
     let (mut e_pts, mut e_sigma, mut e_h) = (Vec::new(), Vec::new(), Vec::new());
+    let fall = SURFACE_FALL.ln();
     let mut alive: Vec<u32> = (0..rays as u32)
         .filter(|&r| !marcher.is_done(r as usize))
         .collect();
-    let mut wave = FIRST_WAVE;
+    // each ray's next wave (samples), and its log transmittance before its last wave
+    let mut wave = vec![FIRST_WAVE; rays];
+    let mut log_t_before = vec![0.0f64; rays];
+    let mut by_wave: Vec<Vec<u32>> = Vec::new();
     while !alive.is_empty() {
-        let s = marcher.next(&alive, wave)?;
-        stages.lap("march", &mut t0);
         let first = e_sigma.len();
-        if first + s.total() > u32::MAX as usize {
-            return Err(sampling::Error::TooLarge {
-                what: "samples of a rendering block",
-                max: u32::MAX as usize,
-                got: first + s.total(),
+        // one march a wave size, the sizes in increasing order (within a wave each ray is in
+        // one group, so its samples stay in march order)
+        by_wave.iter_mut().for_each(Vec::clear);
+        for &r in &alive {
+            let k = wave[r as usize].trailing_zeros() as usize;
+            if by_wave.len() <= k {
+                by_wave.resize(k + 1, Vec::new());
             }
-            .into());
+            by_wave[k].push(r);
         }
-        e_ray.extend(s.ray_indices.iter().map(|&j| alive[j as usize]));
-        e_t.extend_from_slice(&s.t);
-        e_delta.extend_from_slice(&s.deltas);
+        for group in by_wave.iter().filter(|g| !g.is_empty()) {
+            let s = marcher.next(group, wave[group[0] as usize])?;
+            if e_t.len() + s.total() > u32::MAX as usize {
+                return Err(sampling::Error::TooLarge {
+                    what: "samples of a rendering block",
+                    max: u32::MAX as usize,
+                    got: e_t.len() + s.total(),
+                }
+                .into());
+            }
+            e_ray.extend(s.ray_indices.iter().map(|&j| group[j as usize]));
+            e_t.extend_from_slice(&s.t);
+            e_delta.extend_from_slice(&s.deltas);
+        }
+        stages.lap("march", &mut t0);
         let (ray, t) = (&e_ray[first..], &e_t[first..]);
         e_pts.clear();
         e_pts.resize(3 * t.len(), 0.0);
@@ -109,8 +138,17 @@ fn densities_in_waves(
             log_t[e_ray[k] as usize] -= e_sigma[k] as f64 * e_delta[k] as f64;
         }
         alive.retain(|&r| !marcher.is_done(r as usize) && log_t[r as usize] > stop);
-        wave *= 2;
+        for &r in &alive {
+            let r = r as usize;
+            wave[r] = if log_t[r] - log_t_before[r] <= fall {
+                FIRST_WAVE
+            } else {
+                (2 * wave[r]).min(MAX_WAVE)
+            };
+            log_t_before[r] = log_t[r];
+        }
     }
+    stages.count("samples evaluated", e_t.len() as u64);
     // The evaluated samples in ray order (a stable counting sort by ray: within a ray, the
     // waves' order, which is the march's).
     let mut offsets = vec![0u32; rays + 1];
@@ -189,6 +227,10 @@ pub fn render_rays_fast_timed(
             &PackedInput::new(&ps.ray_offsets, prefix_sigma, &zeros, &ps.deltas)
                 .with_early_stop(config.early_stop),
         )?;
+        stages.count(
+            "samples composited",
+            weights.iter().filter(|&&w| w > 0.0).count() as u64,
+        );
         // The samples whose colour can be seen: weight above the threshold (and above 0,
         // which leaves out every sample after early termination).
         let seen: Vec<u32> = (0..weights.len() as u32)

@@ -8,6 +8,7 @@ use std::time::Instant;
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct StageTimes {
     entries: Vec<(&'static str, f64)>,
+    counts: Vec<(&'static str, u64)>,
     calls: u64,
 }
 
@@ -30,6 +31,20 @@ impl StageTimes {
         let now = Instant::now();
         self.add(stage, (now - *t).as_secs_f64());
         *t = now;
+    }
+
+    /// Adds `n` to the counter `what` (work done, such as samples evaluated: figures that,
+    /// unlike times, do not depend on the machine's load).
+    pub fn count(&mut self, what: &'static str, n: u64) {
+        match self.counts.iter_mut().find(|(w, _)| *w == what) {
+            Some((_, c)) => *c += n,
+            None => self.counts.push((what, n)),
+        }
+    }
+
+    /// `(counter, total)` in first-count order.
+    pub fn counts(&self) -> &[(&'static str, u64)] {
+        &self.counts
     }
 
     /// Counts one more call of the timed function (a step or a render).
@@ -56,6 +71,9 @@ impl StageTimes {
     pub fn merge(&mut self, other: &StageTimes) {
         for &(n, s) in &other.entries {
             self.add(n, s);
+        }
+        for &(w, c) in &other.counts {
+            self.count(w, c);
         }
         self.calls += other.calls;
     }
@@ -88,13 +106,17 @@ mod tests {
         a.add("field", 2.0);
         a.add("march", 0.5);
         a.count_call();
+        a.count("samples", 7);
         assert_eq!(a.entries(), &[("march", 1.5), ("field", 2.0)]);
         assert_eq!(a.total(), 3.5);
         let mut b = StageTimes::new();
         b.add("adam", 1.0);
         b.add("field", 1.0);
         b.count_call();
+        b.count("rays", 2);
+        b.count("samples", 3);
         a.merge(&b);
+        assert_eq!(a.counts(), &[("samples", 10), ("rays", 2)]);
         assert_eq!(
             a.entries(),
             &[("march", 1.5), ("field", 3.0), ("adam", 1.0)]
