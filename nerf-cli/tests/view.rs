@@ -165,6 +165,11 @@ fn selftest_in(browser: &str, url: &str, d: &Path) -> Result<String, String> {
         if let Some(t) = titles.first() {
             last = t.clone();
         }
+        if let Ok(Some(status)) = child.try_wait() {
+            break Err(format!(
+                "{browser} exited ({status}) before the page reported; its title: {last}"
+            ));
+        }
         if started.elapsed() > std::time::Duration::from_secs(600) {
             break Err(format!(
                 "no self-test report after 600 s; the page's title: {last}"

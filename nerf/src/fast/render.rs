@@ -17,7 +17,7 @@ use crate::fast::train::march_config;
 use crate::render::RenderedRays;
 
 /// The first wave of [`densities_in_waves`] evaluates this many samples a ray; each next
-/// wave twice as many.
+/// wave twice as many, except inside a surface ([`SURFACE_FALL`]).
 const FIRST_WAVE: usize = 8;
 
 /// A ray whose transmittance fell by at least this factor in its last wave is inside a
@@ -227,6 +227,7 @@ pub fn render_rays_fast_timed(
             &PackedInput::new(&ps.ray_offsets, prefix_sigma, &zeros, &ps.deltas)
                 .with_early_stop(config.early_stop),
         )?;
+        // (a sample of zero weight before early termination adds nothing, so is not counted)
         stages.count(
             "samples composited",
             weights.iter().filter(|&&w| w > 0.0).count() as u64,
