@@ -342,6 +342,9 @@ pub struct Marcher<'a> {
     grid: &'a OccupancyGrid,
     config: MarchConfig,
     states: Vec<RayState>,
+    /// `named[r]`: where ray `r` stands in the list of the current [`Marcher::next`] call,
+    /// `u32::MAX` between calls (kept, so that a call costs its rays, not all of them).
+    named: Vec<u32>,
 }
 
 impl<'a> Marcher<'a> {
@@ -381,6 +384,7 @@ impl<'a> Marcher<'a> {
             rays_d,
             grid,
             config: *config,
+            named: vec![u32::MAX; n],
             states,
         })
     }
@@ -402,22 +406,30 @@ impl<'a> Marcher<'a> {
     /// Errors: a ray index out of range or repeated, more than `u32::MAX` samples.
     pub fn next(&mut self, rays: &[u32], limit: usize) -> Result<PackedSamples, Error> {
         let n = self.states.len();
-        let mut named = vec![u32::MAX; n];
+        let mut checked: Result<(), Error> = Ok(());
+        let mut marked = 0;
         for (j, &r) in rays.iter().enumerate() {
             let r = r as usize;
             if r >= n {
-                return Err(Error::RayOutOfRange { ray: r, n_rays: n });
+                checked = Err(Error::RayOutOfRange { ray: r, n_rays: n });
+                break;
             }
-            if named[r] != u32::MAX {
-                let first = named[r] as usize;
-                return Err(Error::RepeatedRay {
+            if self.named[r] != u32::MAX {
+                let first = self.named[r] as usize;
+                checked = Err(Error::RepeatedRay {
                     ray: r,
                     first,
                     index: j,
                 });
+                break;
             }
-            named[r] = j as u32;
+            self.named[r] = j as u32;
+            marked = j + 1;
         }
+        for &r in &rays[..marked] {
+            self.named[r as usize] = u32::MAX;
+        }
+        checked?;
         let (o, d, grid, config) = (self.rays_o, self.rays_d, self.grid, &self.config);
         // each ray's state moves with it into its block and back
         let mut states: Vec<RayState> = rays.iter().map(|&r| self.states[r as usize]).collect();
