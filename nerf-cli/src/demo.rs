@@ -17,7 +17,7 @@ pub struct Args {
     /// Run directory.
     #[arg(long, value_name = "DIR", default_value = "runs/demo")]
     pub out: PathBuf,
-    /// Training steps [default: session::demo::ITERS, 400].
+    /// Training steps [default: session::demo::ITERS, 550].
     #[arg(long, value_name = "N", conflicts_with = "minutes")]
     pub iters: Option<u64>,
     /// Train for this many minutes instead.
@@ -47,14 +47,13 @@ pub fn run(args: &Args) -> Result<()> {
     let (name, built) = session::demo::scene(args.size)?;
     let val_len = built.dataset.val.as_ref().map_or(0, |v| v.len());
     let (mut trainer, fast) = session::run_dir::create_then(&args.out, || {
-        session::demo::trainer(&built, std::path::Path::new(&name), args.seed)
+        session::demo::trainer(&built, name.as_ref(), args.seed, args.iters, args.minutes)
     })?;
     let params = trainer.field().num_params();
-    let (iters, minutes) = (args.iters, args.minutes);
     let rc = session::demo::run_config(
         &name,
-        iters,
-        minutes,
+        args.iters,
+        args.minutes,
         args.eval_every,
         val_len,
         params,

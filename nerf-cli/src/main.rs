@@ -55,9 +55,9 @@ enum Command {
     Demo(demo::Args),
     /// Train NeRF configurations for the same seconds and chart PSNR against training time.
     ///
-    /// Each configuration (spec, fast, fast-small, fast-large) trains once for the largest of
-    /// the budgets, in a `nerf train` child of its own; the sweep writes sweep.csv, sweep.md
-    /// and psnr_seconds.{svg,png} with the Pareto front and the smallest model within 0.5 dB.
+    /// Each configuration (spec, default, fast, fast-small, fast-large) trains once for the
+    /// largest budget, in a `nerf train` child of its own, writing sweep.csv, sweep.md and
+    /// psnr_seconds.{svg,png} with the Pareto front and the smallest model within 0.5 dB.
     Sweep(sweep::Args),
 }
 

@@ -1,5 +1,5 @@
 //! `nerf sweep DATA`: the speed-vs-accuracy study of NeRF models. Trains each configuration of
-//! [`CANDIDATES`](session::budget_sweep::CANDIDATES) (`spec`, `fast`, `fast-small`, `fast-large`)
+//! [`CANDIDATES`](session::budget_sweep::CANDIDATES) (`spec`, `default`, `fast`, ...)
 //! once, for the largest of the `--budgets` (training seconds, evaluation excluded), evaluating
 //! on the validation views when the training time first reaches each budget, so that every
 //! budget's PSNR comes from the same run. Each configuration runs as a child process of this
@@ -48,7 +48,7 @@ pub struct Args {
     #[arg(long, value_name = "S1,S2,...", value_delimiter = ',', default_value = DEFAULT_BUDGETS,
           allow_negative_numbers = true)]
     pub budgets: Vec<f64>,
-    /// The configurations to train, a subset of: spec, fast, fast-small, fast-large
+    /// The configurations to train, a subset of: spec, default, fast, fast-small, fast-large
     /// [default: all].
     #[arg(long, value_name = "NAME,...", value_delimiter = ',')]
     pub configs: Option<Vec<String>>,

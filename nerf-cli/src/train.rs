@@ -281,8 +281,9 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         }
         Preset::Fast => {
             let data = opts.clone();
+            let budget = nerf_run::training_budget(&run_config(0, None, None));
             let (mut trainer, fast) = run_dir::create_then(&out, || {
-                nerf_run::new_fast_trainer(&args.overrides()?, &dataset, &args.data, &data)
+                nerf_run::new_fast_trainer(&args.overrides()?, &dataset, &args.data, &data, budget)
             })?;
             let rc = run_config(trainer.field().num_params(), None, Some(fast));
             train(&mut trainer, &dataset, &rc, &options, &out).map(drop)

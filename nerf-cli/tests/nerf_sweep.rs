@@ -49,7 +49,7 @@ fn unknown_and_repeated_configs_are_refused() {
     let o = nerf(dir.path(), &["sweep", DATA, "--configs", "fast,huge"]);
     refused(
         &o,
-        "unknown configuration \"huge\"; known: spec, fast, fast-small, fast-large",
+        "unknown configuration \"huge\"; known: spec, default, fast, fast-small, fast-large",
     );
     let o = nerf(dir.path(), &["sweep", DATA, "--configs", "fast,fast"]);
     refused(&o, "names \"fast\" twice");

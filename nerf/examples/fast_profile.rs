@@ -11,7 +11,9 @@
 
 use std::time::Instant;
 
-use nerf::fast::{render_occupancy, render_rays_fast_timed, FastConfig, FastTrainer, StageTimes};
+use nerf::fast::{
+    render_occupancy, render_rays_fast_timed, FastConfig, FastTrainer, StageTimes, TrainingBudget,
+};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     nerf::keep_freed_memory();
@@ -28,7 +30,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ..scene::LoadOptions::default()
     };
     let data = scene::load(path, &options)?;
-    let mut config = FastConfig::for_dataset(&data)?;
+    let mut config = FastConfig::for_dataset_within(&data, TrainingBudget::Seconds(budget))?;
     if let Some(w) = env("DISTORTION") {
         config.distortion = w.parse()?;
     }

@@ -231,6 +231,10 @@ fn a_small_budget_learns_the_builtin_scene_and_the_render_grid_keeps_every_dense
     let d = &built.dataset;
     let mut config = FastConfig::for_dataset(d).unwrap();
     config.target_samples = 1 << 15;
+    // The sizes of `nerf sweep`'s `fast` entry, with which the figures below were measured:
+    // at 240 steps the default's smaller model (2^14, 32 wide, 13 levels here: sized to win at
+    // equal seconds, not at equal steps) reaches 24.6 dB.
+    (config.log2_table_size, config.hidden, config.levels) = (17, 64, 16);
     let mut trainer = FastTrainer::new(config, &d.train).unwrap();
     let steps = 240;
     let mut last = None;

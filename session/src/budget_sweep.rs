@@ -1,5 +1,5 @@
 //! The speed-against-accuracy study of NeRF models (`nerf sweep DATA`): the built-in
-//! candidates ([`CANDIDATES`]: `spec`, `fast`, `fast-small`, `fast-large`), the `nerf train`
+//! candidates ([`CANDIDATES`]: `spec`, `default`, `fast`, `fast-small`, `fast-large`), the `nerf train`
 //! command that trains each for the largest budget (evaluating when its training time first
 //! reaches each budget, so every budget's PSNR comes from the same run), and the analysis and
 //! report of the finished runs:
@@ -45,7 +45,7 @@ pub const SWEEP_COLUMNS: [&str; 10] = [
 pub const TOLERANCE_DB: f64 = 0.5;
 
 /// The budgets when `--budgets` is not given (training seconds). Short enough for a default
-/// run (4 configurations x 2 minutes of training plus their evaluations: about 10 minutes on
+/// run (5 configurations x 2 minutes of training plus their evaluations: about 13 minutes on
 /// lego at 200x200); the headline study of the README passes longer ones.
 pub const DEFAULT_BUDGETS: &str = "30,60,120";
 
@@ -60,39 +60,53 @@ pub struct Candidate {
     pub log2_table_size: Option<u32>,
     /// `--hidden` (the fast preset's tiny networks' hidden width), when not the preset's.
     pub hidden: Option<usize>,
+    /// `--levels` (the fast preset's hash-grid levels), when not the preset's.
+    pub levels: Option<usize>,
     /// The model in words.
     pub about: &'static str,
 }
 
 /// The built-in configurations, in the order they are trained and listed.
-pub const CANDIDATES: [Candidate; 4] = [
+pub const CANDIDATES: [Candidate; 5] = [
     Candidate {
         name: "spec",
         preset: "spec",
         log2_table_size: None,
         hidden: None,
+        levels: None,
         about: "the course's model: positional encoding, 8 x 256 MLP",
+    },
+    Candidate {
+        name: "default",
+        preset: "fast",
+        log2_table_size: None,
+        hidden: None,
+        levels: None,
+        about: "the fast preset as `nerf train` sizes it for the data and the budget",
     },
     Candidate {
         name: "fast",
         preset: "fast",
-        log2_table_size: None,
-        hidden: None,
-        about: "hash grid (2^17 entries a level), tiny MLPs of width 64",
+        log2_table_size: Some(17),
+        hidden: Some(64),
+        levels: Some(16),
+        about: "hash grid (16 levels of 2^17 entries), tiny MLPs of width 64",
     },
     Candidate {
         name: "fast-small",
         preset: "fast",
         log2_table_size: Some(15),
         hidden: Some(32),
-        about: "hash grid (2^15 entries a level), tiny MLPs of width 32",
+        levels: Some(16),
+        about: "hash grid (16 levels of 2^15 entries), tiny MLPs of width 32",
     },
     Candidate {
         name: "fast-large",
         preset: "fast",
         log2_table_size: Some(19),
         hidden: Some(128),
-        about: "hash grid (2^19 entries a level), tiny MLPs of width 128",
+        levels: Some(16),
+        about: "hash grid (16 levels of 2^19 entries), tiny MLPs of width 128",
     },
 ];
 
@@ -187,6 +201,10 @@ pub fn train_args(
     if let Some(w) = model.hidden {
         a.push("--hidden".into());
         a.push(w.to_string().into());
+    }
+    if let Some(l) = model.levels {
+        a.push("--levels".into());
+        a.push(l.to_string().into());
     }
     a.extend(data_flags(data_args));
     a
@@ -995,7 +1013,7 @@ mod tests {
     #[test]
     fn train_args_follow_the_contract() {
         let args = train_args(
-            &CANDIDATES[2],
+            &CANDIDATES[3],
             Path::new("data/lego"),
             &DataOptions {
                 downscale: 2,
@@ -1012,9 +1030,38 @@ mod tests {
         assert_eq!(
             args.join(" "),
             "train data/lego --preset fast --minutes 1.5 --eval-seconds 30,60,90 --eval-every 0 \
-             --out out/runs/fast-small --seed 7 --log2-table-size 15 --hidden 32 \
+             --out out/runs/fast-small --seed 7 --log2-table-size 15 --hidden 32 --levels 16 \
              --background black --downscale 2 --holdout-every 8"
         );
+    }
+
+    #[test]
+    fn the_default_entry_passes_no_size_and_the_fixed_entries_pass_all_three() {
+        let args = |c: &Candidate| {
+            train_args(
+                c,
+                Path::new("d"),
+                &DataOptions::default(),
+                &[60.0],
+                0,
+                Path::new("r"),
+            )
+            .iter()
+            .map(|a| a.to_string_lossy().into_owned())
+            .collect::<Vec<_>>()
+        };
+        let default = CANDIDATES.iter().find(|c| c.name == "default").unwrap();
+        let a = args(default);
+        assert!(a.windows(2).any(|w| w == ["--preset", "fast"]), "{a:?}");
+        for flag in ["--log2-table-size", "--hidden", "--levels"] {
+            assert!(!a.iter().any(|x| x == flag), "{a:?}");
+        }
+        for c in CANDIDATES.iter().filter(|c| c.name.starts_with("fast")) {
+            let a = args(c);
+            for flag in ["--log2-table-size", "--hidden", "--levels"] {
+                assert!(a.iter().any(|x| x == flag), "{}: {a:?}", c.name);
+            }
+        }
     }
 
     #[test]
@@ -1031,7 +1078,7 @@ mod tests {
             assert!(e.contains(says), "{e}");
         }
         let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
-        assert_eq!(select_candidates(None).unwrap().len(), 4);
+        assert_eq!(select_candidates(None).unwrap().len(), 5);
         let picked = select_candidates(Some(&names(&["fast-large", "spec"]))).unwrap();
         assert_eq!(
             picked.iter().map(|m| m.name).collect::<Vec<_>>(),
@@ -1048,7 +1095,7 @@ mod tests {
     fn reuse_needs_a_summary_of_the_same_preset_covering_every_budget() {
         let root = tempfile::tempdir().unwrap();
         three_runs(root.path());
-        let fast = &CANDIDATES[1];
+        let fast = &CANDIDATES[2];
         assert!(reusable(&root.path().join("fast"), fast, &BUDGETS).is_some());
         // spec's run is not a fast run; a budget beyond the run's evaluations is not covered.
         assert!(reusable(&root.path().join("spec"), fast, &BUDGETS).is_none());

@@ -3,9 +3,12 @@
 //! held-out views (PSNR, and the rendered depth against the scene's exact depth maps), the test
 //! orbit rendered as `rgb.gif` and `depth.gif`, and the mesh of its density as `mesh.ply`.
 //!
-//! Why this model: on this scene the fast preset at 128 pixels reaches 35.4 dB on the held-out
-//! views in 400 steps (40.7 s of training on an AMD EPYC, AVX2; 36.3 dB after 450 steps in
-//! 47.6 s), its depth within 3.5 % of the exact depth range, where the spec preset's smaller
+//! Why this model: on this scene the fast preset at 128 pixels (then 2^17 entries a level and
+//! 64-wide networks) reached 35.4 dB on the held-out views in 400 steps (40.7 s of training on
+//! an AMD EPYC, AVX2), its depth within 3.5 % of the exact depth range. The preset now sizes
+//! itself for the scene (2^15 entries, 32 wide: `nerf::fast::FastConfig::for_scene`), whose
+//! steps cost about 0.7 of those, so the demo takes 550 steps for about the same seconds
+//! (400 steps of the smaller model reached 32.4 dB). The spec preset's smaller
 //! model (`nerf::NerfConfig::builtin_scene`, the demo before) reached 30.7 dB at 64 pixels in
 //! 200 s; the fast preset's cost a step hardly grows with the image size (it samples a fixed
 //! number of points a step), so the larger picture is nearly free.
@@ -27,7 +30,7 @@ const ORBIT_FPS: f64 = 12.5;
 pub const SIZE: u32 = 128;
 
 /// The demo's training steps.
-pub const ITERS: u64 = 400;
+pub const ITERS: u64 = 550;
 
 /// Nodes per axis of the demo's mesh.
 pub const MESH_RESOLUTION: usize = 192;
@@ -127,12 +130,19 @@ pub fn report(
 }
 
 /// The demo's trainer on `built` (the built-in scene at some size, named `name`): the fast
-/// preset's defaults for the scene, with `seed` (default 0).
+/// preset's defaults for the scene and for a run of `iters` steps (default [`ITERS`]) or
+/// `minutes`, with `seed` (default 0).
 pub fn trainer(
     built: &scene::ProceduralScene,
     name: &Path,
     seed: Option<u64>,
+    iters: Option<u64>,
+    minutes: Option<f64>,
 ) -> Result<(nerf::fast::FastTrainer, nerf::fast::FastConfig)> {
+    let budget = match minutes {
+        Some(m) => nerf::fast::TrainingBudget::Seconds(m * 60.0),
+        None => nerf::fast::TrainingBudget::Steps(iters.unwrap_or(ITERS)),
+    };
     let overrides = crate::settings::Overrides {
         seed,
         ..Default::default()
@@ -142,6 +152,7 @@ pub fn trainer(
         &built.dataset,
         name,
         &crate::data::DataOptions::default(),
+        budget,
     )
 }
 

@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use formats::MetricsWriter;
-use nerf::fast::{self, FastConfig, FastTrainer};
+use nerf::fast::{self, FastConfig, FastTrainer, TrainingBudget};
 use nerf::{checkpoint, Model, NerfConfig, Trainer};
 use pictures::{Chart, Series};
 use serde::{Deserialize, Serialize};
@@ -273,15 +273,27 @@ pub fn new_spec_trainer(
     live_spec_trainer(config, &dataset.train, overrides.course_exact)
 }
 
-/// A fresh fast trainer for `dataset` (at `path`, read with `options`) with `overrides`, and
-/// its configuration; with a random background, the training pixels' transparency set.
+/// The budget of a run's `config.json`, as the fast preset's sizes see it
+/// ([`FastConfig::for_scene`]): its steps, else its minutes.
+pub fn training_budget(rc: &RunConfig) -> TrainingBudget {
+    match (rc.iters, rc.minutes) {
+        (Some(n), _) => TrainingBudget::Steps(n),
+        (None, Some(m)) => TrainingBudget::Seconds(m * 60.0),
+        (None, None) => TrainingBudget::Open,
+    }
+}
+
+/// A fresh fast trainer for `dataset` (at `path`, read with `options`) with `overrides`, sized
+/// for a run of `budget`, and its configuration; with a random background, the training
+/// pixels' transparency set.
 pub fn new_fast_trainer(
     overrides: &Overrides,
     dataset: &scene::Dataset,
     path: &Path,
     options: &DataOptions,
+    budget: TrainingBudget,
 ) -> Result<(FastTrainer, FastConfig)> {
-    let mut config = overrides.fast_config(dataset)?;
+    let mut config = overrides.fast_config(dataset, budget)?;
     let transparency = data::train_transparency(path, options, dataset)?;
     if transparency.is_some() {
         config.background = scene::Background::Random;

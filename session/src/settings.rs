@@ -2,7 +2,7 @@
 //! `nerf train` flags of the same names), turned into the preset's configuration.
 
 use anyhow::{bail, Result};
-use nerf::fast::FastConfig;
+use nerf::fast::{FastConfig, TrainingBudget};
 use nerf::{DensityActivation, ModelConfig, NerfConfig};
 
 /// Settings over a preset's defaults; `None` keeps the preset's. Each applies to one preset
@@ -88,9 +88,9 @@ impl Overrides {
         Ok(c)
     }
 
-    /// The fast preset's settings for a dataset (its box, bounds, background and image sizes:
-    /// [`FastConfig::for_scene`]), with these settings applied.
-    pub fn fast_config(&self, data: &scene::Dataset) -> Result<FastConfig> {
+    /// The fast preset's settings for a dataset (its box, bounds, background and image sizes)
+    /// and a run of `budget` ([`FastConfig::for_scene`]), with these settings applied.
+    pub fn fast_config(&self, data: &scene::Dataset, budget: TrainingBudget) -> Result<FastConfig> {
         for (given, flag) in [
             (self.pos_freqs.is_some(), "--pos-freqs"),
             (self.dir_freqs.is_some(), "--dir-freqs"),
@@ -114,7 +114,7 @@ impl Overrides {
                  tiny networks take --hidden"
             );
         }
-        let mut c = FastConfig::for_dataset(data).map_err(flag_error)?;
+        let mut c = FastConfig::for_dataset_within(data, budget).map_err(flag_error)?;
         set(&mut c.log2_table_size, self.log2_table_size);
         set(&mut c.levels, self.levels);
         set(&mut c.finest_resolution, self.finest);

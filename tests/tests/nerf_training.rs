@@ -96,9 +96,10 @@ fn the_built_in_scene_is_learnt_with_its_exact_depth() {
 
 #[test]
 fn the_demo_learns_the_builtin_scene_and_its_depth_in_its_budget() {
-    // `nerf demo`'s model and budget: the fast preset at 128 x 128 for 400 steps (about 40 s on
-    // 2 cores). Measured (AMD EPYC, AVX2): 35.4 dB, depth MAE 3.5 % of the exact range. The
-    // bounds are those of the spec demo's test below, the PSNR's raised from 26 to 33 dB.
+    // `nerf demo`'s model and budget: the fast preset at 128 x 128 for 550 steps (about 40 s on
+    // 2 cores), sized by the preset for the scene (2^15 entries, 32 wide). Measured (AMD EPYC,
+    // AVX2): 35.45 dB, depth MAE 3.5 % of the exact range (400 steps: 32.4 dB). The bounds are
+    // those of the spec demo's test below, the PSNR's raised from 26 to 33 dB.
     let options = scene::ProceduralOptions {
         width: session::demo::SIZE,
         height: session::demo::SIZE,
@@ -106,7 +107,7 @@ fn the_demo_learns_the_builtin_scene_and_its_depth_in_its_budget() {
     };
     let built = scene::procedural_scene(&options).unwrap();
     let name = std::path::PathBuf::from(format!("builtin:procedural:{}", session::demo::SIZE));
-    let (mut t, _) = session::demo::trainer(&built, &name, None).unwrap();
+    let (mut t, _) = session::demo::trainer(&built, &name, None, None, None).unwrap();
     for _ in 0..session::demo::ITERS {
         t.step().unwrap();
     }

@@ -120,17 +120,85 @@ fn default_colour_min_weight() -> f32 {
 /// Steps over which [`FastConfig::distortion_at`] ramps the distortion weight up.
 pub const DISTORTION_RAMP: u64 = 1000;
 
+/// Training pixels per hash-table entry a level in [`FastConfig::for_scene`]'s table size.
+pub const PIXELS_PER_ENTRY: f64 = 64.0;
+
+/// A budget under this many seconds of training is short ([`TrainingBudget::is_short`]).
+pub const SHORT_SECONDS: f64 = 120.0;
+
+/// A budget under this many steps is short: about two minutes of the small models' steps on
+/// two cores.
+pub const SHORT_STEPS: u64 = 1500;
+
+/// How long a run will train, as far as [`FastConfig::for_scene`]'s sizes go.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TrainingBudget {
+    /// A number of steps.
+    Steps(u64),
+    /// Seconds of training.
+    Seconds(f64),
+    /// Not known (or unbounded): sized as for a long run.
+    Open,
+}
+
+impl TrainingBudget {
+    /// Under [`SHORT_SECONDS`] or [`SHORT_STEPS`]: a run too short for a large table's entries
+    /// to catch up with a smaller one's cheaper steps (on lego 200x200, `2^15` entries came
+    /// within 0.12 dB of `2^16` after 60 s, and 0.30 dB behind after 10 minutes).
+    pub fn is_short(&self) -> bool {
+        match *self {
+            TrainingBudget::Steps(n) => n < SHORT_STEPS,
+            TrainingBudget::Seconds(s) => s < SHORT_SECONDS,
+            TrainingBudget::Open => false,
+        }
+    }
+}
+
+/// Hash-grid levels from `base` to `finest` cells per axis growing by about `2^(1/3)` a
+/// level: `1 + ceil(3 log2(finest / base))`, in `1..=16` (16 for `16..=512`, Instant-NGP's
+/// growth of 1.26 for lego; 10 for `16..=128`; 1 when `finest <= base`).
+pub fn levels_for(base: u32, finest: u32) -> usize {
+    if finest <= base {
+        return 1;
+    }
+    let octaves = (finest as f64 / base as f64).log2();
+    (1 + (3.0 * octaves - 1e-9).ceil() as usize).min(16)
+}
+
+/// Hidden width of both networks for a table of `2^log2_table_size` entries a level: 32 up to
+/// `2^16`, 64 above. The networks decode what the table holds: on the tumbler (11.6 M training
+/// pixels, `2^17`) 32-wide networks were 1 dB behind the 64-wide at equal steps (21.35 against
+/// 22.38 dB after 3,000 steps), on lego (`2^16`) within 0.5 dB at every budget.
+pub fn hidden_for(log2_table_size: u32) -> usize {
+    if log2_table_size <= 16 {
+        32
+    } else {
+        64
+    }
+}
+
+/// `log2` of the hash-table entries a level for `pixels` training pixels and `budget`: the
+/// nearest power of two to `pixels / PIXELS_PER_ENTRY`, in `14..=19`, at most 15 for a short
+/// budget.
+pub fn log2_table_size_for(pixels: f64, budget: TrainingBudget) -> u32 {
+    let ideal = (pixels.max(1.0) / PIXELS_PER_ENTRY).log2().round();
+    let cap = if budget.is_short() { 15.0 } else { 19.0 };
+    ideal.clamp(14.0, cap) as u32
+}
+
 impl FastConfig {
-    /// The defaults for a scene box and ray bounds: see [`FastConfig::for_scene`] for how the
-    /// sizes follow from the images. Why these values:
+    /// The defaults for a scene box and ray bounds, before [`FastConfig::for_scene`] sizes the
+    /// model for the images and the budget (table size, levels, finest level, widths, step and
+    /// occupancy grid). Why these values:
     ///
     /// - 16 levels, 2 features, base resolution 16, 64-wide networks, 2 hidden colour layers,
     ///   Adam with lr 1e-2, betas (0.9, 0.99), eps 1e-15: Instant-NGP's, which the field's
-    ///   speed and accuracy are measured against.
+    ///   speed and accuracy are measured against (`nerf sweep`'s `fast` entry, with `T = 2^17`).
     /// - `T = 2^17` entries a level, not Instant-NGP's `2^19`: at 200x200 the finest level
     ///   needs only 512 cells (see `for_scene`), the tables (16 MB) stay nearer the cache, and
     ///   `nerf sweep` on lego measures `2^19` with 128-wide networks slower per step for
-    ///   little or no PSNR at equal seconds (the README's table).
+    ///   little or no PSNR at equal seconds (the README's table). `for_scene` sizes it from
+    ///   the training pixels instead (`docs/right-sizing.md`).
     /// - About 2^16 samples a step (nerfacc: 2^18 on a GPU): a step takes about 0.1 s on two
     ///   cores, so the adaptive ray count (about 1,000 to 4,000 rays) changes every 0.1 s and
     ///   a minute is about 600 steps.
@@ -194,11 +262,26 @@ impl FastConfig {
     }
 
     /// Sizes chosen for a scene whose training images are those of `split` (focal length
-    /// `f` pixels, `width x height`), seen from cameras about `distance` from the box centre:
+    /// `f` pixels, `width x height`, `n` views), seen from cameras about `distance` from the box
+    /// centre, for a run of `budget`. The rule and the measurements behind it are in
+    /// `docs/right-sizing.md`:
     ///
     /// - the finest hash level resolves half a pixel's footprint at that distance,
     ///   `distance / focal / 2`, across the box (rounded up to a power of two, 64..2048): more
     ///   levels than the images can show only add collisions and time;
+    /// - the levels grow by `2^(1/3)` from the coarsest (16) to the finest: 16 levels for a
+    ///   finest of 512 (Instant-NGP's growth for lego), fewer for a coarser finest level,
+    ///   never more than 16 ([`levels_for`]);
+    /// - the hash table has about one entry a level for every [`PIXELS_PER_ENTRY`] training
+    ///   pixels (`n * width * height / 64`, to the nearest power of two, `2^14..=2^19`): the
+    ///   pixels are what the entries are fitted to, and a table much larger than them is
+    ///   trained by few rays an entry; a short budget ([`TrainingBudget::is_short`]) caps it at
+    ///   `2^15`, whose steps are cheaper (lego 200x200 has 4 M training pixels: `2^16`, or
+    ///   `2^15` under two minutes);
+    /// - both networks are 32 wide up to `2^16` entries, 64 wide (Instant-NGP's) above
+    ///   ([`hidden_for`]): on lego and the built-in scene the 32-wide networks came within
+    ///   0.5 dB of the 64-wide at every budget measured, at 30-40 % less time a step, but on
+    ///   the COLMAP tumbler (`2^17`) they lost 1 dB at equal steps;
     /// - the step along rays is the pixel footprint, kept between the box diagonal over 1024
     ///   and over 512 (so a ray crossing the box has 512 to 1024 candidate samples);
     /// - the occupancy grid has 128 cells per axis (64 for images under 128 pixels).
@@ -209,6 +292,7 @@ impl FastConfig {
         background: Background,
         split: &scene::Split,
         distance: f32,
+        budget: TrainingBudget,
     ) -> Self {
         let k = split.intrinsics();
         let (focal, width, height) = (k.fx().min(k.fy()), k.width(), k.height());
@@ -219,6 +303,10 @@ impl FastConfig {
         let footprint = (distance / focal.max(1e-6)).max(1e-6);
         let cells = (2.0 * extent / footprint).clamp(64.0, 2048.0);
         c.finest_resolution = (cells as u32).next_power_of_two().min(2048);
+        c.levels = levels_for(c.base_resolution, c.finest_resolution);
+        let pixels = split.len() as f64 * width as f64 * height as f64;
+        c.log2_table_size = log2_table_size_for(pixels, budget);
+        c.hidden = hidden_for(c.log2_table_size);
         let diag = diagonal(&aabb);
         c.step_size = (diag / 1024.0).max(footprint.min(diag / 512.0));
         if width.min(height) < 128 {
@@ -227,10 +315,16 @@ impl FastConfig {
         c
     }
 
-    /// [`FastConfig::for_scene`] for a dataset: its own box when it states one (instant-ngp's
-    /// `aabb_scale`), else [`scene_box`]; its bounds and background; the distance from the box
-    /// centre to the nearest training camera.
+    /// [`FastConfig::for_dataset_within`] for a run of unknown length (sized as for a long
+    /// one, [`TrainingBudget::Open`]).
     pub fn for_dataset(data: &scene::Dataset) -> Result<Self> {
+        FastConfig::for_dataset_within(data, TrainingBudget::Open)
+    }
+
+    /// [`FastConfig::for_scene`] for a dataset and a training budget: its own box when it
+    /// states one (instant-ngp's `aabb_scale`), else [`scene_box`]; its bounds and background;
+    /// the distance from the box centre to the nearest training camera.
+    pub fn for_dataset_within(data: &scene::Dataset, budget: TrainingBudget) -> Result<Self> {
         let (aabb, distance) = match data.aabb {
             Some(b) => {
                 let c = b.centre();
@@ -254,6 +348,7 @@ impl FastConfig {
             data.background,
             &data.train,
             distance,
+            budget,
         ))
     }
 
@@ -571,5 +666,90 @@ mod tests {
             let e = b.validate().unwrap_err().to_string();
             assert!(e.contains("colour_min_weight"), "{e}");
         }
+    }
+
+    #[test]
+    fn the_table_follows_the_training_pixels_and_a_short_budget_caps_it() {
+        let long = TrainingBudget::Open;
+        // lego 200x200: 100 views, 4 M pixels -> 62,500 entries -> 2^16 (2^15 under 2 min)
+        assert_eq!(log2_table_size_for(4.0e6, long), 16);
+        assert_eq!(
+            log2_table_size_for(4.0e6, TrainingBudget::Seconds(600.0)),
+            16
+        );
+        assert_eq!(
+            log2_table_size_for(4.0e6, TrainingBudget::Seconds(60.0)),
+            15
+        );
+        assert_eq!(log2_table_size_for(4.0e6, TrainingBudget::Steps(1000)), 15);
+        assert_eq!(
+            log2_table_size_for(4.0e6, TrainingBudget::Steps(SHORT_STEPS)),
+            16
+        );
+        // the nearest power of two, clamped to 2^14..=2^19
+        assert_eq!(log2_table_size_for(64.0 * 46_000.0, long), 15);
+        assert_eq!(log2_table_size_for(64.0 * 47_000.0, long), 16);
+        assert_eq!(log2_table_size_for(1.0, long), 14);
+        assert_eq!(log2_table_size_for(0.0, long), 14);
+        assert_eq!(log2_table_size_for(1e12, long), 19);
+        assert_eq!(log2_table_size_for(1e12, TrainingBudget::Seconds(1.0)), 15);
+        assert!(!TrainingBudget::Seconds(SHORT_SECONDS).is_short());
+        assert!(TrainingBudget::Seconds(SHORT_SECONDS - 1.0).is_short());
+    }
+
+    #[test]
+    fn levels_grow_by_the_cube_root_of_two() {
+        assert_eq!(levels_for(16, 512), 16);
+        assert_eq!(levels_for(16, 256), 13);
+        assert_eq!(levels_for(16, 128), 10);
+        assert_eq!(levels_for(16, 64), 7);
+        assert_eq!(levels_for(16, 2048), 16);
+        assert_eq!(levels_for(16, 16), 1);
+        assert_eq!(levels_for(64, 16), 1);
+        // growth = (finest / base)^(1 / (levels - 1)) stays within [1.26, 1.38] up to 2048
+        for finest in [32u32, 64, 128, 256, 512, 1024, 2048] {
+            let l = levels_for(16, finest);
+            let growth = (finest as f64 / 16.0).powf(1.0 / (l - 1) as f64);
+            assert!(
+                (1.0..=1.39).contains(&growth),
+                "{finest}: {l} levels, growth {growth}"
+            );
+        }
+    }
+
+    #[test]
+    fn for_scene_sizes_from_the_split_and_the_budget() {
+        let options = scene::ProceduralOptions {
+            width: 32,
+            height: 24,
+            train_views: 4,
+            val_views: 1,
+            test_views: 1,
+            ..Default::default()
+        };
+        let built = scene::procedural_scene(&options).unwrap();
+        let split = &built.dataset.train;
+        let at =
+            |budget| FastConfig::for_scene(cube(), 0.1, 5.0, Background::Black, split, 4.0, budget);
+        let c = at(TrainingBudget::Open);
+        let pixels = 4.0 * 32.0 * 24.0;
+        assert_eq!(
+            c.log2_table_size,
+            log2_table_size_for(pixels, TrainingBudget::Open)
+        );
+        assert_eq!(c.levels, levels_for(c.base_resolution, c.finest_resolution));
+        assert_eq!(c.hidden, 32);
+        assert_eq!(c.grid_resolution, 64);
+        assert_eq!(
+            (
+                hidden_for(14),
+                hidden_for(16),
+                hidden_for(17),
+                hidden_for(19)
+            ),
+            (32, 32, 64, 64)
+        );
+        c.validate().unwrap();
+        assert_eq!(at(TrainingBudget::Steps(10)).log2_table_size, 14);
     }
 }

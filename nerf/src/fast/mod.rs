@@ -16,7 +16,10 @@ mod render;
 mod stages;
 mod train;
 
-pub use config::{scene_box, FastConfig, DISTORTION_RAMP};
+pub use config::{
+    hidden_for, levels_for, log2_table_size_for, scene_box, FastConfig, TrainingBudget,
+    DISTORTION_RAMP, PIXELS_PER_ENTRY, SHORT_SECONDS, SHORT_STEPS,
+};
 pub use field::{
     density_activation, FastCache, FastField, FastGrads, GEO, INFERENCE_BLOCK, MAX_LOG_DENSITY, SH,
 };
