@@ -110,7 +110,7 @@ pub struct TrainArgs {
     /// Model: width of the trunk's layers [default: 256].
     #[arg(long, value_name = "W")]
     pub width: Option<usize>,
-    /// Fast model: hidden width of the density and colour networks [default: 64].
+    /// Fast model: hidden width of the density and colour networks [default: from the table].
     #[arg(long, value_name = "W")]
     pub hidden: Option<usize>,
     /// Model: number of trunk layers [default: 8].
@@ -128,10 +128,10 @@ pub struct TrainArgs {
     /// Model: the density activation [default: relu, the course's]
     #[arg(long, value_enum)]
     pub density: Option<DensityArg>,
-    /// Fast model: log2 of the hash-table entries per level [default: 17].
+    /// Fast model: log2 of the hash-table entries per level [default: from pixels and budget].
     #[arg(long, value_name = "K")]
     pub log2_table_size: Option<u32>,
-    /// Fast model: hash-grid levels [default: 16].
+    /// Fast model: hash-grid levels [default: from the finest level].
     #[arg(long, value_name = "L")]
     pub levels: Option<usize>,
     /// Fast model: cells per axis of the finest level [default: chosen from the images].

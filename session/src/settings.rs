@@ -2,7 +2,7 @@
 //! `nerf train` flags of the same names), turned into the preset's configuration.
 
 use anyhow::{bail, Result};
-use nerf::fast::{FastConfig, TrainingBudget};
+use nerf::fast::{self, FastConfig, TrainingBudget};
 use nerf::{DensityActivation, ModelConfig, NerfConfig};
 
 /// Settings over a preset's defaults; `None` keeps the preset's. Each applies to one preset
@@ -115,13 +115,20 @@ impl Overrides {
             );
         }
         let mut c = FastConfig::for_dataset_within(data, budget).map_err(flag_error)?;
+        // A size given follows into the sizes the rule derives from it, unless given too: the
+        // width from the table size, the levels from the finest level.
         set(&mut c.log2_table_size, self.log2_table_size);
-        set(&mut c.levels, self.levels);
+        c.hidden = self.hidden.unwrap_or(fast::hidden_for(c.log2_table_size));
         set(&mut c.finest_resolution, self.finest);
-        if c.finest_resolution < c.base_resolution || c.levels == 1 {
+        if c.finest_resolution < c.base_resolution {
             c.base_resolution = c.finest_resolution;
         }
-        set(&mut c.hidden, self.hidden);
+        c.levels = self
+            .levels
+            .unwrap_or(fast::levels_for(c.base_resolution, c.finest_resolution));
+        if c.levels == 1 {
+            c.base_resolution = c.finest_resolution;
+        }
         set(&mut c.lr, self.lr);
         set(&mut c.seed, self.seed);
         c.validate().map_err(flag_error)?;
@@ -148,5 +155,57 @@ fn flag_error(e: nerf::Error) -> anyhow::Error {
             what.replace('_', "-")
         ),
         other => other.into(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_size_given_carries_into_the_sizes_derived_from_it() {
+        let options = scene::ProceduralOptions {
+            width: 32,
+            height: 32,
+            train_views: 4,
+            val_views: 1,
+            test_views: 1,
+            ..Default::default()
+        };
+        let data = scene::procedural_scene(&options).unwrap().dataset;
+        let long = TrainingBudget::Open;
+        let config = |o: Overrides| o.fast_config(&data, long).unwrap();
+        let rule = config(Overrides::default());
+        assert_eq!(rule, FastConfig::for_dataset_within(&data, long).unwrap());
+        assert_eq!((rule.log2_table_size, rule.hidden), (14, 32));
+        // the width follows a table size given, unless given too
+        let t17 = config(Overrides {
+            log2_table_size: Some(17),
+            ..Default::default()
+        });
+        assert_eq!((t17.log2_table_size, t17.hidden), (17, 64));
+        let t17w48 = config(Overrides {
+            log2_table_size: Some(17),
+            hidden: Some(48),
+            ..Default::default()
+        });
+        assert_eq!(t17w48.hidden, 48);
+        // the levels follow a finest level given, unless given too
+        let f128 = config(Overrides {
+            finest: Some(128),
+            ..Default::default()
+        });
+        assert_eq!((f128.finest_resolution, f128.levels), (128, 10));
+        let f128l16 = config(Overrides {
+            finest: Some(128),
+            levels: Some(16),
+            ..Default::default()
+        });
+        assert_eq!(f128l16.levels, 16);
+        let coarse = config(Overrides {
+            finest: Some(8),
+            ..Default::default()
+        });
+        assert_eq!((coarse.levels, coarse.base_resolution), (1, 8));
     }
 }
