@@ -36,10 +36,8 @@ pub struct Args {
 
 /// Runs `nerf demo`.
 pub fn run(args: &Args) -> Result<()> {
-    if let Some(m) = args.minutes {
-        if !(m.is_finite() && m > 0.0) {
-            anyhow::bail!("--minutes must be finite and > 0, got {m}");
-        }
+    if let Some(m) = args.minutes.filter(|m| !(m.is_finite() && *m > 0.0)) {
+        anyhow::bail!("--minutes must be finite and > 0, got {m}");
     }
     if args.iters == Some(0) {
         anyhow::bail!("--iters must be >= 1, got 0");

@@ -119,6 +119,7 @@ pub fn run(args: &Args) -> Result<()> {
     let sweep = budget_sweep::plan(
         &args.data,
         &args.data_args.resolved(&args.data)?,
+        args.data_args.background.is_some(),
         &args.budgets,
         args.configs.as_deref(),
         args.seed,

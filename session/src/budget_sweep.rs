@@ -155,25 +155,30 @@ pub fn select_candidates(names: Option<&[String]>) -> Result<Vec<Candidate>> {
     Ok(picked)
 }
 
-/// The data flags of `nerf train` that reproduce `args`.
-fn data_flags(args: &DataOptions) -> Vec<OsString> {
-    [
-        ("--background", args.background.to_string()),
-        ("--downscale", args.downscale.to_string()),
-        ("--holdout-every", args.holdout_every.to_string()),
-    ]
-    .into_iter()
-    .flat_map(|(flag, v)| [OsString::from(flag), OsString::from(v)])
-    .collect()
+/// The data flags of `nerf train` that reproduce `args`; `--background` only when the sweep
+/// was given one (`background_given`), so that without it each child trains on its preset's
+/// default background, as `nerf train` would (random for the fast preset on RGBA images).
+fn data_flags(args: &DataOptions, background_given: bool) -> Vec<OsString> {
+    let background = background_given.then(|| ("--background", args.background.to_string()));
+    background
+        .into_iter()
+        .chain([
+            ("--downscale", args.downscale.to_string()),
+            ("--holdout-every", args.holdout_every.to_string()),
+        ])
+        .flat_map(|(flag, v)| [OsString::from(flag), OsString::from(v)])
+        .collect()
 }
 
 /// The arguments of the `nerf train` child that trains `model` (after the program name):
 /// `train DATA --preset P --minutes M --eval-seconds B1,... --eval-every 0 --out RUN --seed S
-/// [model flags] [data flags]` (evaluations at the budgets and at the end only).
+/// [model flags] [data flags]` (evaluations at the budgets and at the end only; `--background`
+/// only when `background_given`).
 pub fn train_args(
     model: &Candidate,
     data: &Path,
     data_args: &DataOptions,
+    background_given: bool,
     budgets: &[f64],
     seed: u64,
     run: &Path,
@@ -206,7 +211,7 @@ pub fn train_args(
         a.push("--levels".into());
         a.push(l.to_string().into());
     }
-    a.extend(data_flags(data_args));
+    a.extend(data_flags(data_args, background_given));
     a
 }
 
@@ -675,11 +680,13 @@ pub struct Sweep {
 }
 
 /// Plans the sweep of the candidates `configs` names (all of [`CANDIDATES`] for `None`) on the
-/// dataset at `data` (read with `options`; it needs validation views) for `budgets`, every run
-/// with `seed`: checks the arguments, creates `out` and `out/runs`, writes `out/config.json`.
+/// dataset at `data` (read with `options`, whose background the user gave when
+/// `background_given`; it needs validation views) for `budgets`, every run with `seed`: checks
+/// the arguments, creates `out` and `out/runs`, writes `out/config.json`.
 pub fn plan(
     data: &Path,
     options: &DataOptions,
+    background_given: bool,
     budgets: &[f64],
     configs: Option<&[String]>,
     seed: u64,
@@ -703,7 +710,10 @@ pub fn plan(
     formats::ensure_dir(&runs_dir)?;
     let commands: Vec<Vec<OsString>> = candidates
         .iter()
-        .map(|m| train_args(m, data, options, budgets, seed, &runs_dir.join(m.name)))
+        .map(|m| {
+            let run = runs_dir.join(m.name);
+            train_args(m, data, options, background_given, budgets, seed, &run)
+        })
         .collect();
     let info = DataInfo {
         path: data.to_path_buf(),
@@ -1019,6 +1029,7 @@ mod tests {
                 downscale: 2,
                 ..DataOptions::default()
             },
+            true,
             &[30.0, 60.0, 90.0],
             7,
             Path::new("out/runs/fast-small"),
@@ -1042,6 +1053,7 @@ mod tests {
                 c,
                 Path::new("d"),
                 &DataOptions::default(),
+                false,
                 &[60.0],
                 0,
                 Path::new("r"),
@@ -1053,7 +1065,8 @@ mod tests {
         let default = CANDIDATES.iter().find(|c| c.name == "default").unwrap();
         let a = args(default);
         assert!(a.windows(2).any(|w| w == ["--preset", "fast"]), "{a:?}");
-        for flag in ["--log2-table-size", "--hidden", "--levels"] {
+        // ... nor a background not given: the child picks the preset's (random on RGBA)
+        for flag in ["--log2-table-size", "--hidden", "--levels", "--background"] {
             assert!(!a.iter().any(|x| x == flag), "{a:?}");
         }
         for c in CANDIDATES.iter().filter(|c| c.name.starts_with("fast")) {
