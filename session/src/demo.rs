@@ -56,6 +56,11 @@ pub fn scene(size: u32) -> Result<(String, scene::ProceduralScene)> {
     Ok((name, scene::procedural_scene(&options)?))
 }
 
+/// The demo's step budget: `iters` (default [`ITERS`]), none when it trains for `minutes`.
+fn steps(iters: Option<u64>, minutes: Option<f64>) -> Option<u64> {
+    minutes.is_none().then(|| iters.unwrap_or(ITERS))
+}
+
 /// The demo run's `config.json`: the fast preset on the built-in scene `name` (with `val`
 /// validation views), `iters` steps (default [`ITERS`]) unless `minutes` is given.
 pub fn run_config(
@@ -75,11 +80,7 @@ pub fn run_config(
             options: crate::data::DataOptions::default(),
         },
         preset: crate::nerf_run::Preset::Fast,
-        iters: if minutes.is_some() {
-            None
-        } else {
-            Some(iters.unwrap_or(ITERS))
-        },
+        iters: steps(iters, minutes),
         minutes,
         eval_every: Some(eval_every),
         eval_views: val,
@@ -139,10 +140,7 @@ pub fn trainer(
     iters: Option<u64>,
     minutes: Option<f64>,
 ) -> Result<(nerf::fast::FastTrainer, nerf::fast::FastConfig)> {
-    let budget = match minutes {
-        Some(m) => nerf::fast::TrainingBudget::Seconds(m * 60.0),
-        None => nerf::fast::TrainingBudget::Steps(iters.unwrap_or(ITERS)),
-    };
+    let budget = nerf::fast::TrainingBudget::of_run(steps(iters, minutes), minutes);
     let overrides = crate::settings::Overrides {
         seed,
         ..Default::default()

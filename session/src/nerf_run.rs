@@ -276,11 +276,7 @@ pub fn new_spec_trainer(
 /// The budget of a run's `config.json`, as the fast preset's sizes see it
 /// ([`FastConfig::for_scene`]): its steps, else its minutes.
 pub fn training_budget(rc: &RunConfig) -> TrainingBudget {
-    match (rc.iters, rc.minutes) {
-        (Some(n), _) => TrainingBudget::Steps(n),
-        (None, Some(m)) => TrainingBudget::Seconds(m * 60.0),
-        (None, None) => TrainingBudget::Open,
-    }
+    TrainingBudget::of_run(rc.iters, rc.minutes)
 }
 
 /// A fresh fast trainer for `dataset` (at `path`, read with `options`) with `overrides`, sized

@@ -142,6 +142,16 @@ pub enum TrainingBudget {
 }
 
 impl TrainingBudget {
+    /// The budget of a run of `steps` steps, else of `minutes` minutes, else open (as a run's
+    /// `config.json` states them: a step budget wins over a minutes one).
+    pub fn of_run(steps: Option<u64>, minutes: Option<f64>) -> Self {
+        match (steps, minutes) {
+            (Some(n), _) => TrainingBudget::Steps(n),
+            (None, Some(m)) => TrainingBudget::Seconds(m * 60.0),
+            (None, None) => TrainingBudget::Open,
+        }
+    }
+
     /// Under [`SHORT_SECONDS`] or [`SHORT_STEPS`]: a run too short for a large table's entries
     /// to catch up with a smaller one's cheaper steps (on lego 200x200, `2^15` entries came
     /// within 0.12 dB of `2^16` after 60 s, and 0.30 dB behind after 10 minutes).
