@@ -4,7 +4,8 @@
 //!
 //! `cargo run --release -p nerf --example fast_render -- RUN_DIR DATA` (the environment
 //! variables `MARGIN` and `DILATION` override the config's `render_grid_margin` and
-//! `render_grid_dilation` for the rebuilt grid, to compare choices, and `EARLY_STOP` the
+//! `render_grid_dilation` for the rebuilt grid, to compare choices, `GRIDS` which grids render
+//! (their first words, `training,saved,rebuilt`: all three unless set), and `EARLY_STOP` the
 //! transmittance at which rendering stops, `COLOUR_MIN_WEIGHT` the weight below which a
 //! sample's colour is left out; `DOWNSCALE` loads DATA at
 //! that factor, as `--downscale` does, for real captures trained below full size). The
@@ -47,7 +48,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     render_config.early_stop = env("EARLY_STOP").unwrap_or(render_config.early_stop);
     render_config.colour_min_weight =
         env("COLOUR_MIN_WEIGHT").unwrap_or(render_config.colour_min_weight);
-    let rebuilt = render_occupancy(&l.field, &config, Some(&l.grid), 1)?;
+    // GRIDS names the grids to render with, by their first words ("saved,rebuilt"); all three
+    // when unset
+    let chosen: Option<String> = env("GRIDS");
+    let wanted = |name: &str| {
+        chosen
+            .as_ref()
+            .is_none_or(|c| c.split(',').any(|w| name.starts_with(w)))
+    };
+    let rebuilt = if wanted("rebuilt") {
+        render_occupancy(&l.field, &config, Some(&l.grid), 1)?
+    } else {
+        l.render_grid.clone()
+    };
     let build = t0.elapsed().as_secs_f64();
     println!(
         "training grid {:.1}% occupied; saved render grid {:.1}%; rebuilt {:.1}% in {build:.2} s",
@@ -56,11 +69,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         100.0 * rebuilt.occupied_fraction()
     );
     let mut stages = StageTimes::new();
-    for (name, grid) in [
+    let grids = [
         ("training grid", &l.grid),
         ("saved render grid", &l.render_grid),
         ("rebuilt render grid", &rebuilt),
-    ] {
+    ];
+    for (name, grid) in grids.into_iter().filter(|(name, _)| wanted(name)) {
         stages = StageTimes::new();
         let (mut secs, mut psnr, mut best) = (0.0, 0.0, f64::INFINITY);
         for v in 0..val.len() {

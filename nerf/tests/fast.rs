@@ -5,8 +5,8 @@
 
 use gradcheck::{assert_gradients, Config, Differentiable};
 use nerf::fast::{
-    keep_used, march_config, new_occupancy_grid, render_rays_fast, render_rays_fast_timed,
-    FastCache, FastConfig, FastField, FastTrainer, StageTimes, GEO, SH,
+    batch_samples, keep_used, march_config, new_occupancy_grid, render_rays_fast,
+    render_rays_fast_timed, FastCache, FastConfig, FastField, FastTrainer, StageTimes, GEO, SH,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -253,6 +253,42 @@ fn a_small_budget_learns_the_builtin_scene_and_the_render_grid_keeps_every_dense
     let val = d.val.as_ref().unwrap();
     let (field, config) = (trainer.field(), trainer.config());
     let grid = trainer.render_grid().unwrap();
+
+    // 0. Training's density pass in waves trains on exactly the samples of marching every
+    // sample and evaluating every density: the same first `used` samples of each ray, the
+    // same bits (points, t, deltas), with the same jitter.
+    {
+        let rays = val.image_rays(1).unwrap();
+        let (o, dirs) = (&rays.origins, &rays.directions);
+        let mut stages = StageTimes::new();
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let (s, pts, used) =
+            batch_samples(field, &grid, config, o, dirs, &mut rng, &mut stages).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let all = march(o, dirs, &grid, &march_config(config, true), &mut rng).unwrap();
+        let all_pts = points_packed(o, dirs, &all.ray_indices, &all.t).unwrap();
+        let sigma = field.density(&all_pts).unwrap();
+        let zeros = vec![0.0f32; 3 * all.total()];
+        let all_used = packed_samples_used(
+            &PackedInput::new(&all.ray_offsets, &sigma, &zeros, &all.deltas)
+                .with_early_stop(config.early_stop),
+        )
+        .unwrap();
+        assert_eq!(used, all_used);
+        let (a, b) = (
+            keep_used(&s, &pts, &used),
+            keep_used(&all, &all_pts, &all_used),
+        );
+        assert!(a.offsets == b.offsets && a.t == b.t && a.deltas == b.deltas);
+        assert!(a.points == b.points && a.ray_of == b.ray_of);
+        let trained: usize = used.iter().map(|&u| u as usize).sum();
+        println!(
+            "training samples: {} marched, {} evaluated in waves, {trained} used",
+            all.total(),
+            s.total()
+        );
+        assert!(trained <= s.total() && s.total() < all.total());
+    }
 
     // 1. Validation PSNR far above what no geometry gets: the best constant colour per view.
     let (mut sum, mut constant) = (0.0, 0.0);

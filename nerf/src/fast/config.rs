@@ -18,7 +18,8 @@ use crate::error::{Error, Result};
 ///
 /// Training marches rays through an occupancy grid over `aabb` at a fixed `step_size`, keeps
 /// the samples before each ray's transmittance falls below `early_stop` (a density-only pass
-/// decides that, as nerfacc does), and sizes each batch to about `target_samples` samples.
+/// decides that, as nerfacc does, evaluated in waves only as far as each ray's termination:
+/// [`batch_samples`](crate::fast::batch_samples)), and sizes each batch to about `target_samples` samples.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FastConfig {
     /// Hash-grid levels `L`.
@@ -332,8 +333,9 @@ impl FastConfig {
     }
 
     /// [`FastConfig::for_scene`] for a dataset and a training budget: its own box when it
-    /// states one (instant-ngp's `aabb_scale`), else [`scene_box`]; its bounds and background;
-    /// the distance from the box centre to the nearest training camera.
+    /// states one (instant-ngp's `aabb_scale`, a COLMAP model's points), else [`scene_box`];
+    /// its bounds and background; the distance from the box centre to the nearest training
+    /// camera.
     pub fn for_dataset_within(data: &scene::Dataset, budget: TrainingBudget) -> Result<Self> {
         let (aabb, distance) = match data.aabb {
             Some(b) => {

@@ -342,8 +342,20 @@ impl FastField {
     /// by block, never held for all points).
     pub fn density(&self, points: &[f32]) -> Result<Vec<f32>> {
         let mut sigma = vec![0.0; points.len() / 3];
-        self.infer(points, &mut sigma, None)?;
+        self.density_into(points, &mut sigma)?;
         Ok(sigma)
+    }
+
+    /// [`FastField::density`] into `sigma: [n]`.
+    pub fn density_into(&self, points: &[f32], sigma: &mut [f32]) -> Result<()> {
+        if sigma.len() != points.len() / 3 {
+            return Err(Error::config(
+                "density_into output",
+                "[n] densities for n points",
+                format!("{} values for {} points", sigma.len(), points.len() / 3),
+            ));
+        }
+        self.infer(points, sigma, None)
     }
 
     /// The hash grid and the density network over `points` in blocks of [`INFERENCE_BLOCK`]:

@@ -5,8 +5,9 @@
 //! - [`FastConfig`]: every size and rate, [`FastConfig::for_scene`] to choose them from the
 //!   images, [`scene_box`] for the box of a scene that states none.
 //! - [`FastField`]: forward, hand-written backward, inference.
-//! - [`FastTrainer`]: one step = occupancy update (every 16 steps), march, density-only pass,
-//!   forward/backward on the samples before early termination, Adam.
+//! - [`FastTrainer`]: one step = occupancy update (every 16 steps), march and density-only
+//!   pass in waves as far as each ray's early termination ([`batch_samples`]),
+//!   forward/backward on the samples before it, Adam.
 //! - [`render_rays_fast`]: rendering through the occupancy grid.
 
 pub mod checkpoint;
@@ -26,6 +27,6 @@ pub use field::{
 pub use render::{render_rays_fast, render_rays_fast_timed};
 pub use stages::StageTimes;
 pub use train::{
-    adam_configs, density_threshold, keep_used, march_config, new_occupancy_grid, render_occupancy,
-    FastStepStats, FastTrainer, Kept,
+    adam_configs, batch_samples, density_threshold, keep_used, march_config, new_occupancy_grid,
+    render_occupancy, FastStepStats, FastTrainer, Kept,
 };

@@ -33,13 +33,14 @@ const MAX_WAVE: usize = 1 << 12;
 
 /// The leading samples of each ray whose densities were evaluated (in ray order), their
 /// densities, and where each one's density-network output lies in the arrays of the waves.
-struct Prefix {
-    samples: PackedSamples,
+pub(crate) struct Prefix {
+    pub(crate) samples: PackedSamples,
     /// Densities of the prefix samples, in their (ray) order.
-    sigma: Vec<f32>,
+    pub(crate) sigma: Vec<f32>,
     /// `slot[i]`: the row of prefix sample `i` in `h`.
     slot: Vec<u32>,
-    /// Density-network outputs (`GEO` a sample), in the order the waves evaluated them.
+    /// Density-network outputs (`GEO` a sample), in the order the waves evaluated them
+    /// (empty when they were not asked for).
     h: Vec<f32>,
 }
 
@@ -57,13 +58,15 @@ const TASK: usize = 4096;
 /// box. Each ray's samples are those of one [`march`](sampling::march) (the [`Marcher`]'s
 /// promise), each point's density the same bits as in a single pass (the field's inference is
 /// per point), and each ray's transmittance is summed in sample order, so nothing depends on
-/// the thread count.
-fn densities_in_waves(
+/// the thread count. With `features` false only the densities are kept (training's density
+/// pass), and `h` is empty.
+pub(crate) fn densities_in_waves(
     field: &FastField,
     marcher: &mut Marcher,
     o: &[f32],
     d: &[f32],
     early_stop: f32,
+    features: bool,
     stages: &mut StageTimes,
 ) -> Result<Prefix> {
     let mut t0 = std::time::Instant::now();
@@ -131,8 +134,16 @@ fn densities_in_waves(
         stages.lap("waves: points and bookkeeping", &mut t0);
         let last = first + t.len();
         e_sigma.resize(last, 0.0);
-        e_h.resize(last * GEO, 0.0);
-        field.density_and_features_into(&e_pts, &mut e_sigma[first..], &mut e_h[first * GEO..])?;
+        if features {
+            e_h.resize(last * GEO, 0.0);
+            field.density_and_features_into(
+                &e_pts,
+                &mut e_sigma[first..],
+                &mut e_h[first * GEO..],
+            )?;
+        } else {
+            field.density_into(&e_pts, &mut e_sigma[first..])?;
+        }
         stages.lap("waves: density network + hash grid", &mut t0);
         for k in first..last {
             log_t[e_ray[k] as usize] -= e_sigma[k] as f64 * e_delta[k] as f64;
@@ -218,7 +229,8 @@ pub fn render_rays_fast_timed(
         let (o, d) = (&origins[3 * r0..3 * r1], &dirs[3 * r0..3 * r1]);
         let mut marcher = Marcher::new(o, d, grid, &mc, &mut rng)?;
         stages.lap("march", &mut t);
-        let prefix = densities_in_waves(field, &mut marcher, o, d, config.early_stop, stages)?;
+        let prefix =
+            densities_in_waves(field, &mut marcher, o, d, config.early_stop, true, stages)?;
         t = std::time::Instant::now();
         let prefix_sigma = &prefix.sigma;
         let zeros = vec![0.0f32; 3 * prefix.samples.total()];
@@ -240,6 +252,7 @@ pub fn render_rays_fast_timed(
                 w > 0.0 && w >= config.colour_min_weight
             })
             .collect();
+        stages.count("samples coloured", seen.len() as u64);
         let mut h = vec![0.0f32; seen.len() * GEO];
         h.par_chunks_mut(GEO * TASK)
             .zip(seen.par_chunks(TASK))

@@ -1,10 +1,11 @@
-//! Training the fast field: occupancy-grid marching, a density-only pass that finds where
-//! each ray's transmittance runs out, then forward and backward on the samples that remain.
+//! Training the fast field: occupancy-grid marching and a density-only pass, in waves, that
+//! find where each ray's transmittance runs out, then forward and backward on the samples
+//! that remain.
 
 use mlp::{Adam, AdamConfig};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use sampling::{march, points_packed, MarchConfig, OccupancyGrid, PackedSamples};
+use sampling::{points_packed, MarchConfig, Marcher, OccupancyGrid, PackedSamples};
 use volume::{
     composite_packed_backward_into, composite_packed_into, distortion_packed_backward_into,
     packed_samples_used, CompositeGrads, PackedInput,
@@ -13,6 +14,7 @@ use volume::{
 use crate::error::{Error, Result};
 use crate::fast::config::{diagonal, FastConfig};
 use crate::fast::field::{FastCache, FastField, FastGrads};
+use crate::fast::render::densities_in_waves;
 use crate::fast::stages::StageTimes;
 use crate::train::{
     all_finite, check_step, step_control_methods, Snapshot, StepControl, TrainRays,
@@ -29,7 +31,8 @@ pub struct FastStepStats {
     pub psnr: f64,
     /// Rays in the batch.
     pub rays: usize,
-    /// Samples marched (in occupied cells).
+    /// Samples marched (in occupied cells) and evaluated: each ray's as far as its
+    /// transmittance falls below half the early-stop threshold ([`batch_samples`]).
     pub marched: usize,
     /// Samples trained on (before each ray's early termination).
     pub samples: usize,
@@ -97,6 +100,50 @@ pub fn adam_configs(config: &FastConfig) -> [AdamConfig; 3] {
         ..table
     };
     [table, net, net]
+}
+
+/// The samples a training batch of rays `origins`, `dirs` (`[n, 3]`) trains on, before the
+/// batch is cut to its sample cap: each ray marched through `grid` with jitter (one draw from
+/// `rng` a ray, in ray order) and its densities evaluated in waves only as far as its
+/// transmittance falls below half `early_stop` (the renderer's waves), then how many samples
+/// each ray uses up to its early termination ([`packed_samples_used`]). Returns the samples
+/// evaluated, their points `[m, 3]` and `used` `[n]`. Each ray's first `used` samples are
+/// exactly those of marching every sample and evaluating every density (a test compares
+/// them), while behind a ray's termination nothing is marched or evaluated: on the COLMAP
+/// tumbler, whose box is half occupied, most of the density pass.
+///
+/// Errors: those of [`Marcher::new`] and of the field.
+pub fn batch_samples(
+    field: &FastField,
+    grid: &OccupancyGrid,
+    config: &FastConfig,
+    origins: &[f32],
+    dirs: &[f32],
+    rng: &mut ChaCha8Rng,
+    stages: &mut StageTimes,
+) -> Result<(PackedSamples, Vec<f32>, Vec<u32>)> {
+    let mut t = std::time::Instant::now();
+    let mut marcher = Marcher::new(origins, dirs, grid, &march_config(config, true), rng)?;
+    stages.lap("march", &mut t);
+    let prefix = densities_in_waves(
+        field,
+        &mut marcher,
+        origins,
+        dirs,
+        config.early_stop,
+        false,
+        stages,
+    )?;
+    let mut t = std::time::Instant::now();
+    let s = prefix.samples;
+    let points = points_packed(origins, dirs, &s.ray_indices, &s.t)?;
+    let zeros = vec![0.0f32; 3 * s.total()];
+    let used = packed_samples_used(
+        &PackedInput::new(&s.ray_offsets, &prefix.sigma, &zeros, &s.deltas)
+            .with_early_stop(config.early_stop),
+    )?;
+    stages.lap("waves: points and bookkeeping", &mut t);
+    Ok((s, points, used))
 }
 
 /// Samples kept after the density pass: the first `used[r]` of each ray, with their points.
@@ -422,23 +469,16 @@ impl FastTrainer {
             }
         }
         self.stages.lap("batch of rays", &mut t);
-        let marched = march(
+        let (marched, points, used) = batch_samples(
+            &self.field,
+            &self.grid,
+            &self.config,
             &origins,
             &dirs,
-            &self.grid,
-            &march_config(&self.config, true),
             &mut rng,
+            &mut self.stages,
         )?;
-        let points = points_packed(&origins, &dirs, &marched.ray_indices, &marched.t)?;
-        self.stages.lap("march + points", &mut t);
-        // Density-only pass: where does each ray's transmittance run out?
-        let sigma_all = self.field.density(&points)?;
-        self.stages.lap("density-only pass", &mut t);
-        let zeros = vec![0.0f32; 3 * marched.total()];
-        let used = packed_samples_used(
-            &PackedInput::new(&marched.ray_offsets, &sigma_all, &zeros, &marched.deltas)
-                .with_early_stop(self.config.early_stop),
-        )?;
+        t = std::time::Instant::now();
         // A batch never trains more than MAX_BATCH_FACTOR x target_samples samples: the rays
         // past that are dropped (early in training, before the grid has culled anything and
         // before densities stop rays, 2,048 rays can hold a million samples).
