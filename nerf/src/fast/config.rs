@@ -19,7 +19,8 @@ use crate::error::{Error, Result};
 /// Training marches rays through an occupancy grid over `aabb` at a fixed `step_size`, keeps
 /// the samples before each ray's transmittance falls below `early_stop` (a density-only pass
 /// decides that, as nerfacc does, evaluated in waves only as far as each ray's termination:
-/// [`batch_samples`](crate::fast::batch_samples)), and sizes each batch to about `target_samples` samples.
+/// [`batch_samples`](crate::fast::batch_samples)), and sizes each batch to about
+/// `target_samples` samples.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FastConfig {
     /// Hash-grid levels `L`.
