@@ -119,7 +119,7 @@ pub fn batch_samples(
     config: &FastConfig,
     origins: &[f32],
     dirs: &[f32],
-    rng: &mut ChaCha8Rng,
+    rng: &mut impl Rng,
     stages: &mut StageTimes,
 ) -> Result<(PackedSamples, Vec<f32>, Vec<u32>)> {
     let mut t = std::time::Instant::now();
