@@ -186,30 +186,28 @@ pub fn train_args(
     let largest = budgets.last().copied().unwrap_or(0.0);
     let evals: Vec<String> = budgets.iter().map(|b| b.to_string()).collect();
     let mut a: Vec<OsString> = vec!["train".into(), data.into()];
-    for (flag, value) in [
-        ("--preset", model.preset.to_string()),
-        ("--minutes", (largest / 60.0).to_string()),
-        ("--eval-seconds", evals.join(",")),
-        ("--eval-every", "0".to_string()),
-    ] {
-        a.push(flag.into());
-        a.push(value.into());
-    }
-    a.push("--out".into());
-    a.push(run.into());
-    a.push("--seed".into());
-    a.push(seed.to_string().into());
-    if let Some(k) = model.log2_table_size {
-        a.push("--log2-table-size".into());
-        a.push(k.to_string().into());
-    }
-    if let Some(w) = model.hidden {
-        a.push("--hidden".into());
-        a.push(w.to_string().into());
-    }
-    if let Some(l) = model.levels {
-        a.push("--levels".into());
-        a.push(l.to_string().into());
+    let text = |v: String| Some(OsString::from(v));
+    let size = |v: Option<usize>| v.map(|v| OsString::from(v.to_string()));
+    let flags = [
+        ("--preset", text(model.preset.to_string())),
+        ("--minutes", text((largest / 60.0).to_string())),
+        ("--eval-seconds", text(evals.join(","))),
+        ("--eval-every", text("0".to_string())),
+        ("--out", Some(run.into())),
+        ("--seed", text(seed.to_string())),
+        (
+            "--log2-table-size",
+            size(model.log2_table_size.map(|k| k as usize)),
+        ),
+        ("--hidden", size(model.hidden)),
+        ("--levels", size(model.levels)),
+    ];
+    // the flags the candidate sets, in this order (a size not set is the preset's own)
+    for (flag, value) in flags {
+        if let Some(v) = value {
+            a.push(flag.into());
+            a.push(v);
+        }
     }
     a.extend(data_flags(data_args, background_given));
     a
