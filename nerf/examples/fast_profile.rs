@@ -101,5 +101,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         100.0 * grid.occupied_fraction()
     );
     print!("{}", stages.table());
+    let pixels = (val.len() * val.width() as usize * val.height() as usize) as f64;
+    for (what, n) in stages.counts() {
+        println!("{what}: {:.1} a pixel", *n as f64 / pixels);
+    }
     Ok(())
 }

@@ -65,11 +65,18 @@ pub fn save_parts(
     dir: impl AsRef<Path>,
     config: &NerfConfig,
     field: &RadianceField,
-    adams: &[Adam; 3],
+    adams: &[Adam],
     step: u64,
     config_file: &impl serde::Serialize,
 ) -> Result<()> {
     let dir = dir.as_ref();
+    if adams.len() != NETS.len() {
+        return Err(Error::config(
+            "optimisers",
+            "one a network (3)",
+            adams.len(),
+        ));
+    }
     let nets = field.networks();
     let tensors_info = field.tensors();
     let shapes: Vec<Vec<usize>> = (0..3).map(|i| vec![nets[i].1.num_params()]).collect();

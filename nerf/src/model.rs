@@ -111,6 +111,17 @@ impl Model {
         }
     }
 
+    /// The colour behind each of `rays` (`[n, 3]`): the background's, or with a learned
+    /// background ([`FastConfig::learned_background`]) its colour along each ray's direction.
+    pub fn ray_backgrounds(&self, rays: &camera::Rays) -> Result<Vec<f32>> {
+        if let Model::Fast { field, .. } = self {
+            if let Some(b) = field.background() {
+                return b.colour(&rays.directions);
+            }
+        }
+        Ok(self.background().rgb().repeat(rays.len()))
+    }
+
     /// The box the model was trained in: the fast field's (its hash grid and occupancy grid
     /// cover it); `None` for the spec field, which samples along rays between near and far
     /// and has no box of its own ([`crate::fast::scene_box`] finds one from the cameras).

@@ -176,13 +176,13 @@ pub(crate) fn all_finite(params: &[&[f32]]) -> bool {
     params.iter().all(|p| p.par_iter().all(|v| v.is_finite()))
 }
 
-/// The methods both trainers have over their `adams: [Adam; 3]`, `step: u64` and
+/// The methods both trainers have over their `adams` (one optimiser a parameter part), `step: u64` and
 /// `control: StepControl` fields: the optimisers, the step count, the learning-rate factor a
 /// guard sets, and the NaN-injection test hook. `$adams` documents `adams()`.
 macro_rules! step_control_methods {
     ($adams:literal) => {
         #[doc = $adams]
-        pub fn adams(&self) -> &[Adam; 3] {
+        pub fn adams(&self) -> &[Adam] {
             &self.adams
         }
 

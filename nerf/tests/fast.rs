@@ -101,11 +101,12 @@ fn case(name: &str, spread: f32, log_density_bias: f32) -> FastRender {
     let mut field = FastField::new(&tiny()).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(17);
     {
-        let [tables, density, _] = field.params_mut();
-        for v in tables.iter_mut() {
+        let mut parts = field.params_mut();
+        for v in parts[0].iter_mut() {
             *v = rng.gen_range(-1.0..1.0);
         }
         // The density network's output bias comes last; its first entry is the log-density.
+        let density = &mut parts[1];
         let bias0 = density.len() - GEO;
         density[bias0] += log_density_bias;
     }

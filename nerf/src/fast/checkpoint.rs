@@ -18,7 +18,15 @@ use crate::fast::train::{adam_configs, density_threshold, new_occupancy_grid, Fa
 /// The `format` metadata value of fast checkpoints.
 pub const FORMAT: &str = "nerf-rs/fast-field/1";
 
-const PARTS: [&str; 3] = ["grid", "density", "colour"];
+/// The optimiser names of the parts of [`FastField::params`] (the last two only with a
+/// learned background).
+const PARTS: [&str; 5] = [
+    "grid",
+    "density",
+    "colour",
+    "background.grid",
+    "background.net",
+];
 const OCCUPANCY: &str = "occupancy.density";
 const RENDER_OCCUPANCY: &str = "render_occupancy.density";
 
@@ -29,8 +37,9 @@ pub struct Loaded {
     pub config: FastConfig,
     /// The field with its trained parameters.
     pub field: FastField,
-    /// The optimisers of the tables, the density network and the colour network.
-    pub adams: [Adam; 3],
+    /// The optimisers of the parts of [`FastField::params`]: the tables, the density network
+    /// and the colour network (and a learned background's tables and network).
+    pub adams: Vec<Adam>,
     /// The training occupancy grid (densities and occupied cells), to resume with.
     pub grid: OccupancyGrid,
     /// The grid to render with ([`render_occupancy`](crate::fast::render_occupancy) at the
@@ -70,7 +79,7 @@ pub fn save(
             data: &params[*i][t.range.clone()],
         })
         .collect();
-    for i in 0..3 {
+    for i in 0..params.len() {
         tensors.push(TensorRef {
             name: &names[i].0,
             shape: &shapes[i],
@@ -107,16 +116,18 @@ pub fn save(
     })?;
     let step = trainer.step_count().to_string();
     let batch_rays = trainer.batch_rays().to_string();
-    let t: Vec<String> = adams.iter().map(|a| a.t.to_string()).collect();
-    let metadata = [
+    let t: Vec<(String, String)> = PARTS
+        .iter()
+        .zip(adams)
+        .map(|(n, a)| (format!("optim.{n}.t"), a.t.to_string()))
+        .collect();
+    let mut metadata = vec![
         ("format", FORMAT),
         (CONFIG_KEY, config_json.as_str()),
         ("step", step.as_str()),
         ("batch_rays", batch_rays.as_str()),
-        ("optim.grid.t", t[0].as_str()),
-        ("optim.density.t", t[1].as_str()),
-        ("optim.colour.t", t[2].as_str()),
     ];
+    metadata.extend(t.iter().map(|(k, v)| (k.as_str(), v.as_str())));
     save_checkpoint(dir.join(CHECKPOINT_FILE), &tensors, &metadata)?;
     write_json_atomic(dir.join(CONFIG_FILE), config_file)?;
     Ok(())
@@ -153,7 +164,7 @@ pub fn load(dir_or_file: impl AsRef<Path>) -> Result<Loaded> {
         .iter()
         .map(|(_, t)| (t.name.as_str(), t.shape.as_slice()))
         .collect();
-    for i in 0..3 {
+    for i in 0..shapes.len() {
         expected.push((&names[i].0, &shapes[i]));
         expected.push((&names[i].1, &shapes[i]));
     }
@@ -161,15 +172,15 @@ pub fn load(dir_or_file: impl AsRef<Path>) -> Result<Loaded> {
     expected.push((RENDER_OCCUPANCY, &occ_shape));
     let ck = load_checkpoint(&path, &expected)?;
     {
-        let params = field.params_mut();
+        let mut params = field.params_mut();
         for (k, (i, t)) in infos.iter().enumerate() {
             params[*i][t.range.clone()].copy_from_slice(&ck.tensors[k].data);
         }
     }
     let base = infos.len();
     let configs = adam_configs(&config);
-    let mut adams = Vec::with_capacity(3);
-    for (i, part) in PARTS.iter().enumerate() {
+    let mut adams = Vec::with_capacity(shapes.len());
+    for (i, part) in PARTS.iter().enumerate().take(shapes.len()) {
         adams.push(Adam::from_state(
             configs[i],
             ck.tensors[base + 2 * i].data.clone(),
@@ -179,7 +190,8 @@ pub fn load(dir_or_file: impl AsRef<Path>) -> Result<Loaded> {
     }
     let mut render_grid = grid.clone();
     let cells: Vec<u32> = (0..grid.n_cells() as u32).collect();
-    for (k, g) in [(6, &mut grid), (7, &mut render_grid)] {
+    let grids = 2 * shapes.len();
+    for (k, g) in [(grids, &mut grid), (grids + 1, &mut render_grid)] {
         let occ = &ck.tensors[base + k].data;
         if let Some(i) = occ.iter().position(|d| *d < 0.0) {
             return Err(bad(format!(
@@ -196,7 +208,7 @@ pub fn load(dir_or_file: impl AsRef<Path>) -> Result<Loaded> {
     Ok(Loaded {
         config,
         field,
-        adams: adams.try_into().expect("three optimisers"),
+        adams,
         grid,
         render_grid,
         step,

@@ -5,6 +5,7 @@ use mlp::{Activation, Cache, Mlp, MlpConfig};
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
+use crate::fast::background::BackgroundField;
 use crate::fast::config::FastConfig;
 
 /// Outputs of the density network: the log-density and 15 more features (16 in all, all of
@@ -32,17 +33,20 @@ fn sigma_of(h: &[f32], sigma: &mut [f32]) {
         .for_each(|(s, r)| *s = density_activation(r[0]));
 }
 
-/// The Instant-NGP field.
+/// The Instant-NGP field, with its learned background when the config asks for one
+/// ([`FastConfig::learned_background`]).
 #[derive(Debug, Clone)]
 pub struct FastField {
     grid: HashGrid,
     sh: SphericalHarmonics,
     density: Mlp,
     colour: Mlp,
+    background: Option<Box<BackgroundField>>,
 }
 
 /// Gradients of a [`FastField`]'s parameters: the hash tables, the density network and the
-/// colour network, in their parameter layouts.
+/// colour network, in their parameter layouts, and the learned background's (its tables and
+/// its network; empty without one).
 #[derive(Debug, Clone)]
 pub struct FastGrads {
     /// Of the hash tables.
@@ -51,26 +55,33 @@ pub struct FastGrads {
     pub density: Vec<f32>,
     /// Of the colour network.
     pub colour: Vec<f32>,
+    /// Of the learned background's tables and network (none without one).
+    pub background: Vec<Vec<f32>>,
 }
 
 impl FastGrads {
     /// Sets every gradient to 0.
     pub fn zero(&mut self) {
-        for p in [&mut self.grid, &mut self.density, &mut self.colour] {
+        for p in [&mut self.grid, &mut self.density, &mut self.colour]
+            .into_iter()
+            .chain(self.background.iter_mut())
+        {
             p.par_chunks_mut(1 << 16).for_each(|c| c.fill(0.0));
         }
     }
 
     /// Whether every gradient is finite.
     pub fn all_finite(&self) -> bool {
-        [&self.grid, &self.density, &self.colour]
+        self.parts()
             .iter()
             .all(|p| p.par_iter().all(|v| v.is_finite()))
     }
 
-    /// The three gradients in the order of [`FastField::params_mut`].
-    pub fn parts(&self) -> [&[f32]; 3] {
-        [&self.grid, &self.density, &self.colour]
+    /// The gradients in the order of [`FastField::params_mut`].
+    pub fn parts(&self) -> Vec<&[f32]> {
+        let mut p: Vec<&[f32]> = vec![&self.grid, &self.density, &self.colour];
+        p.extend(self.background.iter().map(Vec::as_slice));
+        p
     }
 }
 
@@ -129,12 +140,23 @@ impl FastField {
                 .with_output(Activation::Sigmoid)
                 .with_seed(config.seed.wrapping_add(2)),
         )?;
+        let background = if config.learned_background {
+            Some(Box::new(BackgroundField::new(config.seed.wrapping_add(3))?))
+        } else {
+            None
+        };
         Ok(FastField {
             grid,
             sh,
             density,
             colour,
+            background,
         })
+    }
+
+    /// The learned background, if the config asked for one.
+    pub fn background(&self) -> Option<&BackgroundField> {
+        self.background.as_deref()
     }
 
     /// The hash grid.
@@ -152,40 +174,51 @@ impl FastField {
         &self.colour
     }
 
-    /// The parameters: tables, density network, colour network.
-    pub fn params(&self) -> [&[f32]; 3] {
-        [
+    /// The parameters: tables, density network, colour network, and with a learned
+    /// background its tables and its network (3 or 5 parts).
+    pub fn params(&self) -> Vec<&[f32]> {
+        let mut p = vec![
             self.grid.params(),
             self.density.params(),
             self.colour.params(),
-        ]
+        ];
+        if let Some(b) = &self.background {
+            p.extend(b.params());
+        }
+        p
     }
 
     /// The parameters, mutable, in the order of [`FastField::params`].
-    pub fn params_mut(&mut self) -> [&mut [f32]; 3] {
-        [
+    pub fn params_mut(&mut self) -> Vec<&mut [f32]> {
+        let mut p = vec![
             self.grid.params_mut(),
             self.density.params_mut(),
             self.colour.params_mut(),
-        ]
+        ];
+        if let Some(b) = &mut self.background {
+            p.extend(b.params_mut());
+        }
+        p
     }
 
     /// The named tensors of the parameters, with the part they belong to (0 tables,
-    /// 1 density network, 2 colour network): `grid.tables` `[entries * F]` (level after
-    /// level), then `density.layers.0.weight` ... and `colour.layers.0.weight` ...
+    /// 1 density network, 2 colour network, 3 and 4 the learned background's tables and
+    /// network): `grid.tables` `[entries * F]` (level after level), then
+    /// `density.layers.0.weight` ... and `colour.layers.0.weight` ..., then
+    /// `background.grid.tables` and `background.layers.0.weight` ...
     pub fn tensors(&self) -> Vec<(usize, mlp::TensorInfo)> {
-        let mut out = vec![(
-            0,
-            mlp::TensorInfo {
-                name: "grid.tables".into(),
-                shape: vec![self.grid.num_params()],
-                range: 0..self.grid.num_params(),
-            },
-        )];
-        for (i, (name, net)) in [
-            (1, ("density", &self.density)),
-            (2, ("colour", &self.colour)),
-        ] {
+        let table = |name: &str, n: usize| mlp::TensorInfo {
+            name: name.into(),
+            shape: vec![n],
+            range: 0..n,
+        };
+        let mut out = vec![(0, table("grid.tables", self.grid.num_params()))];
+        let mut nets = vec![(1, "density", &self.density), (2, "colour", &self.colour)];
+        if let Some(b) = &self.background {
+            out.push((3, table("background.grid.tables", b.tables().len())));
+            nets.push((4, "background", b.net()));
+        }
+        for (i, name, net) in nets {
             for mut t in net.tensors() {
                 t.name = format!("{name}.{}", t.name);
                 out.push((i, t));
@@ -205,6 +238,11 @@ impl FastField {
             grid: encoding::huge_page_buffer(self.grid.num_params()),
             density: vec![0.0; self.density.num_params()],
             colour: vec![0.0; self.colour.num_params()],
+            background: self
+                .background
+                .iter()
+                .flat_map(|b| b.params().map(|p| vec![0.0; p.len()]))
+                .collect(),
         }
     }
 

@@ -8,8 +8,10 @@
 //! - [`FastTrainer`]: one step = occupancy update (every 16 steps), march and density-only
 //!   pass in waves as far as each ray's early termination ([`batch_samples`]),
 //!   forward/backward on the samples before it, Adam.
+//! - [`BackgroundField`]: a learned background (colour by direction) for real captures.
 //! - [`render_rays_fast`]: rendering through the occupancy grid.
 
+mod background;
 pub mod checkpoint;
 mod config;
 mod field;
@@ -17,9 +19,13 @@ mod render;
 mod stages;
 mod train;
 
+pub use background::{
+    background_grad, BackgroundCache, BackgroundField, BACKGROUND_BASE, BACKGROUND_FINEST,
+    BACKGROUND_HIDDEN, BACKGROUND_LEVELS, BACKGROUND_LOG2_TABLE,
+};
 pub use config::{
-    hidden_for, levels_for, log2_table_size_for, scene_box, FastConfig, TrainingBudget,
-    DISTORTION_RAMP, PIXELS_PER_ENTRY, SHORT_SECONDS, SHORT_STEPS,
+    hidden_for, levels_for, log2_table_size_for, scene_box, FastConfig, TrainingBudget, DISTORTION,
+    DISTORTION_RAMP, LEARNED_BACKGROUND_DISTORTION, PIXELS_PER_ENTRY, SHORT_SECONDS, SHORT_STEPS,
 };
 pub use field::{
     density_activation, FastCache, FastField, FastGrads, GEO, INFERENCE_BLOCK, MAX_LOG_DENSITY, SH,

@@ -1,6 +1,7 @@
 //! Rendering with the fast field: march through the occupancy grid (step midpoints), densities
 //! of each ray's samples as far as its early termination, then colours only for the samples
-//! whose compositing weight reaches `colour_min_weight`.
+//! whose compositing weight reaches `colour_min_weight`, composited on the background (a
+//! learned one's colour along each ray's direction, when the field has one).
 
 use camera::Rays;
 use rand::SeedableRng;
@@ -272,10 +273,18 @@ pub fn render_rays_fast_timed(
             rgbs[3 * i..3 * i + 3].copy_from_slice(&seen_rgb[3 * k..3 * k + 3]);
         }
         stages.lap("directions + colour network", &mut t);
-        let input = PackedInput::new(&ps.ray_offsets, prefix_sigma, &rgbs, &ps.deltas)
+        let ray_bg = match field.background() {
+            Some(bg) => Some(bg.colour(d)?),
+            None => None,
+        };
+        stages.lap("learned background", &mut t);
+        let mut input = PackedInput::new(&ps.ray_offsets, prefix_sigma, &rgbs, &ps.deltas)
             .with_t(&ps.t)
             .with_early_stop(config.early_stop)
             .with_background(config.background.rgb());
+        if let Some(bg) = &ray_bg {
+            input = input.with_ray_backgrounds(bg);
+        }
         composite_packed_into(
             &input,
             &mut out.rgb[3 * r0..3 * r1],

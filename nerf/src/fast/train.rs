@@ -12,6 +12,7 @@ use volume::{
 };
 
 use crate::error::{Error, Result};
+use crate::fast::background::{background_grad, BackgroundCache};
 use crate::fast::config::{diagonal, FastConfig};
 use crate::fast::field::{FastCache, FastField, FastGrads};
 use crate::fast::render::densities_in_waves;
@@ -48,7 +49,7 @@ pub struct FastStepStats {
 pub struct FastTrainer {
     config: FastConfig,
     field: FastField,
-    adams: [Adam; 3],
+    adams: Vec<Adam>,
     grads: FastGrads,
     grid: OccupancyGrid,
     rays: TrainRays,
@@ -56,6 +57,7 @@ pub struct FastTrainer {
     batch_rays: usize,
     control: StepControl,
     cache: FastCache,
+    background_cache: BackgroundCache,
     stages: StageTimes,
 }
 
@@ -85,9 +87,10 @@ pub fn march_config(config: &FastConfig, jitter: bool) -> MarchConfig {
     }
 }
 
-/// Adam's settings for the tables, the density network and the colour network
-/// (Instant-NGP's: betas 0.9 and 0.99, eps 1e-15; weight decay on the networks only).
-pub fn adam_configs(config: &FastConfig) -> [AdamConfig; 3] {
+/// Adam's settings for the parts of [`FastField::params`]: the tables, the density network
+/// and the colour network, then a learned background's tables and network (Instant-NGP's:
+/// betas 0.9 and 0.99, eps 1e-15; weight decay on the networks only).
+pub fn adam_configs(config: &FastConfig) -> Vec<AdamConfig> {
     let table = AdamConfig {
         lr: config.lr,
         beta1: 0.9,
@@ -99,7 +102,11 @@ pub fn adam_configs(config: &FastConfig) -> [AdamConfig; 3] {
         weight_decay: config.weight_decay,
         ..table
     };
-    [table, net, net]
+    let mut c = vec![table, net, net];
+    if config.learned_background {
+        c.extend([table, net]);
+    }
+    c
 }
 
 /// The samples a training batch of rays `origins`, `dirs` (`[n, 3]`) trains on, before the
@@ -262,7 +269,7 @@ impl FastTrainer {
     pub fn from_parts(
         config: FastConfig,
         field: FastField,
-        adams: Option<[Adam; 3]>,
+        adams: Option<Vec<Adam>>,
         grid: OccupancyGrid,
         step: u64,
         train: &scene::Split,
@@ -273,21 +280,30 @@ impl FastTrainer {
             return Err(Error::config("training views", "at least one pixel", 0));
         }
         let grads = field.zero_grads();
+        let p = field.params();
         let adams = match adams {
-            Some(a) => a,
+            Some(a) => {
+                if a.len() != p.len() || a.iter().zip(&p).any(|(a, p)| a.m.len() != p.len()) {
+                    return Err(Error::config(
+                        "optimisers",
+                        "one per parameter part, of its size",
+                        a.len(),
+                    ));
+                }
+                a
+            }
             None => {
-                let p = field.params();
                 let c = adam_configs(&config);
                 // The tables' moments on huge pages, like the tables (fewer TLB misses).
                 let (m, v) = (
                     encoding::huge_page_buffer(p[0].len()),
                     encoding::huge_page_buffer(p[0].len()),
                 );
-                [
-                    Adam::from_state(c[0], m, v, 0)?,
-                    Adam::new(c[1], p[1].len())?,
-                    Adam::new(c[2], p[2].len())?,
-                ]
+                let mut a = vec![Adam::from_state(c[0], m, v, 0)?];
+                for (c, p) in c.iter().zip(&p).skip(1) {
+                    a.push(Adam::new(*c, p.len())?);
+                }
+                a
             }
         };
         Ok(FastTrainer {
@@ -301,6 +317,7 @@ impl FastTrainer {
             step,
             control: StepControl::default(),
             cache: FastCache::default(),
+            background_cache: BackgroundCache::default(),
             stages: StageTimes::new(),
         })
     }
@@ -321,7 +338,8 @@ impl FastTrainer {
     }
 
     step_control_methods!(
-        "The optimisers of the tables, the density network and the colour network."
+        "The optimisers of the tables, the density network and the colour network (and of a \
+         learned background's tables and network)."
     );
 
     /// Whether every parameter is finite (checked before a checkpoint is written).
@@ -504,6 +522,9 @@ impl FastTrainer {
         self.field
             .forward_train(&kept.points, &ray_sh, &kept.ray_of, &mut self.cache)?;
         self.stages.lap("field forward", &mut t);
+        if let Some(bg) = self.field.background() {
+            ray_bg = bg.forward_train(dirs, &mut self.background_cache)?;
+        }
         let mut input = PackedInput::new(
             &kept.offsets,
             self.cache.sigma(),
@@ -511,7 +532,7 @@ impl FastTrainer {
             &kept.deltas,
         )
         .with_background(self.config.background.rgb());
-        if transparency.is_some() {
+        if transparency.is_some() || self.field.background().is_some() {
             input = input.with_ray_backgrounds(&ray_bg[..3 * b]);
         }
         let mut rgb = vec![0.0f32; 3 * b];
@@ -548,6 +569,16 @@ impl FastTrainer {
         self.stages.lap("compositing + backward", &mut t);
         self.field
             .backward(&d_sigma, &d_rgbs, &mut self.cache, &mut self.grads)?;
+        if let (Some(bg), [d_tables, d_net]) =
+            (self.field.background(), &mut self.grads.background[..])
+        {
+            bg.backward(
+                &background_grad(&d_rgb, &opacity),
+                &mut self.background_cache,
+                d_tables,
+                d_net,
+            )?;
+        }
         self.stages.lap("field backward", &mut t);
         let loss = self.control.loss(self.step + 1, sse * norm);
         check_step(loss, self.grads.all_finite(), self.step + 1)?;
@@ -581,7 +612,7 @@ impl FastTrainer {
     }
 
     /// Gives the parts back: config, field, optimisers, occupancy grid, step.
-    pub fn into_parts(self) -> (FastConfig, FastField, [Adam; 3], OccupancyGrid, u64) {
+    pub fn into_parts(self) -> (FastConfig, FastField, Vec<Adam>, OccupancyGrid, u64) {
         (self.config, self.field, self.adams, self.grid, self.step)
     }
 }
