@@ -47,6 +47,7 @@ impl DataArgs {
             background: self.background.unwrap_or(scene::Background::Black),
             downscale: self.downscale.unwrap_or(1),
             holdout_every: self.holdout_every,
+            learned_background: false,
         }
     }
 

@@ -237,8 +237,8 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     let mut opts = args.data_args.resolved(&args.data)?;
     let dataset = data::load(&args.data, &opts)?;
     if args.data_args.background.is_none() && matches!(args.preset(), Preset::Fast) {
-        let (background, note) = session::data::default_fast_background(&args.data, &dataset);
-        (opts.background, _) = (background, data::print_notes(note.as_slice()));
+        let note = session::data::default_fast_background(&args.data, &dataset, &mut opts);
+        data::print_notes(note.as_slice());
     }
     // The run directory is checked before the model is built, removed if the build fails.
     let val_len = dataset.val.as_ref().map_or(0, |v| v.len());

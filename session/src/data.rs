@@ -16,6 +16,12 @@ pub struct DataOptions {
     pub downscale: u32,
     /// Without a validation split, every N-th frame is held out for validation (0: none).
     pub holdout_every: usize,
+    /// The fast preset learns what lies outside the box
+    /// ([`nerf::fast::FastConfig::learned_background`]): chosen for real captures when no
+    /// `--background` is given ([`default_fast_background`]); runs recorded before it existed
+    /// read as `false`, as they were trained.
+    #[serde(default)]
+    pub learned_background: bool,
 }
 
 impl DataOptions {
@@ -36,6 +42,7 @@ impl Default for DataOptions {
             background: scene::Background::Black,
             downscale: 1,
             holdout_every: 8,
+            learned_background: false,
         }
     }
 }
@@ -136,23 +143,38 @@ pub fn load(path: &Path, options: &DataOptions) -> Result<scene::Dataset> {
     Ok(scene::load(path, &options.load_options())?)
 }
 
-/// The background the fast preset trains on when `--background` is not given: random (each
-/// training ray on a colour of its own, [`scene::Background::Random`]) when some training
-/// pixel of DATA is transparent, with a note; black otherwise (the npz, the built-in scene,
-/// opaque photos). Trained on one colour, a NeRF learns that colour into the object where the
-/// two meet (`docs/stability.md`, finding 5: lego trained on black renders 26.8 dB on black and
-/// 20.8 on white, on random backgrounds 28.7 and 28.3). Evaluations and renders stay on black.
+/// Sets the background the fast preset trains on when `--background` is not given into
+/// `options`, and returns its note: random (each training ray on a colour of its own,
+/// [`scene::Background::Random`]) when some training pixel of DATA is transparent; for a real
+/// capture whose box comes with the data (instant-ngp's `aabb_scale`, a COLMAP model's points)
+/// a learned background ([`DataOptions::learned_background`]); black otherwise (the npz, the
+/// built-in scene), with no note. Trained on one colour, a NeRF learns that colour into the
+/// object where the two meet (`docs/stability.md`, finding 5: lego trained on black renders
+/// 26.8 dB on black and 20.8 on white, on random backgrounds 28.7 and 28.3); a capture's room
+/// outside the box, on one colour, is painted as fog inside it (`docs/right-sizing.md`).
+/// Evaluations and renders are on black, or on the learned background.
 pub fn default_fast_background(
     path: &Path,
     data: &scene::Dataset,
-) -> (scene::Background, Option<String>) {
+    options: &mut DataOptions,
+) -> Option<String> {
     let transparent = builtin_name(path).is_none()
         && data
             .train
             .transparency()
             .is_some_and(|t| t.iter().any(|&a| a > 0.0));
     if !transparent {
-        return (scene::Background::Black, None);
+        options.background = scene::Background::Black;
+        options.learned_background = data.aabb.is_some();
+        return options.learned_background.then(|| {
+            format!(
+                "{}: a capture whose box comes with the data: the fast preset learns what lies \
+                 outside the box as a background that depends on the ray's direction \
+                 (learned_background in config.json; --background black or white puts one \
+                 colour there instead)",
+                path.display()
+            )
+        });
     }
     let note = format!(
         "{}: the images have transparent pixels, so the fast preset trains on random \
@@ -160,7 +182,8 @@ pub fn default_fast_background(
          one colour)",
         path.display()
     );
-    (scene::Background::Random, Some(note))
+    options.background = scene::Background::Random;
+    Some(note)
 }
 
 /// With `--background random`, the transparency `1 - alpha` of every training pixel of `data`

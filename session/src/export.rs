@@ -340,17 +340,18 @@ pub fn export_points(
                 .map(move |u| v * w + u)
         })
         .collect();
-    let bg = model.background().rgb();
     let mut points = Vec::new();
     for view in 0..split.len() {
         let rays = split.rays(view, &pixels)?;
         let r = model.render_rays(&rays, &mut |_, _| {})?;
+        let backgrounds = model.ray_backgrounds(&rays)?;
         for i in 0..rays.len() {
             let a = r.opacity[i];
             if a.is_nan() || a < options.opacity {
                 continue;
             }
             let t = r.depth[i] / a;
+            let bg = &backgrounds[3 * i..3 * i + 3];
             let c: [f32; 3] = std::array::from_fn(|k| (r.rgb[3 * i + k] - (1.0 - a) * bg[k]) / a);
             let p = rays.point_at(i, t);
             if p.iter().all(|v| v.is_finite()) {

@@ -294,6 +294,10 @@ pub fn new_fast_trainer(
     if transparency.is_some() {
         config.background = scene::Background::Random;
     }
+    // The data options say whether to learn what lies outside the box (a capture given no
+    // --background: `data::default_fast_background`).
+    let learned = options.learned_background && !config.background.is_random();
+    config = config.with_learned_background(learned);
     let mut trainer = FastTrainer::new(config.clone(), &dataset.train)?;
     if let Some(t) = transparency {
         trainer.set_transparency(t)?;

@@ -31,6 +31,7 @@ fn white_half() -> DataOptions {
         background: scene::Background::White,
         downscale: 2,
         holdout_every: 8,
+        learned_background: false,
     }
 }
 

@@ -239,6 +239,8 @@ fn the_real_colmap_capture_learns_with_the_fast_preset() {
              {views} views (constant colour {baseline:.2})\n"
         ),
     );
-    // Measured (AMD EPYC, AVX2): 22.03 dB against 15.98 for the best constant colour.
+    // Measured: 22.03 dB against 15.98 for the best constant colour with a fixed black
+    // background (AMD EPYC, AVX2), 25.30 with the learned background a capture now gets
+    // (Intel Xeon, AVX-512).
     assert!(psnr > baseline + 4.5, "PSNR {psnr} vs constant {baseline}");
 }
