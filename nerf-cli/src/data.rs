@@ -27,7 +27,7 @@ fn background_parser() -> impl clap::builder::TypedValueParser<Value = scene::Ba
 /// Flags that say how to read DATA.
 #[derive(clap::Args, Debug, Clone)]
 pub struct DataArgs {
-    /// RGBA images' background [default: random for --preset fast on images with alpha, else black]
+    /// Background [--preset fast: random on images with alpha, learned on captures; else black]
     #[arg(long, value_parser = background_parser())]
     pub background: Option<scene::Background>,
     /// Integer downscale factor of the images (area-averaged), e.g. 2 for the 400x400 Blender

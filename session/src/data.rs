@@ -322,4 +322,57 @@ mod tests {
             (1, None)
         );
     }
+
+    #[test]
+    fn a_capture_given_no_background_learns_one_and_other_data_do_not() {
+        use crate::settings::Overrides;
+        let built = scene::procedural_scene(&scene::ProceduralOptions {
+            width: 8,
+            height: 8,
+            train_views: 2,
+            val_views: 0,
+            test_views: 0,
+            supersample: 1,
+            ..Default::default()
+        })
+        .unwrap();
+        let mut data = built.dataset;
+        // Opaque photos: the same views without their coverage (alpha).
+        let t = &data.train;
+        data.train =
+            scene::Split::new(*t.intrinsics(), t.poses().to_vec(), t.images().to_vec()).unwrap();
+        // Data with no box of its own (the npz, Blender folders, the built-in scene): black,
+        // nothing said.
+        let mut options = DataOptions::default();
+        let note = default_fast_background(Path::new("scene.npz"), &data, &mut options);
+        assert!(note.is_none() && !options.learned_background);
+        assert_eq!(options.background, scene::Background::Black);
+        // A capture (its box from aabb_scale or the sparse points), opaque: learned, said so.
+        data.aabb = Some(camera::Aabb::new([-1.0; 3], [1.0; 3]).unwrap());
+        let note = default_fast_background(Path::new("fox"), &data, &mut options).unwrap();
+        assert!(options.learned_background, "{note}");
+        assert!(
+            note.starts_with("fox: ") && note.contains("--background black or white"),
+            "{note}"
+        );
+        // And the trainer it builds has one, with its distortion weight.
+        let budget = nerf::fast::TrainingBudget::Steps(10);
+        let path = Path::new("fox");
+        let (_, config) =
+            crate::nerf_run::new_fast_trainer(&Overrides::default(), &data, path, &options, budget)
+                .unwrap();
+        assert!(config.learned_background);
+        assert_eq!(config.distortion, nerf::fast::LEARNED_BACKGROUND_DISTORTION);
+        // As `--background black` leaves it (the options as given): one colour.
+        let (_, config) = crate::nerf_run::new_fast_trainer(
+            &Overrides::default(),
+            &data,
+            path,
+            &DataOptions::default(),
+            budget,
+        )
+        .unwrap();
+        assert!(!config.learned_background);
+        assert_eq!(config.distortion, nerf::fast::DISTORTION);
+    }
 }
