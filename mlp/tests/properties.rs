@@ -332,10 +332,15 @@ proptest! {
             (y, grads, gx, m.forward_inference(&x, n).unwrap())
         };
         let (a, b) = (run(&net), run(&small));
+        // The parameter gradients are f32 sums over the n rows split at other chunk
+        // boundaries: their rounding grows with n (n eps of the terms' magnitude, which under
+        // cancellation exceeds the largest gradient). 1e-5 alone failed once on the NEON path
+        // (n = 507, 0.013726234 against 0.013723373).
+        let tol = 1e-5 + n as f32 * f32::EPSILON;
         for (u, v) in [(&a.0, &b.0), (&a.1, &b.1), (&a.2, &b.2), (&a.3, &b.3)] {
             let scale = u.iter().fold(0f32, |m, x| m.max(x.abs())).max(1e-30);
             for (p, q) in u.iter().zip(v) {
-                prop_assert!((p - q).abs() <= 1e-5 * scale, "{} vs {}", p, q);
+                prop_assert!((p - q).abs() <= tol * scale, "{} vs {}", p, q);
             }
         }
     }
