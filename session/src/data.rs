@@ -165,7 +165,7 @@ pub fn default_fast_background(
             .is_some_and(|t| t.iter().any(|&a| a > 0.0));
     if !transparent {
         options.background = scene::Background::Black;
-        options.learned_background = data.aabb.is_some();
+        options.learned_background = nerf::fast::is_capture(data);
         return options.learned_background.then(|| {
             format!(
                 "{}: a capture whose box comes with the data: the fast preset learns what lies \

@@ -130,6 +130,13 @@ fn default_colour_min_weight() -> f32 {
     1e-4
 }
 
+/// Whether `data` is a real capture whose box comes with it (instant-ngp's `aabb_scale`, a
+/// COLMAP model's points): its box holds the object, not the room it was photographed in,
+/// so the fast preset learns what lies outside ([`FastConfig::learned_background`]).
+pub fn is_capture(data: &scene::Dataset) -> bool {
+    data.aabb.is_some()
+}
+
 /// Steps over which [`FastConfig::distortion_at`] ramps the distortion weight up.
 pub const DISTORTION_RAMP: u64 = 1000;
 
@@ -383,9 +390,8 @@ impl FastConfig {
             distance,
             budget,
         );
-        // A capture's box holds the object, not the room it was photographed in.
-        let capture = data.aabb.is_some() && !c.background.is_random();
-        Ok(c.with_learned_background(capture))
+        let learned = is_capture(data) && !c.background.is_random();
+        Ok(c.with_learned_background(learned))
     }
 
     /// The config with a [`learned_background`](FastConfig::learned_background) on or off,

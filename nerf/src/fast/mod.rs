@@ -24,8 +24,9 @@ pub use background::{
     BACKGROUND_HIDDEN, BACKGROUND_LEVELS, BACKGROUND_LOG2_TABLE,
 };
 pub use config::{
-    hidden_for, levels_for, log2_table_size_for, scene_box, FastConfig, TrainingBudget, DISTORTION,
-    DISTORTION_RAMP, LEARNED_BACKGROUND_DISTORTION, PIXELS_PER_ENTRY, SHORT_SECONDS, SHORT_STEPS,
+    hidden_for, is_capture, levels_for, log2_table_size_for, scene_box, FastConfig, TrainingBudget,
+    DISTORTION, DISTORTION_RAMP, LEARNED_BACKGROUND_DISTORTION, PIXELS_PER_ENTRY, SHORT_SECONDS,
+    SHORT_STEPS,
 };
 pub use field::{
     density_activation, FastCache, FastField, FastGrads, GEO, INFERENCE_BLOCK, MAX_LOG_DENSITY, SH,

@@ -274,10 +274,13 @@ pub fn render_rays_fast_timed(
         }
         stages.lap("directions + colour network", &mut t);
         let ray_bg = match field.background() {
-            Some(bg) => Some(bg.colour(d)?),
+            Some(bg) => {
+                let b = bg.colour(d)?;
+                stages.lap("learned background", &mut t);
+                Some(b)
+            }
             None => None,
         };
-        stages.lap("learned background", &mut t);
         let mut input = PackedInput::new(&ps.ray_offsets, prefix_sigma, &rgbs, &ps.deltas)
             .with_t(&ps.t)
             .with_early_stop(config.early_stop)
