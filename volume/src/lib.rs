@@ -13,6 +13,7 @@
 //! | opacity | `A = sum_i w_i = 1 - T_N` | [`composite`] |
 //!
 //! | distortion loss (mip-NeRF 360) | `L = sum_{i,j} w_i w_j \|t_i - t_j\| + 1/3 sum_i w_i^2 delta_i` | [`distortion_packed`], [`distortion_packed_backward_into`] |
+//! | opacity sparsity (points anywhere) | `L = 1/n sum_i (1 - exp(-sigma_i delta))` | [`opacity_sparsity`], [`opacity_sparsity_backward_into`] |
 //!
 //! [`composite_backward`] maps `dL/dC`, `dL/dD`, `dL/dA` to `dL/dsigma` and `dL/dc` in one
 //! pass per ray (its docs give the derivation). Shapes are row-major `f32` slices:
@@ -95,6 +96,7 @@ mod kernel;
 mod math;
 mod packed;
 pub mod reference;
+mod sparsity;
 mod validate;
 mod weights;
 
@@ -106,4 +108,5 @@ pub use packed::{
     composite_packed, composite_packed_backward, composite_packed_backward_into,
     composite_packed_into, packed_samples_used, packed_weights, PackedInput,
 };
+pub use sparsity::{opacity_sparsity, opacity_sparsity_backward_into};
 pub use weights::{alphas, render_weight_from_density, transmittance, weights, RenderWeights};
