@@ -547,8 +547,46 @@ impl OccupancyGrid {
     /// ```
     pub fn refresh_occupancy(&mut self, threshold: f32) -> Result<(), Error> {
         check_threshold(threshold)?;
-        let mean = self.density.iter().map(|&d| d as f64).sum::<f64>() / self.n_cells() as f64;
-        let cut = threshold.min(mean as f32);
+        let cut = threshold.min(self.mean_density() as f32);
+        self.mark_above(cut, threshold);
+        Ok(())
+    }
+
+    /// The mean density over all cells, accumulated in `f64` (what
+    /// [`refresh_occupancy`](Self::refresh_occupancy) takes the minimum with).
+    pub fn mean_density(&self) -> f64 {
+        self.density.iter().map(|&d| d as f64).sum::<f64>() / self.n_cells() as f64
+    }
+
+    /// Recomputes the occupied bits with `cut` itself as the threshold: a cell is occupied
+    /// when its density is strictly above `cut`, whatever the mean (for a caller that has
+    /// chosen its own cut, such as a threshold that stops following the mean once training
+    /// has formed its surfaces). Stores `cut` as the threshold.
+    ///
+    /// Errors: a non-finite or negative cut.
+    ///
+    /// ```
+    /// use camera::Aabb;
+    /// use sampling::OccupancyGrid;
+    /// let mut d = vec![0.0; 8];
+    /// d[0] = 2.0;
+    /// d[1] = 0.05;
+    /// let mut grid = OccupancyGrid::from_densities(Aabb::new([0.0; 3], [1.0; 3])?, 2, d, 1.0)?;
+    /// // refresh_occupancy(1.0) cuts at the mean, 0.25625; this cuts at 0.01 and 1.0 as given
+    /// grid.refresh_occupancy_above(0.01)?;
+    /// assert_eq!(grid.occupied_cells(), vec![0, 1]);
+    /// grid.refresh_occupancy_above(1.0)?;
+    /// assert_eq!(grid.occupied_cells(), vec![0]);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn refresh_occupancy_above(&mut self, cut: f32) -> Result<(), Error> {
+        check_threshold(cut)?;
+        self.mark_above(cut, cut);
+        Ok(())
+    }
+
+    /// Marks the cells of density above `cut`; stores `threshold`.
+    fn mark_above(&mut self, cut: f32, threshold: f32) {
         self.occupied.iter_mut().for_each(|w| *w = 0);
         let mut n = 0;
         for (c, &d) in self.density.iter().enumerate() {
@@ -560,7 +598,6 @@ impl OccupancyGrid {
         self.n_occupied = n;
         self.threshold = threshold;
         self.rebuild_coarse();
-        Ok(())
     }
 
     /// Marks occupied every cell within `radius` cells (Chebyshev distance: the
