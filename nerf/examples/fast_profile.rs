@@ -7,7 +7,9 @@
 //! `NERF_SIMD=avx2|scalar|...` forces a kernel path, as everywhere; `DOWNSCALE=N` loads DATA
 //! as `--downscale N` does, for real captures; `DISTORTION=X` sets
 //! [`FastConfig::distortion`], to compare weights; `FAST_CONFIG='{"lr": 0.02, ...}'` sets
-//! any fields of the [`FastConfig`] by their JSON names, to compare settings).
+//! any fields of the [`FastConfig`] by their JSON names, to compare settings; `LOOSE=0.1,1`
+//! also renders the views with a loose render grid (that margin and dilation) and prints the
+//! PSNR it loses: the fog figure).
 
 use std::time::Instant;
 
@@ -71,35 +73,60 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         samples as f64 / steps as f64
     );
     print!("{}", trainer.stage_times().table());
+    let occ = trainer.occupancy();
+    let mean = occ.density().iter().map(|&d| d as f64).sum::<f64>() / occ.n_cells() as f64;
+    println!(
+        "occupancy: cut {:.4} (threshold {:.4}, mean cell density {mean:.4})",
+        occ.threshold(),
+        nerf::fast::density_threshold(&config)
+    );
 
     let grid = render_occupancy(trainer.field(), &config, Some(trainer.occupancy()), 1)?;
+    let render_all = |grid: &sampling::OccupancyGrid, stages: &mut StageTimes| {
+        let (mut psnr, mut best) = (0.0, f64::INFINITY);
+        for v in 0..val.len() {
+            let rays = val.image_rays(v)?;
+            let t = Instant::now();
+            let r = render_rays_fast_timed(
+                trainer.field(),
+                grid,
+                &config,
+                &rays,
+                &mut |_, _| {},
+                stages,
+            )?;
+            best = best.min(t.elapsed().as_secs_f64());
+            psnr += metrics::psnr(&r.rgb, val.image(v))?;
+        }
+        Ok::<_, Box<dyn std::error::Error>>((psnr / val.len() as f64, best))
+    };
     let mut stages = StageTimes::new();
-    let (mut psnr, mut best) = (0.0, f64::INFINITY);
-    for v in 0..val.len() {
-        let rays = val.image_rays(v)?;
-        let t = Instant::now();
-        let r = render_rays_fast_timed(
-            trainer.field(),
-            &grid,
-            &config,
-            &rays,
-            &mut |_, _| {},
-            &mut stages,
-        )?;
-        best = best.min(t.elapsed().as_secs_f64());
-        psnr += metrics::psnr(&r.rgb, val.image(v))?;
-    }
+    let (psnr, best) = render_all(&grid, &mut stages)?;
     println!(
-        "\nrender: {} views of {}x{}, {:.3} s/frame (best {best:.3}), validation PSNR {:.2} dB; \
+        "\nrender: {} views of {}x{}, {:.3} s/frame (best {best:.3}), validation PSNR {psnr:.2} dB; \
          grids {:.1} % (training) and {:.1} % (render) occupied",
         val.len(),
         val.width(),
         val.height(),
         stages.total() / val.len() as f64,
-        psnr / val.len() as f64,
         100.0 * trainer.occupancy().occupied_fraction(),
         100.0 * grid.occupied_fraction()
     );
+    if let Some(loose) = env("LOOSE") {
+        // The fog figure: the same views with a loose render grid (margin, dilation).
+        let (m, d) = loose.split_once(',').ok_or("LOOSE=MARGIN,DILATION")?;
+        let mut c = config.clone();
+        c.render_grid_margin = m.parse()?;
+        c.render_grid_dilation = d.parse()?;
+        let g = render_occupancy(trainer.field(), &c, Some(trainer.occupancy()), 1)?;
+        let (p, _) = render_all(&g, &mut StageTimes::new())?;
+        println!(
+            "loose render grid (margin {m}, dilation {d}, {:.1} % occupied): {p:.2} dB, \
+             {:.2} dB below the tight one",
+            100.0 * g.occupied_fraction(),
+            psnr - p
+        );
+    }
     print!("{}", stages.table());
     let pixels = (val.len() * val.width() as usize * val.height() as usize) as f64;
     for (what, n) in stages.counts() {

@@ -363,6 +363,10 @@ mod tests {
                 .unwrap();
         assert!(config.learned_background);
         assert_eq!(config.distortion, nerf::fast::LEARNED_BACKGROUND_DISTORTION);
+        assert_eq!(
+            config.grid_cut_ramp,
+            nerf::fast::LEARNED_BACKGROUND_GRID_CUT_RAMP
+        );
         // As `--background black` leaves it (the options as given): one colour.
         let (_, config) = crate::nerf_run::new_fast_trainer(
             &Overrides::default(),
@@ -374,5 +378,6 @@ mod tests {
         .unwrap();
         assert!(!config.learned_background);
         assert_eq!(config.distortion, nerf::fast::DISTORTION);
+        assert_eq!(config.grid_cut_ramp, 0);
     }
 }

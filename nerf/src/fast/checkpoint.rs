@@ -13,7 +13,9 @@ use crate::checkpoint::{checkpoint_path, read_header, Header, CHECKPOINT_FILE, C
 use crate::error::{Error, Result};
 use crate::fast::config::FastConfig;
 use crate::fast::field::FastField;
-use crate::fast::train::{adam_configs, density_threshold, new_occupancy_grid, FastTrainer};
+use crate::fast::train::{
+    adam_configs, density_threshold, new_occupancy_grid, training_cut, FastTrainer,
+};
 
 /// The `format` metadata value of fast checkpoints.
 pub const FORMAT: &str = "nerf-rs/fast-field/1";
@@ -202,7 +204,9 @@ pub fn load(dir_or_file: impl AsRef<Path>) -> Result<Loaded> {
         }
         g.update(occ, &cells, 0.0)?;
     }
-    grid.refresh_occupancy(density_threshold(&config))?;
+    // The cut of the last update, which ran at the start of a step before this one.
+    let last_update = step.saturating_sub(1) / config.grid_every * config.grid_every;
+    grid.refresh_occupancy_above(training_cut(&config, &grid, last_update))?;
     render_grid.refresh_occupancy(config.render_grid_margin * density_threshold(&config))?;
     render_grid.dilate(config.render_grid_dilation);
     Ok(Loaded {

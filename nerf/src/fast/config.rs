@@ -124,6 +124,31 @@ pub struct FastConfig {
     /// as they were trained.
     #[serde(default)]
     pub learned_background: bool,
+    /// Weight of a sparsity loss on densities at points drawn uniformly over the box every
+    /// step ([`volume::opacity_sparsity`]: the mean opacity `1 - exp(-sigma step_size)` one
+    /// marching step would give each), added to the photometric loss, ramped up with the
+    /// distortion weight ([`FastConfig::sparsity_at`]). It reaches the faint haze that a loss
+    /// on the compositing weights hardly sees, and the cells the occupancy grid has culled,
+    /// which no ray trains. 0 turns it off; checkpoints written before it existed load with
+    /// 0, as they were trained.
+    #[serde(default)]
+    pub sparsity: f32,
+    /// Points a step draws for the sparsity loss (4,096; none while `sparsity` is 0).
+    #[serde(default = "default_sparsity_points")]
+    pub sparsity_points: usize,
+    /// 0: the training grid keeps the cells above the lower of the threshold
+    /// (`grid_alpha_threshold / step_size`) and the grid's mean density, at every update
+    /// (instant-ngp's and nerfacc's rule). Otherwise the mean may lower the cut only down to
+    /// a floor that rises from 0 to the threshold over this many steps
+    /// ([`training_cut`](crate::fast::training_cut)): once surfaces have formed, a box that
+    /// is mostly empty no longer keeps a faint haze because its mean density is low.
+    /// Checkpoints written before it existed load with 0, as they were trained.
+    #[serde(default)]
+    pub grid_cut_ramp: u64,
+}
+
+fn default_sparsity_points() -> usize {
+    4096
 }
 
 fn default_colour_min_weight() -> f32 {
@@ -146,6 +171,10 @@ pub const DISTORTION: f32 = 0.01;
 /// The distortion weight with a learned background
 /// ([`FastConfig::with_learned_background`]).
 pub const LEARNED_BACKGROUND_DISTORTION: f32 = 0.04;
+
+/// The training grid's cut ramp with a learned background
+/// ([`FastConfig::with_learned_background`], [`FastConfig::grid_cut_ramp`]).
+pub const LEARNED_BACKGROUND_GRID_CUT_RAMP: u64 = 1000;
 
 /// Training pixels per hash-table entry a level in [`FastConfig::for_scene`]'s table size.
 pub const PIXELS_PER_ENTRY: f64 = 64.0;
@@ -296,6 +325,9 @@ impl FastConfig {
             seed: 0,
             distortion: DISTORTION,
             learned_background: false,
+            sparsity: 0.0,
+            sparsity_points: default_sparsity_points(),
+            grid_cut_ramp: 0,
         }
     }
 
@@ -406,12 +438,29 @@ impl FastConfig {
     /// | --- | --- | --- | --- |
     /// | fox 270x480 | 29.44 dB, 1.73 s/frame | 28.36 dB, 1.68 s | 29.64 dB, 1.14 s |
     /// | COLMAP tumbler 480x360 | 22.58 dB, 7.57 s | 24.08 dB, 6.34 s | 23.47 dB, 4.77 s |
+    ///
+    /// With one, the training grid's cut also stops following the mean density below the
+    /// threshold after [`LEARNED_BACKGROUND_GRID_CUT_RAMP`] steps (1,000; without one, 0: the
+    /// instant-ngp rule). A box whose surroundings are learnt elsewhere empties, its mean
+    /// density falls, and with it the cut: on the tumbler after 300 s the cut stood at the
+    /// mean, 0.68, a quarter of the threshold 2.69, and the grid kept 18 % of the box. With the
+    /// ramp (Intel Xeon, AVX-512, `fast_profile`, 300 s each, one after another):
+    ///
+    /// | capture | ramp 0 | ramp 1,000 |
+    /// | --- | --- | --- |
+    /// | COLMAP tumbler 480x360 | 23.46 dB, 89.2 samples a pixel, 7.69 s/frame | 23.70 dB, 42.6, 4.03 s |
+    /// | fox 270x480 | 29.14 dB, 33.0, 1.68 s | 29.03 dB, 30.6, 1.22 s |
+    ///
+    /// (the fox's mean stays above its threshold, so the rule changes little there).
     pub fn with_learned_background(mut self, on: bool) -> Self {
         self.learned_background = on;
-        self.distortion = if on {
-            LEARNED_BACKGROUND_DISTORTION
+        (self.distortion, self.grid_cut_ramp) = if on {
+            (
+                LEARNED_BACKGROUND_DISTORTION,
+                LEARNED_BACKGROUND_GRID_CUT_RAMP,
+            )
         } else {
-            DISTORTION
+            (DISTORTION, 0)
         };
         self
     }
@@ -434,6 +483,12 @@ impl FastConfig {
     /// [`FastConfig::new`]); once surfaces have formed, its pull is towards sharpening them.
     pub fn distortion_at(&self, t: u64) -> f64 {
         self.distortion as f64 * (t as f64 / DISTORTION_RAMP as f64).min(1.0)
+    }
+
+    /// The sparsity weight at step `t` (0-based), ramped up as [`FastConfig::distortion_at`]
+    /// is: before surfaces form, the whole box is a faint haze and the loss would empty it.
+    pub fn sparsity_at(&self, t: u64) -> f64 {
+        self.sparsity as f64 * (t as f64 / DISTORTION_RAMP as f64).min(1.0)
     }
 
     /// The learning rate at step `t` (0-based): `lr * 0.1^(t / lr_decay_steps)`.
@@ -478,6 +533,9 @@ impl FastConfig {
         }
         if !(self.distortion.is_finite() && self.distortion >= 0.0) {
             return bad("distortion", "finite and >= 0", self.distortion as f64);
+        }
+        if !(self.sparsity.is_finite() && self.sparsity >= 0.0) {
+            return bad("sparsity", "finite and >= 0", self.sparsity as f64);
         }
         if !(0.0..1.0).contains(&self.early_stop) {
             return bad("early_stop", "in [0, 1)", self.early_stop as f64);
@@ -705,6 +763,9 @@ mod tests {
             let mut c = base.clone();
             c.distortion = bad;
             assert!(c.validate().is_err(), "distortion {bad}");
+            let mut c = base.clone();
+            c.sparsity = bad;
+            assert!(c.validate().is_err(), "sparsity {bad}");
         }
     }
 

@@ -8,7 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use sampling::{points_packed, MarchConfig, Marcher, OccupancyGrid, PackedSamples};
 use volume::{
     composite_packed_backward_into, composite_packed_into, distortion_packed_backward_into,
-    packed_samples_used, CompositeGrads, PackedInput,
+    opacity_sparsity_backward_into, packed_samples_used, CompositeGrads, PackedInput,
 };
 
 use crate::error::{Error, Result};
@@ -42,6 +42,8 @@ pub struct FastStepStats {
     /// The distortion term the step added to the loss it minimised
     /// ([`FastConfig::distortion`]; 0 when off). `loss` and `psnr` are the photometric part.
     pub distortion: f64,
+    /// The sparsity term the step added ([`FastConfig::sparsity`]; 0 when off).
+    pub sparsity: f64,
 }
 
 /// A fast training run: the field, its optimisers, the occupancy grid and the step count.
@@ -74,6 +76,24 @@ pub fn new_occupancy_grid(config: &FastConfig) -> Result<OccupancyGrid> {
 /// The occupancy threshold as a density: `alpha_threshold / step_size`.
 pub fn density_threshold(config: &FastConfig) -> f32 {
     config.grid_alpha_threshold / config.step_size
+}
+
+/// The density cut of the training grid at step `step` (0-based) of a run: the lower of the
+/// threshold ([`density_threshold`]) and the grid's mean density, the mean held up to a floor
+/// that rises linearly from 0 to the threshold over [`FastConfig::grid_cut_ramp`] steps (no
+/// floor when that is 0: instant-ngp's and nerfacc's rule). Why the mean at all: early in
+/// training every density is small, and the threshold alone would cull the whole box. Why a
+/// floor: on the COLMAP tumbler, whose box is mostly empty, the mean (0.39) stayed 7x below
+/// the threshold (2.69) after 300 s, so the grid kept the faint haze that rays crossing the
+/// box to the background march through.
+pub fn training_cut(config: &FastConfig, grid: &OccupancyGrid, step: u64) -> f32 {
+    let threshold = density_threshold(config);
+    let mean = grid.mean_density() as f32;
+    let floor = match config.grid_cut_ramp {
+        0 => 0.0,
+        r => threshold * (step as f32 / r as f32).min(1.0),
+    };
+    threshold.min(mean.max(floor))
 }
 
 /// The march settings of a config, with or without jitter.
@@ -425,8 +445,8 @@ impl FastTrainer {
         let sigma = self.field.density(&pos)?;
         self.grid
             .update_k(&sigma, &cells, k, self.config.grid_decay)?;
-        self.grid
-            .refresh_occupancy(density_threshold(&self.config))?;
+        let cut = training_cut(&self.config, &self.grid, self.step);
+        self.grid.refresh_occupancy_above(cut)?;
         Ok(())
     }
 
@@ -510,9 +530,22 @@ impl FastTrainer {
             }
             acc += u as usize;
         }
-        let kept = keep_used(&marched, &points, &used[..b]);
+        let mut kept = keep_used(&marched, &points, &used[..b]);
         drop(points);
         let m = kept.t.len();
+        // The sparsity loss's points, uniform over the box, go through the same forward and
+        // backward after the ray samples (as samples of ray 0 whose colours nothing uses).
+        let extra = if self.config.sparsity > 0.0 {
+            self.config.sparsity_points
+        } else {
+            0
+        };
+        let (lo, hi) = (self.config.aabb.min(), self.config.aabb.max());
+        for _ in 0..extra {
+            kept.points
+                .extend((0..3).map(|k| lo[k] + (hi[k] - lo[k]) * rng.gen::<f32>()));
+        }
+        kept.ray_of.resize(m + extra, 0);
         let (dirs, target) = (&dirs[..3 * b], &target[..3 * b]);
 
         self.stages.lap("early stop + keep used", &mut t);
@@ -527,8 +560,8 @@ impl FastTrainer {
         }
         let mut input = PackedInput::new(
             &kept.offsets,
-            self.cache.sigma(),
-            self.cache.rgb(),
+            &self.cache.sigma()[..m],
+            &self.cache.rgb()[..3 * m],
             &kept.deltas,
         )
         .with_background(self.config.background.rgb());
@@ -549,22 +582,32 @@ impl FastTrainer {
                 (2.0 * e * norm) as f32
             })
             .collect();
-        let mut d_sigma = vec![0.0f32; m];
-        let mut d_rgbs = vec![0.0f32; 3 * m];
+        let mut d_sigma = vec![0.0f32; m + extra];
+        let mut d_rgbs = vec![0.0f32; 3 * (m + extra)];
         let mut distortion_sum = 0.0f64;
         composite_packed_backward_into(
             &input,
             &CompositeGrads::rgb(&d_rgb),
-            &mut d_sigma,
-            &mut d_rgbs,
+            &mut d_sigma[..m],
+            &mut d_rgbs[..3 * m],
         )?;
         if self.config.distortion > 0.0 {
             let w = self.config.distortion_at(self.step)
                 / (b as f64 * diagonal(&self.config.aabb) as f64);
             let input = input.with_t(&kept.t);
             let per_ray =
-                distortion_packed_backward_into(&input, &vec![w as f32; b], &mut d_sigma)?;
+                distortion_packed_backward_into(&input, &vec![w as f32; b], &mut d_sigma[..m])?;
             distortion_sum += per_ray.iter().map(|&l| l as f64).sum::<f64>() * w;
+        }
+        let mut sparsity = 0.0f64;
+        if extra > 0 {
+            let w = self.config.sparsity_at(self.step);
+            sparsity = w * opacity_sparsity_backward_into(
+                &self.cache.sigma()[m..],
+                self.config.step_size,
+                w as f32,
+                &mut d_sigma[m..],
+            )?;
         }
         self.stages.lap("compositing + backward", &mut t);
         self.field
@@ -608,6 +651,7 @@ impl FastTrainer {
             samples: m,
             occupied: self.grid.occupied_fraction(),
             distortion: distortion_sum,
+            sparsity,
         })
     }
 
