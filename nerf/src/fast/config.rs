@@ -129,8 +129,10 @@ pub struct FastConfig {
     /// marching step would give each), added to the photometric loss, ramped up with the
     /// distortion weight ([`FastConfig::sparsity_at`]). It reaches the faint haze that a loss
     /// on the compositing weights hardly sees, and the cells the occupancy grid has culled,
-    /// which no ray trains. 0 turns it off; checkpoints written before it existed load with
-    /// 0, as they were trained.
+    /// which no ray trains. Off (0) by default, and checkpoints written before it existed
+    /// load with 0, as they were trained: on the fox (300 s, Intel Xeon) 0.003 took the PSNR
+    /// a loose render grid loses from 0.34 to 0.02 dB, but cost 0.6 dB with the default grid
+    /// (28.72 against 29.31 dB; 0.1 cost 2 dB); see `docs/right-sizing.md`.
     #[serde(default)]
     pub sparsity: f32,
     /// Points a step draws for the sparsity loss (4,096; none while `sparsity` is 0).
