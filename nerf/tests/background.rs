@@ -1,11 +1,14 @@
 //! The learned background of the fast preset: its gradients with compositing through the
 //! shared finite-difference harness, a sky it learns behind an empty box, and its checkpoint.
 
+mod common;
+
+use common::render_view;
 use encoding::HashGridConfig;
 use gradcheck::{assert_gradients, Config, Differentiable};
 use nerf::fast::{
-    background_grad, checkpoint, new_occupancy_grid, render_rays_fast, BackgroundCache,
-    BackgroundField, FastConfig, FastField, FastTrainer, GEO,
+    background_grad, checkpoint, new_occupancy_grid, BackgroundCache, BackgroundField, FastConfig,
+    FastField, FastTrainer, GEO,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -194,15 +197,7 @@ fn train_on_sky(train: &scene::Split, val: &scene::Split) -> (f64, f64, FastTrai
     let grid = trainer.render_grid().unwrap();
     let (mut se, mut opacity, mut n) = (0.0f64, 0.0f64, 0usize);
     for v in 0..val.len() {
-        let rays = val.image_rays(v).unwrap();
-        let r = render_rays_fast(
-            trainer.field(),
-            &grid,
-            trainer.config(),
-            &rays,
-            &mut |_, _| {},
-        )
-        .unwrap();
+        let r = render_view(&trainer, &grid, val, v);
         se += r
             .rgb
             .iter()

@@ -4,7 +4,10 @@
 //! ([`training_cut`], with [`FastConfig::grid_cut_ramp`]); and a run with both is
 //! deterministic and resumes exactly.
 
+mod common;
+
 use camera::Aabb;
+use common::render_view;
 use nerf::fast::{checkpoint, training_cut, FastConfig, FastTrainer};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -48,15 +51,7 @@ fn val_psnr(trainer: &FastTrainer, d: &scene::Dataset) -> f64 {
     let grid = trainer.render_grid().unwrap();
     let mut sum = 0.0;
     for v in 0..4 {
-        let rays = val.image_rays(v).unwrap();
-        let r = nerf::fast::render_rays_fast(
-            trainer.field(),
-            &grid,
-            trainer.config(),
-            &rays,
-            &mut |_, _| {},
-        )
-        .unwrap();
+        let r = render_view(trainer, &grid, val, v);
         sum += metrics::psnr(&r.rgb, val.image(v)).unwrap();
     }
     sum / 4.0
