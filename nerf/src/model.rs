@@ -29,8 +29,9 @@ pub enum Model {
         field: FastField,
         /// The occupancy grid it renders through.
         grid: OccupancyGrid,
-        /// Its settings (box, step, bounds, background).
-        config: FastConfig,
+        /// Its settings (box, step, bounds, background), boxed: the largest part of the
+        /// variant, and a `Model` is moved around whole.
+        config: Box<FastConfig>,
     },
 }
 
@@ -55,7 +56,7 @@ pub fn load_model(dir_or_file: impl AsRef<Path>) -> Result<LoadedModel> {
                 model: Model::Fast {
                     field: l.field,
                     grid: l.render_grid,
-                    config: l.config,
+                    config: Box::new(l.config),
                 },
                 step: l.step,
             })

@@ -376,7 +376,7 @@ impl NerfTrainer for FastTrainer {
         Ok(Model::Fast {
             field: self.field().clone(),
             grid: self.render_grid()?,
-            config: self.config().clone(),
+            config: Box::new(self.config().clone()),
         })
     }
 
