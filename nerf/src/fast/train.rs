@@ -83,9 +83,10 @@ pub fn density_threshold(config: &FastConfig) -> f32 {
 /// that rises linearly from 0 to the threshold over [`FastConfig::grid_cut_ramp`] steps (no
 /// floor when that is 0: instant-ngp's and nerfacc's rule). Why the mean at all: early in
 /// training every density is small, and the threshold alone would cull the whole box. Why a
-/// floor: on the COLMAP tumbler, whose box is mostly empty, the mean (0.39) stayed 7x below
-/// the threshold (2.69) after 300 s, so the grid kept the faint haze that rays crossing the
-/// box to the background march through.
+/// floor: on the COLMAP tumbler with a learned background, whose box is mostly empty, the
+/// mean (0.68) stood at a quarter of the threshold (2.69) after 300 s, so the grid kept the
+/// faint haze that rays crossing the box to the background march through (89 samples a pixel
+/// in a frame; with a ramp of 1,000 steps, 43; `docs/right-sizing.md`).
 pub fn training_cut(config: &FastConfig, grid: &OccupancyGrid, step: u64) -> f32 {
     let threshold = density_threshold(config);
     let mean = grid.mean_density() as f32;
@@ -426,7 +427,8 @@ impl FastTrainer {
 
     /// Updates the occupancy grid from the field's densities (nerfacc's schedule: every cell
     /// while warming up, afterwards a quarter of the cells at random and a quarter of the
-    /// occupied ones; `grid_queries` jittered points per cell, the largest density kept).
+    /// occupied ones; `grid_queries` jittered points per cell, the largest density kept), then
+    /// marks the cells above [`training_cut`] occupied.
     pub fn update_occupancy(&mut self) -> Result<()> {
         let mut rng = self.rng_for(self.step, 1);
         let n = self.grid.n_cells();
