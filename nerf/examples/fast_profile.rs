@@ -74,11 +74,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     print!("{}", trainer.stage_times().table());
     let occ = trainer.occupancy();
-    let mean = occ.density().iter().map(|&d| d as f64).sum::<f64>() / occ.n_cells() as f64;
     println!(
-        "occupancy: cut {:.4} (threshold {:.4}, mean cell density {mean:.4})",
+        "occupancy: cut {:.4} (threshold {:.4}, mean cell density {:.4})",
         occ.threshold(),
-        nerf::fast::density_threshold(&config)
+        nerf::fast::density_threshold(&config),
+        occ.mean_density()
     );
 
     let grid = render_occupancy(trainer.field(), &config, Some(trainer.occupancy()), 1)?;

@@ -167,6 +167,12 @@ pub fn is_capture(data: &scene::Dataset) -> bool {
 /// Steps over which [`FastConfig::distortion_at`] ramps the distortion weight up.
 pub const DISTORTION_RAMP: u64 = 1000;
 
+/// The fraction of the regularisers' weights at step `t` (0-based): from 0 up to 1 over
+/// [`DISTORTION_RAMP`] steps, then 1.
+fn ramp_at(t: u64) -> f64 {
+    (t as f64 / DISTORTION_RAMP as f64).min(1.0)
+}
+
 /// The distortion weight without a learned background ([`FastConfig::new`]).
 pub const DISTORTION: f32 = 0.01;
 
@@ -484,13 +490,13 @@ impl FastConfig {
     /// and there the loss pulls hardest towards "nothing anywhere" (see
     /// [`FastConfig::new`]); once surfaces have formed, its pull is towards sharpening them.
     pub fn distortion_at(&self, t: u64) -> f64 {
-        self.distortion as f64 * (t as f64 / DISTORTION_RAMP as f64).min(1.0)
+        self.distortion as f64 * ramp_at(t)
     }
 
     /// The sparsity weight at step `t` (0-based), ramped up as [`FastConfig::distortion_at`]
     /// is: before surfaces form, the whole box is a faint haze and the loss would empty it.
     pub fn sparsity_at(&self, t: u64) -> f64 {
-        self.sparsity as f64 * (t as f64 / DISTORTION_RAMP as f64).min(1.0)
+        self.sparsity as f64 * ramp_at(t)
     }
 
     /// The learning rate at step `t` (0-based): `lr * 0.1^(t / lr_decay_steps)`.

@@ -89,12 +89,15 @@ pub fn density_threshold(config: &FastConfig) -> f32 {
 /// in a frame; with a ramp of 1,000 steps, 43; `docs/right-sizing.md`).
 pub fn training_cut(config: &FastConfig, grid: &OccupancyGrid, step: u64) -> f32 {
     let threshold = density_threshold(config);
-    let mean = grid.mean_density() as f32;
     let floor = match config.grid_cut_ramp {
         0 => 0.0,
         r => threshold * (step as f32 / r as f32).min(1.0),
     };
-    threshold.min(mean.max(floor))
+    if floor >= threshold {
+        // Past the ramp the cut is the threshold: no pass over the cells for their mean.
+        return threshold;
+    }
+    threshold.min((grid.mean_density() as f32).max(floor))
 }
 
 /// The march settings of a config, with or without jitter.
