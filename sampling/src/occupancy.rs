@@ -253,6 +253,29 @@ impl OccupancyGrid {
         (0..n).map(|_| rng.gen_range(0..n_cells)).collect()
     }
 
+    /// Up to `n` indices of empty (not occupied) cells, each drawn uniformly among the empty
+    /// cells (with repetition), by rejection: cells are drawn as [`random_cells`] draws them
+    /// and the occupied ones dropped, at most `16 * n` draws in all. So exactly `n` come back
+    /// unless the grid is nearly full (more than about nine cells in ten occupied), and none
+    /// when every cell is occupied. Where a regulariser should push densities down: the cells
+    /// the grid culls, which no ray's samples reach.
+    ///
+    /// [`random_cells`]: Self::random_cells
+    pub fn random_empty_cells(&self, n: usize, rng: &mut impl Rng) -> Vec<u32> {
+        let n_cells = self.n_cells() as u32;
+        let mut out = Vec::with_capacity(n);
+        for _ in 0..n.saturating_mul(16) {
+            if out.len() == n {
+                break;
+            }
+            let c = rng.gen_range(0..n_cells);
+            if !self.bit(c as usize) {
+                out.push(c);
+            }
+        }
+        out
+    }
+
     /// The centres of `cells`: `[cells.len(), 3]`, `min + (i + 0.5) * size` per axis.
     ///
     /// Errors: a cell index `>= n_cells`.

@@ -391,6 +391,40 @@ fn query_positions_lie_in_their_cells() {
     assert!(random.iter().all(|&c| c < 125));
 }
 
+#[test]
+fn random_empty_cells_are_empty_cover_the_empty_cells_and_run_out_on_a_full_grid() {
+    let r = 4;
+    // 8 of the 64 cells occupied: every draw must miss them
+    let occupied: Vec<usize> = (0..8).map(|i| 8 * i + (i % 3)).collect();
+    let grid = grid_with(cube(), r, &occupied);
+    let cells = grid.random_empty_cells(4000, &mut rng(7));
+    assert_eq!(cells.len(), 4000);
+    let mut hits = vec![0usize; r * r * r];
+    for &c in &cells {
+        assert!(!grid.is_cell_occupied(c).unwrap(), "cell {c} is occupied");
+        hits[c as usize] += 1;
+    }
+    // uniform over the 56 empty cells: about 71 each; every one drawn, none far off
+    for (c, &h) in hits.iter().enumerate() {
+        if occupied.contains(&c) {
+            assert_eq!(h, 0);
+        } else {
+            assert!((35..=110).contains(&h), "cell {c} drawn {h} times");
+        }
+    }
+    // seeded
+    assert_eq!(cells, grid.random_empty_cells(4000, &mut rng(7)));
+    // every cell occupied: none, after a bounded number of draws
+    let full = OccupancyGrid::new(cube(), r, 0.01).unwrap();
+    assert!(full.random_empty_cells(100, &mut rng(7)).is_empty());
+    // one empty cell of 64: far fewer than asked, all of it that one cell
+    let all_but_one: Vec<usize> = (1..64).collect();
+    let nearly = grid_with(cube(), r, &all_but_one);
+    let few = nearly.random_empty_cells(100, &mut rng(7));
+    assert!(!few.is_empty() && few.len() < 100, "{}", few.len());
+    assert!(few.iter().all(|&c| c == 0));
+}
+
 // ---------------------------------------------------------------- properties
 
 proptest! {
