@@ -77,6 +77,14 @@ pub struct FastConfig {
     pub grid_warmup: u64,
     /// Jittered density queries per cell at each update (the maximum is kept).
     pub grid_queries: usize,
+    /// After the warm-up, an update queries every occupied cell once when they are fewer than
+    /// a quarter of the cells, as nerfacc does, instead of a quarter of the cells' worth of
+    /// draws among them with repetition. On lego 200x200 (4 % of 128^3 cells occupied) the
+    /// draws queried each occupied cell about six times an update, and the update was 14 % of
+    /// a step. `true` by default; checkpoints written before it existed load with `false`,
+    /// as they were trained.
+    #[serde(default)]
+    pub grid_each_occupied_once: bool,
     /// The render grid ([`render_occupancy`](crate::fast::render_occupancy)) keeps cells above
     /// this fraction of the training grid's threshold (1: the same threshold).
     pub render_grid_margin: f32,
@@ -124,20 +132,30 @@ pub struct FastConfig {
     /// as they were trained.
     #[serde(default)]
     pub learned_background: bool,
-    /// Weight of a sparsity loss on densities at points drawn uniformly over the box every
-    /// step ([`volume::opacity_sparsity`]: the mean opacity `1 - exp(-sigma step_size)` one
+    /// Weight of a sparsity loss on densities at points drawn every step
+    /// ([`volume::opacity_sparsity`]: the mean opacity `1 - exp(-sigma step_size)` one
     /// marching step would give each), added to the photometric loss, ramped up with the
     /// distortion weight ([`FastConfig::sparsity_at`]). It reaches the faint haze that a loss
     /// on the compositing weights hardly sees, and the cells the occupancy grid has culled,
-    /// which no ray trains. Off (0) by default, and checkpoints written before it existed
-    /// load with 0, as they were trained: on the fox (300 s, Intel Xeon) 0.003 took the PSNR
-    /// a loose render grid loses from 0.34 to 0.02 dB, but cost 0.6 dB with the default grid
-    /// (28.72 against 29.31 dB; 0.1 cost 2 dB); see `docs/right-sizing.md`.
+    /// which no ray trains: fog there is what a looser render grid shows. [`SPARSITY`]
+    /// (0.003) by default, on points in the culled cells alone
+    /// ([`FastConfig::sparsity_in_culled_cells`]); checkpoints written before it existed load
+    /// with 0, as they were trained. Measured (`docs/right-sizing.md`, Intel Xeon): with it
+    /// the PSNR a loose render grid loses fell from 0.26 to -0.01 dB on lego 200x200 after 10
+    /// minutes (34.53 and 34.69 dB with the default grid) and from 0.23 to 0.05 dB on the fox
+    /// after 300 s (28.30 and 29.07 dB); drawn over the whole box it cost the fox 0.6 dB.
     #[serde(default)]
     pub sparsity: f32,
     /// Points a step draws for the sparsity loss (4,096; none while `sparsity` is 0).
     #[serde(default = "default_sparsity_points")]
     pub sparsity_points: usize,
+    /// Draw the sparsity loss's points only in the cells the training grid culls (uniform
+    /// over them, [`sampling::OccupancyGrid::random_empty_cells`]), not over the whole box:
+    /// there no ray's samples train the densities, and the loss does not compete with the
+    /// photometric one over faint but real content. `true` by default; checkpoints written
+    /// before it existed load with `false` (the whole box), as they were trained.
+    #[serde(default)]
+    pub sparsity_in_culled_cells: bool,
     /// 0: the training grid keeps the cells above the lower of the threshold
     /// (`grid_alpha_threshold / step_size`) and the grid's mean density, at every update
     /// (instant-ngp's and nerfacc's rule). Otherwise the mean may lower the cut only down to
@@ -175,6 +193,9 @@ fn ramp_at(t: u64) -> f64 {
 
 /// The distortion weight without a learned background ([`FastConfig::new`]).
 pub const DISTORTION: f32 = 0.01;
+
+/// The sparsity weight of the preset ([`FastConfig::sparsity`], on points in the culled cells).
+pub const SPARSITY: f32 = 0.003;
 
 /// The distortion weight with a learned background
 /// ([`FastConfig::with_learned_background`]).
@@ -298,6 +319,9 @@ impl FastConfig {
     ///   the weight ramps up over the first [`DISTORTION_RAMP`] steps
     ///   ([`FastConfig::distortion_at`]); with it 0.02 trains the fox well (26.84 dB, 3.4 s a
     ///   frame), so the default has twice its weight of margin.
+    /// - A sparsity loss of weight [`SPARSITY`] (0.003) on 4,096 points a step in the cells
+    ///   the training grid culls ([`FastConfig::sparsity`]), and each occupied cell queried
+    ///   once an update ([`FastConfig::grid_each_occupied_once`]): see their fields.
     pub fn new(aabb: Aabb, near: f32, far: f32, background: Background) -> Self {
         let diag = diagonal(&aabb);
         FastConfig {
@@ -322,6 +346,7 @@ impl FastConfig {
             grid_every: 16,
             grid_warmup: 64,
             grid_queries: 1,
+            grid_each_occupied_once: true,
             render_grid_margin: 1.0,
             render_grid_dilation: 0,
             target_samples: 1 << 16,
@@ -333,8 +358,9 @@ impl FastConfig {
             seed: 0,
             distortion: DISTORTION,
             learned_background: false,
-            sparsity: 0.0,
+            sparsity: SPARSITY,
             sparsity_points: default_sparsity_points(),
+            sparsity_in_culled_cells: true,
             grid_cut_ramp: 0,
         }
     }

@@ -26,7 +26,7 @@ pub use background::{
 pub use config::{
     hidden_for, is_capture, levels_for, log2_table_size_for, scene_box, FastConfig, TrainingBudget,
     DISTORTION, DISTORTION_RAMP, LEARNED_BACKGROUND_DISTORTION, LEARNED_BACKGROUND_GRID_CUT_RAMP,
-    PIXELS_PER_ENTRY, SHORT_SECONDS, SHORT_STEPS,
+    PIXELS_PER_ENTRY, SHORT_SECONDS, SHORT_STEPS, SPARSITY,
 };
 pub use field::{
     density_activation, FastCache, FastField, FastGrads, GEO, INFERENCE_BLOCK, MAX_LOG_DENSITY, SH,
@@ -35,5 +35,5 @@ pub use render::{render_rays_fast, render_rays_fast_timed};
 pub use stages::StageTimes;
 pub use train::{
     adam_configs, batch_samples, density_threshold, keep_used, march_config, new_occupancy_grid,
-    render_occupancy, training_cut, FastStepStats, FastTrainer, Kept,
+    occupancy_query_cells, render_occupancy, training_cut, FastStepStats, FastTrainer, Kept,
 };

@@ -73,6 +73,32 @@ pub fn new_occupancy_grid(config: &FastConfig) -> Result<OccupancyGrid> {
     )?)
 }
 
+/// The cells an occupancy update at step `step` (0-based) queries, nerfacc's schedule: every
+/// cell while warming up (before [`FastConfig::grid_warmup`], and at step 0); afterwards a
+/// quarter of the cells drawn uniformly, then the occupied cells: with
+/// [`FastConfig::grid_each_occupied_once`], each of them once when they are at most a quarter
+/// of the cells (nerfacc's `_sample_uniform_and_occupied_cells`), else a quarter of the cells'
+/// worth of draws among them with repetition.
+pub fn occupancy_query_cells(
+    config: &FastConfig,
+    grid: &OccupancyGrid,
+    step: u64,
+    rng: &mut impl Rng,
+) -> Vec<u32> {
+    let n = grid.n_cells();
+    if step < config.grid_warmup || step == 0 {
+        return grid.all_cells();
+    }
+    let mut c = grid.random_cells(n / 4, rng);
+    let occ = grid.occupied_cells();
+    if config.grid_each_occupied_once && occ.len() <= n / 4 {
+        c.extend(occ);
+    } else if !occ.is_empty() {
+        c.extend((0..n / 4).map(|_| occ[rng.gen_range(0..occ.len())]));
+    }
+    c
+}
+
 /// The occupancy threshold as a density: `alpha_threshold / step_size`.
 pub fn density_threshold(config: &FastConfig) -> f32 {
     config.grid_alpha_threshold / config.step_size
@@ -428,23 +454,12 @@ impl FastTrainer {
         rng
     }
 
-    /// Updates the occupancy grid from the field's densities (nerfacc's schedule: every cell
-    /// while warming up, afterwards a quarter of the cells at random and a quarter of the
-    /// occupied ones; `grid_queries` jittered points per cell, the largest density kept), then
-    /// marks the cells above [`training_cut`] occupied.
+    /// Updates the occupancy grid from the field's densities at the cells
+    /// [`occupancy_query_cells`] chooses (`grid_queries` jittered points per cell, the largest
+    /// density kept), then marks the cells above [`training_cut`] occupied.
     pub fn update_occupancy(&mut self) -> Result<()> {
         let mut rng = self.rng_for(self.step, 1);
-        let n = self.grid.n_cells();
-        let cells = if self.step < self.config.grid_warmup || self.step == 0 {
-            self.grid.all_cells()
-        } else {
-            let mut c = self.grid.random_cells(n / 4, &mut rng);
-            let occ = self.grid.occupied_cells();
-            if !occ.is_empty() {
-                c.extend((0..n / 4).map(|_| occ[rng.gen_range(0..occ.len())]));
-            }
-            c
-        };
+        let cells = occupancy_query_cells(&self.config, &self.grid, self.step, &mut rng);
         let k = self.config.grid_queries;
         let pos = self.grid.jittered_positions_k(&cells, k, &mut rng)?;
         let sigma = self.field.density(&pos)?;
@@ -540,16 +555,25 @@ impl FastTrainer {
         let m = kept.t.len();
         // The sparsity loss's points, uniform over the box, go through the same forward and
         // backward after the ray samples (as samples of ray 0 whose colours nothing uses).
-        let extra = if self.config.sparsity > 0.0 {
+        // With `sparsity_in_culled_cells` they lie in the cells the training grid culls.
+        let n_extra = if self.config.sparsity > 0.0 {
             self.config.sparsity_points
         } else {
             0
         };
-        let (lo, hi) = (self.config.aabb.min(), self.config.aabb.max());
-        for _ in 0..extra {
+        let extra = if self.config.sparsity_in_culled_cells {
+            let cells = self.grid.random_empty_cells(n_extra, &mut rng);
             kept.points
-                .extend((0..3).map(|k| lo[k] + (hi[k] - lo[k]) * rng.gen::<f32>()));
-        }
+                .extend(self.grid.jittered_positions(&cells, &mut rng)?);
+            cells.len()
+        } else {
+            let (lo, hi) = (self.config.aabb.min(), self.config.aabb.max());
+            for _ in 0..n_extra {
+                kept.points
+                    .extend((0..3).map(|k| lo[k] + (hi[k] - lo[k]) * rng.gen::<f32>()));
+            }
+            n_extra
+        };
         kept.ray_of.resize(m + extra, 0);
         let (dirs, target) = (&dirs[..3 * b], &target[..3 * b]);
 
