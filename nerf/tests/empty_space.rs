@@ -1,7 +1,8 @@
-//! Empty space in the fast preset: the sparsity loss ([`FastConfig::sparsity`]) empties the
-//! cells the occupancy grid culls (which no ray trains) and costs the images nothing that
-//! matters, its term is reported apart from the MSE; the training grid's cut
-//! ([`training_cut`], with [`FastConfig::grid_cut_ramp`]); and a run with both is
+//! Empty space in the fast preset: the sparsity loss ([`FastConfig::sparsity`]), over the box
+//! or in the culled cells alone, empties the cells the occupancy grid culls (which no ray
+//! trains) and costs the images nothing that matters, its term is reported apart from the
+//! MSE; the training grid's cut ([`training_cut`], with [`FastConfig::grid_cut_ramp`]); the
+//! cells an occupancy update queries ([`occupancy_query_cells`]); and a run with both is
 //! deterministic and resumes exactly.
 
 mod common;

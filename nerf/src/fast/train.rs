@@ -553,9 +553,9 @@ impl FastTrainer {
         let mut kept = keep_used(&marched, &points, &used[..b]);
         drop(points);
         let m = kept.t.len();
-        // The sparsity loss's points, uniform over the box, go through the same forward and
-        // backward after the ray samples (as samples of ray 0 whose colours nothing uses).
-        // With `sparsity_in_culled_cells` they lie in the cells the training grid culls.
+        // The sparsity loss's points (uniform over the culled cells, or over the box without
+        // `sparsity_in_culled_cells`) go through the same forward and backward after the ray
+        // samples, as samples of ray 0 whose colours nothing uses.
         let n_extra = if self.config.sparsity > 0.0 {
             self.config.sparsity_points
         } else {
