@@ -570,9 +570,22 @@ impl OccupancyGrid {
     /// ```
     pub fn refresh_occupancy(&mut self, threshold: f32) -> Result<(), Error> {
         check_threshold(threshold)?;
-        let cut = threshold.min(self.mean_density() as f32);
+        let cut = self.cut_with_floor(threshold, 0.0);
         self.mark_above(cut, threshold);
         Ok(())
+    }
+
+    /// The cut [`refresh_occupancy`](Self::refresh_occupancy) applies, with the mean held up
+    /// to `floor`: `min(threshold, max(mean, floor))` ([`mean_density`](Self::mean_density)
+    /// as `f32`). A floor of 0 is `refresh_occupancy`'s `min(threshold, mean)`; a floor at or
+    /// above the threshold gives the threshold without a pass over the cells for the mean.
+    /// For [`refresh_occupancy_above`](Self::refresh_occupancy_above), for a caller whose
+    /// floor rises as training forms its surfaces.
+    pub fn cut_with_floor(&self, threshold: f32, floor: f32) -> f32 {
+        if floor >= threshold {
+            return threshold;
+        }
+        threshold.min((self.mean_density() as f32).max(floor))
     }
 
     /// The mean density over all cells, accumulated in `f64` (what

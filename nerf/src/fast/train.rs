@@ -119,11 +119,7 @@ pub fn training_cut(config: &FastConfig, grid: &OccupancyGrid, step: u64) -> f32
         0 => 0.0,
         r => threshold * (step as f32 / r as f32).min(1.0),
     };
-    if floor >= threshold {
-        // Past the ramp the cut is the threshold: no pass over the cells for their mean.
-        return threshold;
-    }
-    threshold.min((grid.mean_density() as f32).max(floor))
+    grid.cut_with_floor(threshold, floor)
 }
 
 /// The march settings of a config, with or without jitter.
